@@ -1,0 +1,28 @@
+# The two commands a newcomer needs (see README.md):
+#   make demo   - install what is missing, fetch the real data, run the pipeline on the
+#                 embedded default (a synthetic first-person video rendered from real photos)
+#   make test   - install what is missing, fetch the data, run fmt, clippy, docs and all tests
+# Both are safe to repeat: finished steps are skipped.
+
+CARGO ?= cargo
+export EGOMAP_DATA ?= $(CURDIR)/data
+
+.PHONY: demo test setup data check-fmt clippy doc unit bench
+
+setup:
+	@tools/scripts/setup.sh
+
+data: setup
+	@tools/scripts/fetch-data.sh "$(EGOMAP_DATA)"
+
+demo: data
+	$(CARGO) run --release -p egomap -- demo
+
+test: data
+	$(CARGO) fmt --all --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
+	$(CARGO) test --workspace
+
+bench: data
+	$(CARGO) bench --workspace

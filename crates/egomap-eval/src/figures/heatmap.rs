@@ -1,0 +1,272 @@
+//! Heat map of a score over a two-parameter grid (e.g. AMI over T_new_station × the
+//! detector's P(z=1|e=1)), with optional text in each cell (e.g. the station count).
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::{render, render_svg, viridis, Draw, FigureOptions};
+use crate::{Error, Result};
+
+/// A grid of values: `values[yi * x_ticks.len() + xi]`. Non-finite values are drawn grey
+/// (a run that failed or was not made).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Heatmap {
+    /// Title above the plot.
+    pub title: String,
+    /// Name of the parameter along x.
+    pub x_label: String,
+    /// Its values, as tick labels, left to right.
+    pub x_ticks: Vec<String>,
+    /// Name of the parameter along y.
+    pub y_label: String,
+    /// Its values, as tick labels, bottom to top.
+    pub y_ticks: Vec<String>,
+    /// The grid, row-major by y.
+    pub values: Vec<f64>,
+    /// What the colour shows (colour-bar label). Default "AMI".
+    pub value_label: String,
+    /// Colour scale range; None: the finite values' min and max.
+    pub range: Option<(f64, f64)>,
+    /// Text per cell (same layout as `values`); None: the value to 2 decimals.
+    pub cell_text: Option<Vec<String>>,
+}
+
+impl Heatmap {
+    /// A heat map with default labels; checks the grid's size.
+    pub fn new(
+        x_label: impl Into<String>,
+        x_ticks: Vec<String>,
+        y_label: impl Into<String>,
+        y_ticks: Vec<String>,
+        values: Vec<f64>,
+    ) -> Result<Self> {
+        let h = Heatmap {
+            title: String::new(),
+            x_label: x_label.into(),
+            x_ticks,
+            y_label: y_label.into(),
+            y_ticks,
+            values,
+            value_label: "AMI".into(),
+            range: None,
+            cell_text: None,
+        };
+        h.validate()?;
+        Ok(h)
+    }
+
+    /// Checks sizes agree and the grid is not empty.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.x_ticks.len() * self.y_ticks.len();
+        let bad = |message: String| Err(Error::Invalid { name: "heat map", message });
+        if n == 0 {
+            return bad("empty grid".into());
+        }
+        if self.values.len() != n {
+            return bad(format!("{} values for a {} x {} grid", self.values.len(), self.x_ticks.len(), self.y_ticks.len()));
+        }
+        if let Some(t) = &self.cell_text {
+            if t.len() != n {
+                return bad(format!("{} cell texts for {n} cells", t.len()));
+            }
+        }
+        if let Some((a, b)) = self.range {
+            if !(a.is_finite() && b.is_finite() && a < b) {
+                return bad(format!("colour range {a}..{b}"));
+            }
+        }
+        Ok(())
+    }
+
+    fn value_range(&self) -> (f64, f64) {
+        if let Some(r) = self.range {
+            return r;
+        }
+        let (lo, hi) = self
+            .values
+            .iter()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        if !lo.is_finite() {
+            (0.0, 1.0)
+        } else if hi - lo < 1e-12 {
+            (lo - 0.5, hi + 0.5)
+        } else {
+            (lo, hi)
+        }
+    }
+
+    /// Renders to a `.png` or `.svg` file.
+    pub fn render(&self, path: impl AsRef<Path>, opts: &FigureOptions) -> Result<()> {
+        self.validate()?;
+        render(self, path.as_ref(), opts)
+    }
+
+    /// Renders to an SVG document.
+    pub fn to_svg(&self, opts: &FigureOptions) -> Result<String> {
+        self.validate()?;
+        render_svg(self, opts)
+    }
+}
+
+impl Draw for Heatmap {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let (w, h) = root.dim_in_pixel();
+        let font = (w.min(h) as f64 / 45.0).clamp(10.0, 30.0);
+        let (nx, ny) = (self.x_ticks.len(), self.y_ticks.len());
+        let (lo, hi) = self.value_range();
+        let bar_w = (font * 6.0) as u32;
+        let (main, bar) = root.split_horizontally(w.saturating_sub(bar_w));
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&self.title, ("sans-serif", font * 1.2).into_font().style(FontStyle::Bold))
+            .margin((font * 0.8) as u32)
+            .x_label_area_size((font * 3.0) as u32)
+            .y_label_area_size((font * 5.0) as u32)
+            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)?;
+        let xt = self.x_ticks.clone();
+        let yt = self.y_ticks.clone();
+        let fx = move |v: &f64| tick(&xt, *v);
+        let fy = move |v: &f64| tick(&yt, *v);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(2 * nx + 1)
+            .y_labels(2 * ny + 1)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            .x_desc(self.x_label.as_str())
+            .y_desc(self.y_label.as_str())
+            .label_style(("sans-serif", font * 0.75))
+            .axis_desc_style(("sans-serif", font))
+            .draw()?;
+        let show_text = nx * ny <= 400;
+        for yi in 0..ny {
+            for xi in 0..nx {
+                let v = self.values[yi * nx + xi];
+                let t = (v - lo) / (hi - lo);
+                let c = if v.is_finite() { viridis(t) } else { RGBColor(200, 200, 200) };
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(xi as f64, yi as f64), (xi as f64 + 1.0, yi as f64 + 1.0)],
+                    c.filled(),
+                )))?;
+                if show_text {
+                    let text = match &self.cell_text {
+                        Some(tx) => tx[yi * nx + xi].clone(),
+                        None if v.is_finite() => format!("{v:.2}"),
+                        None => "–".into(),
+                    };
+                    // Dark text on the bright end of the map, white on the dark end.
+                    let colour = if v.is_finite() && t > 0.6 { BLACK } else { WHITE };
+                    chart.draw_series(std::iter::once(Text::new(
+                        text,
+                        (xi as f64 + 0.5, yi as f64 + 0.5),
+                        ("sans-serif", font * 0.7)
+                            .into_font()
+                            .color(&colour)
+                            .pos(Pos::new(HPos::Center, VPos::Center)),
+                    )))?;
+                }
+            }
+        }
+        // Colour bar.
+        let mut cb = ChartBuilder::on(&bar)
+            .margin_top((font * 3.0) as u32)
+            .margin_bottom((font * 3.8) as u32)
+            .margin_right((font * 0.5) as u32)
+            .y_label_area_size((font * 3.2) as u32)
+            .build_cartesian_2d(0.0..1.0, lo..hi)?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc(self.value_label.as_str())
+            .y_labels(6)
+            .label_style(("sans-serif", font * 0.7))
+            .axis_desc_style(("sans-serif", font * 0.8))
+            .draw()?;
+        let steps = 100;
+        cb.draw_series((0..steps).map(|k| {
+            let a = lo + (hi - lo) * k as f64 / steps as f64;
+            let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+            Rectangle::new([(0.0, a), (1.0, b)], viridis((k as f64 + 0.5) / steps as f64).filled())
+        }))?;
+        Ok(())
+    }
+}
+
+/// Tick text: a label at each cell centre (v = i + 0.5), nothing at the cell borders.
+fn tick(labels: &[String], v: f64) -> String {
+    let i = v - 0.5;
+    if (i - i.round()).abs() < 1e-6 && i >= -1e-6 {
+        labels.get(i.round() as usize).cloned().unwrap_or_default()
+    } else {
+        String::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::figures::test_support::{check_png, require_font};
+
+    #[test]
+    fn ticks_sit_at_cell_centres() {
+        let l = vec!["a".to_string(), "b".to_string()];
+        assert_eq!(tick(&l, 0.5), "a");
+        assert_eq!(tick(&l, 1.5), "b");
+        assert_eq!(tick(&l, 1.0), "");
+        assert_eq!(tick(&l, 2.5), "");
+    }
+
+    #[test]
+    fn sizes_are_checked() {
+        assert!(Heatmap::new("x", vec!["1".into()], "y", vec!["1".into(), "2".into()], vec![0.1]).is_err());
+        assert!(Heatmap::new("x", vec![], "y", vec![], vec![]).is_err());
+        let mut h = Heatmap::new("x", vec!["1".into()], "y", vec!["1".into()], vec![0.1]).unwrap();
+        h.range = Some((1.0, 0.0));
+        assert!(h.validate().is_err());
+    }
+
+    #[test]
+    fn renders_png_and_svg() {
+        require_font();
+        let xs: Vec<f64> = (0..8).map(|i| -6900.0 - 400.0 * i as f64).collect();
+        let ys = [0.39, 0.5, 0.6, 0.68, 0.8];
+        let mut values = Vec::new();
+        let mut text = Vec::new();
+        for (yi, y) in ys.iter().enumerate() {
+            for (xi, _) in xs.iter().enumerate() {
+                let v = (0.9 - 0.02 * (xi as f64 - 4.0).powi(2) - 0.3 * (y - 0.68f64).abs()).max(0.0);
+                values.push(if (xi, yi) == (7, 0) { f64::NAN } else { v });
+                text.push(format!("{v:.2} ({})", 3 + xi + yi));
+            }
+        }
+        let mut h = Heatmap::new(
+            "log T_new_station",
+            xs.iter().map(|x| format!("{x}")).collect(),
+            "P(z=1|e=1)",
+            ys.iter().map(|y| format!("{y}")).collect(),
+            values,
+        )
+        .unwrap();
+        h.title = "AMI over a two-parameter grid".into();
+        let dir = tempfile::tempdir().unwrap();
+        let opts = FigureOptions::default();
+        let png = dir.path().join("h.png");
+        h.render(&png, &opts).unwrap();
+        check_png(&png, 1200, 900);
+        let svg = h.to_svg(&opts).unwrap();
+        assert!(svg.contains("P(z=1|e=1)") && svg.contains("-7300"), "axis labels");
+        h.cell_text = Some(text);
+        if let Some(dir) = std::env::var_os("EGOMAP_FIGURE_DIR") {
+            h.render(Path::new(&dir).join("heatmap.png"), &opts).unwrap();
+            h.render(Path::new(&dir).join("heatmap.svg"), &opts).unwrap();
+        }
+    }
+}

@@ -1,0 +1,5 @@
+//! Descriptor extraction by kind: our SURF or OpenCV's SIFT.
+//!
+//! Not implemented yet: this crate is a placeholder laid down by the workspace skeleton
+//! (issue #2); its stage issue fills it.
+#![deny(missing_docs)]

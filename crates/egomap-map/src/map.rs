@@ -1,0 +1,934 @@
+//! The map: stations with view graphs, online localisation (eqs 4–11, 14, 18) and
+//! end-of-visit learning (eqs 12, 15, 16, §6.5).
+
+use serde::{Deserialize, Serialize};
+
+use egomap_format::{FrameObservation, Vocabulary};
+
+use crate::counts::{argmax, log_sum_exp, Counts, SparseTrans};
+use crate::kernel::{check_words, Detector, LikelihoodTable};
+use crate::{Error, MapParams, NewStationThreshold, Result};
+
+/// A station's stable id (its creation order, from 0).
+pub type StationId = u32;
+/// A view's id, stable within its station (creation order; deleted views leave gaps).
+pub type ViewId = u32;
+
+/// A station hypothesis: a known station or "a station not in the map yet".
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Hypothesis {
+    /// A station already in the map.
+    Known(StationId),
+    /// The new-station hypothesis (eq 18).
+    New,
+}
+
+impl std::fmt::Display for Hypothesis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Hypothesis::Known(id) => write!(f, "{id}"),
+            Hypothesis::New => f.write_str("new"),
+        }
+    }
+}
+
+/// One entry of a frame's station posterior.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StationScore {
+    /// Which hypothesis.
+    pub station: Hypothesis,
+    /// Its log posterior (finite).
+    pub log_posterior: f64,
+    /// Its posterior probability.
+    pub posterior: f64,
+}
+
+/// What one observed frame says (eq 8 online).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameLocalisation {
+    /// The frame's index in its video.
+    pub frame_index: u64,
+    /// The frame's timestamp, seconds.
+    pub timestamp: f64,
+    /// The most probable hypotheses, best first (at most `top_k`).
+    pub top: Vec<StationScore>,
+    /// The MAP hypothesis (same as `top[0].station`).
+    pub map_station: Hypothesis,
+    /// The MAP view inside the MAP station (None for the new-station hypothesis or when the
+    /// unmodelled view won).
+    pub map_view: Option<ViewId>,
+    /// True when, inside the MAP station, the unmodelled (mean-field) view was the MAP state.
+    pub unmodelled_won: bool,
+}
+
+/// The end-of-visit decision (eq 15, or a new station).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VisitDecision {
+    /// The station the visit was assigned to (new stations get the next id).
+    pub station: StationId,
+    /// True when the new-station hypothesis won and the station was created.
+    pub is_new: bool,
+    /// Posterior of the winning hypothesis at the end of the visit.
+    pub posterior: f64,
+    /// Frames the visit observed.
+    pub frames: u64,
+    /// Views created while replaying the visit (before deletion).
+    pub views_created: u32,
+    /// Views deleted for having fewer than `min_view_updates` updates.
+    pub views_deleted: u32,
+}
+
+/// One visit in a station's history.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VisitRecord {
+    /// The video the visit is in (as given to [`Map::begin_video`]).
+    pub video_id: String,
+    /// First observed frame.
+    pub start_frame: u64,
+    /// Last observed frame.
+    pub end_frame: u64,
+    /// Timestamp of the first observed frame, seconds.
+    pub start_time: f64,
+    /// Timestamp of the last observed frame, seconds.
+    pub end_time: f64,
+    /// `end_time − start_time`, seconds.
+    pub duration: f64,
+    /// Frames observed.
+    pub frames: u64,
+}
+
+/// What the map knows about a station's use: for context-aware applications.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StationContext {
+    /// The station.
+    pub station: StationId,
+    /// Number of visits.
+    pub visits: usize,
+    /// The most recent visit.
+    pub last_visit: Option<VisitRecord>,
+    /// Median visit duration, seconds.
+    pub median_dwell: Option<f64>,
+    /// Mean visit duration, seconds.
+    pub mean_dwell: Option<f64>,
+    /// Stations the user came from, most frequent first: (station, times, share).
+    pub predecessors: Vec<(StationId, u64, f64)>,
+    /// Stations the user went to next, most frequent first: (station, times, share).
+    pub successors: Vec<(StationId, u64, f64)>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Appearance {
+    /// P(e_d = 1) per word.
+    pub(crate) p: Vec<f64>,
+    /// Updates applied (γ = 1 / updates after the update).
+    pub(crate) updates: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct View {
+    pub(crate) id: ViewId,
+    pub(crate) appearance: Appearance,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Station {
+    pub(crate) id: StationId,
+    /// The mean-field view v′ (eq 16); its `updates` counts visits.
+    pub(crate) mean_field: Appearance,
+    pub(crate) views: Vec<View>,
+    pub(crate) view_counts: Counts,
+    pub(crate) next_view_id: ViewId,
+    pub(crate) history: Vec<VisitRecord>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Previous {
+    station: StationId,
+    /// P(l_{t−1} | Z) over the stations, linear.
+    posterior: Vec<f64>,
+}
+
+/// Everything that is saved. The likelihood table and the visit state are derived/transient.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct MapData {
+    pub(crate) params: MapParams,
+    pub(crate) vocab_size: usize,
+    pub(crate) fingerprint: u64,
+    pub(crate) marginals: Vec<f64>,
+    pub(crate) stations: Vec<Station>,
+    pub(crate) station_counts: Counts,
+    video: Option<String>,
+    previous: Option<Previous>,
+}
+
+#[derive(Debug)]
+struct Cache {
+    detector: Detector,
+    post1: Vec<f64>,
+    post0: Vec<f64>,
+    table: LikelihoodTable,
+    prior_slot: usize,
+    expected_prior_ll: f64,
+    /// Per station: mean-field slot and one slot per view (in `views` order).
+    slots: Vec<(usize, Vec<usize>)>,
+    buf: Vec<f64>,
+}
+
+/// The view filter of one station (eqs 4, 5, 14) over its views plus the unmodelled state.
+#[derive(Clone, Debug)]
+struct ViewFilter {
+    /// Posterior over [views..., unmodelled], linear, sums to 1.
+    p: Vec<f64>,
+    started: bool,
+    pred: Vec<f64>,
+    a: Vec<f64>,
+}
+
+impl ViewFilter {
+    fn new(n_views: usize) -> ViewFilter {
+        ViewFilter {
+            p: vec![1.0 / (n_views + 1) as f64; n_views + 1],
+            started: false,
+            pred: Vec::new(),
+            a: Vec::new(),
+        }
+    }
+
+    /// One step: `ll` holds log P(z | v) for [views..., mean field]. Returns the eq 14
+    /// normaliser log P(z_t | z_τ:t−1) and the MAP state (== views.len() for unmodelled).
+    fn step(&mut self, trans: &SparseTrans, ll: &[f64]) -> (f64, usize) {
+        let k = self.p.len();
+        let n = k - 1;
+        self.pred.resize(k, 0.0);
+        let rho = 1.0 / k as f64;
+        if !self.started || n == 0 {
+            // Eq 5 (flat start), with the unmodelled state counted as one more state.
+            self.pred.iter_mut().for_each(|x| *x = rho);
+            self.started = true;
+        } else {
+            // Known → known follows P; every state reaches the unmodelled view with the same
+            // probability ρ = 1/(N+1) (eq 14's uniform term); the unmodelled state moves to
+            // each known view uniformly.
+            let (known, u) = self.p.split_at(n);
+            trans.propagate(known, &mut self.pred[..n]);
+            let from_u = u[0] / n as f64;
+            for x in &mut self.pred[..n] {
+                *x = (1.0 - rho) * (*x + from_u);
+            }
+            self.pred[n] = rho;
+        }
+        self.a.clear();
+        // Every predicted probability is ≥ (1−ρ)·prior/row > 0, so the log is finite.
+        self.a
+            .extend(ll.iter().zip(&self.pred).map(|(l, q)| l + q.ln()));
+        let c = log_sum_exp(&self.a);
+        for (p, a) in self.p.iter_mut().zip(&self.a) {
+            *p = (a - c).exp();
+        }
+        (c, argmax(&self.a))
+    }
+
+    /// A new view takes over the unmodelled state's mass (it is that state, now modelled).
+    fn add_view(&mut self) {
+        let u = self.p.pop().unwrap_or(0.0);
+        self.p.push(u);
+        self.p.push(0.0);
+    }
+
+    /// The known view with the largest posterior, if any.
+    fn best_known(&self) -> Option<usize> {
+        let n = self.p.len() - 1;
+        (n > 0).then(|| argmax(&self.p[..n]))
+    }
+}
+
+#[derive(Debug)]
+struct StationState {
+    filter: ViewFilter,
+    trans: SparseTrans,
+    loglik: f64,
+    last_map: usize,
+}
+
+#[derive(Debug)]
+struct Visit {
+    log_prior: Vec<f64>,
+    stations: Vec<StationState>,
+    new_score: f64,
+    frames: Vec<Vec<u32>>,
+    first: Option<(u64, f64)>,
+    last: Option<(u64, f64)>,
+    log_posterior: Vec<f64>,
+}
+
+/// The EgoMap map: stations, their view graphs and transition counts, with the online
+/// localisation state of the visit in progress.
+///
+/// A visit is `begin_visit`, then `observe` for each of its frames, then `end_visit`, which
+/// decides the station and learns. Transitions between visits are simply not observed.
+#[derive(Debug)]
+pub struct Map {
+    data: MapData,
+    cache: Cache,
+    visit: Option<Visit>,
+}
+
+/// FNV-1a 64 over the vocabulary's size, descriptor, centroids and marginals: what a map
+/// stores to recognise observations from another vocabulary.
+pub fn vocabulary_fingerprint(vocab: &Vocabulary) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    eat(&vocab.k.to_le_bytes());
+    eat(&vocab.dim.to_le_bytes());
+    eat(vocab.kind.name().as_bytes());
+    for c in &vocab.centroids {
+        eat(&c.to_bits().to_le_bytes());
+    }
+    for m in &vocab.marginals {
+        eat(&m.to_bits().to_le_bytes());
+    }
+    h
+}
+
+fn appearance_ok(p: &[f64], d: usize) -> bool {
+    p.len() == d && p.iter().all(|x| (0.0..=1.0).contains(x))
+}
+
+impl Cache {
+    fn build(data: &MapData) -> Cache {
+        let det = Detector {
+            p_detect: data.params.p_detect,
+            p_reject: data.params.p_reject,
+        };
+        let post1: Vec<f64> = data.marginals.iter().map(|&m| det.posterior_present(m)).collect();
+        let post0: Vec<f64> = data.marginals.iter().map(|&m| det.posterior_absent(m)).collect();
+        let n_slots = 1 + data.stations.iter().map(|s| 1 + s.views.len()).sum::<usize>();
+        let mut table = LikelihoodTable::with_capacity(
+            data.vocab_size,
+            data.params.storage,
+            n_slots.next_power_of_two().max(16),
+        );
+        let prior_slot = table.insert(&det, &data.marginals);
+        let slots = data
+            .stations
+            .iter()
+            .map(|s| {
+                let mf = table.insert(&det, &s.mean_field.p);
+                let vs = s.views.iter().map(|v| table.insert(&det, &v.appearance.p)).collect();
+                (mf, vs)
+            })
+            .collect();
+        let expected_prior_ll = data
+            .marginals
+            .iter()
+            .map(|&m| m * det.q1(m).ln() + (1.0 - m) * det.q0(m).ln())
+            .sum();
+        Cache {
+            detector: det,
+            post1,
+            post0,
+            table,
+            prior_slot,
+            expected_prior_ll,
+            slots,
+            buf: Vec::new(),
+        }
+    }
+
+    /// Eq 12: v ← γ·P(e = 1 | z) + (1 − γ)·v, γ = 1/updates, then refresh the view's column.
+    fn update_view(&mut self, a: &mut Appearance, slot: usize, words: &[u32]) {
+        a.updates += 1;
+        let g = 1.0 / a.updates as f64;
+        for (v, &p0) in a.p.iter_mut().zip(&self.post0) {
+            *v = g * p0 + (1.0 - g) * *v;
+        }
+        for &w in words {
+            let d = w as usize;
+            a.p[d] += g * (self.post1[d] - self.post0[d]);
+        }
+        // Rounding could step a hair outside [0, 1]; keep the model a probability.
+        for &w in words {
+            let d = w as usize;
+            a.p[d] = a.p[d].clamp(0.0, 1.0);
+        }
+        self.table.set(slot, &self.detector, &a.p);
+    }
+}
+
+impl Map {
+    /// An empty map for observations quantised with `vocab`.
+    pub fn new(vocab: &Vocabulary, params: MapParams) -> Result<Map> {
+        if vocab.marginals.len() != vocab.k as usize {
+            return Err(Error::InvalidVocabulary(format!(
+                "{} marginals for {} words",
+                vocab.marginals.len(),
+                vocab.k
+            )));
+        }
+        Map::from_marginals(vocab.marginals.clone(), vocabulary_fingerprint(vocab), params)
+    }
+
+    /// An empty map from the words' training marginals P(e_d = 1) and a vocabulary
+    /// fingerprint (for tests and benches that have no full vocabulary).
+    pub fn from_marginals(marginals: Vec<f64>, fingerprint: u64, params: MapParams) -> Result<Map> {
+        params.validate()?;
+        if marginals.is_empty() {
+            return Err(Error::InvalidVocabulary("the vocabulary has no words".into()));
+        }
+        if let Some((d, m)) = marginals
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !(0.0..=1.0).contains(*m))
+        {
+            return Err(Error::InvalidVocabulary(format!(
+                "marginal of word {d} is {m}, not a probability"
+            )));
+        }
+        let data = MapData {
+            params,
+            vocab_size: marginals.len(),
+            fingerprint,
+            marginals,
+            stations: Vec::new(),
+            station_counts: Counts::default(),
+            video: None,
+            previous: None,
+        };
+        Ok(Map::from_data(data))
+    }
+
+    fn from_data(data: MapData) -> Map {
+        let cache = Cache::build(&data);
+        Map {
+            data,
+            cache,
+            visit: None,
+        }
+    }
+
+    /// Check a decoded map for consistency before use.
+    pub(crate) fn from_checked_data(data: MapData) -> Result<Map> {
+        let bad = |s: String| Err(Error::CorruptMap(s));
+        data.params.validate()?;
+        let d = data.vocab_size;
+        if d == 0 || !appearance_ok(&data.marginals, d) {
+            return bad(format!("marginals do not fit a vocabulary of {d} words"));
+        }
+        for (i, s) in data.stations.iter().enumerate() {
+            if s.id as usize != i {
+                return bad(format!("station {i} carries id {}", s.id));
+            }
+            if !appearance_ok(&s.mean_field.p, d)
+                || s.views.iter().any(|v| !appearance_ok(&v.appearance.p, d))
+            {
+                return bad(format!("station {i} has an appearance that is not a D-vector of probabilities"));
+            }
+            if s.views.iter().any(|v| v.id >= s.next_view_id) {
+                return bad(format!("station {i} has a view id beyond its counter"));
+            }
+        }
+        if let Some(p) = &data.previous {
+            if p.posterior.len() != data.stations.len()
+                || p.station as usize >= data.stations.len()
+                || p.posterior.iter().any(|x| !x.is_finite() || *x < 0.0)
+            {
+                return bad("the previous visit's posterior does not match the stations".into());
+            }
+        }
+        Ok(Map::from_data(data))
+    }
+
+    pub(crate) fn data(&self) -> &MapData {
+        &self.data
+    }
+
+    /// Parameters the map runs with.
+    pub fn params(&self) -> &MapParams {
+        &self.data.params
+    }
+
+    /// Vocabulary size D.
+    pub fn vocab_size(&self) -> usize {
+        self.data.vocab_size
+    }
+
+    /// Fingerprint of the vocabulary the map was built with.
+    pub fn vocabulary_fingerprint(&self) -> u64 {
+        self.data.fingerprint
+    }
+
+    /// Refuse observations from another vocabulary (by size and fingerprint).
+    pub fn check_vocabulary(&self, vocab_size: usize, fingerprint: u64) -> Result<()> {
+        if vocab_size != self.data.vocab_size || fingerprint != self.data.fingerprint {
+            return Err(Error::VocabularyMismatch {
+                expected_size: self.data.vocab_size,
+                expected_fingerprint: self.data.fingerprint,
+                found_size: vocab_size,
+                found_fingerprint: fingerprint,
+            });
+        }
+        Ok(())
+    }
+
+    /// Number of stations M.
+    pub fn num_stations(&self) -> usize {
+        self.data.stations.len()
+    }
+
+    /// Number of views of a station.
+    pub fn num_views(&self, station: StationId) -> Result<usize> {
+        Ok(self.station(station)?.views.len())
+    }
+
+    /// A station's views as (id, updates).
+    pub fn views(&self, station: StationId) -> Result<Vec<(ViewId, u64)>> {
+        Ok(self
+            .station(station)?
+            .views
+            .iter()
+            .map(|v| (v.id, v.appearance.updates))
+            .collect())
+    }
+
+    /// A station's visit history, oldest first.
+    pub fn history(&self, station: StationId) -> Result<&[VisitRecord]> {
+        Ok(&self.station(station)?.history)
+    }
+
+    pub(crate) fn station(&self, station: StationId) -> Result<&Station> {
+        self.data
+            .stations
+            .get(station as usize)
+            .ok_or(Error::NoSuchStation(station))
+    }
+
+    /// E_ij = P(l_{t+1} = j | l_t = i) with the §6.5 prior (a row of E).
+    pub fn station_transition(&self, from: StationId, to: StationId) -> Result<f64> {
+        self.station(from)?;
+        self.station(to)?;
+        let ids: Vec<u32> = (0..self.data.stations.len() as u32).collect();
+        let t = self
+            .data
+            .station_counts
+            .sparse(&ids, self.data.params.transition_prior_count);
+        Ok(t.prob(from as usize, self.data.station_counts.get(from, to)))
+    }
+
+    /// True while a visit is in progress.
+    pub fn in_visit(&self) -> bool {
+        self.visit.is_some()
+    }
+
+    /// The log-likelihood the new-station hypothesis adds per frame under the current
+    /// threshold setting, for a frame with these words (eq 18's `log T`).
+    pub fn new_station_log_t(&self, words: &[u32]) -> Result<f64> {
+        check_words(0, words, self.data.vocab_size)?;
+        Ok(match self.data.params.new_station {
+            NewStationThreshold::RelativeToPrior { .. } => {
+                let ll = self.cache.table.log_likelihood_slot(words, self.cache.prior_slot);
+                self.frame_threshold(words, ll)
+            }
+            _ => self.frame_threshold(words, 0.0),
+        })
+    }
+
+    fn frame_threshold(&self, words: &[u32], prior_ll: f64) -> f64 {
+        match self.data.params.new_station {
+            NewStationThreshold::LogPerFrame(v) => v,
+            NewStationThreshold::LogPerVocabularyWord(v) => v * self.data.vocab_size as f64,
+            NewStationThreshold::ExpectedPrior { offset } => self.cache.expected_prior_ll + offset,
+            NewStationThreshold::RelativeToPrior { margin } => prior_ll + margin * words.len() as f64,
+        }
+    }
+
+    /// Start a new video: the next visit gets the flat station prior (eq 9) and no station
+    /// transition is counted across the video boundary.
+    pub fn begin_video(&mut self, video_id: &str) -> Result<()> {
+        if self.visit.is_some() {
+            return Err(Error::VisitState("cannot begin a video while a visit is in progress"));
+        }
+        self.data.video = Some(video_id.to_string());
+        self.data.previous = None;
+        Ok(())
+    }
+
+    /// Start a visit: the station prior Σ P(l_t | l_{t−1}) P(l_{t−1} | Z) is computed here,
+    /// once (eq 8), or is flat on the first visit of a video (eq 9).
+    pub fn begin_visit(&mut self) -> Result<()> {
+        if self.visit.is_some() {
+            return Err(Error::VisitState("begin_visit called while a visit is in progress"));
+        }
+        let m = self.data.stations.len();
+        let prior = self.data.params.transition_prior_count;
+        let log_prior = match &self.data.previous {
+            Some(prev) if m > 0 => {
+                let ids: Vec<u32> = (0..m as u32).collect();
+                let e = self.data.station_counts.sparse(&ids, prior);
+                let mut pi = vec![0.0; m];
+                e.propagate(&prev.posterior, &mut pi);
+                let s: f64 = pi.iter().sum();
+                pi.iter().map(|x| (x / s).ln()).collect()
+            }
+            _ => vec![-(m.max(1) as f64).ln(); m],
+        };
+        let stations = self
+            .data
+            .stations
+            .iter()
+            .map(|s| {
+                let ids: Vec<u32> = s.views.iter().map(|v| v.id).collect();
+                StationState {
+                    filter: ViewFilter::new(s.views.len()),
+                    trans: s.view_counts.sparse(&ids, prior),
+                    loglik: 0.0,
+                    last_map: s.views.len(),
+                }
+            })
+            .collect();
+        self.visit = Some(Visit {
+            log_prior,
+            stations,
+            new_score: 0.0,
+            frames: Vec::new(),
+            first: None,
+            last: None,
+            log_posterior: vec![0.0],
+        });
+        Ok(())
+    }
+
+    /// Observe one frame of the visit in progress: view filters (eqs 4, 14), station
+    /// likelihoods (eqs 10, 11), the new-station score (eq 18) and the posterior (eq 8).
+    pub fn observe(&mut self, frame: &FrameObservation) -> Result<FrameLocalisation> {
+        check_words(frame.frame_index, &frame.words, self.data.vocab_size)?;
+        let Some(visit) = self.visit.as_mut() else {
+            return Err(Error::VisitState("observe called outside a visit"));
+        };
+        let cache = &mut self.cache;
+        let mut buf = std::mem::take(&mut cache.buf);
+        cache.table.log_likelihoods_unchecked(&frame.words, &mut buf);
+        let mut ll = Vec::new();
+        for (st, (mf, vs)) in visit.stations.iter_mut().zip(&cache.slots) {
+            ll.clear();
+            ll.extend(vs.iter().map(|&s| buf[s]));
+            ll.push(buf[*mf]);
+            let (c, map) = st.filter.step(&st.trans, &ll);
+            st.loglik += c;
+            st.last_map = map;
+        }
+        let prior_ll = buf[cache.prior_slot];
+        cache.buf = buf;
+        let thr = self.frame_threshold(&frame.words, prior_ll);
+        let Some(visit) = self.visit.as_mut() else {
+            return Err(Error::VisitState("observe called outside a visit"));
+        };
+        visit.new_score += thr;
+        let mut scores: Vec<f64> = visit
+            .stations
+            .iter()
+            .zip(&visit.log_prior)
+            .map(|(s, lp)| s.loglik + lp)
+            .collect();
+        scores.push(visit.new_score);
+        let z = log_sum_exp(&scores);
+        for s in &mut scores {
+            *s -= z;
+        }
+        visit.frames.push(frame.words.clone());
+        visit.first.get_or_insert((frame.frame_index, frame.timestamp));
+        visit.last = Some((frame.frame_index, frame.timestamp));
+
+        let m = visit.stations.len();
+        let hyp = |i: usize| {
+            if i == m {
+                Hypothesis::New
+            } else {
+                Hypothesis::Known(i as StationId)
+            }
+        };
+        let mut order: Vec<usize> = (0..scores.len()).collect();
+        // Best first; ties by index, so the output is deterministic.
+        order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
+        let top: Vec<StationScore> = order
+            .iter()
+            .take(self.data.params.top_k)
+            .map(|&i| StationScore {
+                station: hyp(i),
+                log_posterior: scores[i],
+                posterior: scores[i].exp(),
+            })
+            .collect();
+        let best = order[0];
+        let (map_view, unmodelled_won) = if best == m {
+            (None, false)
+        } else {
+            let st = &visit.stations[best];
+            let views = &self.data.stations[best].views;
+            if st.last_map == views.len() {
+                (None, true)
+            } else {
+                (Some(views[st.last_map].id), false)
+            }
+        };
+        visit.log_posterior = scores;
+        Ok(FrameLocalisation {
+            frame_index: frame.frame_index,
+            timestamp: frame.timestamp,
+            top,
+            map_station: hyp(best),
+            map_view,
+            unmodelled_won,
+        })
+    }
+
+    /// Discard the visit in progress (if any) without learning: the map stays as it was at
+    /// the last visit boundary.
+    pub fn abort_visit(&mut self) {
+        self.visit = None;
+    }
+
+    /// First and last observed timestamps of the visit in progress.
+    pub(crate) fn visit_span(&self) -> Option<(f64, f64)> {
+        let v = self.visit.as_ref()?;
+        Some((v.first?.1, v.last?.1))
+    }
+
+    /// The visit's current log posterior over [stations..., new] (None outside a visit).
+    pub fn visit_log_posterior(&self) -> Option<&[f64]> {
+        self.visit.as_ref().map(|v| v.log_posterior.as_slice())
+    }
+
+    /// End the visit: MAP decision (eq 15) or a new station, then learning (§6.1–6.3, 6.5).
+    /// An empty visit (no frames) is discarded with [`Error::EmptyVisit`]; the map is unchanged.
+    pub fn end_visit(&mut self) -> Result<VisitDecision> {
+        let Some(visit) = self.visit.take() else {
+            return Err(Error::VisitState("end_visit called outside a visit"));
+        };
+        let (Some(first), Some(last)) = (visit.first, visit.last) else {
+            return Err(Error::EmptyVisit);
+        };
+        let m = self.data.stations.len();
+        let best = argmax(&visit.log_posterior);
+        let is_new = best == m;
+        let station = best as StationId;
+        if is_new {
+            self.add_station();
+        }
+        let (created, deleted) = self.learn(station as usize, &visit.frames);
+
+        if let Some(prev) = &self.data.previous {
+            self.data.station_counts.inc(prev.station, station);
+        }
+        // P(l_{t−1} | Z) for the next visit: the end-of-visit posterior, with the new-station
+        // mass given to the station it created, or dropped if none was created.
+        let mut post: Vec<f64> = visit.log_posterior.iter().map(|l| l.exp()).collect();
+        let new_mass = post.pop().unwrap_or(0.0);
+        if is_new {
+            post.push(new_mass);
+        }
+        let s: f64 = post.iter().sum();
+        let posterior = if s > 0.0 && s.is_finite() {
+            post.iter().map(|x| x / s).collect()
+        } else {
+            let mut p = vec![0.0; post.len()];
+            p[best] = 1.0;
+            p
+        };
+        self.data.previous = Some(Previous {
+            station,
+            posterior,
+        });
+        let video_id = self.data.video.clone().unwrap_or_default();
+        let frames = visit.frames.len() as u64;
+        self.data.stations[station as usize].history.push(VisitRecord {
+            video_id,
+            start_frame: first.0,
+            end_frame: last.0,
+            start_time: first.1,
+            end_time: last.1,
+            duration: last.1 - first.1,
+            frames,
+        });
+        Ok(VisitDecision {
+            station,
+            is_new,
+            posterior: visit.log_posterior[best].exp(),
+            frames,
+            views_created: created,
+            views_deleted: deleted,
+        })
+    }
+
+    fn add_station(&mut self) {
+        let id = self.data.stations.len() as StationId;
+        let mean_field = Appearance {
+            p: self.data.marginals.clone(),
+            updates: 0,
+        };
+        let slot = self.cache.table.insert(&self.cache.detector, &mean_field.p);
+        self.cache.slots.push((slot, Vec::new()));
+        self.data.stations.push(Station {
+            id,
+            mean_field,
+            views: Vec::new(),
+            view_counts: Counts::default(),
+            next_view_id: 0,
+            history: Vec::new(),
+        });
+    }
+
+    /// Station update (§6.3): mean field (eq 16), then replay with view updates (eq 12) and
+    /// creation (§6.2), view transition counts (§6.5), then deletion of rare views.
+    fn learn(&mut self, s: usize, frames: &[Vec<u32>]) -> (u32, u32) {
+        let prior = self.data.params.transition_prior_count;
+        let one_view = self.data.params.one_view_per_station;
+        let min_updates = self.data.params.min_view_updates;
+        let cache = &mut self.cache;
+        let station = &mut self.data.stations[s];
+
+        // Eq 16: v′ ← γ·mean_t P(e | z_t) + (1 − γ)·v′, γ = 1/(visits used so far + 1).
+        let t = frames.len() as f64;
+        let mut present = vec![0u32; cache.post1.len()];
+        for f in frames {
+            for &w in f {
+                present[w as usize] += 1;
+            }
+        }
+        let mf = &mut station.mean_field;
+        mf.updates += 1;
+        let g = 1.0 / mf.updates as f64;
+        for (d, v) in mf.p.iter_mut().enumerate() {
+            let n = present[d] as f64;
+            let mean = (n * cache.post1[d] + (t - n) * cache.post0[d]) / t;
+            *v = (g * mean + (1.0 - g) * *v).clamp(0.0, 1.0);
+        }
+        let mf_slot = cache.slots[s].0;
+        cache.table.set(mf_slot, &cache.detector, &mf.p);
+
+        // Replay the visit through the view filter of the updated station.
+        let mut filter = ViewFilter::new(station.views.len());
+        let mut prev: Option<ViewId> = None;
+        let mut created = 0;
+        let mut ll = Vec::new();
+        for words in frames {
+            let ids: Vec<u32> = station.views.iter().map(|v| v.id).collect();
+            let trans = station.view_counts.sparse(&ids, prior);
+            ll.clear();
+            ll.extend(
+                cache.slots[s]
+                    .1
+                    .iter()
+                    .map(|&slot| cache.table.log_likelihood_slot(words, slot)),
+            );
+            ll.push(cache.table.log_likelihood_slot(words, mf_slot));
+            let (_, map) = filter.step(&trans, &ll);
+            let n = station.views.len();
+            let target = if map < n {
+                Some(map)
+            } else if one_view && n > 0 {
+                // Ablation: the one view absorbs what would have become a new view.
+                filter.best_known()
+            } else {
+                None
+            };
+            let cur = match target {
+                Some(i) => {
+                    let slot = cache.slots[s].1[i];
+                    cache.update_view(&mut station.views[i].appearance, slot, words);
+                    station.views[i].id
+                }
+                None => {
+                    // §6.2: the new view starts at the training marginals, then eq 12.
+                    let mut a = Appearance {
+                        p: self.data.marginals.clone(),
+                        updates: 0,
+                    };
+                    let slot = cache.table.insert(&cache.detector, &a.p);
+                    cache.update_view(&mut a, slot, words);
+                    let id = station.next_view_id;
+                    station.next_view_id += 1;
+                    station.views.push(View { id, appearance: a });
+                    cache.slots[s].1.push(slot);
+                    filter.add_view();
+                    created += 1;
+                    id
+                }
+            };
+            if let Some(p) = prev {
+                station.view_counts.inc(p, cur);
+            }
+            prev = Some(cur);
+        }
+
+        // The authors' clean-up: drop views with too few updates (and their counts).
+        let mut deleted = 0;
+        let mut i = 0;
+        while i < station.views.len() {
+            if station.views[i].appearance.updates < min_updates {
+                let v = station.views.remove(i);
+                let slot = cache.slots[s].1.remove(i);
+                cache.table.remove(slot);
+                station.view_counts.remove_state(v.id);
+                deleted += 1;
+            } else {
+                i += 1;
+            }
+        }
+        (created, deleted)
+    }
+
+    /// Context for a station: last visit, typical dwell, usual predecessors and successors.
+    pub fn station_context(&self, station: StationId) -> Result<StationContext> {
+        let s = self.station(station)?;
+        let mut durations: Vec<f64> = s.history.iter().map(|v| v.duration).collect();
+        durations.sort_by(f64::total_cmp);
+        let median_dwell = (!durations.is_empty()).then(|| {
+            let n = durations.len();
+            if n % 2 == 1 {
+                durations[n / 2]
+            } else {
+                0.5 * (durations[n / 2 - 1] + durations[n / 2])
+            }
+        });
+        let mean_dwell =
+            (!durations.is_empty()).then(|| durations.iter().sum::<f64>() / durations.len() as f64);
+        let collect = |pairs: Vec<(StationId, u64)>| {
+            let total: u64 = pairs.iter().map(|p| p.1).sum();
+            let mut v: Vec<(StationId, u64, f64)> = pairs
+                .into_iter()
+                .map(|(id, c)| (id, c, c as f64 / total as f64))
+                .collect();
+            v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+            v
+        };
+        let counts = &self.data.station_counts.map;
+        let predecessors = collect(
+            counts
+                .iter()
+                .filter(|((_, b), _)| *b == station)
+                .map(|((a, _), &c)| (*a, c))
+                .collect(),
+        );
+        let successors = collect(
+            counts
+                .iter()
+                .filter(|((a, _), _)| *a == station)
+                .map(|((_, b), &c)| (*b, c))
+                .collect(),
+        );
+        Ok(StationContext {
+            station,
+            visits: s.history.len(),
+            last_visit: s.history.last().cloned(),
+            median_dwell,
+            mean_dwell,
+            predecessors,
+            successors,
+        })
+    }
+}

@@ -1,0 +1,156 @@
+//! Every parameter of the map model, in one struct, with defaults and their sources.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// How the likelihood kernel stores its per-(word, view) weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum WeightStorage {
+    /// Weights as f64: equal to the dense reference within 1e-9 relative.
+    F64,
+    /// Weights as f32 (half the memory traffic); accumulation stays f64. The absolute error
+    /// of a frame's log-likelihood is at most `2^-24 · Σ_{d∈z} |w_d|` (see `docs/model.md`).
+    F32,
+}
+
+/// The score of the "new station" hypothesis per frame (eq 18 and variants).
+///
+/// The paper's hypothesis scores `(t − τ + 1) · log T_new_station`; every variant here adds
+/// one per-frame term per observed frame, so all are sweepable with one number.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum NewStationThreshold {
+    /// Eq 18 verbatim: `log T` per frame, in nats. The authors' code used −6900 with 11,000
+    /// words (`map_it.py`, `--likelihood-threshold`).
+    LogPerFrame(f64),
+    /// Eq 18 with `log T = value · D`: the same form, scaled by the vocabulary size so a value
+    /// transfers between vocabularies. The authors' −6900 at D = 11,000 is −0.6273.
+    LogPerVocabularyWord(f64),
+    /// Eq 18 with `log T` set by the paper's own reading of T (§6.4: "the average observation
+    /// likelihood yielded by all the unknown stations for a single observation"): the expected
+    /// log-likelihood of a frame drawn from the training marginals under the prior view (every
+    /// word at its marginal), plus `offset` nats per frame. Constant per frame; scales with D
+    /// and with the training feature density by construction.
+    ExpectedPrior {
+        /// Added to log T, nats per frame (positive: more new stations).
+        offset: f64,
+    },
+    /// Beyond the paper: frame by frame, the log-likelihood of this frame under the prior view
+    /// plus `margin` nats per present word. Known stations must explain the frame better than
+    /// the generic prior does; insensitive to how many words a frame has.
+    RelativeToPrior {
+        /// Nats per present word added to the prior view's log-likelihood.
+        margin: f64,
+    },
+}
+
+impl NewStationThreshold {
+    /// The authors' value −6900 nats per frame at 11,000 words, as nats per vocabulary word.
+    pub const AUTHORS_PER_VOCABULARY_WORD: f64 = -6900.0 / 11000.0;
+
+    /// The single number a sweep varies.
+    pub fn value(&self) -> f64 {
+        match *self {
+            NewStationThreshold::LogPerFrame(v) | NewStationThreshold::LogPerVocabularyWord(v) => v,
+            NewStationThreshold::ExpectedPrior { offset } => offset,
+            NewStationThreshold::RelativeToPrior { margin } => margin,
+        }
+    }
+
+    /// The same variant with its number replaced (for sweeps).
+    pub fn with_value(&self, v: f64) -> NewStationThreshold {
+        match *self {
+            NewStationThreshold::LogPerFrame(_) => NewStationThreshold::LogPerFrame(v),
+            NewStationThreshold::LogPerVocabularyWord(_) => {
+                NewStationThreshold::LogPerVocabularyWord(v)
+            }
+            NewStationThreshold::ExpectedPrior { .. } => {
+                NewStationThreshold::ExpectedPrior { offset: v }
+            }
+            NewStationThreshold::RelativeToPrior { .. } => {
+                NewStationThreshold::RelativeToPrior { margin: v }
+            }
+        }
+    }
+}
+
+/// Parameters of the map model (SPEC §5). Validate once with [`MapParams::validate`]
+/// ([`crate::Map`] does so on construction and on load).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapParams {
+    /// Detector true-positive rate P(z_d = 1 | e_d = 1), in (0, 1). Default 0.68: the authors'
+    /// code (`map_it.py`: `detector_true_positive_rate=0.68`). FAB-MAP used 0.39.
+    pub p_detect: f64,
+    /// Detector true-negative rate P(z_d = 0 | e_d = 0), in (0, 1). Default 0.68: the authors'
+    /// code (`detector_true_negative_rate=0.68`). FAB-MAP's false-positive rate ≈ 0 means a
+    /// value close to 1.
+    pub p_reject: f64,
+    /// The new-station hypothesis (eq 18). Default `ExpectedPrior { offset: 0 }`: the paper's
+    /// form with T read as §6.4 defines it (see `docs/model.md` for why the authors' −6900 does
+    /// not transfer to our likelihood).
+    pub new_station: NewStationThreshold,
+    /// Prior count of every view and station transition. Default 5 (paper §6.5).
+    pub transition_prior_count: f64,
+    /// Views with fewer updates than this are deleted after a station update. Default 3 (the
+    /// authors' code: `minimum_observation_count=3`).
+    pub min_view_updates: u64,
+    /// Ablation (paper §7.4): at most one view per station. Default false.
+    pub one_view_per_station: bool,
+    /// Likelihood kernel weight storage. Default F64 (exact; F32 halves memory traffic).
+    pub storage: WeightStorage,
+    /// How many stations a frame's localisation reports. Default 3 (our choice).
+    pub top_k: usize,
+}
+
+impl Default for MapParams {
+    fn default() -> Self {
+        MapParams {
+            p_detect: 0.68,
+            p_reject: 0.68,
+            new_station: NewStationThreshold::ExpectedPrior { offset: 0.0 },
+            transition_prior_count: 5.0,
+            min_view_updates: 3,
+            one_view_per_station: false,
+            storage: WeightStorage::F64,
+            top_k: 3,
+        }
+    }
+}
+
+fn bad(name: &'static str, reason: impl Into<String>) -> Error {
+    Error::InvalidParam {
+        name,
+        reason: reason.into(),
+    }
+}
+
+impl MapParams {
+    /// Check every field; the map calls this once at construction and on load.
+    pub fn validate(&self) -> Result<()> {
+        for (name, p) in [("p_detect", self.p_detect), ("p_reject", self.p_reject)] {
+            // Open interval: at 0 or 1 a single contradicting word makes a likelihood zero.
+            if !(p > 0.0 && p < 1.0) {
+                return Err(bad(name, format!("must lie strictly between 0 and 1, got {p}")));
+            }
+        }
+        if !self.new_station.value().is_finite() {
+            return Err(bad("new_station", "the threshold must be finite"));
+        }
+        if !(self.transition_prior_count > 0.0 && self.transition_prior_count.is_finite()) {
+            return Err(bad(
+                "transition_prior_count",
+                format!(
+                    "must be positive and finite (a zero prior lets a transition probability be 0), got {}",
+                    self.transition_prior_count
+                ),
+            ));
+        }
+        if self.top_k == 0 {
+            return Err(bad("top_k", "must be at least 1"));
+        }
+        Ok(())
+    }
+}

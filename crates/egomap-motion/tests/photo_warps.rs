@@ -1,0 +1,162 @@
+//! β* on frames made by warping a real photo by known amounts, and the segmenter's defined
+//! behaviour on bad input.
+
+mod common;
+
+use egomap_format::{MotionFrame, SegmentKind};
+use egomap_motion::{metrics, GreyFrame, MotionParams, MotionSegmenter};
+use opencv::prelude::*;
+
+const W: i32 = 640;
+const H: i32 = 360;
+
+fn run(frames: &[Vec<u8>], w: u32, h: u32, params: MotionParams) -> (Vec<MotionFrame>, egomap_format::MotionSummary) {
+    let mut seg = MotionSegmenter::new(params, 25.0).unwrap();
+    let out = frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            seg.push(GreyFrame { data: f, width: w, height: h, frame_index: i as u64, timestamp: i as f64 / 25.0 })
+                .unwrap()
+        })
+        .collect();
+    (out, seg.finish())
+}
+
+fn betas(out: &[MotionFrame]) -> Vec<f64> {
+    out[1..].iter().map(|m| m.beta_star).collect()
+}
+
+fn median(v: &[f64]) -> f64 {
+    metrics::median(v).unwrap()
+}
+
+fn sequence(scale: impl Fn(f64) -> f64, angle: impl Fn(f64) -> f64, shift: impl Fn(f64) -> (f64, f64), n: usize) -> Vec<Vec<u8>> {
+    let src = common::photo("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg");
+    (0..n)
+        .map(|t| {
+            let t = t as f64;
+            let (tx, ty) = shift(t);
+            common::warp(&src, scale(t), angle(t), tx, ty, W, H)
+        })
+        .collect()
+}
+
+#[test]
+fn expansion_of_one_and_a_half_percent_per_frame_gives_beta_1_015() {
+    let frames = sequence(|t| 0.3 * 1.015f64.powf(t), |_| 0.0, |_| (0.0, 0.0), 25);
+    let (out, _) = run(&frames, W as u32, H as u32, MotionParams::default());
+    let b = betas(&out);
+    let m = median(&b);
+    assert!((m - 1.015).abs() < 0.0015, "median β* {m}, all {b:?}");
+    assert!(out[1..].iter().all(|f| f.tracked_cells >= 40), "{:?}", out.iter().map(|f| f.tracked_cells).collect::<Vec<_>>());
+}
+
+#[test]
+fn contraction_gives_beta_below_one() {
+    let frames = sequence(|t| 0.6 / 1.015f64.powf(t), |_| 0.0, |_| (0.0, 0.0), 25);
+    let (out, _) = run(&frames, W as u32, H as u32, MotionParams::default());
+    let m = median(&betas(&out));
+    assert!((m - 1.0 / 1.015).abs() < 0.0015, "median β* {m}");
+}
+
+#[test]
+fn pans_and_rolls_are_not_zoom() {
+    let pan = sequence(|_| 0.4, |_| 0.0, |t| (4.0 * t, -1.5 * t), 25);
+    let (out, _) = run(&pan, W as u32, H as u32, MotionParams::default());
+    let b = betas(&out);
+    assert!(b.iter().all(|x| (x - 1.0).abs() < 0.002), "pan β* {b:?}");
+    let roll = sequence(|_| 0.4, |t| 0.5 * t, |_| (0.0, 0.0), 25);
+    let (out, _) = run(&roll, W as u32, H as u32, MotionParams::default());
+    let b = betas(&out);
+    assert!(b.iter().all(|x| (x - 1.0).abs() < 0.002), "roll β* {b:?}");
+}
+
+/// 12 s of a jittery visit, 5 s of walking (2 % zoom per frame), 12 s of visit.
+#[test]
+fn a_walk_between_two_visits_is_one_transition() {
+    let fps = 25.0;
+    let (v1, walk, v2) = (300usize, 125usize, 300usize);
+    let jitter = |t: f64| ((t * 0.37).sin() * 2.0, (t * 0.23).cos() * 1.5);
+    let scale = move |t: f64| {
+        let k = (t - v1 as f64).clamp(0.0, walk as f64);
+        0.15 * 1.02f64.powf(k)
+    };
+    let frames = sequence(scale, |t| (t * 0.05).sin() * 0.3, jitter, v1 + walk + v2);
+    for (params, name) in [(MotionParams::default(), "default"), (MotionParams::paper(), "paper")] {
+        let (out, summary) = run(&frames, W as u32, H as u32, params);
+        let kinds: Vec<_> = summary.segments.iter().map(|s| s.kind).collect();
+        assert_eq!(kinds, vec![SegmentKind::Visit, SegmentKind::Transition, SegmentKind::Visit], "{name}: {:?}", summary.segments);
+        let truth = vec![
+            egomap_format::Segment { start_frame: 0, end_frame: v1 as u64 - 1, kind: SegmentKind::Visit, label: None },
+            egomap_format::Segment { start_frame: v1 as u64, end_frame: (v1 + walk) as u64 - 1, kind: SegmentKind::Transition, label: None },
+            egomap_format::Segment { start_frame: (v1 + walk) as u64, end_frame: (v1 + walk + v2) as u64 - 1, kind: SegmentKind::Visit, label: None },
+        ];
+        let s = metrics::score(&summary.segments, &truth, out.len() as u64, fps);
+        eprintln!("{name}: F1 {:.3}, boundary errors {:?} s", s.f1, s.boundary_errors);
+        if name == "default" {
+            assert!(s.boundary_errors.iter().all(|e| *e <= 1.5), "{name}: {:?}", s.boundary_errors);
+            assert!(s.f1 >= 0.8, "{name}: F1 {}", s.f1);
+        }
+        assert_eq!(summary.fallback_frames, 0);
+    }
+}
+
+#[test]
+fn black_frames_fall_back_and_frozen_frames_do_not() {
+    let black = vec![vec![0u8; (W * H) as usize]; 10];
+    let (out, summary) = run(&black, W as u32, H as u32, MotionParams::default());
+    assert!(out.iter().all(|m| m.beta_star == 1.0 && m.tracked_cells == 0));
+    assert_eq!(summary.fallback_frames, 9);
+    assert_eq!(summary.segments.len(), 1);
+
+    let still = sequence(|_| 0.4, |_| 0.0, |_| (0.0, 0.0), 1);
+    let frozen = vec![still[0].clone(); 10];
+    let (out, summary) = run(&frozen, W as u32, H as u32, MotionParams::default());
+    assert_eq!(summary.fallback_frames, 0);
+    assert!(out[1..].iter().all(|m| m.beta_star == 1.0 && m.tracked_cells >= 40));
+}
+
+#[test]
+fn a_frame_size_change_restarts_tracking() {
+    let big = sequence(|_| 0.4, |_| 0.0, |t| (t, 0.0), 5);
+    let src = common::photo("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg");
+    let small: Vec<Vec<u8>> = (0..5).map(|t| common::warp(&src, 0.2, 0.0, t as f64, 0.0, 400, 300)).collect();
+    let mut seg = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
+    let mut out = Vec::new();
+    for (i, f) in big.iter().enumerate() {
+        out.push(seg.push(GreyFrame { data: f, width: W as u32, height: H as u32, frame_index: i as u64, timestamp: 0.0 }).unwrap());
+    }
+    for (i, f) in small.iter().enumerate() {
+        out.push(seg.push(GreyFrame { data: f, width: 400, height: 300, frame_index: 5 + i as u64, timestamp: 0.0 }).unwrap());
+    }
+    assert_eq!(seg.size_changes(), 1);
+    assert_eq!(seg.fallback_frames(), 1);
+    assert_eq!(out[5].tracked_cells, 0);
+    assert!(out[6].tracked_cells > 0);
+    // Going backwards in frame index is an error and changes nothing.
+    let e = seg.push(GreyFrame { data: &small[0], width: 400, height: 300, frame_index: 3, timestamp: 0.0 });
+    assert!(e.unwrap_err().to_string().contains("does not follow"));
+    assert_eq!(seg.frames(), 10);
+    let summary = seg.finish();
+    assert_eq!(summary.segments.last().unwrap().end_frame, 9);
+}
+
+#[test]
+fn bikes_video_has_no_transition() {
+    let path = common::data_dir().join("video/bikes.mp4");
+    let (w, h, fps, frames) = common::decode(&path);
+    assert!(frames.len() >= 200, "{} frames", frames.len());
+    for params in [MotionParams::default(), MotionParams::paper()] {
+        let mut seg = MotionSegmenter::new(params, fps).unwrap();
+        let mut max_hat = 0.0f64;
+        for (i, f) in frames.iter().enumerate() {
+            let m = seg.push(GreyFrame { data: f, width: w, height: h, frame_index: i as u64, timestamp: i as f64 / fps }).unwrap();
+            max_hat = max_hat.max(m.beta_hat);
+        }
+        let s = seg.finish();
+        eprintln!("bikes: max β̂ {max_hat:.5}, fallbacks {}", s.fallback_frames);
+        assert!(s.segments.iter().all(|s| s.kind == SegmentKind::Visit), "{:?}", s.segments);
+    }
+    let _ = Mat::default();
+}

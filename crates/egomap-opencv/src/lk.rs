@@ -1,0 +1,518 @@
+//! Corner detection and pyramidal Lucas–Kanade tracking on a grid, for motion segmentation
+//! (SPEC §4, paper §4).
+//!
+//! The frame is split into a `cols × rows` grid (10 × 5 by default). In every cell of the
+//! earlier frame, Shi–Tomasi corners are detected with OpenCV's `goodFeaturesToTrack`
+//! (quality relative to the best corner *of that cell*, as in the authors' code, which runs it
+//! on each cell image). All corners are then tracked into the later frame with one call of
+//! pyramidal Lucas–Kanade (`calcOpticalFlowPyrLK`) on the whole frame, so a point may leave
+//! its cell without being lost (the authors track inside cropped cell images, which loses
+//! every point that crosses a cell border). A cell's displacement is the mean of the
+//! displacements of its corners that tracked.
+//!
+//! Cells cover the whole image: cell `c` spans columns `c·W/cols .. (c+1)·W/cols` (integer
+//! division), and likewise for rows. (The authors' splitter uses the image *height* for the
+//! cell width, SPEC §8; that is not copied.)
+//!
+//! Frames are plain 8-bit grey images, row-major without padding (`width * height` bytes).
+//!
+//! ```no_run
+//! use egomap_opencv::lk::{GridTracker, LkParams};
+//! let (w, h) = (320u32, 180u32);
+//! let frame0 = vec![0u8; (w * h) as usize];
+//! let frame1 = frame0.clone();
+//! let mut tracker = GridTracker::new(LkParams::default())?;
+//! assert!(tracker.push(&frame0, w, h)?.is_none()); // the first frame has no pair
+//! let flow = tracker.push(&frame1, w, h)?.expect("second frame gives a pair");
+//! println!("{} of {} cells tracked", flow.tracked_cells(), flow.cells.len());
+//! # Ok::<(), egomap_opencv::Error>(())
+//! ```
+
+use crate::{Error, Result};
+use opencv::boxed_ref::BoxedRef;
+use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, ToInputArray, Vector};
+use opencv::prelude::*;
+use opencv::{imgproc, video};
+
+/// Parameters of the grid tracker. Defaults are the authors' code (`stamas02/EgoMap`,
+/// `egomap/camera_motion.py` and `egomap/trainsition_classifier.py`), which takes them from
+/// the OpenCV Lucas–Kanade tutorial, and the paper's 10 × 5 grid (§4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LkParams {
+    /// Grid columns. Default 10 (paper §4; authors' `GRID_RESOLUTION_X = 10`).
+    pub grid_cols: u32,
+    /// Grid rows. Default 5 (paper §4; authors' `GRID_RESOLUTION_Y = 5`).
+    pub grid_rows: u32,
+    /// `goodFeaturesToTrack` maxCorners, per cell. Default 100 (authors' code).
+    pub max_corners: i32,
+    /// `goodFeaturesToTrack` qualityLevel, relative to the cell's best corner. Default 0.3
+    /// (authors' code).
+    pub quality_level: f64,
+    /// `goodFeaturesToTrack` minDistance, pixels. Default 7 (authors' code).
+    pub min_distance: f64,
+    /// `goodFeaturesToTrack` blockSize, pixels. Default 7 (authors' code).
+    pub block_size: i32,
+    /// Lucas–Kanade window side, pixels (square window). Default 15 (authors' code,
+    /// `winSize=(15, 15)`).
+    pub win_size: i32,
+    /// Highest pyramid level (0 = no pyramid). Default 2 (authors' code, `maxLevel=2`).
+    pub max_level: i32,
+    /// Lucas–Kanade iteration limit per level. Default 10 (authors' code, criteria
+    /// `COUNT | EPS, 10, 0.03`).
+    pub max_iterations: i32,
+    /// Lucas–Kanade convergence epsilon, pixels. Default 0.03 (authors' code).
+    pub epsilon: f64,
+    /// Minimum tracked corners for a cell to count as tracked. Default 1: any tracked corner
+    /// gives the cell a mean displacement (authors' code; they also count cells with none,
+    /// as zero flow, which we do not).
+    pub min_points_per_cell: u32,
+}
+
+impl Default for LkParams {
+    fn default() -> Self {
+        LkParams {
+            grid_cols: 10,
+            grid_rows: 5,
+            max_corners: 100,
+            quality_level: 0.3,
+            min_distance: 7.0,
+            block_size: 7,
+            win_size: 15,
+            max_level: 2,
+            max_iterations: 10,
+            epsilon: 0.03,
+            min_points_per_cell: 1,
+        }
+    }
+}
+
+impl LkParams {
+    /// Checks every field is in its valid range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |what: &str| Err(Error::InvalidParams(what.to_string()));
+        if self.grid_cols == 0 || self.grid_rows == 0 || self.grid_cols > 1000 || self.grid_rows > 1000
+        {
+            return bad("grid_cols and grid_rows must be in 1..=1000");
+        }
+        if self.max_corners < 1 {
+            return bad("max_corners must be at least 1");
+        }
+        if !(self.quality_level > 0.0 && self.quality_level <= 1.0) {
+            return bad("quality_level must be in (0, 1]");
+        }
+        if !(self.min_distance >= 0.0 && self.min_distance.is_finite()) {
+            return bad("min_distance must be finite and >= 0");
+        }
+        if self.block_size < 1 || self.block_size % 2 == 0 {
+            return bad("block_size must be odd and >= 1");
+        }
+        if self.win_size < 3 {
+            return bad("win_size must be at least 3");
+        }
+        if !(0..=8).contains(&self.max_level) {
+            return bad("max_level must be in 0..=8");
+        }
+        if self.max_iterations < 1 {
+            return bad("max_iterations must be at least 1");
+        }
+        if !(self.epsilon > 0.0 && self.epsilon.is_finite()) {
+            return bad("epsilon must be finite and > 0");
+        }
+        if self.min_points_per_cell == 0 {
+            return bad("min_points_per_cell must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// One grid cell's result for a frame pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellFlow {
+    /// Cell centre, x in pixels of the (processed) frame.
+    pub centre_x: f32,
+    /// Cell centre, y in pixels.
+    pub centre_y: f32,
+    /// Mean displacement of the cell's tracked corners, x (pixels; 0 when not tracked).
+    pub dx: f32,
+    /// Mean displacement, y (pixels; 0 when not tracked).
+    pub dy: f32,
+    /// Corners detected in the cell of the earlier frame.
+    pub corners: u32,
+    /// Corners that tracked into the later frame.
+    pub tracked_points: u32,
+    /// Whether the cell tracked (`tracked_points >= min_points_per_cell`).
+    pub tracked: bool,
+}
+
+/// The grid's result for one frame pair: cells in row-major order (row 0 at the top).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridFlow {
+    /// Frame width, pixels.
+    pub width: u32,
+    /// Frame height, pixels.
+    pub height: u32,
+    /// Grid columns.
+    pub cols: u32,
+    /// Grid rows.
+    pub rows: u32,
+    /// `cols * rows` cells, row-major.
+    pub cells: Vec<CellFlow>,
+}
+
+impl GridFlow {
+    /// Number of cells that tracked.
+    pub fn tracked_cells(&self) -> usize {
+        self.cells.iter().filter(|c| c.tracked).count()
+    }
+}
+
+/// The pixel rectangle of cell (`col`, `row`) in a `width × height` frame.
+pub fn cell_rect(width: u32, height: u32, cols: u32, rows: u32, col: u32, row: u32) -> Rect {
+    let (w, h) = (u64::from(width), u64::from(height));
+    let x0 = u64::from(col) * w / u64::from(cols);
+    let x1 = (u64::from(col) + 1) * w / u64::from(cols);
+    let y0 = u64::from(row) * h / u64::from(rows);
+    let y1 = (u64::from(row) + 1) * h / u64::from(rows);
+    // Frame sizes are checked to fit i32 before this is called.
+    Rect::new(x0 as i32, y0 as i32, (x1 - x0) as i32, (y1 - y0) as i32)
+}
+
+/// Checks a frame buffer against its claimed size and wraps it as a borrowed `Mat`.
+fn wrap<'a>(data: &'a [u8], width: u32, height: u32) -> Result<BoxedRef<'a, Mat>> {
+    let n = u64::from(width) * u64::from(height);
+    if width == 0 || height == 0 || width > i32::MAX as u32 / 2 || height > i32::MAX as u32 / 2 {
+        return Err(Error::FrameSize {
+            width,
+            height,
+            reason: "width and height must be positive and fit OpenCV's int".to_string(),
+        });
+    }
+    if data.len() as u64 != n {
+        return Err(Error::FrameSize {
+            width,
+            height,
+            reason: format!("buffer holds {} bytes, expected width*height = {n}", data.len()),
+        });
+    }
+    Ok(Mat::new_rows_cols_with_data(height as i32, width as i32, data)?)
+}
+
+/// Resizes a grey frame to `dst_width × dst_height` with area interpolation (the right filter
+/// for shrinking: it averages, so it does not alias). Returns the new buffer.
+pub fn resize_grey(
+    data: &[u8],
+    width: u32,
+    height: u32,
+    dst_width: u32,
+    dst_height: u32,
+) -> Result<Vec<u8>> {
+    let src = wrap(data, width, height)?;
+    if dst_width == width && dst_height == height {
+        return Ok(data.to_vec());
+    }
+    // Validate the destination size the same way.
+    if dst_width == 0 || dst_height == 0 || dst_width > i32::MAX as u32 / 2 || dst_height > i32::MAX as u32 / 2
+    {
+        return Err(Error::FrameSize {
+            width: dst_width,
+            height: dst_height,
+            reason: "resize target must be positive and fit OpenCV's int".to_string(),
+        });
+    }
+    let mut out = vec![0u8; dst_width as usize * dst_height as usize];
+    {
+        let mut dst = Mat::new_rows_cols_with_data_mut(dst_height as i32, dst_width as i32, &mut out)?;
+        let interpolation = if dst_width < width { imgproc::INTER_AREA } else { imgproc::INTER_LINEAR };
+        imgproc::resize(
+            &src,
+            &mut dst,
+            Size::new(dst_width as i32, dst_height as i32),
+            0.0,
+            0.0,
+            interpolation,
+        )?;
+    }
+    Ok(out)
+}
+
+/// The earlier frame of the next pair: its pixels and its corners per cell.
+struct Previous {
+    frame: Mat,
+    width: u32,
+    height: u32,
+    /// Corner positions (full-frame pixels) and the cell each belongs to.
+    points: Vector<Point2f>,
+    point_cell: Vec<u32>,
+    /// Corners detected per cell.
+    corners_per_cell: Vec<u32>,
+}
+
+/// Tracks a stream of grey frames, returning the grid flow between each frame and the one
+/// before it.
+pub struct GridTracker {
+    params: LkParams,
+    criteria: TermCriteria,
+    previous: Option<Previous>,
+}
+
+impl std::fmt::Debug for GridTracker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GridTracker")
+            .field("params", &self.params)
+            .field("has_previous", &self.previous.is_some())
+            .finish()
+    }
+}
+
+impl GridTracker {
+    /// A tracker with `params` (validated).
+    pub fn new(params: LkParams) -> Result<Self> {
+        params.validate()?;
+        let criteria = TermCriteria::new(
+            core::TermCriteria_COUNT + core::TermCriteria_EPS,
+            params.max_iterations,
+            params.epsilon,
+        )?;
+        Ok(GridTracker { params, criteria, previous: None })
+    }
+
+    /// The tracker's parameters.
+    pub fn params(&self) -> &LkParams {
+        &self.params
+    }
+
+    /// Forgets the previous frame: the next [`push`](Self::push) starts a new pair.
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// Size of the previous frame, if any.
+    pub fn previous_size(&self) -> Option<(u32, u32)> {
+        self.previous.as_ref().map(|p| (p.width, p.height))
+    }
+
+    /// Adds a frame. Returns the grid flow from the previous frame to this one, or `None` for
+    /// the first frame (and the first after [`reset`](Self::reset)). A frame whose size
+    /// differs from the previous one is an error ([`Error::FrameSize`]); the caller decides
+    /// whether to [`reset`](Self::reset) and continue.
+    pub fn push(&mut self, data: &[u8], width: u32, height: u32) -> Result<Option<GridFlow>> {
+        let next = wrap(data, width, height)?;
+        if let Some(prev) = &self.previous {
+            if (prev.width, prev.height) != (width, height) {
+                return Err(Error::FrameSize {
+                    width,
+                    height,
+                    reason: format!(
+                        "frame size changed from {}x{} within a stream",
+                        prev.width, prev.height
+                    ),
+                });
+            }
+        }
+        let flow = match &self.previous {
+            Some(prev) => Some(self.track(prev, &next)?),
+            None => None,
+        };
+        let frame = next.try_clone()?;
+        self.previous = Some(self.detect(frame, width, height)?);
+        Ok(flow)
+    }
+
+    /// Detects corners per cell in `frame`.
+    fn detect(&self, frame: Mat, width: u32, height: u32) -> Result<Previous> {
+        let p = &self.params;
+        let mut points = Vector::<Point2f>::new();
+        let mut point_cell = Vec::new();
+        let mut corners_per_cell = vec![0u32; (p.grid_cols * p.grid_rows) as usize];
+        let mut cell_corners = Vector::<Point2f>::new();
+        for row in 0..p.grid_rows {
+            for col in 0..p.grid_cols {
+                let rect = cell_rect(width, height, p.grid_cols, p.grid_rows, col, row);
+                // A cell thinner than the corner block cannot hold a corner.
+                if rect.width < p.block_size || rect.height < p.block_size {
+                    continue;
+                }
+                let roi = Mat::roi(&frame, rect)?;
+                cell_corners.clear();
+                imgproc::good_features_to_track(
+                    &roi,
+                    &mut cell_corners,
+                    p.max_corners,
+                    p.quality_level,
+                    p.min_distance,
+                    &core::no_array(),
+                    p.block_size,
+                    false,
+                    0.04,
+                )?;
+                let cell = row * p.grid_cols + col;
+                for c in cell_corners.iter() {
+                    points.push(Point2f::new(c.x + rect.x as f32, c.y + rect.y as f32));
+                    point_cell.push(cell);
+                }
+                corners_per_cell[cell as usize] = cell_corners.len() as u32;
+            }
+        }
+        Ok(Previous { frame, width, height, points, point_cell, corners_per_cell })
+    }
+
+    /// Tracks the previous frame's corners into `next` and averages per cell.
+    fn track(&self, prev: &Previous, next: &impl ToInputArray) -> Result<GridFlow> {
+        let p = &self.params;
+        let n_cells = (p.grid_cols * p.grid_rows) as usize;
+        let mut sum = vec![(0f64, 0f64, 0u32); n_cells];
+        if !prev.points.is_empty() {
+            let mut next_points = Vector::<Point2f>::new();
+            let mut status = Vector::<u8>::new();
+            let mut err = Vector::<f32>::new();
+            video::calc_optical_flow_pyr_lk(
+                &prev.frame,
+                next,
+                &prev.points,
+                &mut next_points,
+                &mut status,
+                &mut err,
+                Size::new(p.win_size, p.win_size),
+                p.max_level,
+                self.criteria,
+                0,
+                1e-4,
+            )?;
+            for (i, cell) in prev.point_cell.iter().enumerate() {
+                if status.get(i)? != 1 {
+                    continue;
+                }
+                let a = prev.points.get(i)?;
+                let b = next_points.get(i)?;
+                let (dx, dy) = (f64::from(b.x - a.x), f64::from(b.y - a.y));
+                if !(dx.is_finite() && dy.is_finite()) {
+                    continue;
+                }
+                let s = &mut sum[*cell as usize];
+                s.0 += dx;
+                s.1 += dy;
+                s.2 += 1;
+            }
+        }
+        let mut cells = Vec::with_capacity(n_cells);
+        for row in 0..p.grid_rows {
+            for col in 0..p.grid_cols {
+                let i = (row * p.grid_cols + col) as usize;
+                let rect = cell_rect(prev.width, prev.height, p.grid_cols, p.grid_rows, col, row);
+                let (sx, sy, n) = sum[i];
+                let tracked = n >= p.min_points_per_cell;
+                let (dx, dy) = if n > 0 { (sx / f64::from(n), sy / f64::from(n)) } else { (0.0, 0.0) };
+                cells.push(CellFlow {
+                    centre_x: rect.x as f32 + rect.width as f32 / 2.0,
+                    centre_y: rect.y as f32 + rect.height as f32 / 2.0,
+                    dx: if tracked { dx as f32 } else { 0.0 },
+                    dy: if tracked { dy as f32 } else { 0.0 },
+                    corners: prev.corners_per_cell[i],
+                    tracked_points: n,
+                    tracked,
+                });
+            }
+        }
+        Ok(GridFlow { width: prev.width, height: prev.height, cols: p.grid_cols, rows: p.grid_rows, cells })
+    }
+}
+
+/// Grid flow between two frames of the same size (a one-off [`GridTracker`]).
+pub fn grid_flow(prev: &[u8], next: &[u8], width: u32, height: u32, params: &LkParams) -> Result<GridFlow> {
+    let mut tracker = GridTracker::new(params.clone())?;
+    tracker.push(prev, width, height)?;
+    tracker.push(next, width, height)?.ok_or_else(|| {
+        Error::InvalidParams("internal: second frame gave no pair".to_string())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A textured test image: a smooth random-ish pattern with strong corners (checker blocks
+    /// of pseudo-random grey levels, blurred a little by construction).
+    fn texture(width: u32, height: u32, shift_x: f32, shift_y: f32) -> Vec<u8> {
+        let mut out = vec![0u8; (width * height) as usize];
+        for y in 0..height {
+            for x in 0..width {
+                let fx = x as f32 - shift_x;
+                let fy = y as f32 - shift_y;
+                let v = (fx * 0.21).sin() * (fy * 0.17).cos() * 60.0
+                    + (fx * 0.05 + fy * 0.09).sin() * 50.0
+                    + (((fx / 9.0).floor() as i32 * 7 + (fy / 9.0).floor() as i32 * 13) % 5) as f32 * 12.0;
+                out[(y * width + x) as usize] = (128.0 + v).clamp(0.0, 255.0) as u8;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn cells_tile_the_frame() {
+        let (w, h, cols, rows) = (321u32, 179u32, 10u32, 5u32);
+        let mut area = 0i64;
+        for r in 0..rows {
+            for c in 0..cols {
+                let rect = cell_rect(w, h, cols, rows, c, r);
+                assert!(rect.width > 0 && rect.height > 0);
+                area += i64::from(rect.width) * i64::from(rect.height);
+            }
+        }
+        assert_eq!(area, i64::from(w) * i64::from(h));
+        let last = cell_rect(w, h, cols, rows, cols - 1, rows - 1);
+        assert_eq!((last.x + last.width, last.y + last.height), (w as i32, h as i32));
+        // Cell width follows the width, not the height (SPEC §8 quirk not copied).
+        assert_eq!(cell_rect(w, h, cols, rows, 0, 0).width, 32);
+    }
+
+    #[test]
+    fn translation_is_measured_in_every_cell() {
+        let (w, h) = (320u32, 180u32);
+        let a = texture(w, h, 0.0, 0.0);
+        let b = texture(w, h, 2.0, -1.0);
+        let flow = grid_flow(&a, &b, w, h, &LkParams::default()).unwrap();
+        assert_eq!(flow.cells.len(), 50);
+        assert!(flow.tracked_cells() >= 45, "tracked {}", flow.tracked_cells());
+        for c in flow.cells.iter().filter(|c| c.tracked) {
+            assert!((c.dx - 2.0).abs() < 0.3 && (c.dy + 1.0).abs() < 0.3, "{c:?}");
+        }
+    }
+
+    #[test]
+    fn blank_frames_track_nothing() {
+        let (w, h) = (160u32, 90u32);
+        let black = vec![0u8; (w * h) as usize];
+        let flow = grid_flow(&black, &black, w, h, &LkParams::default()).unwrap();
+        assert_eq!(flow.tracked_cells(), 0);
+        assert!(flow.cells.iter().all(|c| c.corners == 0 && c.dx == 0.0));
+    }
+
+    #[test]
+    fn size_errors_are_reported() {
+        let mut t = GridTracker::new(LkParams::default()).unwrap();
+        assert!(matches!(t.push(&[0u8; 10], 4, 4), Err(Error::FrameSize { .. })));
+        assert!(t.push(&texture(64, 48, 0.0, 0.0), 64, 48).unwrap().is_none());
+        let err = t.push(&texture(80, 48, 0.0, 0.0), 80, 48).unwrap_err();
+        assert!(err.to_string().contains("changed"), "{err}");
+        t.reset();
+        assert!(t.push(&texture(80, 48, 0.0, 0.0), 80, 48).unwrap().is_none());
+    }
+
+    #[test]
+    fn params_are_validated() {
+        assert!(LkParams::default().validate().is_ok());
+        let bad = LkParams { block_size: 4, ..LkParams::default() };
+        assert!(bad.validate().is_err());
+        assert!(GridTracker::new(LkParams { grid_cols: 0, ..LkParams::default() }).is_err());
+    }
+
+    #[test]
+    fn resize_keeps_content() {
+        let (w, h) = (64u32, 32u32);
+        let img: Vec<u8> = (0..w * h).map(|i| ((i % w) * 4) as u8).collect();
+        let small = resize_grey(&img, w, h, 32, 16).unwrap();
+        assert_eq!(small.len(), 32 * 16);
+        // A horizontal ramp stays a ramp.
+        assert!(small[31] > small[0] + 100);
+    }
+}

@@ -1,0 +1,753 @@
+//! Video files and image-sequence folders to grey frames, decoded on a thread of their own.
+//!
+//! [`FrameReader::open`] takes a video file (anything OpenCV's FFmpeg backend decodes: MP4/H.264,
+//! AVI/MJPEG, MKV, ...) or a folder of images (taken in natural name order, so `f9.png`
+//! comes before `f10.png`). It decodes the first frame at once, so a missing file, a file that
+//! is not a video or an empty folder is an error from `open`, and then hands decoding to a
+//! background thread that runs ahead of the consumer through a bounded channel
+//! ([`ReaderParams::queue_len`] frames), so decoding overlaps whatever the consumer does with
+//! each frame while memory stays bounded.
+//!
+//! The reader is an iterator of `Result<GrayFrame>`:
+//! - every item carries the frame's index in the source (counting every decoded frame, also
+//!   the ones a stride skips) and its presentation time in seconds;
+//! - frames are converted to 8-bit grey and optionally resized ([`Resize`]); the output size
+//!   is fixed by the first frame, and a later frame of another size (a resolution change
+//!   mid-stream, or a folder of mixed image sizes) is resized to it;
+//! - a stride ([`Stride`]) keeps every n-th frame or a target rate; skipped video frames are
+//!   only demuxed and decoded, never converted;
+//! - in a folder, an image that fails to decode yields an [`Error::FrameSkipped`] item and
+//!   iteration goes on; in a video, a decoder that stops before the container's frame count
+//!   yields one [`Error::DecoderFailed`] item naming the file and the frame, and iteration
+//!   ends. [`Error::is_recoverable`] tells the two apart.
+//!
+//! ```no_run
+//! use egomap_opencv::reader::{FrameReader, ReaderParams, Resize, Stride};
+//! # fn main() -> egomap_opencv::Result<()> {
+//! let params = ReaderParams {
+//!     resize: Resize::MaxSide(640),
+//!     stride: Stride::TargetFps(5.0),
+//!     ..ReaderParams::default()
+//! };
+//! let reader = FrameReader::open("data/video/bikes.mp4", &params)?;
+//! println!("{:?}", reader.info());
+//! for frame in reader {
+//!     let frame = frame?;
+//!     println!("frame {} at {:.2} s: {}x{}", frame.index, frame.timestamp, frame.width, frame.height);
+//! }
+//! # Ok(()) }
+//! ```
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use crossbeam_channel::{bounded, Receiver, Sender};
+use opencv::core::Mat;
+use opencv::prelude::*;
+use opencv::videoio;
+
+use crate::images::{self, capped_size, GrayImage, GrayView};
+use crate::{Error, Result};
+
+/// File extensions (lower case) taken from an image-sequence folder; other files are ignored.
+pub const IMAGE_EXTENSIONS: &[&str] = &[
+    "jpg", "jpeg", "png", "pgm", "ppm", "pbm", "pnm", "bmp", "tif", "tiff", "webp",
+];
+
+/// How decoded frames are resized.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Resize {
+    /// Keep the source's size.
+    Native,
+    /// Shrink so that the long side is at most this many pixels (aspect ratio kept; frames
+    /// already small enough are left alone).
+    MaxSide(u32),
+    /// Resize every frame to exactly this size.
+    Exact {
+        /// Output width, pixels.
+        width: u32,
+        /// Output height, pixels.
+        height: u32,
+    },
+}
+
+/// Which decoded frames are handed on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Stride {
+    /// Every frame.
+    All,
+    /// Frames 0, n, 2n, ... (by source index).
+    EveryNth(u32),
+    /// About this many frames per second of source time: the first frame at or after each
+    /// multiple of 1/rate seconds. At or above the source's rate, every frame.
+    TargetFps(f64),
+}
+
+/// Reader parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReaderParams {
+    /// Output size. Default [`Resize::Native`].
+    pub resize: Resize,
+    /// Frame selection. Default [`Stride::All`].
+    pub stride: Stride,
+    /// Frames decoded ahead of the consumer (the channel's capacity). Default 8: enough to
+    /// smooth out the decoder's uneven per-frame cost (key frames), small enough that 1080p
+    /// grey frames stay under 20 MB.
+    pub queue_len: usize,
+    /// Frame rate assumed for image-sequence folders, which carry none. Default 25 fps (the
+    /// rate of the GoPro footage the SPEC names; also the rate of the paper's data).
+    pub folder_fps: f64,
+}
+
+impl Default for ReaderParams {
+    fn default() -> Self {
+        ReaderParams {
+            resize: Resize::Native,
+            stride: Stride::All,
+            queue_len: 8,
+            folder_fps: 25.0,
+        }
+    }
+}
+
+impl ReaderParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |s: String| Err(Error::InvalidParams(s));
+        match self.resize {
+            Resize::MaxSide(0) => return bad("resize: max side must be at least 1".into()),
+            Resize::Exact { width, height } if width == 0 || height == 0 => {
+                return bad(format!("resize: exact size {width}x{height} has a zero side"))
+            }
+            _ => {}
+        }
+        match self.stride {
+            Stride::EveryNth(0) => return bad("stride: every n-th needs n >= 1".into()),
+            Stride::TargetFps(r) if !(r.is_finite() && r > 0.0) => {
+                return bad(format!("stride: target rate {r} is not a positive number"))
+            }
+            _ => {}
+        }
+        if self.queue_len == 0 {
+            return bad("queue_len must be at least 1".into());
+        }
+        if !(self.folder_fps.is_finite() && self.folder_fps > 0.0) {
+            return bad(format!(
+                "folder_fps {} is not a positive number",
+                self.folder_fps
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What kind of source a reader reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SourceKind {
+    /// A video file.
+    Video,
+    /// A folder of still images, one per frame.
+    ImageFolder,
+}
+
+/// What is known about a source when it is opened.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VideoInfo {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// Video or image folder.
+    pub kind: SourceKind,
+    /// Width of the source's first frame, pixels.
+    pub width: u32,
+    /// Height of the source's first frame, pixels.
+    pub height: u32,
+    /// Native frame rate (for a folder, [`ReaderParams::folder_fps`]).
+    pub fps: f64,
+    /// Frames in the source as the container reports it (for a folder, the number of image
+    /// files), when known.
+    pub frame_count: Option<u64>,
+    /// Duration in seconds, when known.
+    pub duration: Option<f64>,
+    /// Width of the frames the reader yields.
+    pub out_width: u32,
+    /// Height of the frames the reader yields.
+    pub out_height: u32,
+    /// Rate of the frames the reader yields, frames per second of source time (after the
+    /// stride).
+    pub processed_fps: f64,
+}
+
+/// One decoded frame, grey, owned.
+#[derive(Clone, PartialEq)]
+pub struct GrayFrame {
+    /// Index of the frame in the source (0-based, counting every decoded frame).
+    pub index: u64,
+    /// Presentation time in seconds from the start of the source.
+    pub timestamp: f64,
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width * height` bytes, row-major, no padding.
+    pub data: Vec<u8>,
+}
+
+impl std::fmt::Debug for GrayFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GrayFrame")
+            .field("index", &self.index)
+            .field("timestamp", &self.timestamp)
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field("data", &format_args!("[{} bytes]", self.data.len()))
+            .finish()
+    }
+}
+
+impl GrayFrame {
+    /// A borrowed view of the pixels.
+    pub fn view(&self) -> GrayView<'_> {
+        GrayView {
+            data: &self.data,
+            width: self.width,
+            height: self.height,
+            stride: self.width as usize,
+        }
+    }
+}
+
+/// Decides which frames a [`Stride`] keeps.
+#[derive(Debug)]
+struct Selector {
+    stride: Stride,
+    /// For [`Stride::TargetFps`]: the rate bin of the last kept frame.
+    last_bin: Option<i64>,
+}
+
+impl Selector {
+    fn new(stride: Stride) -> Self {
+        Selector {
+            stride,
+            last_bin: None,
+        }
+    }
+
+    fn keep(&mut self, index: u64, timestamp: f64) -> bool {
+        match self.stride {
+            Stride::All => true,
+            Stride::EveryNth(n) => index % n as u64 == 0,
+            Stride::TargetFps(rate) => {
+                // A small epsilon so that t = k/rate computed in floating point lands in bin k.
+                let bin = (timestamp * rate + 1e-6).floor() as i64;
+                if self.last_bin.is_some_and(|b| bin <= b) {
+                    false
+                } else {
+                    self.last_bin = Some(bin);
+                    true
+                }
+            }
+        }
+    }
+}
+
+fn processed_fps(stride: Stride, fps: f64) -> f64 {
+    match stride {
+        Stride::All => fps,
+        Stride::EveryNth(n) => fps / n as f64,
+        Stride::TargetFps(r) => r.min(fps),
+    }
+}
+
+fn out_size(resize: Resize, width: u32, height: u32) -> (u32, u32) {
+    match resize {
+        Resize::Native => (width, height),
+        Resize::MaxSide(m) => capped_size(width, height, m),
+        Resize::Exact { width, height } => (width, height),
+    }
+}
+
+/// Natural order of file names: runs of digits compare as numbers, so `f9` < `f10`.
+fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    use std::cmp::Ordering;
+    let (mut a, mut b) = (a.as_bytes(), b.as_bytes());
+    loop {
+        match (a.first(), b.first()) {
+            (None, None) => return Ordering::Equal,
+            (None, _) => return Ordering::Less,
+            (_, None) => return Ordering::Greater,
+            (Some(x), Some(y)) if x.is_ascii_digit() && y.is_ascii_digit() => {
+                let da = a.iter().take_while(|c| c.is_ascii_digit()).count();
+                let db = b.iter().take_while(|c| c.is_ascii_digit()).count();
+                let (na, nb) = (&a[..da], &b[..db]);
+                // Compare numerically without overflow: strip leading zeros, then length,
+                // then digits; fewer leading zeros first on a tie ("1" < "01").
+                let ta = &na[na.iter().take_while(|&&c| c == b'0').count()..];
+                let tb = &nb[nb.iter().take_while(|&&c| c == b'0').count()..];
+                let ord = ta
+                    .len()
+                    .cmp(&tb.len())
+                    .then_with(|| ta.cmp(tb))
+                    .then_with(|| da.cmp(&db));
+                if ord != Ordering::Equal {
+                    return ord;
+                }
+                a = &a[da..];
+                b = &b[db..];
+            }
+            (Some(x), Some(y)) => {
+                if x != y {
+                    return x.cmp(y);
+                }
+                a = &a[1..];
+                b = &b[1..];
+            }
+        }
+    }
+}
+
+/// The image files of a folder, in natural name order (not recursive; hidden files skipped).
+pub fn list_images(dir: impl AsRef<Path>) -> Result<Vec<PathBuf>> {
+    let dir = dir.as_ref();
+    let io = |source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let entry = entry.map_err(io)?;
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') || !path.is_file() {
+            continue;
+        }
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        if IMAGE_EXTENSIONS.contains(&ext.as_str()) {
+            files.push((name, path));
+        }
+    }
+    files.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+    Ok(files.into_iter().map(|(_, p)| p).collect())
+}
+
+/// Decoded frames of a video file or image folder, produced on a background thread.
+/// Dropping the reader stops the thread.
+#[derive(Debug)]
+pub struct FrameReader {
+    info: VideoInfo,
+    rx: Option<Receiver<Result<GrayFrame>>>,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl FrameReader {
+    /// Opens `path`: a folder is read as an image sequence, anything else as a video file.
+    pub fn open(path: impl AsRef<Path>, params: &ReaderParams) -> Result<Self> {
+        params.validate()?;
+        let path = path.as_ref();
+        let meta = std::fs::metadata(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if meta.is_dir() {
+            Self::open_folder(path, params)
+        } else {
+            Self::open_video(path, params)
+        }
+    }
+
+    /// What is known about the source.
+    pub fn info(&self) -> &VideoInfo {
+        &self.info
+    }
+
+    fn start<F>(info: VideoInfo, params: &ReaderParams, work: F) -> Self
+    where
+        F: FnOnce(&Sender<Result<GrayFrame>>, &AtomicBool) + Send + 'static,
+    {
+        let (tx, rx) = bounded(params.queue_len);
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop2 = Arc::clone(&stop);
+        let handle = std::thread::Builder::new()
+            .name("egomap-decode".into())
+            .spawn(move || work(&tx, &stop2));
+        match handle {
+            Ok(handle) => FrameReader {
+                info,
+                rx: Some(rx),
+                stop,
+                handle: Some(handle),
+            },
+            Err(e) => {
+                // No thread: hand the consumer the failure as the stream's only item.
+                let (tx, rx) = bounded(1);
+                let _ = tx.send(Err(Error::Io {
+                    path: info.path.clone(),
+                    source: e,
+                }));
+                FrameReader {
+                    info,
+                    rx: Some(rx),
+                    stop,
+                    handle: None,
+                }
+            }
+        }
+    }
+
+    fn open_video(path: &Path, params: &ReaderParams) -> Result<Self> {
+        let not_video = |reason: String| Error::Decode {
+            path: path.to_path_buf(),
+            reason,
+        };
+        // FFmpeg explicitly: the same decoder on every machine, and no other backend (image
+        // sequence, GStreamer) reinterpreting the name.
+        let mut cap = videoio::VideoCapture::from_file(path, videoio::CAP_FFMPEG)
+            .map_err(|e| not_video(format!("cannot open as a video: {e}")))?;
+        if !cap.is_opened()? {
+            return Err(not_video(
+                "not a video OpenCV/FFmpeg can open (unknown container, or damaged header)"
+                    .into(),
+            ));
+        }
+        let fps = cap.get(videoio::CAP_PROP_FPS)?;
+        let count = cap.get(videoio::CAP_PROP_FRAME_COUNT)?;
+        let mut first = Mat::default();
+        if !cap.read(&mut first)? || first.empty() {
+            return Err(not_video("opens, but no frame decodes".into()));
+        }
+        let (width, height) = (first.cols() as u32, first.rows() as u32);
+        let fps = if fps.is_finite() && fps > 0.0 {
+            fps
+        } else {
+            params.folder_fps
+        };
+        let frame_count = (count.is_finite() && count >= 1.0).then_some(count.round() as u64);
+        let (out_width, out_height) = out_size(params.resize, width, height);
+        let info = VideoInfo {
+            path: path.to_path_buf(),
+            kind: SourceKind::Video,
+            width,
+            height,
+            fps,
+            frame_count,
+            duration: frame_count.map(|n| n as f64 / fps),
+            out_width,
+            out_height,
+            processed_fps: processed_fps(params.stride, fps),
+        };
+        let mut job = VideoJob {
+            cap,
+            path: path.to_path_buf(),
+            fps,
+            frame_count,
+            out: (out_width, out_height),
+            selector: Selector::new(params.stride),
+            last_timestamp: -1.0,
+        };
+        Ok(Self::start(info, params, move |tx, stop| {
+            job.run(first, tx, stop)
+        }))
+    }
+
+    fn open_folder(dir: &Path, params: &ReaderParams) -> Result<Self> {
+        let files = list_images(dir)?;
+        if files.is_empty() {
+            return Err(Error::Decode {
+                path: dir.to_path_buf(),
+                reason: format!(
+                    "folder holds no images (looked for {})",
+                    IMAGE_EXTENSIONS.join(", ")
+                ),
+            });
+        }
+        // The first image that decodes fixes the output size; the thread decodes it again
+        // (one extra decode per folder) so that every failure is reported in order.
+        let mut first_size = None;
+        let mut first_error = None;
+        for f in &files {
+            match images::read_gray(f, None) {
+                Ok(img) => {
+                    first_size = Some((img.width, img.height));
+                    break;
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        let Some((width, height)) = first_size else {
+            return Err(Error::Decode {
+                path: dir.to_path_buf(),
+                reason: format!(
+                    "none of its {} images decodes (first failure: {})",
+                    files.len(),
+                    first_error.map(|e| e.to_string()).unwrap_or_default()
+                ),
+            });
+        };
+        let fps = params.folder_fps;
+        let n = files.len() as u64;
+        let (out_width, out_height) = out_size(params.resize, width, height);
+        let info = VideoInfo {
+            path: dir.to_path_buf(),
+            kind: SourceKind::ImageFolder,
+            width,
+            height,
+            fps,
+            frame_count: Some(n),
+            duration: Some(n as f64 / fps),
+            out_width,
+            out_height,
+            processed_fps: processed_fps(params.stride, fps),
+        };
+        let mut selector = Selector::new(params.stride);
+        let out = (out_width, out_height);
+        Ok(Self::start(info, params, move |tx, stop| {
+            for (i, file) in files.iter().enumerate() {
+                if stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                let index = i as u64;
+                let timestamp = index as f64 / fps;
+                if !selector.keep(index, timestamp) {
+                    continue;
+                }
+                let item = read_folder_frame(file, out).map(|img| GrayFrame {
+                    index,
+                    timestamp,
+                    width: img.width,
+                    height: img.height,
+                    data: img.data,
+                });
+                let item = item.map_err(|e| Error::FrameSkipped {
+                    path: file.clone(),
+                    index,
+                    reason: e.to_string(),
+                });
+                if tx.send(item).is_err() {
+                    return;
+                }
+            }
+        }))
+    }
+}
+
+fn read_folder_frame(file: &Path, out: (u32, u32)) -> Result<GrayImage> {
+    let img = images::read_gray(file, None)?;
+    if (img.width, img.height) == out {
+        return Ok(img);
+    }
+    let m = img.view().to_mat()?;
+    images::mat_to_gray(&m, out)
+}
+
+/// The decoding thread's state for a video file.
+struct VideoJob {
+    cap: videoio::VideoCapture,
+    path: PathBuf,
+    fps: f64,
+    frame_count: Option<u64>,
+    out: (u32, u32),
+    selector: Selector,
+    last_timestamp: f64,
+}
+
+impl VideoJob {
+    /// Frames short of the container's count tolerated at the end: an estimated count
+    /// (OpenCV computes duration × fps when the container stores none, as MKV does) may be
+    /// off by a frame or two, or by a fraction of a second for variable frame rates.
+    fn tolerance(&self) -> u64 {
+        (self.fps.ceil() as u64).max(2)
+    }
+
+    /// The presentation time of the frame just grabbed. OpenCV reports the decoder's pts in
+    /// milliseconds from the stream's start; when the container has no pts (it reports 0
+    /// after the first frame) or it runs backwards, the nominal index / fps stands in.
+    fn timestamp(&mut self, index: u64) -> f64 {
+        let nominal = index as f64 / self.fps;
+        let ms = self.cap.get(videoio::CAP_PROP_POS_MSEC).unwrap_or(f64::NAN);
+        let t = ms / 1000.0;
+        let t = if !t.is_finite() || (index > 0 && t <= self.last_timestamp) {
+            nominal
+        } else {
+            t
+        };
+        self.last_timestamp = t;
+        t
+    }
+
+    fn frame(&self, index: u64, timestamp: f64, mat: &Mat) -> Result<GrayFrame> {
+        let img = images::mat_to_gray(mat, self.out)?;
+        Ok(GrayFrame {
+            index,
+            timestamp,
+            width: img.width,
+            height: img.height,
+            data: img.data,
+        })
+    }
+
+    fn run(&mut self, first: Mat, tx: &Sender<Result<GrayFrame>>, stop: &AtomicBool) {
+        let path = self.path.clone();
+        let fail = |frame: u64, reason: String| Error::DecoderFailed {
+            path: path.clone(),
+            frame,
+            reason,
+        };
+        // Frame 0 was decoded by `open`.
+        let t0 = self.timestamp(0);
+        if self.selector.keep(0, t0) {
+            let item = self.frame(0, t0, &first).map_err(|e| fail(0, e.to_string()));
+            if tx.send(item).is_err() {
+                return;
+            }
+        }
+        drop(first);
+        let mut mat = Mat::default();
+        let mut index = 1u64;
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return;
+            }
+            // grab() demuxes and decodes; retrieve() (colour conversion into a Mat) only for
+            // frames the stride keeps.
+            match self.cap.grab() {
+                Ok(true) => {}
+                Ok(false) => break,
+                Err(e) => {
+                    let _ = tx.send(Err(fail(index, format!("OpenCV: {e}"))));
+                    return;
+                }
+            }
+            let t = self.timestamp(index);
+            if self.selector.keep(index, t) {
+                let item = match self.cap.retrieve(&mut mat, 0) {
+                    Ok(true) if !mat.empty() => self.frame(index, t, &mat),
+                    Ok(_) => Err(fail(index, "frame grabbed but not retrievable".into())),
+                    Err(e) => Err(fail(index, format!("OpenCV: {e}"))),
+                };
+                let fatal = item.is_err();
+                let item = item.map_err(|e| match e {
+                    e @ Error::DecoderFailed { .. } => e,
+                    other => fail(index, other.to_string()),
+                });
+                if tx.send(item).is_err() || fatal {
+                    return;
+                }
+            }
+            index += 1;
+        }
+        // `grab` cannot tell the end of the stream from a decoder that gave up; the
+        // container's frame count can.
+        if let Some(expected) = self.frame_count {
+            if index + self.tolerance() < expected {
+                let _ = tx.send(Err(fail(
+                    index,
+                    format!(
+                        "decoding stopped after {index} of the {expected} frames the container \
+                         declares (truncated or damaged file)"
+                    ),
+                )));
+            }
+        }
+    }
+}
+
+impl Iterator for FrameReader {
+    type Item = Result<GrayFrame>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.rx.as_ref()?.recv().ok()
+    }
+}
+
+impl Drop for FrameReader {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        // Dropping the receiver unblocks a thread waiting to send; then it can be joined.
+        drop(self.rx.take());
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn natural_order() {
+        let mut v = vec!["f10.png", "f9.png", "f1.png", "a.png", "f01.png", "f100.png"];
+        v.sort_by(|a, b| natural_cmp(a, b));
+        assert_eq!(
+            v,
+            ["a.png", "f1.png", "f01.png", "f9.png", "f10.png", "f100.png"]
+        );
+    }
+
+    #[test]
+    fn selector_every_nth() {
+        let mut s = Selector::new(Stride::EveryNth(3));
+        let kept: Vec<u64> = (0..10).filter(|&i| s.keep(i, i as f64 / 25.0)).collect();
+        assert_eq!(kept, [0, 3, 6, 9]);
+    }
+
+    #[test]
+    fn selector_target_rate_on_exact_multiples() {
+        // 25 fps to 5 fps is every 5th frame, despite k/25 being inexact in binary.
+        let mut s = Selector::new(Stride::TargetFps(5.0));
+        let kept: Vec<u64> = (0..26).filter(|&i| s.keep(i, i as f64 / 25.0)).collect();
+        assert_eq!(kept, [0, 5, 10, 15, 20, 25]);
+        // Above the source rate, every frame.
+        let mut s = Selector::new(Stride::TargetFps(100.0));
+        assert!((0..50).all(|i| s.keep(i, i as f64 / 25.0)));
+    }
+
+    #[test]
+    fn selector_target_rate_keeps_the_average_rate() {
+        // 29.97 fps to 10 fps: over 60 s, 600 frames kept (one per 0.1 s bin).
+        let mut s = Selector::new(Stride::TargetFps(10.0));
+        let fps = 30000.0 / 1001.0;
+        let n = (0..(60.0 * fps) as u64)
+            .filter(|&i| s.keep(i, i as f64 / fps))
+            .count();
+        assert!((599..=600).contains(&n), "{n}");
+    }
+
+    #[test]
+    fn params_validate() {
+        assert!(ReaderParams::default().validate().is_ok());
+        for p in [
+            ReaderParams {
+                resize: Resize::MaxSide(0),
+                ..Default::default()
+            },
+            ReaderParams {
+                stride: Stride::EveryNth(0),
+                ..Default::default()
+            },
+            ReaderParams {
+                stride: Stride::TargetFps(f64::NAN),
+                ..Default::default()
+            },
+            ReaderParams {
+                queue_len: 0,
+                ..Default::default()
+            },
+            ReaderParams {
+                folder_fps: 0.0,
+                ..Default::default()
+            },
+        ] {
+            assert!(p.validate().is_err(), "{p:?}");
+        }
+    }
+}

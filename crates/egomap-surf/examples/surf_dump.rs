@@ -1,0 +1,69 @@
+//! Runs SURF on one image file, writes the keypoints and descriptors to a small binary file
+//! and prints the median time of repeated runs. Used by `tools/scripts/surf_compare.py`.
+//!
+//! ```text
+//! cargo run --release -p egomap-surf --example surf_dump -- [--threshold T] [--upright]
+//!     [--no-extended] [--max N] [--repeat R] IMAGE OUT
+//! ```
+//! OUT layout (little endian): `b"SURFDUMP"`, `u32` n, `u32` dim, n records of 7 `f32`
+//! (x, y, size, angle, response, octave, laplacian), then `n * dim` `f32` descriptors.
+//! Threads: `RAYON_NUM_THREADS` (default: all cores). Decoding is not timed.
+
+use std::io::Write;
+use std::time::Instant;
+
+use egomap_surf::{detect_and_describe, GrayImage, SurfParams};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut p = SurfParams::default();
+    let mut repeat = 1usize;
+    let mut files = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--threshold" => p.hessian_threshold = args.next().ok_or("--threshold needs a value")?.parse()?,
+            "--upright" => p.upright = true,
+            "--no-extended" => p.extended = false,
+            "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),
+            "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse()?,
+            _ => files.push(a),
+        }
+    }
+    let [input, output] = files.as_slice() else {
+        return Err("usage: surf_dump [options] IMAGE OUT".into());
+    };
+    let img = image::open(input).map_err(|e| format!("{input}: {e}"))?.into_luma8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let gray = GrayImage::new(img.as_raw(), w, h, w)?;
+    let mut times = Vec::new();
+    let mut f = None;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        let r = detect_and_describe(&gray, &p)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        f = Some(r);
+    }
+    let f = f.ok_or("no run")?;
+    times.sort_by(f64::total_cmp);
+    let mut out = std::io::BufWriter::new(std::fs::File::create(output).map_err(|e| format!("{output}: {e}"))?);
+    out.write_all(b"SURFDUMP")?;
+    out.write_all(&(f.len() as u32).to_le_bytes())?;
+    out.write_all(&(f.dim as u32).to_le_bytes())?;
+    for k in &f.keypoints {
+        for v in [k.x, k.y, k.size, k.angle, k.response, k.octave as f32, f32::from(k.laplacian)] {
+            out.write_all(&v.to_le_bytes())?;
+        }
+    }
+    for v in &f.descriptors {
+        out.write_all(&v.to_le_bytes())?;
+    }
+    out.flush()?;
+    println!(
+        "{{\"n\": {}, \"width\": {w}, \"height\": {h}, \"median_ms\": {:.3}, \"min_ms\": {:.3}, \"runs\": {}}}",
+        f.len(),
+        times[times.len() / 2],
+        times[0],
+        times.len()
+    );
+    Ok(())
+}

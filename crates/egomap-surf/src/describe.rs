@@ -1,0 +1,241 @@
+//! Orientation assignment and the 4x4-subregion descriptor.
+//!
+//! Orientation follows OpenCV's `SURFInvoker`: Haar wavelets of side `4s` sampled at grid
+//! points `s` apart within radius `6s`, weighted by a Gaussian of sigma `2.5s`, and the
+//! largest vector sum in a 60° window slid in 5° steps. The descriptor samples a 21x21 grid
+//! of cells of side `s` rotated to that orientation, takes 2x2 differences between
+//! neighbouring cells (20x20 gradients, Gaussian-weighted with sigma `3.3s`), and sums them
+//! over 4x4 subregions. OpenCV resamples a rotated window pixel by pixel and shrinks it with
+//! area interpolation; here each cell's area mean is read from the integral image instead
+//! (exact area average of an axis-aligned cell at the rotated position), which costs
+//! O(1) per cell whatever the keypoint size.
+
+use crate::integral::Integral;
+use crate::KeyPoint;
+
+/// Radius of the orientation sampling disc, in units of `s` (OpenCV `ORI_RADIUS`).
+const ORI_RADIUS: i32 = 6;
+/// Gaussian sigma of the orientation samples, in units of `s` (OpenCV `SURF_ORI_SIGMA`).
+const ORI_SIGMA: f32 = 2.5;
+/// Sliding window width in degrees (OpenCV `ORI_WIN`, the paper's π/3).
+const ORI_WIN: i32 = 60;
+/// Window step in degrees (OpenCV `SURF_ORI_SEARCH_INC`).
+const ORI_SEARCH_INC: usize = 5;
+/// Side of the gradient grid (OpenCV `PATCH_SZ`): 20 cells, 5 per subregion.
+const PATCH: usize = 20;
+/// Gaussian sigma of the descriptor weights, in cells (OpenCV `SURF_DESC_SIGMA`).
+const DESC_SIGMA: f32 = 3.3;
+/// Orientation reported for upright keypoints (OpenCV: `360 - 90`).
+pub(crate) const UPRIGHT_ANGLE: f32 = 270.0;
+
+/// `getGaussianKernel(n, sigma)`: normalised samples at `i - (n - 1) / 2`.
+fn gaussian(n: usize, sigma: f32) -> Vec<f32> {
+    let c = (n as f32 - 1.0) / 2.0;
+    let g: Vec<f32> = (0..n).map(|i| (-(i as f32 - c).powi(2) / (2.0 * sigma * sigma)).exp()).collect();
+    let s: f32 = g.iter().sum();
+    g.into_iter().map(|v| v / s).collect()
+}
+
+/// Tables shared by all keypoints.
+#[derive(Debug)]
+pub(crate) struct Describer {
+    /// Orientation sample offsets (in units of `s`) and their Gaussian weights.
+    ori: Vec<(i32, i32, f32)>,
+    /// Descriptor weights, `PATCH x PATCH`.
+    weights: Vec<f32>,
+}
+
+impl Describer {
+    pub(crate) fn new() -> Self {
+        let g = gaussian((2 * ORI_RADIUS + 1) as usize, ORI_SIGMA);
+        let mut ori = Vec::new();
+        for i in -ORI_RADIUS..=ORI_RADIUS {
+            for j in -ORI_RADIUS..=ORI_RADIUS {
+                if i * i + j * j <= ORI_RADIUS * ORI_RADIUS {
+                    ori.push((i, j, g[(i + ORI_RADIUS) as usize] * g[(j + ORI_RADIUS) as usize]));
+                }
+            }
+        }
+        let gd = gaussian(PATCH, DESC_SIGMA);
+        let weights = (0..PATCH * PATCH).map(|k| gd[k / PATCH] * gd[k % PATCH]).collect();
+        Self { ori, weights }
+    }
+
+    /// Dominant orientation in degrees `[0, 360)`, OpenCV's convention (image axes, y down),
+    /// or `None` when the keypoint is too large for the image or no sample fits inside it.
+    pub(crate) fn orientation(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
+        let s = kp.size * 1.2 / 9.0;
+        // Even wavelet side, so the pattern is symmetric about its centre.
+        let wav = 2 * (2.0 * s).round() as i64;
+        let (w, h) = (ii.width as i64, ii.height as i64);
+        // OpenCV's bound is against the table (`sum->rows`), one larger than the image.
+        if h + 1 < wav || w + 1 < wav || wav <= 0 {
+            return None;
+        }
+        let half = wav as usize / 2;
+        let wav_u = wav as usize;
+        let area = (half * wav_u) as f32;
+        // Histogram of vector sums by rounded angle: the sliding window then needs one pass.
+        let mut bins = [[0.0f32; 2]; 360];
+        let mut any = false;
+        for &(i, j, g) in &self.ori {
+            // OpenCV's `apt[k] = Point(i, j)` puts `i` on x.
+            let x = (kp.x + i as f32 * s - (wav - 1) as f32 / 2.0).round() as i64;
+            let y = (kp.y + j as f32 * s - (wav - 1) as f32 / 2.0).round() as i64;
+            if y < 0 || y >= h + 1 - wav || x < 0 || x >= w + 1 - wav {
+                continue;
+            }
+            let (x, y) = (x as usize, y as usize);
+            // Haar x: right half minus left; Haar y: top half minus bottom (OpenCV's
+            // patterns, so angles come out in its convention).
+            let vx = (ii.box_sum(x + half, y, x + wav_u, y + wav_u) - ii.box_sum(x, y, x + half, y + wav_u)) / area;
+            let vy = (ii.box_sum(x, y, x + wav_u, y + half) - ii.box_sum(x, y + half, x + wav_u, y + wav_u)) / area;
+            let (vx, vy) = (vx * g, vy * g);
+            let mut a = vy.atan2(vx).to_degrees();
+            if a < 0.0 {
+                a += 360.0;
+            }
+            let b = (a.round() as usize) % 360;
+            bins[b][0] += vx;
+            bins[b][1] += vy;
+            any = true;
+        }
+        if !any {
+            return None;
+        }
+        // Window at `i` takes angles whose rounded value is within 29° either way (OpenCV:
+        // `d < 30 || d > 330`): a circular running sum over the histogram.
+        let reach = ORI_WIN / 2 - 1;
+        let (mut sx, mut sy) = (0.0f32, 0.0f32);
+        for d in -reach..=reach {
+            let b = d.rem_euclid(360) as usize;
+            sx += bins[b][0];
+            sy += bins[b][1];
+        }
+        let (mut best, mut bx, mut by) = (0.0f32, 0.0f32, 0.0f32);
+        for i in 0..360usize {
+            if i % ORI_SEARCH_INC == 0 {
+                let m = sx * sx + sy * sy;
+                if m > best {
+                    (best, bx, by) = (m, sx, sy);
+                }
+            }
+            let leave = (i as i32 - reach).rem_euclid(360) as usize;
+            let enter = (i as i32 + reach + 1).rem_euclid(360) as usize;
+            sx += bins[enter][0] - bins[leave][0];
+            sy += bins[enter][1] - bins[leave][1];
+        }
+        // Back to image axes (y down), as OpenCV's `fastAtan2(-besty, bestx)`.
+        let mut dir = (-by).atan2(bx).to_degrees();
+        if dir < 0.0 {
+            dir += 360.0;
+        }
+        if dir >= 360.0 {
+            dir -= 360.0;
+        }
+        Some(dir)
+    }
+
+    /// Writes the unit-length descriptor of `kp` (oriented by `kp.angle`) into `out`
+    /// (64 or 128 values).
+    pub(crate) fn describe(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
+        let s = kp.size * 1.2 / 9.0;
+        let (sin, cos) = kp.angle.to_radians().sin_cos();
+        let (w, h) = (ii.width as f32, ii.height as f32);
+        // Cells may be no larger than the image; a cell falling off the image is moved back
+        // inside, which approximates OpenCV's replicated border.
+        let cw = s.min(w);
+        let ch = s.min(h);
+        const N: usize = PATCH + 1;
+        let mut cells = [[0.0f32; N]; N];
+        for (i, row) in cells.iter_mut().enumerate() {
+            let v = (i as f32 - 10.0) * s;
+            for (j, cell) in row.iter_mut().enumerate() {
+                let u = (j as f32 - 10.0) * s;
+                // Rotation by the keypoint angle (image axes): cell column j runs along the
+                // dominant direction.
+                let cx = kp.x + u * cos - v * sin;
+                let cy = kp.y + u * sin + v * cos;
+                // Pixel k is centred at k, i.e. spans [k, k + 1) in table coordinates.
+                let x0 = (cx + 0.5 - cw / 2.0).clamp(0.0, w - cw);
+                let y0 = (cy + 0.5 - ch / 2.0).clamp(0.0, h - ch);
+                *cell = ii.box_mean(x0, y0, x0 + cw, y0 + ch);
+            }
+        }
+        out.fill(0.0);
+        let extended = out.len() == 128;
+        for (k, &wgt) in self.weights.iter().enumerate() {
+            let (i, j) = (k / PATCH, k % PATCH);
+            let p = &cells;
+            let tx = (p[i][j + 1] - p[i][j] + p[i + 1][j + 1] - p[i + 1][j]) * wgt;
+            let ty = (p[i + 1][j] - p[i][j] + p[i + 1][j + 1] - p[i][j + 1]) * wgt;
+            let sub = (i / 5) * 4 + j / 5;
+            if extended {
+                let v = &mut out[sub * 8..sub * 8 + 8];
+                if ty >= 0.0 {
+                    v[0] += tx;
+                    v[1] += tx.abs();
+                } else {
+                    v[2] += tx;
+                    v[3] += tx.abs();
+                }
+                if tx >= 0.0 {
+                    v[4] += ty;
+                    v[5] += ty.abs();
+                } else {
+                    v[6] += ty;
+                    v[7] += ty.abs();
+                }
+            } else {
+                let v = &mut out[sub * 4..sub * 4 + 4];
+                v[0] += tx;
+                v[1] += ty;
+                v[2] += tx.abs();
+                v[3] += ty.abs();
+            }
+        }
+        // Unit length gives contrast invariance.
+        let norm = out.iter().map(|v| f64::from(*v) * f64::from(*v)).sum::<f64>().sqrt();
+        let scale = (1.0 / (norm + f64::from(f32::EPSILON))) as f32;
+        out.iter_mut().for_each(|v| *v *= scale);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::GrayImage;
+
+    #[test]
+    fn gaussian_kernel_is_normalised_and_symmetric() {
+        let g = gaussian(13, 2.5);
+        assert!((g.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        for i in 0..13 {
+            assert!((g[i] - g[12 - i]).abs() < 1e-7);
+        }
+        assert!(g[6] > g[5] && g[5] > g[0]);
+    }
+
+    /// A linear ramp has one gradient direction; the orientation must point along it, in
+    /// OpenCV's convention (degrees, image axes with y down).
+    #[test]
+    fn orientation_follows_a_ramp() {
+        let (w, h) = (120, 120);
+        let d = Describer::new();
+        for deg in [0.0f32, 45.0, 90.0, 160.0, 250.0, 315.0] {
+            let (sn, cs) = deg.to_radians().sin_cos();
+            let px: Vec<u8> = (0..w * h)
+                .map(|k| {
+                    let (x, y) = ((k % w) as f32 - 60.0, (k / w) as f32 - 60.0);
+                    (128.0 + 1.5 * (x * cs + y * sn)).clamp(0.0, 255.0) as u8
+                })
+                .collect();
+            let img = GrayImage::new(&px, w, h, w).unwrap();
+            let ii = Integral::new(&img);
+            let kp = KeyPoint { x: 60.0, y: 60.0, size: 15.0, angle: -1.0, response: 1.0, octave: 0, laplacian: 1 };
+            let a = d.orientation(&ii, &kp).unwrap();
+            let diff = ((a - deg + 540.0) % 360.0 - 180.0).abs();
+            assert!(diff < 3.0, "ramp at {deg}°: orientation {a}°");
+        }
+    }
+}

@@ -1,0 +1,133 @@
+//! Summed-area table of an 8-bit image.
+
+use crate::GrayImage;
+
+/// Integral image with one extra leading row and column of zeros, as OpenCV's `integral`:
+/// `at(x, y)` is the sum of pixels `[0, x) x [0, y)`.
+///
+/// Entries are `u32` with wrapping arithmetic: a box sum taken as the wrapping difference of
+/// four entries is exact whenever the box itself sums below 2³¹, whatever the image size.
+#[derive(Debug)]
+pub(crate) struct Integral {
+    pub(crate) data: Vec<u32>,
+    /// Row length of `data` (`width + 1`).
+    pub(crate) stride: usize,
+    /// Image width in pixels.
+    pub(crate) width: usize,
+    /// Image height in pixels.
+    pub(crate) height: usize,
+}
+
+impl Integral {
+    pub(crate) fn new(img: &GrayImage<'_>) -> Self {
+        let (w, h) = (img.width, img.height);
+        let stride = w + 1;
+        let mut data = vec![0u32; stride * (h + 1)];
+        for y in 0..h {
+            let (above, below) = data.split_at_mut((y + 1) * stride);
+            let above = &above[y * stride..];
+            let below = &mut below[..stride];
+            let mut run = 0u32;
+            for (x, &p) in img.row(y).iter().enumerate() {
+                run = run.wrapping_add(u32::from(p));
+                below[x + 1] = above[x + 1].wrapping_add(run);
+            }
+        }
+        Self { data, stride, width: w, height: h }
+    }
+
+    /// Sum of the pixels in `[x0, x1) x [y0, y1)` (integer corners inside the table).
+    #[inline]
+    pub(crate) fn box_sum(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> f32 {
+        let d = &self.data;
+        let (r0, r1) = (y0 * self.stride, y1 * self.stride);
+        let s = d[r1 + x1]
+            .wrapping_sub(d[r0 + x1])
+            .wrapping_sub(d[r1 + x0])
+            .wrapping_add(d[r0 + x0]);
+        s as i32 as f32
+    }
+
+    /// Mean of the image over the axis-aligned box `[x0, x1) x [y0, y1)` with real-valued
+    /// bounds in integral-table coordinates (pixel `k` covers `[k, k + 1)`). The box must lie
+    /// inside `[0, width] x [0, height]` and be non-empty.
+    ///
+    /// The table is interpolated bilinearly at the four corners, which is exact for the image
+    /// seen as piecewise constant (its integral is bilinear inside each cell), so this is the
+    /// true area average, partial pixels weighted by coverage.
+    pub(crate) fn box_mean(&self, x0: f32, y0: f32, x1: f32, y1: f32) -> f32 {
+        let d = &self.data;
+        let cell = |x: f32, y: f32| {
+            let ix = (x.max(0.0) as usize).min(self.width - 1);
+            let iy = (y.max(0.0) as usize).min(self.height - 1);
+            (iy * self.stride + ix, x - ix as f32, y - iy as f32)
+        };
+        let corners = [(x1, y1, 1.0f32), (x0, y1, -1.0), (x1, y0, -1.0), (x0, y0, 1.0)];
+        let reference = d[cell(x0, y0).0];
+        // The 16 weights sum to zero, so entries can be taken relative to one of them: the
+        // wrapping differences stay exact even when the table itself has wrapped.
+        let rel = |i: usize| f64::from(d[i].wrapping_sub(reference) as i32);
+        let mut s = 0.0f64;
+        for (x, y, sign) in corners {
+            let (i, fx, fy) = cell(x, y);
+            let (fx, fy, sign) = (f64::from(fx), f64::from(fy), f64::from(sign));
+            let j = i + self.stride;
+            s += sign
+                * (rel(i) * (1.0 - fx) * (1.0 - fy)
+                    + rel(i + 1) * fx * (1.0 - fy)
+                    + rel(j) * (1.0 - fx) * fy
+                    + rel(j + 1) * fx * fy);
+        }
+        (s / (f64::from(x1 - x0) * f64::from(y1 - y0))) as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pixels(w: usize, h: usize) -> Vec<u8> {
+        (0..w * h).map(|i| ((i * 37 + i / w * 11) % 251) as u8).collect()
+    }
+
+    #[test]
+    fn box_sums_match_brute_force() {
+        let (w, h) = (13, 7);
+        let px = pixels(w, h);
+        let img = GrayImage::new(&px, w, h, w).unwrap();
+        let ii = Integral::new(&img);
+        for (x0, y0, x1, y1) in [(0, 0, w, h), (2, 1, 5, 6), (12, 6, 13, 7), (3, 3, 3, 5)] {
+            let brute: u32 =
+                (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).map(|(x, y)| u32::from(px[y * w + x])).sum();
+            assert_eq!(ii.box_sum(x0, y0, x1, y1), brute as f32, "box {x0},{y0},{x1},{y1}");
+        }
+    }
+
+    #[test]
+    fn box_mean_integrates_partial_pixels() {
+        let (w, h) = (6, 5);
+        let px = pixels(w, h);
+        let img = GrayImage::new(&px, w, h, w).unwrap();
+        let ii = Integral::new(&img);
+        let (x0, y0, x1, y1) = (0.25f32, 1.5f32, 3.75f32, 4.0f32);
+        // Brute force: integrate the piecewise-constant image on a fine grid.
+        let n = 400;
+        let mut acc = 0.0f64;
+        for i in 0..n {
+            for j in 0..n {
+                let x = x0 + (x1 - x0) * (j as f32 + 0.5) / n as f32;
+                let y = y0 + (y1 - y0) * (i as f32 + 0.5) / n as f32;
+                acc += f64::from(px[y as usize * w + x as usize]);
+            }
+        }
+        let brute = acc / f64::from(n * n);
+        let got = f64::from(ii.box_mean(x0, y0, x1, y1));
+        assert!((got - brute).abs() < 0.5, "box mean {got} vs brute {brute}");
+        // Whole-pixel boxes are plain averages.
+        let exact = ii.box_sum(1, 1, 4, 3) / 6.0;
+        assert!((ii.box_mean(1.0, 1.0, 4.0, 3.0) - exact).abs() < 1e-3);
+        // The far edge of the table is reachable.
+        let last = f32::from(px[(h - 1) * w + w - 1]);
+        assert!((ii.box_mean(w as f32 - 1.0, h as f32 - 1.0, w as f32, h as f32) - last).abs() < 1e-3);
+    }
+}

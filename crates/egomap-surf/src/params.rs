@@ -1,0 +1,139 @@
+//! SURF parameters, with OpenCV's `xfeatures2d::SURF::create` defaults.
+
+use crate::{Error, Result};
+
+/// Wavelet (box filter) size of the first layer of the first octave (OpenCV `SURF_HAAR_SIZE0`).
+pub(crate) const HAAR_SIZE0: usize = 9;
+/// Filter size increment between layers of octave 0 (OpenCV `SURF_HAAR_SIZE_INC`).
+pub(crate) const HAAR_SIZE_INC: usize = 6;
+/// Largest box-filter side the 32-bit integral image can sum without overflow
+/// (255 × 2900² < 2³¹).
+pub(crate) const MAX_FILTER_SIZE: usize = 2900;
+
+/// Parameters of the detector and descriptor.
+///
+/// Field names and defaults follow OpenCV's `cv::xfeatures2d::SURF::create(hessianThreshold =
+/// 100, nOctaves = 4, nOctaveLayers = 3, extended = false, upright = false)`, except
+/// `extended`, which defaults to `true` here: the EgoMap paper (SPEC §3) uses 128-d SURF.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfParams {
+    /// Keep only maxima whose approximated Hessian determinant exceeds this. The determinant is
+    /// scaled as in OpenCV (box filters normalised by their area, pixel values 0–255), so the
+    /// same threshold gives OpenCV-like keypoint counts. Default 100 (OpenCV).
+    pub hessian_threshold: f64,
+    /// Number of octaves; each doubles the filter sizes and the sampling step. Default 4
+    /// (OpenCV, and the original SURF binary).
+    pub n_octaves: usize,
+    /// Number of layers per octave in which maxima are searched (two more layers per octave
+    /// are computed for the 3×3×3 neighbourhood). Default 3 (OpenCV).
+    pub n_octave_layers: usize,
+    /// `true`: 128-d descriptor (sums split by the sign of the other derivative); `false`:
+    /// 64-d. Default `true`: the EgoMap paper's dictionary is 128-d SURF (OpenCV's default is
+    /// `false`).
+    pub extended: bool,
+    /// `true`: skip the orientation assignment and describe every keypoint upright (angle
+    /// 270°, as OpenCV reports it). Default `false` (OpenCV): rotation invariant.
+    pub upright: bool,
+    /// Keep only the strongest N keypoints by response (after the orientation step, which
+    /// may drop a few at the image border). Default `None`: keep all (OpenCV has no cap).
+    pub max_keypoints: Option<usize>,
+}
+
+impl Default for SurfParams {
+    fn default() -> Self {
+        Self {
+            hessian_threshold: 100.0,
+            n_octaves: 4,
+            n_octave_layers: 3,
+            extended: true,
+            upright: false,
+            max_keypoints: None,
+        }
+    }
+}
+
+impl SurfParams {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.hessian_threshold.is_finite() && self.hessian_threshold >= 0.0) {
+            return Err(Error::InvalidParam {
+                name: "hessian_threshold",
+                value: self.hessian_threshold.to_string(),
+                reason: "must be finite and >= 0",
+            });
+        }
+        if self.n_octaves == 0 {
+            return Err(Error::InvalidParam {
+                name: "n_octaves",
+                value: self.n_octaves.to_string(),
+                reason: "must be >= 1",
+            });
+        }
+        if self.n_octave_layers == 0 {
+            return Err(Error::InvalidParam {
+                name: "n_octave_layers",
+                value: self.n_octave_layers.to_string(),
+                reason: "must be >= 1",
+            });
+        }
+        if self.largest_filter_size().is_none_or(|s| s > MAX_FILTER_SIZE) {
+            return Err(Error::InvalidParam {
+                name: "n_octaves",
+                value: format!("{} (with n_octave_layers {})", self.n_octaves, self.n_octave_layers),
+                reason: "the largest box filter must be at most 2900 pixels wide",
+            });
+        }
+        if self.max_keypoints == Some(0) {
+            return Err(Error::InvalidParam {
+                name: "max_keypoints",
+                value: "Some(0)".to_string(),
+                reason: "must be None or >= 1",
+            });
+        }
+        Ok(())
+    }
+
+    /// Descriptor length: 128 if `extended`, else 64.
+    pub fn descriptor_len(&self) -> usize {
+        if self.extended {
+            128
+        } else {
+            64
+        }
+    }
+
+    /// Side of the largest box filter, `(9 + 6 (layers + 1)) << (octaves - 1)`, if it fits.
+    fn largest_filter_size(&self) -> Option<usize> {
+        let base = HAAR_SIZE_INC
+            .checked_mul(self.n_octave_layers.checked_add(1)?)?
+            .checked_add(HAAR_SIZE0)?;
+        let shift = u32::try_from(self.n_octaves - 1).ok()?;
+        if shift >= 20 {
+            return None;
+        }
+        base.checked_mul(1usize << shift)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_bad_values_are_named() {
+        assert!(SurfParams::default().validate().is_ok());
+        for (p, name) in [
+            (SurfParams { hessian_threshold: -1.0, ..Default::default() }, "hessian_threshold"),
+            (SurfParams { hessian_threshold: f64::NAN, ..Default::default() }, "hessian_threshold"),
+            (SurfParams { n_octaves: 0, ..Default::default() }, "n_octaves"),
+            (SurfParams { n_octaves: 12, ..Default::default() }, "n_octaves"),
+            (SurfParams { n_octave_layers: 0, ..Default::default() }, "n_octave_layers"),
+            (SurfParams { max_keypoints: Some(0), ..Default::default() }, "max_keypoints"),
+        ] {
+            match p.validate() {
+                Err(Error::InvalidParam { name: n, .. }) => assert_eq!(n, name),
+                other => panic!("{p:?}: expected InvalidParam({name}), got {other:?}"),
+            }
+        }
+    }
+}

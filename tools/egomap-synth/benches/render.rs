@@ -1,0 +1,2 @@
+//! Placeholder so the workspace manifest parses; replaced by its owner.
+fn main() {}
