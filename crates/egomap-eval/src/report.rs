@@ -254,6 +254,7 @@ mod tests {
         let t = r.contingency_table(5);
         let header = t.lines().next().unwrap();
         assert!(header.contains("other") && header.contains("total") && !header.contains(" 5 "), "{t}");
-        assert!(t.lines().nth(1).unwrap().trim_end().ends_with("35  40"), "{t}");
+        let row: Vec<&str> = t.lines().nth(1).unwrap().split_whitespace().collect();
+        assert_eq!(row, ["a", "1", "1", "1", "1", "1", "35", "40"], "{t}");
     }
 }

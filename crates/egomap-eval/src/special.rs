@@ -94,7 +94,7 @@ mod tests {
     // Reference values: CPython's math.lgamma (an independent implementation).
     #[test]
     fn known_values() {
-        let cases = [
+        let cases: [(f64, f64); 9] = [
             (0.5, 0.572_364_942_924_700_4),
             (1.5, -0.120_782_237_635_245_24),
             (2.5, 0.284_682_870_472_919_6),

@@ -26,7 +26,9 @@ pub enum Error {
         vocab_size: usize,
     },
     /// A frame's word list is not sorted and unique.
-    #[error("frame {frame_index}: word ids are not sorted and unique (word {word} follows {previous})")]
+    #[error(
+        "frame {frame_index}: word ids are not sorted and unique (word {word} follows {previous})"
+    )]
     UnsortedWords {
         /// The frame's index in its video.
         frame_index: u64,

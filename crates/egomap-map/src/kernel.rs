@@ -192,7 +192,13 @@ impl LikelihoodTable {
         let d = self.vocab_size;
         let old_cap = self.capacity;
         let len = self.len;
-        fn regrow<T: Copy + Default>(old: &[T], d: usize, old_cap: usize, new_cap: usize, len: usize) -> Vec<T> {
+        fn regrow<T: Copy + Default>(
+            old: &[T],
+            d: usize,
+            old_cap: usize,
+            new_cap: usize,
+            len: usize,
+        ) -> Vec<T> {
             let mut new = vec![T::default(); d * new_cap];
             for row in 0..d {
                 new[row * new_cap..row * new_cap + len]
@@ -284,21 +290,26 @@ impl LikelihoodTable {
         }
     }
 
-    /// log P(z | v) for one slot: a strided gather, for the few views of one station.
+    /// log P(z | v) for one slot: a strided gather, for the few views of one station. Adds
+    /// in the same order as the block kernel, so both give the same bits.
     pub(crate) fn log_likelihood_slot(&self, words: &[u32], slot: usize) -> f64 {
-        let cap = self.capacity;
-        let mut acc = self.consts[slot];
         match &self.weights {
-            Weights::F64(w) => {
-                for &d in words {
-                    acc += w[d as usize * cap + slot];
-                }
-            }
-            Weights::F32(w) => {
-                for &d in words {
-                    acc += w[d as usize * cap + slot] as f64;
-                }
-            }
+            Weights::F64(w) => self.gather(w, words, slot, |x| x),
+            Weights::F32(w) => self.gather(w, words, slot, |x| x as f64),
+        }
+    }
+
+    #[inline]
+    fn gather<T: Copy>(&self, w: &[T], words: &[u32], slot: usize, f: impl Fn(T) -> f64) -> f64 {
+        let cap = self.capacity;
+        let at = |d: u32| f(w[d as usize * cap + slot]);
+        let mut acc = self.consts[slot];
+        let mut chunks = words.chunks_exact(4);
+        for c in &mut chunks {
+            acc += (at(c[0]) + at(c[1])) + (at(c[2]) + at(c[3]));
+        }
+        for &d in chunks.remainder() {
+            acc += at(d);
         }
         acc
     }
@@ -361,7 +372,10 @@ mod tests {
 
     #[test]
     fn sparse_f64_matches_dense_reference() {
-        let det = Detector { p_detect: 0.68, p_reject: 0.68 };
+        let det = Detector {
+            p_detect: 0.68,
+            p_reject: 0.68,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let d = 3000;
         let mut table = LikelihoodTable::new(d, WeightStorage::F64);
@@ -383,7 +397,10 @@ mod tests {
 
     #[test]
     fn f32_error_within_stated_bound() {
-        let det = Detector { p_detect: 0.9, p_reject: 0.95 };
+        let det = Detector {
+            p_detect: 0.9,
+            p_reject: 0.95,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let d = 2000;
         let mut t64 = LikelihoodTable::new(d, WeightStorage::F64);
@@ -409,7 +426,10 @@ mod tests {
 
     #[test]
     fn slots_are_reused_and_results_do_not_depend_on_slot() {
-        let det = Detector { p_detect: 0.68, p_reject: 0.68 };
+        let det = Detector {
+            p_detect: 0.68,
+            p_reject: 0.68,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let d = 100;
         let mut t = LikelihoodTable::new(d, WeightStorage::F64);
@@ -445,7 +465,10 @@ mod tests {
 
     #[test]
     fn detector_posteriors_follow_bayes() {
-        let det = Detector { p_detect: 0.7, p_reject: 0.9 };
+        let det = Detector {
+            p_detect: 0.7,
+            p_reject: 0.9,
+        };
         let m = 0.2;
         let p1 = det.posterior_present(m);
         let p0 = det.posterior_absent(m);

@@ -157,6 +157,8 @@ pub(crate) struct MapData {
     pub(crate) marginals: Vec<f64>,
     pub(crate) stations: Vec<Station>,
     pub(crate) station_counts: Counts,
+    /// The global mean-field view (running mean over visits of each visit's mean posterior).
+    pub(crate) global_mean: Appearance,
     video: Option<String>,
     previous: Option<Previous>,
 }
@@ -168,6 +170,7 @@ struct Cache {
     post0: Vec<f64>,
     table: LikelihoodTable,
     prior_slot: usize,
+    global_slot: usize,
     expected_prior_ll: f64,
     /// Per station: mean-field slot and one slot per view (in `views` order).
     slots: Vec<(usize, Vec<usize>)>,
@@ -305,21 +308,38 @@ impl Cache {
             p_detect: data.params.p_detect,
             p_reject: data.params.p_reject,
         };
-        let post1: Vec<f64> = data.marginals.iter().map(|&m| det.posterior_present(m)).collect();
-        let post0: Vec<f64> = data.marginals.iter().map(|&m| det.posterior_absent(m)).collect();
-        let n_slots = 1 + data.stations.iter().map(|s| 1 + s.views.len()).sum::<usize>();
+        let post1: Vec<f64> = data
+            .marginals
+            .iter()
+            .map(|&m| det.posterior_present(m))
+            .collect();
+        let post0: Vec<f64> = data
+            .marginals
+            .iter()
+            .map(|&m| det.posterior_absent(m))
+            .collect();
+        let n_slots = 2 + data
+            .stations
+            .iter()
+            .map(|s| 1 + s.views.len())
+            .sum::<usize>();
         let mut table = LikelihoodTable::with_capacity(
             data.vocab_size,
             data.params.storage,
             n_slots.next_power_of_two().max(16),
         );
         let prior_slot = table.insert(&det, &data.marginals);
+        let global_slot = table.insert(&det, &data.global_mean.p);
         let slots = data
             .stations
             .iter()
             .map(|s| {
                 let mf = table.insert(&det, &s.mean_field.p);
-                let vs = s.views.iter().map(|v| table.insert(&det, &v.appearance.p)).collect();
+                let vs = s
+                    .views
+                    .iter()
+                    .map(|v| table.insert(&det, &v.appearance.p))
+                    .collect();
                 (mf, vs)
             })
             .collect();
@@ -334,6 +354,7 @@ impl Cache {
             post0,
             table,
             prior_slot,
+            global_slot,
             expected_prior_ll,
             slots,
             buf: Vec::new(),
@@ -370,7 +391,11 @@ impl Map {
                 vocab.k
             )));
         }
-        Map::from_marginals(vocab.marginals.clone(), vocabulary_fingerprint(vocab), params)
+        Map::from_marginals(
+            vocab.marginals.clone(),
+            vocabulary_fingerprint(vocab),
+            params,
+        )
     }
 
     /// An empty map from the words' training marginals P(e_d = 1) and a vocabulary
@@ -378,7 +403,9 @@ impl Map {
     pub fn from_marginals(marginals: Vec<f64>, fingerprint: u64, params: MapParams) -> Result<Map> {
         params.validate()?;
         if marginals.is_empty() {
-            return Err(Error::InvalidVocabulary("the vocabulary has no words".into()));
+            return Err(Error::InvalidVocabulary(
+                "the vocabulary has no words".into(),
+            ));
         }
         if let Some((d, m)) = marginals
             .iter()
@@ -393,6 +420,10 @@ impl Map {
             params,
             vocab_size: marginals.len(),
             fingerprint,
+            global_mean: Appearance {
+                p: marginals.clone(),
+                updates: 0,
+            },
             marginals,
             stations: Vec::new(),
             station_counts: Counts::default(),
@@ -416,7 +447,7 @@ impl Map {
         let bad = |s: String| Err(Error::CorruptMap(s));
         data.params.validate()?;
         let d = data.vocab_size;
-        if d == 0 || !appearance_ok(&data.marginals, d) {
+        if d == 0 || !appearance_ok(&data.marginals, d) || !appearance_ok(&data.global_mean.p, d) {
             return bad(format!("marginals do not fit a vocabulary of {d} words"));
         }
         for (i, s) in data.stations.iter().enumerate() {
@@ -426,7 +457,9 @@ impl Map {
             if !appearance_ok(&s.mean_field.p, d)
                 || s.views.iter().any(|v| !appearance_ok(&v.appearance.p, d))
             {
-                return bad(format!("station {i} has an appearance that is not a D-vector of probabilities"));
+                return bad(format!(
+                    "station {i} has an appearance that is not a D-vector of probabilities"
+                ));
             }
             if s.views.iter().any(|v| v.id >= s.next_view_id) {
                 return bad(format!("station {i} has a view id beyond its counter"));
@@ -530,19 +563,34 @@ impl Map {
         check_words(0, words, self.data.vocab_size)?;
         Ok(match self.data.params.new_station {
             NewStationThreshold::RelativeToPrior { .. } => {
-                let ll = self.cache.table.log_likelihood_slot(words, self.cache.prior_slot);
+                let ll = self
+                    .cache
+                    .table
+                    .log_likelihood_slot(words, self.cache.prior_slot);
+                self.frame_threshold(words, ll)
+            }
+            NewStationThreshold::MeanField { .. } => {
+                let ll = self
+                    .cache
+                    .table
+                    .log_likelihood_slot(words, self.cache.global_slot);
                 self.frame_threshold(words, ll)
             }
             _ => self.frame_threshold(words, 0.0),
         })
     }
 
-    fn frame_threshold(&self, words: &[u32], prior_ll: f64) -> f64 {
+    /// `reference_ll`: the frame's log-likelihood under the prior view (RelativeToPrior) or
+    /// the global mean-field view (MeanField); unused by the constant forms.
+    fn frame_threshold(&self, words: &[u32], reference_ll: f64) -> f64 {
         match self.data.params.new_station {
             NewStationThreshold::LogPerFrame(v) => v,
             NewStationThreshold::LogPerVocabularyWord(v) => v * self.data.vocab_size as f64,
             NewStationThreshold::ExpectedPrior { offset } => self.cache.expected_prior_ll + offset,
-            NewStationThreshold::RelativeToPrior { margin } => prior_ll + margin * words.len() as f64,
+            NewStationThreshold::RelativeToPrior { margin }
+            | NewStationThreshold::MeanField { margin } => {
+                reference_ll + margin * words.len() as f64
+            }
         }
     }
 
@@ -550,7 +598,9 @@ impl Map {
     /// transition is counted across the video boundary.
     pub fn begin_video(&mut self, video_id: &str) -> Result<()> {
         if self.visit.is_some() {
-            return Err(Error::VisitState("cannot begin a video while a visit is in progress"));
+            return Err(Error::VisitState(
+                "cannot begin a video while a visit is in progress",
+            ));
         }
         self.data.video = Some(video_id.to_string());
         self.data.previous = None;
@@ -561,7 +611,9 @@ impl Map {
     /// once (eq 8), or is flat on the first visit of a video (eq 9).
     pub fn begin_visit(&mut self) -> Result<()> {
         if self.visit.is_some() {
-            return Err(Error::VisitState("begin_visit called while a visit is in progress"));
+            return Err(Error::VisitState(
+                "begin_visit called while a visit is in progress",
+            ));
         }
         let m = self.data.stations.len();
         let prior = self.data.params.transition_prior_count;
@@ -611,7 +663,9 @@ impl Map {
         };
         let cache = &mut self.cache;
         let mut buf = std::mem::take(&mut cache.buf);
-        cache.table.log_likelihoods_unchecked(&frame.words, &mut buf);
+        cache
+            .table
+            .log_likelihoods_unchecked(&frame.words, &mut buf);
         let mut ll = Vec::new();
         for (st, (mf, vs)) in visit.stations.iter_mut().zip(&cache.slots) {
             ll.clear();
@@ -621,9 +675,12 @@ impl Map {
             st.loglik += c;
             st.last_map = map;
         }
-        let prior_ll = buf[cache.prior_slot];
+        let reference_ll = match self.data.params.new_station {
+            NewStationThreshold::MeanField { .. } => buf[cache.global_slot],
+            _ => buf[cache.prior_slot],
+        };
         cache.buf = buf;
-        let thr = self.frame_threshold(&frame.words, prior_ll);
+        let thr = self.frame_threshold(&frame.words, reference_ll);
         let Some(visit) = self.visit.as_mut() else {
             return Err(Error::VisitState("observe called outside a visit"));
         };
@@ -640,7 +697,9 @@ impl Map {
             *s -= z;
         }
         visit.frames.push(frame.words.clone());
-        visit.first.get_or_insert((frame.frame_index, frame.timestamp));
+        visit
+            .first
+            .get_or_insert((frame.frame_index, frame.timestamp));
         visit.last = Some((frame.frame_index, frame.timestamp));
 
         let m = visit.stations.len();
@@ -739,21 +798,20 @@ impl Map {
             p[best] = 1.0;
             p
         };
-        self.data.previous = Some(Previous {
-            station,
-            posterior,
-        });
+        self.data.previous = Some(Previous { station, posterior });
         let video_id = self.data.video.clone().unwrap_or_default();
         let frames = visit.frames.len() as u64;
-        self.data.stations[station as usize].history.push(VisitRecord {
-            video_id,
-            start_frame: first.0,
-            end_frame: last.0,
-            start_time: first.1,
-            end_time: last.1,
-            duration: last.1 - first.1,
-            frames,
-        });
+        self.data.stations[station as usize]
+            .history
+            .push(VisitRecord {
+                video_id,
+                start_frame: first.0,
+                end_frame: last.0,
+                start_time: first.1,
+                end_time: last.1,
+                duration: last.1 - first.1,
+                frames,
+            });
         Ok(VisitDecision {
             station,
             is_new,
@@ -809,6 +867,16 @@ impl Map {
         }
         let mf_slot = cache.slots[s].0;
         cache.table.set(mf_slot, &cache.detector, &mf.p);
+        // The same running mean over every visit of the map: the global mean-field view.
+        let gm = &mut self.data.global_mean;
+        gm.updates += 1;
+        let g = 1.0 / gm.updates as f64;
+        for (d, v) in gm.p.iter_mut().enumerate() {
+            let n = present[d] as f64;
+            let mean = (n * cache.post1[d] + (t - n) * cache.post0[d]) / t;
+            *v = (g * mean + (1.0 - g) * *v).clamp(0.0, 1.0);
+        }
+        cache.table.set(cache.global_slot, &cache.detector, &gm.p);
 
         // Replay the visit through the view filter of the updated station.
         let mut filter = ViewFilter::new(station.views.len());

@@ -44,6 +44,15 @@ pub enum NewStationThreshold {
         /// Nats per present word added to the prior view's log-likelihood.
         margin: f64,
     },
+    /// Beyond the paper, the mean-field estimate eq 17 says is possible: frame by frame, the
+    /// log-likelihood of this frame under the map's global mean-field view (the running mean,
+    /// over all visits so far, of each visit's mean P(e_d = 1 | z_t); the training marginals
+    /// before the first visit) plus `margin` nats per present word. Learns the frames' own
+    /// word density, so known stations win only by explaining the content.
+    MeanField {
+        /// Nats per present word added to the mean-field view's log-likelihood.
+        margin: f64,
+    },
 }
 
 impl NewStationThreshold {
@@ -55,7 +64,8 @@ impl NewStationThreshold {
         match *self {
             NewStationThreshold::LogPerFrame(v) | NewStationThreshold::LogPerVocabularyWord(v) => v,
             NewStationThreshold::ExpectedPrior { offset } => offset,
-            NewStationThreshold::RelativeToPrior { margin } => margin,
+            NewStationThreshold::RelativeToPrior { margin }
+            | NewStationThreshold::MeanField { margin } => margin,
         }
     }
 
@@ -72,6 +82,7 @@ impl NewStationThreshold {
             NewStationThreshold::RelativeToPrior { .. } => {
                 NewStationThreshold::RelativeToPrior { margin: v }
             }
+            NewStationThreshold::MeanField { .. } => NewStationThreshold::MeanField { margin: v },
         }
     }
 }
@@ -133,7 +144,10 @@ impl MapParams {
         for (name, p) in [("p_detect", self.p_detect), ("p_reject", self.p_reject)] {
             // Open interval: at 0 or 1 a single contradicting word makes a likelihood zero.
             if !(p > 0.0 && p < 1.0) {
-                return Err(bad(name, format!("must lie strictly between 0 and 1, got {p}")));
+                return Err(bad(
+                    name,
+                    format!("must lie strictly between 0 and 1, got {p}"),
+                ));
             }
         }
         if !self.new_station.value().is_finite() {

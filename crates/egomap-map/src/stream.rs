@@ -281,7 +281,15 @@ impl<W: Write> FrameCsvWriter<W> {
     pub fn new(writer: W) -> Result<Self> {
         let mut w = csv::Writer::from_writer(writer);
         w.write_record([
-            "video", "frame", "time", "kind", "station", "posterior", "view", "unmodelled", "top",
+            "video",
+            "frame",
+            "time",
+            "kind",
+            "station",
+            "posterior",
+            "view",
+            "unmodelled",
+            "top",
         ])?;
         Ok(FrameCsvWriter { w })
     }

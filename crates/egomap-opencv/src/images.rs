@@ -81,7 +81,10 @@ impl GrayView<'_> {
             return Err(bad("too large for OpenCV".into()));
         }
         if self.stride < w {
-            return Err(bad(format!("stride {} is less than the width", self.stride)));
+            return Err(bad(format!(
+                "stride {} is less than the width",
+                self.stride
+            )));
         }
         let need = self.stride * (h - 1) + w;
         if self.data.len() < need {

@@ -300,7 +300,7 @@ impl Draw for MapGraph {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::figures::test_support::{check_png, require_font};
+    use crate::figures::test_support::{check_png, require_font, svg_texts};
 
     fn map() -> MapGraph {
         let m = 6;
@@ -359,7 +359,9 @@ mod tests {
         g.render(&png, &opts).unwrap();
         check_png(&png, 1000, 900);
         let svg = g.to_svg(&opts).unwrap();
-        assert!(svg.contains("kitchen (1)") && svg.contains(">12<"), "labels and counts");
+        let texts = svg_texts(&svg);
+        assert!(texts.iter().any(|t| t == "kitchen (1)"), "{texts:?}");
+        assert!(texts.iter().any(|t| t == "12"), "edge counts: {texts:?}");
         if let Some(dir) = std::env::var_os("EGOMAP_FIGURE_DIR") {
             g.render(Path::new(&dir).join("map.png"), &opts).unwrap();
             g.render(Path::new(&dir).join("map.svg"), &opts).unwrap();

@@ -179,7 +179,7 @@ impl Draw for MatchingCircle {
             ))?;
         }
         let label_font = ("sans-serif", font).into_font().color(&BLACK);
-        let mut node = |label: &str, visits: usize, a: f64, colour: RGBColor| {
+        let node = |label: &str, visits: usize, a: f64, colour: RGBColor| {
             let r = node_r(visits);
             let (x, y) = at(a, radius);
             root.draw(&Circle::new((x as i32, y as i32), r as i32, colour.filled()))?;

@@ -225,6 +225,17 @@ pub(crate) mod test_support {
         );
     }
 
+    /// The text contents of an SVG document's `<text>` elements, trimmed.
+    pub(crate) fn svg_texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                let body = &t[t.find('>')? + 1..];
+                Some(body[..body.find("</text>")?].trim().to_string())
+            })
+            .collect()
+    }
+
     /// Checks a PNG file's signature and size, and that it is not one flat colour.
     pub(crate) fn check_png(path: &std::path::Path, w: u32, h: u32) {
         let bytes = std::fs::read(path).unwrap();

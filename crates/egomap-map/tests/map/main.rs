@@ -1,0 +1,6 @@
+//! Integration tests of the map: behaviour on generated streams, numerics, bad input.
+
+mod behaviour;
+mod gen;
+mod input;
+mod numerics;
