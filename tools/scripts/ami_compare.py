@@ -45,7 +45,8 @@ def ensure_venv():
 
 def build_ami_cli():
     """Build the example with cargo and return the executable's path."""
-    cmd = ["cargo", "build", "--quiet", "-p", "egomap-eval", "--example", "ami_cli", "--release",
+    # The dev profile: `cargo test` has usually built it already, and it is fast enough.
+    cmd = ["cargo", "build", "--quiet", "-p", "egomap-eval", "--example", "ami_cli",
            "--message-format=json"]
     out = subprocess.run(cmd, cwd=REPO, check=True, capture_output=True, text=True).stdout
     for line in out.splitlines():
@@ -104,7 +105,24 @@ def main():
         from sklearn.metrics.cluster._expected_mutual_info_fast import expected_mutual_information
     except ImportError:  # private module: compare EMI only where it exists
         expected_mutual_information = None
-    from sklearn.metrics.cluster._supervised import entropy as sk_entropy
+    import warnings
+    # sklearn's entropy() is deprecated since 1.8 (removed in 1.10): use it while it
+    # exists, silently, else the same formula here.
+    try:
+        from sklearn.metrics.cluster._supervised import entropy as _sk_entropy
+
+        def sk_entropy(labels):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FutureWarning)
+                return _sk_entropy(labels)
+    except ImportError:
+        def sk_entropy(labels):
+            if len(labels) == 0:
+                return 1.0
+            pi = np.unique(labels, return_counts=True)[1].astype(np.float64)
+            if pi.size == 1:
+                return 0.0
+            return float(-np.sum((pi / pi.sum()) * (np.log(pi) - np.log(pi.sum()))))
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=600)

@@ -30,7 +30,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .and_then(Value::as_array)
                 .ok_or_else(|| format!("case {i}: no array {key:?}"))?
                 .iter()
-                .map(|v| v.as_i64().ok_or_else(|| format!("case {i}: {key}: not an integer")))
+                .map(|v| {
+                    v.as_i64()
+                        .ok_or_else(|| format!("case {i}: {key}: not an integer"))
+                })
                 .collect()
         };
         let s = Scores::from_labels(&get("truth")?, &get("pred")?)?;

@@ -40,7 +40,9 @@ impl Contingency {
                 right: pred.len(),
             });
         }
-        Ok(Self::from_pairs(truth.iter().cloned().zip(pred.iter().cloned())))
+        Ok(Self::from_pairs(
+            truth.iter().cloned().zip(pred.iter().cloned()),
+        ))
     }
 
     /// Builds the table from (true label, predicted label) pairs, one per sample (a
@@ -77,10 +79,7 @@ impl Contingency {
         if counts.len() != rows * cols {
             return Err(Error::Invalid {
                 name: "contingency counts",
-                message: format!(
-                    "{} values for a {rows} x {cols} table",
-                    counts.len()
-                ),
+                message: format!("{} values for a {rows} x {cols} table", counts.len()),
             });
         }
         let keep_row: Vec<bool> = (0..rows)
@@ -202,8 +201,7 @@ mod tests {
     #[test]
     fn sums_and_cells() {
         let (c, rows, cols) =
-            Contingency::from_labels(&[0, 0, 1, 1, 1, 2], &['x', 'y', 'y', 'y', 'z', 'z'])
-                .unwrap();
+            Contingency::from_labels(&[0, 0, 1, 1, 1, 2], &['x', 'y', 'y', 'y', 'z', 'z']).unwrap();
         assert_eq!(rows, [0, 1, 2]);
         assert_eq!(cols, ['x', 'y', 'z']);
         assert_eq!(c.n(), 6);
@@ -213,7 +211,10 @@ mod tests {
         assert_eq!(c.get(1, 1), 2);
         assert_eq!(c.get(2, 0), 0);
         assert!(!c.is_one_to_one());
-        assert_eq!(c.transposed().dense(), vec![vec![1, 0, 0], vec![1, 2, 0], vec![0, 1, 1]]);
+        assert_eq!(
+            c.transposed().dense(),
+            vec![vec![1, 0, 0], vec![1, 2, 0], vec![0, 1, 1]]
+        );
     }
 
     #[test]

@@ -70,7 +70,14 @@ pub fn read_annotation(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
     let headers = rdr.headers().map_err(csv_err(path))?.clone();
     for col in ["start_frame", "end_frame", "kind"] {
         if !headers.iter().any(|h| h == col) {
-            return Err(invalid(path, 1, format!("no column {col:?} (header: {})", headers.iter().collect::<Vec<_>>().join(","))));
+            return Err(invalid(
+                path,
+                1,
+                format!(
+                    "no column {col:?} (header: {})",
+                    headers.iter().collect::<Vec<_>>().join(",")
+                ),
+            ));
         }
     }
     let mut segments: Vec<(u64, Segment)> = Vec::new();
@@ -79,18 +86,37 @@ pub fn read_annotation(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
         let line = rec.position().map_or(0, |p| p.line());
         let row: AnnotationRow = rec.deserialize(Some(&headers)).map_err(csv_err(path))?;
         if row.start_frame > row.end_frame {
-            return Err(invalid(path, line, format!("start_frame {} after end_frame {}", row.start_frame, row.end_frame)));
+            return Err(invalid(
+                path,
+                line,
+                format!(
+                    "start_frame {} after end_frame {}",
+                    row.start_frame, row.end_frame
+                ),
+            ));
         }
         let station = row.station.filter(|s| !s.is_empty());
         let kind = match row.kind.to_ascii_lowercase().as_str() {
             "visit" => SegmentKind::Visit,
             "transition" => SegmentKind::Transition,
-            other => return Err(invalid(path, line, format!("kind {other:?} (expected visit or transition)"))),
+            other => {
+                return Err(invalid(
+                    path,
+                    line,
+                    format!("kind {other:?} (expected visit or transition)"),
+                ))
+            }
         };
         match (kind, &station) {
-            (SegmentKind::Visit, None) => return Err(invalid(path, line, "a visit needs a station label".into())),
+            (SegmentKind::Visit, None) => {
+                return Err(invalid(path, line, "a visit needs a station label".into()))
+            }
             (SegmentKind::Transition, Some(s)) => {
-                return Err(invalid(path, line, format!("a transition has no station (got {s:?})")))
+                return Err(invalid(
+                    path,
+                    line,
+                    format!("a transition has no station (got {s:?})"),
+                ))
             }
             _ => {}
         }
@@ -112,7 +138,11 @@ pub fn read_annotation(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
                 w[1].0,
                 format!(
                     "segment {}..={} overlaps the segment {}..={} of line {}",
-                    w[1].1.start_frame, w[1].1.end_frame, w[0].1.start_frame, w[0].1.end_frame, w[0].0
+                    w[1].1.start_frame,
+                    w[1].1.end_frame,
+                    w[0].1.start_frame,
+                    w[0].1.end_frame,
+                    w[0].0
                 ),
             ));
         }
@@ -175,7 +205,14 @@ pub fn read_assignments(path: impl AsRef<Path>) -> Result<Vec<PredictedVisit>> {
     let headers = rdr.headers().map_err(csv_err(path))?.clone();
     for col in ["start_frame", "end_frame", "station"] {
         if !headers.iter().any(|h| h == col) {
-            return Err(invalid(path, 1, format!("no column {col:?} (header: {})", headers.iter().collect::<Vec<_>>().join(","))));
+            return Err(invalid(
+                path,
+                1,
+                format!(
+                    "no column {col:?} (header: {})",
+                    headers.iter().collect::<Vec<_>>().join(",")
+                ),
+            ));
         }
     }
     let mut out = Vec::new();
@@ -184,7 +221,14 @@ pub fn read_assignments(path: impl AsRef<Path>) -> Result<Vec<PredictedVisit>> {
         let line = rec.position().map_or(0, |p| p.line());
         let row: AssignmentRow = rec.deserialize(Some(&headers)).map_err(csv_err(path))?;
         if row.start_frame > row.end_frame {
-            return Err(invalid(path, line, format!("start_frame {} after end_frame {}", row.start_frame, row.end_frame)));
+            return Err(invalid(
+                path,
+                line,
+                format!(
+                    "start_frame {} after end_frame {}",
+                    row.start_frame, row.end_frame
+                ),
+            ));
         }
         if row.station.is_empty() {
             return Err(invalid(path, line, "empty station".into()));
@@ -203,7 +247,9 @@ pub fn read_assignments(path: impl AsRef<Path>) -> Result<Vec<PredictedVisit>> {
 pub fn read_assignment_rows(path: impl AsRef<Path>) -> Result<Vec<VisitAssignment>> {
     let path = path.as_ref();
     let mut rdr = reader(path)?;
-    rdr.deserialize().map(|r| r.map_err(csv_err(path))).collect()
+    rdr.deserialize()
+        .map(|r| r.map_err(csv_err(path)))
+        .collect()
 }
 
 /// Writes an assignments CSV (atomically).
@@ -243,16 +289,23 @@ fn atomic_csv(
 }
 
 fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(format!(".tmp{}", std::process::id()));
     path.with_file_name(name)
 }
 
 /// Splits predicted visits by their `video` column (visits without one go under "").
-pub fn group_by_video(visits: Vec<PredictedVisit>) -> std::collections::BTreeMap<String, Vec<PredictedVisit>> {
+pub fn group_by_video(
+    visits: Vec<PredictedVisit>,
+) -> std::collections::BTreeMap<String, Vec<PredictedVisit>> {
     let mut m = std::collections::BTreeMap::<String, Vec<PredictedVisit>>::new();
     for v in visits {
-        m.entry(v.video.clone().unwrap_or_default()).or_default().push(v);
+        m.entry(v.video.clone().unwrap_or_default())
+            .or_default()
+            .push(v);
     }
     m
 }
@@ -284,24 +337,50 @@ mod tests {
         write_annotation(&q, &segs).unwrap();
         assert_eq!(read_annotation(&q).unwrap(), segs);
         let text = std::fs::read_to_string(&q).unwrap();
-        assert!(text.starts_with("start_frame,end_frame,kind,station\n0,99,visit,desk\n100,120,transition,\n"));
+        assert!(text.starts_with(
+            "start_frame,end_frame,kind,station\n0,99,visit,desk\n100,120,transition,\n"
+        ));
     }
 
     #[test]
     fn annotation_errors_name_the_line() {
         let dir = tempfile::tempdir().unwrap();
         let cases = [
-            ("start_frame,end_frame,kind,station\n0,9,visit,a\n10,5,visit,b\n", 3, "after"),
-            ("start_frame,end_frame,kind,station\n0,9,stay,a\n", 2, "kind"),
-            ("start_frame,end_frame,kind,station\n0,9,visit,\n", 2, "needs a station"),
-            ("start_frame,end_frame,kind,station\n0,9,transition,a\n", 2, "no station"),
-            ("start_frame,end_frame,kind,station\n0,9,visit,a\n9,20,visit,b\n", 3, "overlaps"),
+            (
+                "start_frame,end_frame,kind,station\n0,9,visit,a\n10,5,visit,b\n",
+                3,
+                "after",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n0,9,stay,a\n",
+                2,
+                "kind",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n0,9,visit,\n",
+                2,
+                "needs a station",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n0,9,transition,a\n",
+                2,
+                "no station",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n0,9,visit,a\n9,20,visit,b\n",
+                3,
+                "overlaps",
+            ),
             ("start,end,kind,station\n0,9,visit,a\n", 1, "no column"),
         ];
         for (i, (text, want_line, want_msg)) in cases.iter().enumerate() {
             let p = write(dir.path(), &format!("bad{i}.csv"), text);
             match read_annotation(&p) {
-                Err(Error::InvalidRow { line, message, path }) => {
+                Err(Error::InvalidRow {
+                    line,
+                    message,
+                    path,
+                }) => {
                     assert_eq!(line, *want_line, "{text}: {message}");
                     assert!(message.contains(want_msg), "{message}");
                     assert_eq!(path, p);
@@ -309,7 +388,11 @@ mod tests {
                 other => panic!("{text}: {other:?}"),
             }
         }
-        let p = write(dir.path(), "notnum.csv", "start_frame,end_frame,kind,station\nx,9,visit,a\n");
+        let p = write(
+            dir.path(),
+            "notnum.csv",
+            "start_frame,end_frame,kind,station\nx,9,visit,a\n",
+        );
         let e = read_annotation(&p).unwrap_err();
         assert!(matches!(e, Error::Csv { .. }));
         assert!(e.to_string().contains("notnum.csv"));
@@ -351,11 +434,26 @@ mod tests {
         assert_eq!(v[1].start_frame, 400);
         assert_eq!(v[1].video.as_deref(), Some("day1.mp4"));
         // Minimal file: three columns in any order, extra columns ignored.
-        let q = write(dir.path(), "min.csv", "station,extra,end_frame,start_frame\n3,x,20,10\n");
+        let q = write(
+            dir.path(),
+            "min.csv",
+            "station,extra,end_frame,start_frame\n3,x,20,10\n",
+        );
         let v = read_assignments(&q).unwrap();
-        assert_eq!(v, vec![PredictedVisit { video: None, start_frame: 10, end_frame: 20, station: "3".into() }]);
+        assert_eq!(
+            v,
+            vec![PredictedVisit {
+                video: None,
+                start_frame: 10,
+                end_frame: 20,
+                station: "3".into()
+            }]
+        );
         let r = write(dir.path(), "nostation.csv", "start_frame,end_frame\n1,2\n");
-        assert!(matches!(read_assignments(&r), Err(Error::InvalidRow { line: 1, .. })));
+        assert!(matches!(
+            read_assignments(&r),
+            Err(Error::InvalidRow { line: 1, .. })
+        ));
         let g = group_by_video(read_assignments(&p).unwrap());
         assert_eq!(g["day1.mp4"].len(), 2);
     }

@@ -44,7 +44,9 @@ pub enum Error {
         right: usize,
     },
     /// A ground-truth visit segment has no station label.
-    #[error("ground-truth visit #{index} (frames {start_frame}..={end_frame}) has no station label")]
+    #[error(
+        "ground-truth visit #{index} (frames {start_frame}..={end_frame}) has no station label"
+    )]
     MissingLabel {
         /// Index of the segment in the ground-truth list.
         index: usize,

@@ -48,7 +48,10 @@ impl KMeansParams {
             return bad("k", "k must be at least 1".into());
         }
         if self.k > n {
-            return bad("k", format!("k = {} exceeds the number of visits ({n})", self.k));
+            return bad(
+                "k",
+                format!("k = {} exceeds the number of visits ({n})", self.k),
+            );
         }
         if self.n_init == 0 {
             return bad("n_init", "at least one run".into());
@@ -206,7 +209,12 @@ fn assign(v: &[Vec<f64>], centres: &[Vec<f64>], labels: &mut [usize], dist: &mut
     }
 }
 
-fn lloyd(v: &[Vec<f64>], mut centres: Vec<Vec<f64>>, max_iter: usize, threshold: f64) -> KMeansResult {
+fn lloyd(
+    v: &[Vec<f64>],
+    mut centres: Vec<Vec<f64>>,
+    max_iter: usize,
+    threshold: f64,
+) -> KMeansResult {
     let (n, k, dim) = (v.len(), centres.len(), v[0].len());
     let mut labels = vec![0usize; n];
     let mut dist = vec![0f64; n];
@@ -290,7 +298,10 @@ pub fn visit_mean_vectors<'a>(
         for &w in &f.words {
             let slot = sums[vi].get_mut(w as usize).ok_or_else(|| Error::Invalid {
                 name: "frame words",
-                message: format!("frame {}: word {w} >= vocabulary size {vocab_size}", f.frame_index),
+                message: format!(
+                    "frame {}: word {w} >= vocabulary size {vocab_size}",
+                    f.frame_index
+                ),
             })?;
             *slot += 1.0;
         }
@@ -309,13 +320,23 @@ mod tests {
     use super::*;
     use egomap_format::SegmentKind;
 
-    fn blobs(seed: u64, per: usize, centres: &[[f64; 3]], spread: f64) -> (Vec<Vec<f64>>, Vec<usize>) {
+    fn blobs(
+        seed: u64,
+        per: usize,
+        centres: &[[f64; 3]],
+        spread: f64,
+    ) -> (Vec<Vec<f64>>, Vec<usize>) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut v = Vec::new();
         let mut truth = Vec::new();
         for (c, centre) in centres.iter().enumerate() {
             for _ in 0..per {
-                v.push(centre.iter().map(|x| x + spread * (rng.random::<f64>() - 0.5)).collect());
+                v.push(
+                    centre
+                        .iter()
+                        .map(|x| x + spread * (rng.random::<f64>() - 0.5))
+                        .collect(),
+                );
                 truth.push(c);
             }
         }
@@ -324,7 +345,12 @@ mod tests {
 
     #[test]
     fn recovers_separated_blobs() {
-        let centres = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 4.0, 0.0], [0.0, 0.0, 4.0]];
+        let centres = [
+            [0.0, 0.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [0.0, 4.0, 0.0],
+            [0.0, 0.0, 4.0],
+        ];
         let (v, truth) = blobs(1, 25, &centres, 1.0);
         let labels = kmeans_baseline(&v, 4, 3).unwrap();
         let s = crate::Scores::from_labels(&truth, &labels).unwrap();
@@ -335,15 +361,31 @@ mod tests {
     fn seeded_and_reproducible() {
         let centres = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
         let (v, _) = blobs(2, 30, &centres, 1.5);
-        let p = KMeansParams { k: 3, seed: 9, n_init: 3, ..Default::default() };
+        let p = KMeansParams {
+            k: 3,
+            seed: 9,
+            n_init: 3,
+            ..Default::default()
+        };
         let a = kmeans(&v, &p).unwrap();
         let b = kmeans(&v, &p).unwrap();
         assert_eq!(a, b);
         // Inertia equals the sum of squared distances to the assigned centroids.
-        let inertia: f64 = v.iter().zip(&a.labels).map(|(x, &l)| sq_dist(x, &a.centroids[l])).sum();
+        let inertia: f64 = v
+            .iter()
+            .zip(&a.labels)
+            .map(|(x, &l)| sq_dist(x, &a.centroids[l]))
+            .sum();
         assert!((inertia - a.inertia).abs() < 1e-9);
         // More restarts never end worse than one of them.
-        let one = kmeans(&v, &KMeansParams { n_init: 1, ..p.clone() }).unwrap();
+        let one = kmeans(
+            &v,
+            &KMeansParams {
+                n_init: 1,
+                ..p.clone()
+            },
+        )
+        .unwrap();
         assert!(a.inertia <= one.inertia + 1e-12);
     }
 
@@ -379,7 +421,12 @@ mod tests {
             frame(5, vec![0, 3]),
             frame(6, vec![3]),
         ];
-        let seg = |s, e| Segment { start_frame: s, end_frame: e, kind: SegmentKind::Visit, label: None };
+        let seg = |s, e| Segment {
+            start_frame: s,
+            end_frame: e,
+            kind: SegmentKind::Visit,
+            label: None,
+        };
         // Visits given out of order; the third has no frame.
         let visits = vec![seg(5, 6), seg(0, 1), seg(10, 12)];
         let (v, c) = visit_mean_vectors(&frames, &visits, 4).unwrap();

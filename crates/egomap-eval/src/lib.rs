@@ -40,8 +40,8 @@ pub use figures::{
 pub use kmeans::{kmeans, kmeans_baseline, visit_mean_vectors, KMeansParams, KMeansResult};
 pub use matching::{match_visits, natural_cmp, MatchedPair, Matching, PredictedVisit};
 pub use metrics::{
-    ami, ari, entropy, expected_mutual_info, mutual_info, nmi, purity, AverageMethod,
-    InfoTerms, PerAverage, Scores,
+    ami, ari, entropy, expected_mutual_info, mutual_info, nmi, purity, AverageMethod, InfoTerms,
+    PerAverage, Scores,
 };
 pub use report::{evaluate, evaluate_matching, EvalReport};
 pub use special::ln_gamma;

@@ -91,11 +91,15 @@ impl Matching {
             if s.kind != SegmentKind::Visit {
                 continue;
             }
-            let label = s.label.as_deref().filter(|l| !l.is_empty()).ok_or(Error::MissingLabel {
-                index: i,
-                start_frame: s.start_frame,
-                end_frame: s.end_frame,
-            })?;
+            let label =
+                s.label
+                    .as_deref()
+                    .filter(|l| !l.is_empty())
+                    .ok_or(Error::MissingLabel {
+                        index: i,
+                        start_frame: s.start_frame,
+                        end_frame: s.end_frame,
+                    })?;
             gt.push((i, s, label));
         }
         // Visits are hundreds per video: the quadratic scan is cheap and obviously right.
@@ -121,10 +125,16 @@ impl Matching {
             if !any {
                 self.unmatched_predicted += 1;
             }
-            *self.learned_visit_counts.entry(p.station.clone()).or_insert(0) += 1;
+            *self
+                .learned_visit_counts
+                .entry(p.station.clone())
+                .or_insert(0) += 1;
         }
         for &(_, _, label) in &gt {
-            *self.truth_visit_counts.entry(label.to_string()).or_insert(0) += 1;
+            *self
+                .truth_visit_counts
+                .entry(label.to_string())
+                .or_insert(0) += 1;
         }
         self.missed_truth += hit.iter().filter(|&&h| !h).count();
         self.predicted_visits += predicted.len();
@@ -199,7 +209,12 @@ mod tests {
 
     #[test]
     fn one_pair_per_overlap() {
-        let gt = vec![visit(0, 99, "a"), trans(100, 119), visit(120, 199, "b"), visit(250, 300, "a")];
+        let gt = vec![
+            visit(0, 99, "a"),
+            trans(100, 119),
+            visit(120, 199, "b"),
+            visit(250, 300, "a"),
+        ];
         let p = vec![
             pred(10, 50, "0"),   // inside a
             pred(90, 130, "1"),  // spans a, the transition and b: two pairs
@@ -210,7 +225,15 @@ mod tests {
         let got: Vec<(usize, usize, &str, &str, u64)> = m
             .pairs
             .iter()
-            .map(|x| (x.predicted, x.truth, &*x.truth_station, &*x.learned_station, x.overlap_frames))
+            .map(|x| {
+                (
+                    x.predicted,
+                    x.truth,
+                    &*x.truth_station,
+                    &*x.learned_station,
+                    x.overlap_frames,
+                )
+            })
             .collect();
         assert_eq!(
             got,
@@ -231,9 +254,11 @@ mod tests {
 
     #[test]
     fn missed_and_pooled_videos() {
-        let mut m = match_visits(&[pred(0, 10, "0")], &[visit(0, 5, "a"), visit(50, 60, "b")]).unwrap();
+        let mut m =
+            match_visits(&[pred(0, 10, "0")], &[visit(0, 5, "a"), visit(50, 60, "b")]).unwrap();
         assert_eq!(m.missed_truth, 1);
-        m.add_video(&[pred(3, 4, "7")], &[visit(0, 9, "b")]).unwrap();
+        m.add_video(&[pred(3, 4, "7")], &[visit(0, 9, "b")])
+            .unwrap();
         assert_eq!(m.videos(), 2);
         assert_eq!(m.pairs.len(), 2);
         assert_eq!(m.pairs[1].video, 1);

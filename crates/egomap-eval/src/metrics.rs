@@ -270,7 +270,11 @@ pub fn nmi(c: &Contingency, method: AverageMethod) -> f64 {
 /// labelings a single cluster (scikit-learn's convention).
 pub fn ari(c: &Contingency) -> f64 {
     let n = c.n() as i128;
-    let sum_sq: i128 = c.cells().iter().map(|&(_, _, x)| (x as i128) * (x as i128)).sum();
+    let sum_sq: i128 = c
+        .cells()
+        .iter()
+        .map(|&(_, _, x)| (x as i128) * (x as i128))
+        .sum();
     // Σ_ij n_ij b_j and Σ_ij n_ij a_i.
     let dot_cols: i128 = c
         .cells()
@@ -531,7 +535,10 @@ mod tests {
     #[test]
     fn edge_case_empty() {
         let s = Scores::from_labels::<u8, u8>(&[], &[]).unwrap();
-        assert_eq!((s.ami.max, s.ami.min, s.nmi.arithmetic, s.ari), (1.0, 1.0, 1.0, 1.0));
+        assert_eq!(
+            (s.ami.max, s.ami.min, s.nmi.arithmetic, s.ari),
+            (1.0, 1.0, 1.0, 1.0)
+        );
         assert_eq!((s.mi, s.emi, s.h_truth, s.h_pred), (0.0, 0.0, 0.0, 0.0));
         assert_eq!(s.purity, 1.0);
     }

@@ -5,7 +5,9 @@ use std::fmt;
 use egomap_format::Segment;
 
 use crate::matching::NaturalLabel;
-use crate::{match_visits, AverageMethod, Contingency, Error, Matching, PredictedVisit, Result, Scores};
+use crate::{
+    match_visits, AverageMethod, Contingency, Error, Matching, PredictedVisit, Result, Scores,
+};
 
 /// The evaluation of a learned map's visits against the ground truth.
 #[derive(Clone, Debug, PartialEq)]
@@ -96,9 +98,17 @@ impl EvalReport {
             r.push(self.contingency.row_sums()[i].to_string());
             rows.push(r);
         }
-        let mut totals: Vec<String> = self.contingency.col_sums()[..shown].iter().map(|c| c.to_string()).collect();
+        let mut totals: Vec<String> = self.contingency.col_sums()[..shown]
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
         if extra {
-            totals.push(self.contingency.col_sums()[shown..].iter().sum::<u64>().to_string());
+            totals.push(
+                self.contingency.col_sums()[shown..]
+                    .iter()
+                    .sum::<u64>()
+                    .to_string(),
+            );
         }
         totals.push(self.contingency.n().to_string());
         let widths: Vec<usize> = (0..header.len())
@@ -162,7 +172,11 @@ impl fmt::Display for EvalReport {
         writeln!(f, "scores (natural logs)")?;
         writeln!(f, "  AMI (max, eq 20)  {:>8.4}", s.ami.max)?;
         write!(f, "  AMI               ")?;
-        for meth in [AverageMethod::Min, AverageMethod::Geometric, AverageMethod::Arithmetic] {
+        for meth in [
+            AverageMethod::Min,
+            AverageMethod::Geometric,
+            AverageMethod::Arithmetic,
+        ] {
             write!(f, " {meth} {:.4}", s.ami.get(meth))?;
         }
         writeln!(f)?;
@@ -172,7 +186,11 @@ impl fmt::Display for EvalReport {
         }
         writeln!(f)?;
         writeln!(f, "  ARI               {:>8.4}", s.ari)?;
-        writeln!(f, "  purity            {:>8.4}   inverse purity {:.4}", s.purity, s.inverse_purity)?;
+        writeln!(
+            f,
+            "  purity            {:>8.4}   inverse purity {:.4}",
+            s.purity, s.inverse_purity
+        )?;
         writeln!(
             f,
             "  MI {:.4}  E[MI] {:.4}  H(ground truth) {:.4}  H(learned) {:.4}",
@@ -209,10 +227,22 @@ mod tests {
     #[test]
     fn perfect_map_scores_one() {
         let gt: Vec<Segment> = (0..9)
-            .map(|i| visit(i * 100, i * 100 + 79, ["desk", "kitchen", "lab"][(i % 3) as usize]))
+            .map(|i| {
+                visit(
+                    i * 100,
+                    i * 100 + 79,
+                    ["desk", "kitchen", "lab"][(i % 3) as usize],
+                )
+            })
             .collect();
         let p: Vec<PredictedVisit> = (0..9)
-            .map(|i| pred(i * 100 + 2, i * 100 + 75, ["10", "2", "7"][(i % 3) as usize]))
+            .map(|i| {
+                pred(
+                    i * 100 + 2,
+                    i * 100 + 75,
+                    ["10", "2", "7"][(i % 3) as usize],
+                )
+            })
             .collect();
         let r = evaluate(&p, &gt).unwrap();
         assert!((r.ami() - 1.0).abs() < 1e-12);
@@ -227,11 +257,23 @@ mod tests {
     #[test]
     fn merged_stations_lower_the_score() {
         let gt: Vec<Segment> = (0..12)
-            .map(|i| visit(i * 100, i * 100 + 79, ["a", "b", "c", "d"][(i % 4) as usize]))
+            .map(|i| {
+                visit(
+                    i * 100,
+                    i * 100 + 79,
+                    ["a", "b", "c", "d"][(i % 4) as usize],
+                )
+            })
             .collect();
         // c and d merged into one learned station.
         let p: Vec<PredictedVisit> = (0..12)
-            .map(|i| pred(i * 100, i * 100 + 79, ["0", "1", "2", "2"][(i % 4) as usize]))
+            .map(|i| {
+                pred(
+                    i * 100,
+                    i * 100 + 79,
+                    ["0", "1", "2", "2"][(i % 4) as usize],
+                )
+            })
             .collect();
         let r = evaluate(&p, &gt).unwrap();
         assert!(r.ami() > 0.3 && r.ami() < 0.95, "{}", r.ami());
@@ -243,17 +285,28 @@ mod tests {
     #[test]
     fn nothing_matches_is_an_error() {
         let e = evaluate(&[pred(500, 600, "0")], &[visit(0, 10, "a")]).unwrap_err();
-        assert!(matches!(e, Error::NoOverlap { predicted: 1, ground_truth: 1 }));
+        assert!(matches!(
+            e,
+            Error::NoOverlap {
+                predicted: 1,
+                ground_truth: 1
+            }
+        ));
     }
 
     #[test]
     fn wide_tables_fold_columns() {
         let gt = vec![visit(0, 1000, "a")];
-        let p: Vec<PredictedVisit> = (0..40).map(|i| pred(i * 20, i * 20 + 5, &i.to_string())).collect();
+        let p: Vec<PredictedVisit> = (0..40)
+            .map(|i| pred(i * 20, i * 20 + 5, &i.to_string()))
+            .collect();
         let r = evaluate(&p, &gt).unwrap();
         let t = r.contingency_table(5);
         let header = t.lines().next().unwrap();
-        assert!(header.contains("other") && header.contains("total") && !header.contains(" 5 "), "{t}");
+        assert!(
+            header.contains("other") && header.contains("total") && !header.contains(" 5 "),
+            "{t}"
+        );
         let row: Vec<&str> = t.lines().nth(1).unwrap().split_whitespace().collect();
         assert_eq!(row, ["a", "1", "1", "1", "1", "1", "35", "40"], "{t}");
     }

@@ -9,6 +9,8 @@ use std::f64::consts::PI;
 /// Lanczos parameter g = 7 with nine coefficients (the set published by Paul Godfrey and
 /// used by Numerical Recipes 3rd ed. and many libraries): relative error below 1e-15.
 const LANCZOS_G: f64 = 7.0;
+// The digits are kept as published, even where f64 cannot hold them all.
+#[allow(clippy::excessive_precision)]
 const LANCZOS_COEF: [f64; 9] = [
     0.999_999_999_999_809_93,
     676.520_368_121_885_1,
@@ -108,7 +110,10 @@ mod tests {
         for (x, want) in cases {
             let got = ln_gamma(x);
             let tol = 1e-14 * want.abs().max(1.0);
-            assert!((got - want).abs() <= tol, "ln_gamma({x}) = {got}, want {want}");
+            assert!(
+                (got - want).abs() <= tol,
+                "ln_gamma({x}) = {got}, want {want}"
+            );
         }
         assert_eq!(ln_gamma(1.0), 0.0);
         assert_eq!(ln_gamma(2.0), 0.0);

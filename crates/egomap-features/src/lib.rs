@@ -1,5 +1,277 @@
-//! Descriptor extraction by kind: our SURF or OpenCV's SIFT.
+//! Descriptor extraction by kind: our SURF (`egomap-surf`, the paper's 128-d extended SURF by
+//! default) or OpenCV's SIFT (`egomap-opencv`), behind one call, so that every stage that
+//! needs descriptors (vocabulary training, quantisation) picks them from the vocabulary's
+//! [`DescriptorKind`] and nothing else.
 //!
-//! Not implemented yet: this crate is a placeholder laid down by the workspace skeleton
-//! (issue #2); its stage issue fills it.
+//! ```no_run
+//! use egomap_features::{extract, FeatureParams};
+//! use egomap_format::DescriptorKind;
+//! use egomap_opencv::images::read_gray;
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let img = read_gray("data/photos/opencv/graf1.png", Some(640))?;
+//! let d = extract(DescriptorKind::PAPER, &FeatureParams::default(), img.view())?;
+//! assert_eq!(d.dim, 128);
+//! assert_eq!(d.data.len(), d.n * d.dim);
+//! # Ok(()) }
+//! ```
 #![deny(missing_docs)]
+#![cfg_attr(not(test), warn(clippy::unwrap_used))]
+
+use egomap_format::DescriptorKind;
+use egomap_opencv::images::GrayView;
+use egomap_opencv::sift::{sift_detect_and_describe, SiftParams};
+use egomap_surf::SurfParams;
+
+/// Errors from descriptor extraction.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// SURF failed (invalid parameters or image).
+    #[error("SURF: {0}")]
+    Surf(#[from] egomap_surf::Error),
+    /// OpenCV failed (SIFT, or image conversion).
+    #[error(transparent)]
+    OpenCv(#[from] egomap_opencv::Error),
+    /// A descriptor kind this build does not know how to extract.
+    #[error("descriptor kind {0} is not supported by this build")]
+    UnsupportedKind(DescriptorKind),
+    /// The extractor returned descriptors of an unexpected shape (a bug, reported not
+    /// hidden).
+    #[error("{kind}: extractor returned {len} values for {n} descriptors of length {dim}")]
+    Shape {
+        /// The kind asked for.
+        kind: DescriptorKind,
+        /// Values returned.
+        len: usize,
+        /// Descriptors returned.
+        n: usize,
+        /// Expected descriptor length.
+        dim: usize,
+    },
+}
+
+/// Result with this crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Extraction parameters for every kind; [`extract`] uses the part its kind needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeatureParams {
+    /// SURF settings. `extended` and `upright` are taken from the [`DescriptorKind`] and the
+    /// values here are ignored, so that a vocabulary's kind always decides. Default
+    /// [`SurfParams::default`]: OpenCV's `xfeatures2d::SURF` defaults (hessian threshold 100,
+    /// 4 octaves, 3 layers), which is what the authors' code (`stamas02/EgoMap`,
+    /// `SURF_create()` with `setExtended(True)`) ran, with every keypoint kept.
+    pub surf: SurfParams,
+    /// SIFT settings. Default [`SiftParams::default`]: OpenCV's `SIFT::create()` defaults,
+    /// as the authors' code used for its "SIFT" option.
+    pub sift: SiftParams,
+}
+
+impl Default for FeatureParams {
+    fn default() -> Self {
+        FeatureParams {
+            surf: SurfParams::default(),
+            sift: SiftParams::default(),
+        }
+    }
+}
+
+impl FeatureParams {
+    /// Sets the cap on features per image for every kind (`None`: keep all). SURF and SIFT
+    /// both keep the strongest by detector response.
+    pub fn with_max_features(mut self, max: Option<usize>) -> Self {
+        self.surf.max_keypoints = max;
+        self.sift.max_features = max.unwrap_or(0);
+        self
+    }
+
+    /// Checks the parameters of `kind` (the other kind's are not looked at).
+    pub fn validate(&self, kind: DescriptorKind) -> Result<()> {
+        match kind {
+            DescriptorKind::Surf { .. } => Ok(self.surf_for(kind).validate()?),
+            DescriptorKind::Sift => Ok(self.sift.validate()?),
+            other => Err(Error::UnsupportedKind(other)),
+        }
+    }
+
+    fn surf_for(&self, kind: DescriptorKind) -> SurfParams {
+        let mut p = self.surf.clone();
+        if let DescriptorKind::Surf { extended, upright } = kind {
+            p.extended = extended;
+            p.upright = upright;
+        }
+        p
+    }
+}
+
+/// Descriptors of one image: `n` rows of `dim` values, row-major.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Descriptors {
+    /// `n * dim` values.
+    pub data: Vec<f32>,
+    /// Number of descriptors (keypoints).
+    pub n: usize,
+    /// Descriptor length (`kind.len()`).
+    pub dim: usize,
+}
+
+impl Descriptors {
+    /// Descriptor `i`.
+    pub fn row(&self, i: usize) -> &[f32] {
+        &self.data[i * self.dim..(i + 1) * self.dim]
+    }
+}
+
+/// Detects keypoints in an 8-bit grey image and describes them with `kind`.
+///
+/// SURF descriptors have unit L2 length; OpenCV's float SIFT descriptors have L2 length 512
+/// (its fixed-point scaling). A vocabulary is trained and used with one kind, so the scales
+/// never mix.
+pub fn extract(
+    kind: DescriptorKind,
+    params: &FeatureParams,
+    image: GrayView<'_>,
+) -> Result<Descriptors> {
+    let dim = kind.len();
+    let (data, n) = match kind {
+        DescriptorKind::Surf { .. } => {
+            let img = egomap_surf::GrayImage::new(
+                image.data,
+                image.width as usize,
+                image.height as usize,
+                image.stride,
+            )?;
+            let f = egomap_surf::detect_and_describe(&img, &params.surf_for(kind))?;
+            let n = f.keypoints.len();
+            if f.dim != dim {
+                return Err(Error::Shape {
+                    kind,
+                    len: f.descriptors.len(),
+                    n,
+                    dim,
+                });
+            }
+            (f.descriptors, n)
+        }
+        DescriptorKind::Sift => {
+            let f = sift_detect_and_describe(image, &params.sift)?;
+            let n = f.keypoints.len();
+            (f.descriptors, n)
+        }
+        other => return Err(Error::UnsupportedKind(other)),
+    };
+    if data.len() != n * dim {
+        return Err(Error::Shape {
+            kind,
+            len: data.len(),
+            n,
+            dim,
+        });
+    }
+    Ok(Descriptors { data, n, dim })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egomap_opencv::images::{read_gray, GrayImage};
+    use std::path::PathBuf;
+
+    fn photo(name: &str) -> GrayImage {
+        let dir = std::env::var_os("EGOMAP_DATA")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
+        let p = dir.join("photos/opencv").join(name);
+        assert!(
+            p.exists(),
+            "test data {} missing: run tools/scripts/fetch-data.sh",
+            p.display()
+        );
+        read_gray(p, Some(640)).unwrap()
+    }
+
+    fn norms(d: &Descriptors) -> Vec<f32> {
+        (0..d.n)
+            .map(|i| d.row(i).iter().map(|v| v * v).sum::<f32>().sqrt())
+            .collect()
+    }
+
+    #[test]
+    fn every_kind_gives_its_length_on_a_real_photo() {
+        let img = photo("graf1.png");
+        let p = FeatureParams::default().with_max_features(Some(300));
+        for (kind, unit) in [
+            (DescriptorKind::PAPER, 1.0),
+            (
+                DescriptorKind::Surf {
+                    extended: false,
+                    upright: true,
+                },
+                1.0,
+            ),
+            (DescriptorKind::Sift, 512.0),
+        ] {
+            let d = extract(kind, &p, img.view()).unwrap();
+            assert_eq!(d.dim, kind.len(), "{kind}");
+            assert!(d.n > 100 && d.n <= 310, "{kind}: {} features", d.n);
+            assert_eq!(d.data.len(), d.n * d.dim);
+            for n in norms(&d) {
+                assert!((n - unit).abs() < 0.02 * unit, "{kind}: norm {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_kind_overrides_the_surf_params() {
+        let img = photo("box.png");
+        let mut p = FeatureParams::default();
+        p.surf.extended = false;
+        p.surf.upright = true;
+        let d = extract(DescriptorKind::PAPER, &p, img.view()).unwrap();
+        assert_eq!(d.dim, 128);
+        let up = extract(
+            DescriptorKind::Surf {
+                extended: true,
+                upright: true,
+            },
+            &p,
+            img.view(),
+        )
+        .unwrap();
+        // Same keypoints, different orientation handling: different descriptors.
+        assert_eq!(up.dim, 128);
+        assert_ne!(d.data, up.data);
+    }
+
+    #[test]
+    fn blank_image_gives_no_descriptors_for_both_kinds() {
+        let data = vec![90u8; 160 * 120];
+        let v = GrayView {
+            data: &data,
+            width: 160,
+            height: 120,
+            stride: 160,
+        };
+        for kind in [DescriptorKind::PAPER, DescriptorKind::Sift] {
+            let d = extract(kind, &FeatureParams::default(), v).unwrap();
+            assert_eq!((d.n, d.data.len(), d.dim), (0, 0, kind.len()));
+        }
+    }
+
+    #[test]
+    fn bad_input_and_params_are_errors() {
+        let data = vec![0u8; 10];
+        let v = GrayView {
+            data: &data,
+            width: 4,
+            height: 4,
+            stride: 4,
+        };
+        assert!(extract(DescriptorKind::PAPER, &FeatureParams::default(), v).is_err());
+        assert!(extract(DescriptorKind::Sift, &FeatureParams::default(), v).is_err());
+        let mut p = FeatureParams::default();
+        p.sift.sigma = -1.0;
+        assert!(p.validate(DescriptorKind::Sift).is_err());
+        assert!(p.validate(DescriptorKind::PAPER).is_ok());
+    }
+}

@@ -1,1 +1,47 @@
-fn main() {}
+//! SURF detect + describe on a real photo (lomiri wallpaper "Bridge", area-downscaled) at
+//! 640x360, 1280x720 and 1920x1080, all keypoints and capped at the strongest 500.
+//!
+//! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
+//! from `tools/scripts/fetch-data.sh`.
+
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use egomap_surf::{detect, detect_and_describe, GrayImage, SurfParams};
+
+const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
+
+fn load() -> image::GrayImage {
+    let dir = std::env::var_os("EGOMAP_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
+    let path = dir.join(PHOTO);
+    image::open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}; run tools/scripts/fetch-data.sh", path.display()))
+        .into_luma8()
+}
+
+fn bench(c: &mut Criterion) {
+    let photo = load();
+    let mut g = c.benchmark_group("surf");
+    g.sample_size(20);
+    for (w, h) in [(640u32, 360u32), (1280, 720), (1920, 1080)] {
+        let img = image::imageops::resize(&photo, w, h, image::imageops::FilterType::Triangle);
+        let gray = GrayImage::new(img.as_raw(), w as usize, h as usize, w as usize).unwrap();
+        g.throughput(Throughput::Elements(u64::from(w * h)));
+        for (label, cap) in [("all", None), ("max500", Some(500))] {
+            let p = SurfParams { max_keypoints: cap, ..Default::default() };
+            let n = detect_and_describe(&gray, &p).unwrap().len();
+            let id = format!("{w}x{h}/{label}/{n}kp");
+            g.bench_function(BenchmarkId::new("detect_and_describe", &id), |b| {
+                b.iter(|| detect_and_describe(&gray, &p).unwrap())
+            });
+        }
+        let p = SurfParams::default();
+        g.bench_function(BenchmarkId::new("detect", format!("{w}x{h}")), |b| b.iter(|| detect(&gray, &p).unwrap()));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

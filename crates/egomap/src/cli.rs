@@ -63,23 +63,9 @@ enum Command {
         output: PathBuf,
     },
     /// Learn (or continue) a map from quantised frames and segments.
-    Map {
-        /// Quantised frames (.egq).
-        #[arg(long)]
-        frames: PathBuf,
-        /// Output map (.egm).
-        #[arg(short, long)]
-        output: PathBuf,
-    },
+    Map(crate::cmd_map::MapCmd),
     /// Evaluate visit assignments against ground truth (AMI and companions).
-    Eval {
-        /// Visit assignments CSV written by `egomap map`.
-        #[arg(long)]
-        assignments: PathBuf,
-        /// Ground-truth annotation CSV.
-        #[arg(long)]
-        gt: PathBuf,
-    },
+    Eval(crate::cmd_eval::EvalCmd),
     /// Run the whole pipeline on one or more videos.
     Run {
         /// Videos, in order; they continue one map.
@@ -119,6 +105,8 @@ pub fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Inspect { file } => crate::inspect::inspect(&file)?,
+        Command::Map(cmd) => crate::cmd_map::run(&cmd)?,
+        Command::Eval(cmd) => crate::cmd_eval::run(&cmd)?,
         Command::Vocab(VocabCommand::Info { file }) => crate::inspect::inspect(&file)?,
         other => bail!(
             "`{}` is not implemented yet in this build (see the issue tracker)",
@@ -133,8 +121,8 @@ fn name_of(c: &Command) -> &'static str {
         Command::Vocab(_) => "vocab train",
         Command::Quantise { .. } => "quantise",
         Command::Segment { .. } => "segment",
-        Command::Map { .. } => "map",
-        Command::Eval { .. } => "eval",
+        Command::Map(_) => "map",
+        Command::Eval(_) => "eval",
         Command::Run { .. } => "run",
         Command::Demo => "demo",
         Command::Inspect { .. } => "inspect",

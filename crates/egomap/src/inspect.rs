@@ -95,9 +95,18 @@ pub fn inspect(path: &Path) -> Result<()> {
             print_end(r.trailer().map(|t| &t.status));
         }
         FileKind::Map => {
-            let mut r = StreamReader::<()>::open(path, FileKind::Map)?;
-            let t = r.skip_to_end()?;
-            print_end(Some(&t.status));
+            let map = crate::files::load_map(path)?;
+            let s = map.summary();
+            let json = serde_json::to_string_pretty(&s)?;
+            // The summary can be long (E, every view): show its head, point to the rest.
+            let lines: Vec<&str> = json.lines().collect();
+            println!("stations:   {}", map.num_stations());
+            for l in lines.iter().take(40) {
+                println!("  {l}");
+            }
+            if lines.len() > 40 {
+                println!("  ... ({} more lines; `egomap map --json` writes it all)", lines.len() - 40);
+            }
         }
         _ => {}
     }

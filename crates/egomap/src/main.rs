@@ -1,8 +1,14 @@
 //! The `egomap` binary: parses flags and hands over to [`cli::run`].
 #![deny(missing_docs)]
 
+mod atomic;
 mod cli;
+mod cmd_eval;
+mod cmd_map;
+mod files;
 mod inspect;
+mod mapargs;
+mod progress;
 
 use std::process::ExitCode;
 

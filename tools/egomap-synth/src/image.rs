@@ -55,7 +55,7 @@ impl Image {
     pub fn write_png(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
         let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, &self.data)?;
-        let ok = imgcodecs::imwrite(&path.to_string_lossy(), &*mat, &opencv::core::Vector::new())?;
+        let ok = imgcodecs::imwrite(path.as_os_str(), &*mat, &opencv::core::Vector::new())?;
         if !ok {
             return Err(Error::io(path, std::io::Error::other("imwrite failed")));
         }
@@ -183,7 +183,7 @@ impl PhotoCache {
                 reason: "missing".into(),
             });
         }
-        let mat = imgcodecs::imread(&path.to_string_lossy(), flags)?;
+        let mat = imgcodecs::imread(path.as_os_str(), flags)?;
         if mat.empty() {
             return Err(Error::Photo {
                 path,

@@ -36,12 +36,24 @@ impl MapGraph {
     /// Checks that the parts agree in size and E is finite and non-negative.
     pub fn validate(&self) -> Result<()> {
         let m = self.station_ids.len();
-        let bad = |message: String| Err(Error::Invalid { name: "map graph", message });
+        let bad = |message: String| {
+            Err(Error::Invalid {
+                name: "map graph",
+                message,
+            })
+        };
         if self.visit_counts.len() != m {
-            return bad(format!("{} visit counts for {m} stations", self.visit_counts.len()));
+            return bad(format!(
+                "{} visit counts for {m} stations",
+                self.visit_counts.len()
+            ));
         }
         if self.transitions.len() != m * m {
-            return bad(format!("E has {} entries, {m} stations need {}", self.transitions.len(), m * m));
+            return bad(format!(
+                "E has {} entries, {m} stations need {}",
+                self.transitions.len(),
+                m * m
+            ));
         }
         if let Some(n) = &self.names {
             if n.len() != m {
@@ -102,7 +114,10 @@ pub fn map_graph_dot(g: &MapGraph) -> Result<String> {
     let _ = writeln!(s, "digraph egomap {{");
     let _ = writeln!(s, "  label=\"{}\";", esc(&g.title));
     let _ = writeln!(s, "  labelloc=t; overlap=false; splines=true;");
-    let _ = writeln!(s, "  node [shape=circle, style=filled, fontname=\"DejaVu Sans\", fixedsize=false];");
+    let _ = writeln!(
+        s,
+        "  node [shape=circle, style=filled, fontname=\"DejaVu Sans\", fixedsize=false];"
+    );
     let _ = writeln!(s, "  edge [fontname=\"DejaVu Sans\", color=\"#555555\"];");
     for i in 0..g.station_ids.len() {
         let c = palette(i);
@@ -154,9 +169,8 @@ impl Draw for MapGraph {
         root.draw(&Text::new(
             self.title.clone(),
             ((w / 2.0) as i32, (title_h / 2.0) as i32),
-            ("sans-serif", font * 1.25)
+            ("sans-serif", font * 1.25, FontStyle::Bold)
                 .into_font()
-                .style(FontStyle::Bold)
                 .color(&BLACK)
                 .pos(Pos::new(HPos::Center, VPos::Center)),
         ))?;
@@ -168,7 +182,8 @@ impl Draw for MapGraph {
         // circle keeps every edge visible.
         let pos: Vec<(f64, f64)> = (0..m)
             .map(|i| {
-                let a = std::f64::consts::FRAC_PI_2 - 2.0 * std::f64::consts::PI * i as f64 / m.max(1) as f64;
+                let a = std::f64::consts::FRAC_PI_2
+                    - 2.0 * std::f64::consts::PI * i as f64 / m.max(1) as f64;
                 if m == 1 {
                     (cx, cy)
                 } else {
@@ -189,7 +204,9 @@ impl Draw for MapGraph {
             .collect();
         let edges = self.edges();
         let max_e = edges.iter().map(|e| e.2).fold(1.0, f64::max);
-        let edge_font = ("sans-serif", font * 0.8).into_font().color(&RGBColor(60, 60, 60));
+        let edge_font = ("sans-serif", font * 0.8)
+            .into_font()
+            .color(&RGBColor(60, 60, 60));
         let show_counts = edges.len() <= 60;
         let grey = RGBColor(90, 90, 90);
         for &(i, j, c) in &edges {
@@ -200,10 +217,24 @@ impl Draw for MapGraph {
                 let (x, y) = pos[i];
                 let (dx, dy) = (x - cx, y - cy);
                 let d = (dx * dx + dy * dy).sqrt().max(1e-9);
-                let (ux, uy) = if m == 1 { (0.0, -1.0) } else { (dx / d, dy / d) };
+                let (ox, oy) = if m == 1 {
+                    (0.0, -1.0)
+                } else {
+                    (dx / d, dy / d)
+                };
+                // 50° clockwise of outward, so the loop clears the station's name.
+                let (ca, sa) = (50f64.to_radians().cos(), 50f64.to_radians().sin());
+                let (ux, uy) = (ox * ca - oy * sa, ox * sa + oy * ca);
                 let lr = node_r[i] * 0.6;
-                let lc = (x + ux * (node_r[i] + lr * 0.6), y + uy * (node_r[i] + lr * 0.6));
-                root.draw(&Circle::new((lc.0 as i32, lc.1 as i32), lr as i32, colour.stroke_width(width)))?;
+                let lc = (
+                    x + ux * (node_r[i] + lr * 0.6),
+                    y + uy * (node_r[i] + lr * 0.6),
+                );
+                root.draw(&Circle::new(
+                    (lc.0 as i32, lc.1 as i32),
+                    lr as i32,
+                    colour.stroke_width(width),
+                ))?;
                 if show_counts {
                     root.draw(&Text::new(
                         fmt_count(c),
@@ -219,7 +250,10 @@ impl Draw for MapGraph {
             let len = (dx * dx + dy * dy).sqrt().max(1e-9);
             let (nx, ny) = (-dy / len, dx / len);
             let bend = 0.12 * len;
-            let ctrl = ((p0.0 + p1.0) / 2.0 + nx * bend, (p0.1 + p1.1) / 2.0 + ny * bend);
+            let ctrl = (
+                (p0.0 + p1.0) / 2.0 + nx * bend,
+                (p0.1 + p1.1) / 2.0 + ny * bend,
+            );
             // Trim the curve at the node borders.
             let pts = bezier(p0, ctrl, p1, 60);
             let outside = |p: &(i32, i32), c: (f64, f64), r: f64| {
@@ -234,7 +268,10 @@ impl Draw for MapGraph {
             if trimmed.len() < 2 {
                 continue;
             }
-            root.draw(&PathElement::new(trimmed.clone(), colour.stroke_width(width)))?;
+            root.draw(&PathElement::new(
+                trimmed.clone(),
+                colour.stroke_width(width),
+            ))?;
             // Arrowhead at the target end.
             let tip = trimmed[trimmed.len() - 1];
             let back = trimmed[trimmed.len().saturating_sub(4)];
@@ -243,8 +280,14 @@ impl Draw for MapGraph {
             let (ux, uy) = (ax / al, ay / al);
             let size = 6.0 + width as f64 * 1.5;
             let tipf = (tip.0 as f64 + ux * 4.0, tip.1 as f64 + uy * 4.0);
-            let left = (tipf.0 - ux * size - uy * size * 0.5, tipf.1 - uy * size + ux * size * 0.5);
-            let right = (tipf.0 - ux * size + uy * size * 0.5, tipf.1 - uy * size - ux * size * 0.5);
+            let left = (
+                tipf.0 - ux * size - uy * size * 0.5,
+                tipf.1 - uy * size + ux * size * 0.5,
+            );
+            let right = (
+                tipf.0 - ux * size + uy * size * 0.5,
+                tipf.1 - uy * size - ux * size * 0.5,
+            );
             root.draw(&Polygon::new(
                 vec![
                     (tipf.0 as i32, tipf.1 as i32),
@@ -257,7 +300,10 @@ impl Draw for MapGraph {
                 let mid = trimmed[trimmed.len() / 2];
                 root.draw(&Text::new(
                     fmt_count(c),
-                    ((mid.0 as f64 + nx * font * 0.7) as i32, (mid.1 as f64 + ny * font * 0.7) as i32),
+                    (
+                        (mid.0 as f64 + nx * font * 0.7) as i32,
+                        (mid.1 as f64 + ny * font * 0.7) as i32,
+                    ),
                     edge_font.clone().pos(Pos::new(HPos::Center, VPos::Center)),
                 ))?;
             }
@@ -266,8 +312,16 @@ impl Draw for MapGraph {
         for i in 0..m {
             let (x, y) = pos[i];
             let r = node_r[i];
-            root.draw(&Circle::new((x as i32, y as i32), r as i32, palette(i).filled()))?;
-            root.draw(&Circle::new((x as i32, y as i32), r as i32, BLACK.stroke_width(1)))?;
+            root.draw(&Circle::new(
+                (x as i32, y as i32),
+                r as i32,
+                palette(i).filled(),
+            ))?;
+            root.draw(&Circle::new(
+                (x as i32, y as i32),
+                r as i32,
+                BLACK.stroke_width(1),
+            ))?;
             root.draw(&Text::new(
                 self.visit_counts[i].to_string(),
                 (x as i32, y as i32),
@@ -279,11 +333,31 @@ impl Draw for MapGraph {
             // Name outside the circle of stations.
             let (dx, dy) = (x - cx, y - cy);
             let d = (dx * dx + dy * dy).sqrt();
-            let (ux, uy) = if d < 1e-9 { (0.0, 1.0) } else { (dx / d, dy / d) };
+            let (ux, uy) = if d < 1e-9 {
+                (0.0, 1.0)
+            } else {
+                (dx / d, dy / d)
+            };
             let (lx, ly) = (x + ux * (r + font * 0.6), y + uy * (r + font * 0.6));
-            let hpos = if ux > 0.3 { HPos::Left } else if ux < -0.3 { HPos::Right } else { HPos::Center };
-            let vpos = if uy > 0.3 { VPos::Top } else if uy < -0.3 { VPos::Bottom } else { VPos::Center };
-            root.draw(&Text::new(self.label(i), (lx as i32, ly as i32), label_font.clone().pos(Pos::new(hpos, vpos))))?;
+            let hpos = if ux > 0.3 {
+                HPos::Left
+            } else if ux < -0.3 {
+                HPos::Right
+            } else {
+                HPos::Center
+            };
+            let vpos = if uy > 0.3 {
+                VPos::Top
+            } else if uy < -0.3 {
+                VPos::Bottom
+            } else {
+                VPos::Center
+            };
+            root.draw(&Text::new(
+                self.label(i),
+                (lx as i32, ly as i32),
+                label_font.clone().pos(Pos::new(hpos, vpos)),
+            ))?;
         }
         root.draw(&Text::new(
             "node: visits; edge: transitions (E minus prior)".to_string(),
@@ -318,7 +392,14 @@ mod tests {
             visit_counts: vec![30, 25, 22, 8, 6, 3],
             transitions: e,
             prior: 5.0,
-            names: Some(vec!["desk".into(), "kitchen".into(), "lab".into(), "".into(), "3d-lab".into(), "stairs".into()]),
+            names: Some(vec![
+                "desk".into(),
+                "kitchen".into(),
+                "lab".into(),
+                "".into(),
+                "3d-lab".into(),
+                "stairs".into(),
+            ]),
             title: "Learned map".into(),
         }
     }
@@ -344,7 +425,10 @@ mod tests {
         assert!(dot.starts_with("digraph egomap {"));
         assert!(dot.contains("s0 [label=\"desk (0)\\n30 visits\""), "{dot}");
         assert!(dot.contains("s3 [label=\"station 3\\n8 visits\""), "{dot}");
-        assert!(dot.contains("s0 -> s1 [label=\"12\", penwidth=6.00]"), "{dot}");
+        assert!(
+            dot.contains("s0 -> s1 [label=\"12\", penwidth=6.00]"),
+            "{dot}"
+        );
         assert_eq!(dot.matches("->").count(), 7);
         assert!(dot.trim_end().ends_with('}'));
     }
@@ -354,7 +438,11 @@ mod tests {
         require_font();
         let g = map();
         let dir = tempfile::tempdir().unwrap();
-        let opts = FigureOptions { width: 1000, height: 900, font: None };
+        let opts = FigureOptions {
+            width: 1000,
+            height: 900,
+            font: None,
+        };
         let png = dir.path().join("g.png");
         g.render(&png, &opts).unwrap();
         check_png(&png, 1000, 900);

@@ -61,12 +61,22 @@ impl Heatmap {
     /// Checks sizes agree and the grid is not empty.
     pub fn validate(&self) -> Result<()> {
         let n = self.x_ticks.len() * self.y_ticks.len();
-        let bad = |message: String| Err(Error::Invalid { name: "heat map", message });
+        let bad = |message: String| {
+            Err(Error::Invalid {
+                name: "heat map",
+                message,
+            })
+        };
         if n == 0 {
             return bad("empty grid".into());
         }
         if self.values.len() != n {
-            return bad(format!("{} values for a {} x {} grid", self.values.len(), self.x_ticks.len(), self.y_ticks.len()));
+            return bad(format!(
+                "{} values for a {} x {} grid",
+                self.values.len(),
+                self.x_ticks.len(),
+                self.y_ticks.len()
+            ));
         }
         if let Some(t) = &self.cell_text {
             if t.len() != n {
@@ -89,7 +99,9 @@ impl Heatmap {
             .values
             .iter()
             .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
         if !lo.is_finite() {
             (0.0, 1.0)
         } else if hi - lo < 1e-12 {
@@ -122,10 +134,13 @@ impl Draw for Heatmap {
         let font = (w.min(h) as f64 / 45.0).clamp(10.0, 30.0);
         let (nx, ny) = (self.x_ticks.len(), self.y_ticks.len());
         let (lo, hi) = self.value_range();
-        let bar_w = (font * 6.0) as u32;
+        let bar_w = (font * 9.0) as u32;
         let (main, bar) = root.split_horizontally(w.saturating_sub(bar_w));
         let mut chart = ChartBuilder::on(&main)
-            .caption(&self.title, ("sans-serif", font * 1.2).into_font().style(FontStyle::Bold))
+            .caption(
+                &self.title,
+                ("sans-serif", font * 1.2, FontStyle::Bold).into_font(),
+            )
             .margin((font * 0.8) as u32)
             .x_label_area_size((font * 3.0) as u32)
             .y_label_area_size((font * 5.0) as u32)
@@ -151,7 +166,11 @@ impl Draw for Heatmap {
             for xi in 0..nx {
                 let v = self.values[yi * nx + xi];
                 let t = (v - lo) / (hi - lo);
-                let c = if v.is_finite() { viridis(t) } else { RGBColor(200, 200, 200) };
+                let c = if v.is_finite() {
+                    viridis(t)
+                } else {
+                    RGBColor(200, 200, 200)
+                };
                 chart.draw_series(std::iter::once(Rectangle::new(
                     [(xi as f64, yi as f64), (xi as f64 + 1.0, yi as f64 + 1.0)],
                     c.filled(),
@@ -162,8 +181,12 @@ impl Draw for Heatmap {
                         None if v.is_finite() => format!("{v:.2}"),
                         None => "–".into(),
                     };
-                    // Dark text on the bright end of the map, white on the dark end.
-                    let colour = if v.is_finite() && t > 0.6 { BLACK } else { WHITE };
+                    // Dark text on the bright end of the map (and on grey), white on the dark end.
+                    let colour = if !v.is_finite() || t > 0.6 {
+                        BLACK
+                    } else {
+                        WHITE
+                    };
                     chart.draw_series(std::iter::once(Text::new(
                         text,
                         (xi as f64 + 0.5, yi as f64 + 0.5),
@@ -175,28 +198,75 @@ impl Draw for Heatmap {
                 }
             }
         }
-        // Colour bar.
-        let mut cb = ChartBuilder::on(&bar)
-            .margin_top((font * 3.0) as u32)
-            .margin_bottom((font * 3.8) as u32)
-            .margin_right((font * 0.5) as u32)
-            .y_label_area_size((font * 3.2) as u32)
-            .build_cartesian_2d(0.0..1.0, lo..hi)?;
-        cb.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_desc(self.value_label.as_str())
-            .y_labels(6)
-            .label_style(("sans-serif", font * 0.7))
-            .axis_desc_style(("sans-serif", font * 0.8))
-            .draw()?;
+        // Colour bar, drawn by hand: a gradient with value ticks to its right.
+        let (bw, bh) = bar.dim_in_pixel();
+        let (top, bottom) = ((font * 3.0) as i32, bh as i32 - (font * 3.8) as i32);
+        let x0 = (font * 0.8) as i32;
+        let x1 = x0 + ((bw as f64 * 0.22).max(8.0)) as i32;
         let steps = 100;
-        cb.draw_series((0..steps).map(|k| {
-            let a = lo + (hi - lo) * k as f64 / steps as f64;
-            let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
-            Rectangle::new([(0.0, a), (1.0, b)], viridis((k as f64 + 0.5) / steps as f64).filled())
-        }))?;
+        for k in 0..steps {
+            let ya = bottom - (bottom - top) * k / steps;
+            let yb = bottom - (bottom - top) * (k + 1) / steps;
+            bar.draw(&Rectangle::new(
+                [(x0, yb), (x1, ya)],
+                viridis((k as f64 + 0.5) / steps as f64).filled(),
+            ))?;
+        }
+        bar.draw(&Rectangle::new(
+            [(x0, top), (x1, bottom)],
+            BLACK.stroke_width(1),
+        ))?;
+        let tick_font = ("sans-serif", font * 0.7).into_font().color(&BLACK);
+        for v in nice_ticks(lo, hi, 6) {
+            let y = bottom - ((v - lo) / (hi - lo) * (bottom - top) as f64).round() as i32;
+            bar.draw(&PathElement::new(
+                vec![(x1, y), (x1 + 5, y)],
+                BLACK.stroke_width(1),
+            ))?;
+            bar.draw(&Text::new(
+                trim_float(v),
+                (x1 + 8, y),
+                tick_font.clone().pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+        }
+        bar.draw(&Text::new(
+            self.value_label.clone(),
+            (x0, top - (font * 0.6) as i32),
+            ("sans-serif", font * 0.8)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Left, VPos::Bottom)),
+        ))?;
         Ok(())
+    }
+}
+
+/// Round tick values (1, 2 or 5 × 10^k apart) inside [lo, hi], about `n` of them.
+fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let span = hi - lo;
+    if !(span > 0.0 && span.is_finite()) {
+        return vec![lo];
+    }
+    let raw = span / n.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// A float without trailing zeros ("0.5", "12", "-0.25").
+fn trim_float(v: f64) -> String {
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.into()
     }
 }
 
@@ -225,8 +295,35 @@ mod tests {
     }
 
     #[test]
+    fn nice_ticks_are_round() {
+        let text = |t: Vec<f64>| t.iter().map(|v| trim_float(*v)).collect::<Vec<_>>();
+        assert_eq!(
+            text(nice_ticks(0.0, 1.0, 5)),
+            ["0", "0.2", "0.4", "0.6", "0.8", "1"]
+        );
+        assert_eq!(
+            text(nice_ticks(0.49, 0.9, 6)),
+            ["0.5", "0.6", "0.7", "0.8", "0.9"]
+        );
+        assert_eq!(
+            text(nice_ticks(-7300.0, -6900.0, 4)),
+            ["-7300", "-7200", "-7100", "-7000", "-6900"]
+        );
+        assert_eq!(nice_ticks(3.0, 3.0, 5), [3.0]);
+        assert_eq!(trim_float(12.0), "12");
+        assert_eq!(trim_float(-0.0), "0");
+    }
+
+    #[test]
     fn sizes_are_checked() {
-        assert!(Heatmap::new("x", vec!["1".into()], "y", vec!["1".into(), "2".into()], vec![0.1]).is_err());
+        assert!(Heatmap::new(
+            "x",
+            vec!["1".into()],
+            "y",
+            vec!["1".into(), "2".into()],
+            vec![0.1]
+        )
+        .is_err());
         assert!(Heatmap::new("x", vec![], "y", vec![], vec![]).is_err());
         let mut h = Heatmap::new("x", vec!["1".into()], "y", vec!["1".into()], vec![0.1]).unwrap();
         h.range = Some((1.0, 0.0));
@@ -242,7 +339,8 @@ mod tests {
         let mut text = Vec::new();
         for (yi, y) in ys.iter().enumerate() {
             for (xi, _) in xs.iter().enumerate() {
-                let v = (0.9 - 0.02 * (xi as f64 - 4.0).powi(2) - 0.3 * (y - 0.68f64).abs()).max(0.0);
+                let v =
+                    (0.9 - 0.02 * (xi as f64 - 4.0).powi(2) - 0.3 * (y - 0.68f64).abs()).max(0.0);
                 values.push(if (xi, yi) == (7, 0) { f64::NAN } else { v });
                 text.push(format!("{v:.2} ({})", 3 + xi + yi));
             }
@@ -262,11 +360,16 @@ mod tests {
         h.render(&png, &opts).unwrap();
         check_png(&png, 1200, 900);
         let svg = h.to_svg(&opts).unwrap();
-        assert!(svg.contains("P(z=1|e=1)") && svg.contains("-7300"), "axis labels");
+        assert!(
+            svg.contains("P(z=1|e=1)") && svg.contains("-7300"),
+            "axis labels"
+        );
         h.cell_text = Some(text);
         if let Some(dir) = std::env::var_os("EGOMAP_FIGURE_DIR") {
-            h.render(Path::new(&dir).join("heatmap.png"), &opts).unwrap();
-            h.render(Path::new(&dir).join("heatmap.svg"), &opts).unwrap();
+            h.render(Path::new(&dir).join("heatmap.png"), &opts)
+                .unwrap();
+            h.render(Path::new(&dir).join("heatmap.svg"), &opts)
+                .unwrap();
         }
     }
 }

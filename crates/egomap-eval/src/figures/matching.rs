@@ -32,7 +32,12 @@ impl MatchingCircle {
         let truth: Vec<(String, usize)> = r
             .truth_stations
             .iter()
-            .map(|s| (s.clone(), r.matching.truth_visit_counts.get(s).copied().unwrap_or(0)))
+            .map(|s| {
+                (
+                    s.clone(),
+                    r.matching.truth_visit_counts.get(s).copied().unwrap_or(0),
+                )
+            })
             .collect();
         // Learned stations: matched ones (contingency columns) then unmatched ones.
         let mut learned: Vec<(String, usize, f64)> = Vec::new();
@@ -67,7 +72,10 @@ impl MatchingCircle {
             .collect();
         MatchingCircle {
             truth,
-            learned: order.iter().map(|&k| (learned[k].0.clone(), learned[k].1)).collect(),
+            learned: order
+                .iter()
+                .map(|&k| (learned[k].0.clone(), learned[k].1))
+                .collect(),
             links,
             title: format!(
                 "Visit matching: ground truth (top) vs learned (bottom), AMI {:.3}",
@@ -96,7 +104,13 @@ impl MatchingCircle {
             }
         }
         best.iter()
-            .map(|&(_, i)| if i == usize::MAX { RGBColor(170, 170, 170) } else { palette(i) })
+            .map(|&(_, i)| {
+                if i == usize::MAX {
+                    RGBColor(170, 170, 170)
+                } else {
+                    palette(i)
+                }
+            })
             .collect()
     }
 }
@@ -118,9 +132,8 @@ impl Draw for MatchingCircle {
         root.draw(&Text::new(
             self.title.clone(),
             ((w / 2.0) as i32, (title_h * 0.5) as i32),
-            ("sans-serif", font * 1.25)
+            ("sans-serif", font * 1.25, FontStyle::Bold)
                 .into_font()
-                .style(FontStyle::Bold)
                 .color(&BLACK)
                 .pos(Pos::new(HPos::Center, VPos::Center)),
         ))?;
@@ -150,7 +163,9 @@ impl Draw for MatchingCircle {
             ],
             RGBColor(225, 225, 225).stroke_width(1),
         ))?;
-        let small = ("sans-serif", font * 0.9).into_font().color(&RGBColor(120, 120, 120));
+        let small = ("sans-serif", font * 0.9)
+            .into_font()
+            .color(&RGBColor(120, 120, 120));
         root.draw(&Text::new(
             "ground truth".to_string(),
             ((cx - radius * 1.1) as i32, (cy - font) as i32),
@@ -171,7 +186,10 @@ impl Draw for MatchingCircle {
             }
             let p0 = at(ang_t(i), radius - node_r(self.truth[i].1));
             let p1 = at(ang_l(j), radius - node_r(self.learned[j].1));
-            let ctrl = (cx + 0.15 * (p0.0 + p1.0 - 2.0 * cx), cy + 0.15 * (p0.1 + p1.1 - 2.0 * cy));
+            let ctrl = (
+                cx + 0.15 * (p0.0 + p1.0 - 2.0 * cx),
+                cy + 0.15 * (p0.1 + p1.1 - 2.0 * cy),
+            );
             let width = (1.0 + (s / 100.0) * (c as f64 / max_link)).round() as u32;
             root.draw(&PathElement::new(
                 bezier(p0, ctrl, p1, 48),
@@ -182,8 +200,16 @@ impl Draw for MatchingCircle {
         let node = |label: &str, visits: usize, a: f64, colour: RGBColor| {
             let r = node_r(visits);
             let (x, y) = at(a, radius);
-            root.draw(&Circle::new((x as i32, y as i32), r as i32, colour.filled()))?;
-            root.draw(&Circle::new((x as i32, y as i32), r as i32, BLACK.stroke_width(1)))?;
+            root.draw(&Circle::new(
+                (x as i32, y as i32),
+                r as i32,
+                colour.filled(),
+            ))?;
+            root.draw(&Circle::new(
+                (x as i32, y as i32),
+                r as i32,
+                BLACK.stroke_width(1),
+            ))?;
             let (lx, ly) = at(a, radius + r_max + font * 0.6);
             let hpos = if a.cos() > 0.2 {
                 HPos::Left
@@ -212,6 +238,14 @@ impl Draw for MatchingCircle {
         for (j, (label, v)) in self.learned.iter().enumerate() {
             node(label, *v, ang_l(j), colours[j])?;
         }
+        root.draw(&Text::new(
+            "label (visits); node area: visits; link width: matched visit pairs".to_string(),
+            ((w - font) as i32, (h - font) as i32),
+            ("sans-serif", font * 0.8)
+                .into_font()
+                .color(&RGBColor(120, 120, 120))
+                .pos(Pos::new(HPos::Right, VPos::Bottom)),
+        ))?;
         Ok(())
     }
 }
@@ -235,7 +269,13 @@ mod tests {
             .collect();
         // lab and 3d-lab aliased onto station 2, desk split over 0 and 5, plus an unmatched visit.
         let learned = |l: &str, i: u64| match l {
-            "desk" => if i % 2 == 0 { "0" } else { "5" },
+            "desk" => {
+                if i % 2 == 0 {
+                    "0"
+                } else {
+                    "5"
+                }
+            }
             "kitchen" => "1",
             "lab" | "3d-lab" => "2",
             _ => "3",
@@ -250,7 +290,12 @@ mod tests {
                 station: learned(g.label.as_deref().unwrap(), i as u64).into(),
             })
             .collect();
-        p.push(PredictedVisit { video: None, start_frame: 5000, end_frame: 5050, station: "9".into() });
+        p.push(PredictedVisit {
+            video: None,
+            start_frame: 5000,
+            end_frame: 5050,
+            station: "9".into(),
+        });
         evaluate(&p, &gt).unwrap()
     }
 
@@ -267,9 +312,13 @@ mod tests {
         assert_eq!(f.links.iter().map(|l| l.2).sum::<u64>(), 40);
         // Learned positions follow the ground-truth order of their matches.
         let key = |j: usize| {
-            let (w, s) = f.links.iter().filter(|l| l.1 == j).fold((0.0, 0.0), |(w, s), l| {
-                (w + l.2 as f64, s + l.2 as f64 * l.0 as f64)
-            });
+            let (w, s) = f
+                .links
+                .iter()
+                .filter(|l| l.1 == j)
+                .fold((0.0, 0.0), |(w, s), l| {
+                    (w + l.2 as f64, s + l.2 as f64 * l.0 as f64)
+                });
             s / w
         };
         for j in 1..j9 {
@@ -282,7 +331,11 @@ mod tests {
         require_font();
         let f = MatchingCircle::from_report(&report());
         let dir = tempfile::tempdir().unwrap();
-        let opts = FigureOptions { width: 900, height: 900, font: None };
+        let opts = FigureOptions {
+            width: 900,
+            height: 900,
+            font: None,
+        };
         let png = dir.path().join("m.png");
         f.render(&png, &opts).unwrap();
         check_png(&png, 900, 900);
@@ -290,8 +343,10 @@ mod tests {
         assert!(svg.contains("kitchen (8)"), "labels carry visit counts");
         assert!(svg.contains("AMI"));
         if let Some(dir) = std::env::var_os("EGOMAP_FIGURE_DIR") {
-            f.render(Path::new(&dir).join("matching.png"), &opts).unwrap();
-            f.render(Path::new(&dir).join("matching.svg"), &opts).unwrap();
+            f.render(Path::new(&dir).join("matching.png"), &opts)
+                .unwrap();
+            f.render(Path::new(&dir).join("matching.svg"), &opts)
+                .unwrap();
         }
     }
 }

@@ -95,10 +95,13 @@ pub(crate) fn ensure_font(opts: &FigureOptions) -> Result<()> {
         }
         Ok(())
     });
-    r.clone().map_err(|(path, reason)| Error::Font { path, reason })
+    r.clone()
+        .map_err(|(path, reason)| Error::Font { path, reason })
 }
 
-fn plot_err<E: std::error::Error + Send + Sync + 'static>(path: &Path) -> impl Fn(DrawingAreaErrorKind<E>) -> Error + '_ {
+fn plot_err<E: std::error::Error + Send + Sync + 'static>(
+    path: &Path,
+) -> impl Fn(DrawingAreaErrorKind<E>) -> Error + '_ {
     move |e| Error::Plot {
         path: path.to_path_buf(),
         source: Box::new(e),
@@ -190,16 +193,29 @@ pub(crate) fn viridis(t: f64) -> RGBColor {
         (170.0, 220.0, 50.0),
         (253.0, 231.0, 37.0),
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let x = t * (V.len() - 1) as f64;
     let i = (x.floor() as usize).min(V.len() - 2);
     let f = x - i as f64;
     let lerp = |a: f64, b: f64| (a + (b - a) * f).round() as u8;
-    RGBColor(lerp(V[i].0, V[i + 1].0), lerp(V[i].1, V[i + 1].1), lerp(V[i].2, V[i + 1].2))
+    RGBColor(
+        lerp(V[i].0, V[i + 1].0),
+        lerp(V[i].1, V[i + 1].1),
+        lerp(V[i].2, V[i + 1].2),
+    )
 }
 
 /// Points along a quadratic Bézier curve.
-pub(crate) fn bezier(p0: (f64, f64), c: (f64, f64), p1: (f64, f64), steps: usize) -> Vec<(i32, i32)> {
+pub(crate) fn bezier(
+    p0: (f64, f64),
+    c: (f64, f64),
+    p1: (f64, f64),
+    steps: usize,
+) -> Vec<(i32, i32)> {
     (0..=steps)
         .map(|s| {
             let t = s as f64 / steps as f64;
@@ -274,8 +290,13 @@ mod tests {
         test_support::require_font();
         let fig = Heatmap::new("x", vec!["a".into()], "y", vec!["b".into()], vec![0.5]).unwrap();
         let dir = tempfile::tempdir().unwrap();
-        assert!(fig.render(dir.path().join("h.jpg"), &FigureOptions::default()).is_err());
-        let tiny = FigureOptions { width: 10, ..Default::default() };
+        assert!(fig
+            .render(dir.path().join("h.jpg"), &FigureOptions::default())
+            .is_err());
+        let tiny = FigureOptions {
+            width: 10,
+            ..Default::default()
+        };
         assert!(fig.render(dir.path().join("h.png"), &tiny).is_err());
     }
 }

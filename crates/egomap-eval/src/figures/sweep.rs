@@ -101,7 +101,10 @@ impl Draw for SweepFigure {
         let y_min = pts().map(|p| p.ami).fold(0.0, f64::min);
         let y_max = pts().map(|p| p.ami).fold(1.0, f64::max);
         let mut chart = ChartBuilder::on(root)
-            .caption(&self.title, ("sans-serif", font * 1.2).into_font().style(FontStyle::Bold))
+            .caption(
+                &self.title,
+                ("sans-serif", font * 1.2, FontStyle::Bold).into_font(),
+            )
             .margin((font * 0.8) as u32)
             .x_label_area_size((font * 2.8) as u32)
             .y_label_area_size((font * 3.6) as u32)
@@ -112,7 +115,15 @@ impl Draw for SweepFigure {
             .y_desc(self.y_label.as_str())
             .label_style(("sans-serif", font * 0.8))
             .axis_desc_style(("sans-serif", font))
-            .light_line_style(RGBColor(235, 235, 235))
+            .light_line_style(RGBColor(245, 245, 245))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .x_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-9 {
+                    format!("{v:.0}")
+                } else {
+                    format!("{v:.1}")
+                }
+            })
             .draw()?;
         if let Some(t) = self.true_stations {
             let y0 = y_min - 0.02;
@@ -128,9 +139,11 @@ impl Draw for SweepFigure {
                 )))?;
             }
             chart.draw_series(std::iter::once(Text::new(
-                format!(" true: {t}"),
+                format!("  true: {t}"),
                 (t, y1 - 0.02),
-                ("sans-serif", font * 0.8).into_font().color(&RGBColor(90, 90, 90)),
+                ("sans-serif", font * 0.8)
+                    .into_font()
+                    .color(&RGBColor(90, 90, 90)),
             )))?;
         }
         let stroke = ((font / 8.0).round() as u32).max(2);
@@ -152,17 +165,23 @@ impl Draw for SweepFigure {
                 });
             match k % 3 {
                 0 => {
-                    chart.draw_series(p.iter().map(|&xy| Circle::new(xy, marker, colour.filled())))?;
+                    chart.draw_series(
+                        p.iter().map(|&xy| Circle::new(xy, marker, colour.filled())),
+                    )?;
                 }
                 1 => {
                     chart.draw_series(
-                        p.iter().map(|&xy| TriangleMarker::new(xy, marker + 2, colour.filled())),
+                        p.iter()
+                            .map(|&xy| TriangleMarker::new(xy, marker + 2, colour.filled())),
                     )?;
                 }
                 _ => {
                     chart.draw_series(p.iter().map(|&xy| {
                         EmptyElement::at(xy)
-                            + Rectangle::new([(-marker, -marker), (marker, marker)], colour.filled())
+                            + Rectangle::new(
+                                [(-marker, -marker), (marker, marker)],
+                                colour.filled(),
+                            )
                     }))?;
                 }
             }
@@ -188,16 +207,28 @@ mod tests {
             (1..=25)
                 .map(|s| {
                     let x = s as f64;
-                    SweepPoint { stations: x, ami: (peak * (1.0 - ((x - at) / 20.0).powi(2))).max(0.0) }
+                    SweepPoint {
+                        stations: x,
+                        ami: (peak * (1.0 - ((x - at) / 20.0).powi(2))).max(0.0),
+                    }
                 })
                 .collect()
         };
         let mut f = SweepFigure::new(
             "AMI vs stations (synthetic world 3, automatic segmentation)",
             vec![
-                SweepSeries { method: "full model".into(), points: curve(0.85, 12.0) },
-                SweepSeries { method: "one view per station".into(), points: curve(0.7, 14.0) },
-                SweepSeries { method: "k-means".into(), points: curve(0.65, 10.0) },
+                SweepSeries {
+                    method: "full model".into(),
+                    points: curve(0.85, 12.0),
+                },
+                SweepSeries {
+                    method: "one view per station".into(),
+                    points: curve(0.7, 14.0),
+                },
+                SweepSeries {
+                    method: "k-means".into(),
+                    points: curve(0.65, 10.0),
+                },
             ],
         );
         f.true_stations = Some(9.0);
@@ -223,7 +254,16 @@ mod tests {
 
     #[test]
     fn nothing_to_draw_is_an_error() {
-        let f = SweepFigure::new("empty", vec![SweepSeries { method: "x".into(), points: vec![SweepPoint { stations: f64::NAN, ami: 0.5 }] }]);
+        let f = SweepFigure::new(
+            "empty",
+            vec![SweepSeries {
+                method: "x".into(),
+                points: vec![SweepPoint {
+                    stations: f64::NAN,
+                    ami: 0.5,
+                }],
+            }],
+        );
         assert!(f.validate().is_err());
     }
 }

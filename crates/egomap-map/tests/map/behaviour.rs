@@ -8,12 +8,16 @@ use egomap_map::{
 
 use crate::gen::{ami, plan, video, Plan, Video, World};
 
-/// The threshold the behaviour tests run with: a known station must explain a frame better
-/// than the map's global mean-field view by 0.02 nats per present word. On these worlds the
-/// working range is about 0.01–0.04 with the default detector (see `docs/model.md`).
+/// The parameters the behaviour tests run with. The detector is the generator's own: a
+/// content word is seen with probability 0.8, and about 10 of 1,500 absent words turn up as
+/// noise (P(z = 0 | e = 0) ≈ 0.99). A known station must explain a frame better than the
+/// map's global mean-field view by 0.05 nats per present word. (With the authors' 0.68/0.68
+/// the same streams work only in a narrow margin range; see `docs/model.md`.)
 pub fn params() -> MapParams {
     MapParams {
-        new_station: NewStationThreshold::MeanField { margin: 0.02 },
+        p_detect: 0.8,
+        p_reject: 0.99,
+        new_station: NewStationThreshold::MeanField { margin: 0.05 },
         ..MapParams::default()
     }
 }

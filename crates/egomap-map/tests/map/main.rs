@@ -4,3 +4,4 @@ mod behaviour;
 mod gen;
 mod input;
 mod numerics;
+mod output;

@@ -1,0 +1,176 @@
+//! `egomap map`: learn or continue a map from quantised frames and segments.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use egomap_format::{FileKind, FrameObservation, SourceInfo, StreamReader};
+use egomap_map::{Event, FrameCsvWriter, Map, VisitCsvWriter};
+
+use crate::atomic::AtomicFile;
+use crate::files;
+use crate::mapargs::MapArgs;
+use crate::progress::Progress;
+
+/// Flags of `egomap map`.
+#[derive(Debug, Args)]
+pub struct MapCmd {
+    /// Quantised frames (.egq) from `egomap quantise`.
+    #[arg(long)]
+    pub frames: PathBuf,
+    /// Segments from `egomap segment` (.egs): automatic segmentation.
+    #[arg(long, conflicts_with = "gt", required_unless_present = "gt")]
+    pub segments: Option<PathBuf>,
+    /// Ground-truth annotation CSV: manual segmentation (paper Fig. 3b).
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// Continue this existing map (its parameters are kept).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// The vocabulary the frames were quantised with (needed to start a new map).
+    #[arg(long, required_unless_present = "map")]
+    pub vocab: Option<PathBuf>,
+    /// Output map (.egm).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Per-visit assignments CSV [default: OUTPUT with .visits.csv].
+    #[arg(long)]
+    pub visits: Option<PathBuf>,
+    /// Per-frame localisation CSV [default: OUTPUT with .frames.csv].
+    #[arg(long)]
+    pub localisation: Option<PathBuf>,
+    /// Also write the map as JSON for people.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Name of this video in the map's visit history [default: the frames' source name].
+    #[arg(long)]
+    pub video_id: Option<String>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub model: MapArgs,
+}
+
+/// `OUTPUT` with its extension replaced by `suffix`.
+pub fn sibling(output: &Path, suffix: &str) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "map".into());
+    output.with_file_name(format!("{stem}{suffix}"))
+}
+
+/// A video's name from its path: the file stem.
+pub fn video_name(source: &str) -> String {
+    Path::new(source)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| source.to_string())
+}
+
+/// Run `egomap map`.
+pub fn run(cmd: &MapCmd) -> Result<()> {
+    let mut reader = StreamReader::<FrameObservation>::open(&cmd.frames, FileKind::Frames)?;
+    let source: SourceInfo = reader.preamble()?;
+    let vocab = cmd.vocab.as_deref().map(files::load_vocab).transpose()?;
+    let mut map = match (&cmd.map, &vocab) {
+        (Some(p), _) => {
+            let m = files::load_map(p)?;
+            eprintln!(
+                "egomap: continuing {} ({} stations); its model parameters are kept",
+                p.display(),
+                m.num_stations()
+            );
+            m
+        }
+        (None, Some(v)) => Map::new(v, cmd.model.params()?)?,
+        (None, None) => bail!("starting a new map needs --vocab"),
+    };
+    if let Some(v) = &vocab {
+        map.check_vocabulary(v.k as usize, egomap_map::vocabulary_fingerprint(v))
+            .with_context(|| {
+                format!(
+                    "the map and the vocabulary {} disagree",
+                    cmd.vocab.as_deref().unwrap_or(Path::new("?")).display()
+                )
+            })?;
+    }
+    reader
+        .expect_dims(&egomap_format::Dims {
+            descriptor_len: 0,
+            vocab_size: map.vocab_size() as u32,
+        })
+        .context("the frames were quantised with another vocabulary than the map's")?;
+    let seg_path = cmd.segments.as_ref().or(cmd.gt.as_ref()).context("no segments")?;
+    let segments = files::load_segments(seg_path)?;
+    let video_id = cmd
+        .video_id
+        .clone()
+        .unwrap_or_else(|| video_name(&source.source));
+
+    let visits_path = cmd
+        .visits
+        .clone()
+        .unwrap_or_else(|| sibling(&cmd.output, ".visits.csv"));
+    let frames_path = cmd
+        .localisation
+        .clone()
+        .unwrap_or_else(|| sibling(&cmd.output, ".frames.csv"));
+    let mut visits_csv = VisitCsvWriter::new(AtomicFile::create(&visits_path)?)?;
+    let mut frames_csv = FrameCsvWriter::new(AtomicFile::create(&frames_path)?)?;
+
+    let expected = source
+        .frame_count
+        .map(|n| (n as f64 * source.processed_fps / source.fps.max(1e-9)).round() as u64);
+    let progress = Progress::new("map", expected, cmd.quiet);
+    let mut sink_err: Option<anyhow::Error> = None;
+    let mut sink = |e: Event| {
+        let res = match &e {
+            Event::Frame(row) => {
+                progress.inc(1);
+                frames_csv.write(row)
+            }
+            Event::Visit(row) => {
+                progress.set_message(format!(
+                    "{} visits, {} stations",
+                    row.visit + 1,
+                    row.station + 1
+                ));
+                visits_csv.write(row)
+            }
+            _ => Ok(()),
+        };
+        if let Err(err) = res {
+            sink_err.get_or_insert(err.into());
+        }
+    };
+    let summary = egomap_map::run_stream(&mut map, reader.by_ref(), &segments, &video_id, &mut sink)
+        .with_context(|| format!("mapping {}", cmd.frames.display()))?;
+    progress.finish();
+    if let Some(e) = sink_err {
+        return Err(e.context("writing the CSV outputs"));
+    }
+    visits_csv.finish()?.commit()?;
+    frames_csv.finish()?.commit()?;
+    files::save_map(&cmd.output, &map)?;
+    if let Some(j) = &cmd.json {
+        let mut f = AtomicFile::create(j)?;
+        map.write_json(&mut f)?;
+        f.commit()?;
+    }
+    println!(
+        "{video_id}: {} frames, {} visits ({} new stations); map now has {} stations",
+        summary.frames,
+        summary.visits,
+        summary.new_stations,
+        map.num_stations()
+    );
+    println!(
+        "wrote {}, {}, {}",
+        cmd.output.display(),
+        visits_path.display(),
+        frames_path.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,97 @@
+//! Loading and saving the intermediates the commands share, with messages that name files.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use egomap_format::{
+    read_object, write_object, Dims, FileKind, MotionFrame, MotionSummary, Segment, SourceInfo,
+    StreamReader, Vocabulary,
+};
+use egomap_map::Map;
+
+/// Read a vocabulary file.
+pub fn load_vocab(path: &Path) -> Result<Vocabulary> {
+    let (h, v): (_, Vocabulary) = read_object(path, FileKind::Vocabulary)?;
+    if h.dims.vocab_size != v.k || h.dims.descriptor_len != v.dim {
+        bail!(
+            "{}: header says {} words of {}-d, the vocabulary holds {} of {}-d",
+            path.display(),
+            h.dims.vocab_size,
+            h.dims.descriptor_len,
+            v.k,
+            v.dim
+        );
+    }
+    Ok(v)
+}
+
+/// Dimensions of a vocabulary, as files quantised with it declare them.
+pub fn vocab_dims(v: &Vocabulary) -> Dims {
+    Dims {
+        descriptor_len: v.dim,
+        vocab_size: v.k,
+    }
+}
+
+/// Write a vocabulary file atomically.
+pub fn save_vocab(path: &Path, v: &Vocabulary) -> Result<()> {
+    write_object(
+        path,
+        FileKind::Vocabulary,
+        egomap_format::producer!(),
+        vocab_dims(v),
+        v,
+    )?;
+    Ok(())
+}
+
+/// Write a map file atomically (only at a visit boundary).
+pub fn save_map(path: &Path, map: &Map) -> Result<()> {
+    if map.in_visit() {
+        bail!("internal: the map can only be saved between visits");
+    }
+    let dims = Dims {
+        descriptor_len: 0,
+        vocab_size: map.vocab_size() as u32,
+    };
+    write_object(path, FileKind::Map, egomap_format::producer!(), dims, map)
+        .with_context(|| format!("saving the map to {}", path.display()))?;
+    Ok(())
+}
+
+/// Read a map file.
+pub fn load_map(path: &Path) -> Result<Map> {
+    let (h, map): (_, Map) = read_object(path, FileKind::Map)?;
+    if h.dims.vocab_size as usize != map.vocab_size() {
+        bail!(
+            "{}: header says {} words, the map holds {}",
+            path.display(),
+            h.dims.vocab_size,
+            map.vocab_size()
+        );
+    }
+    Ok(map)
+}
+
+/// Segments from a motion file (its end summary) or a ground-truth annotation CSV.
+pub fn load_segments(path: &Path) -> Result<Vec<Segment>> {
+    let is_csv = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if is_csv {
+        return Ok(egomap_eval::read_annotation(path)?);
+    }
+    let mut r = StreamReader::<MotionFrame>::open(path, FileKind::Motion)?;
+    let _: SourceInfo = r.preamble()?;
+    r.skip_to_end()?;
+    let s: MotionSummary = r
+        .summary()?
+        .with_context(|| format!("{}: no segment summary", path.display()))?;
+    if let Some(egomap_format::EndStatus::Stopped { reason }) = r.trailer().map(|t| &t.status) {
+        eprintln!(
+            "egomap: warning: {} is from a run that stopped early ({reason}); using its segments",
+            path.display()
+        );
+    }
+    Ok(s.segments)
+}

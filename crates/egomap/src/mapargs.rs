@@ -1,0 +1,77 @@
+//! Map-model flags shared by `map`, `run` and `sweep`.
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use egomap_map::{MapParams, NewStationThreshold, WeightStorage};
+
+/// Which form the new-station threshold (paper eq 18) takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ThresholdKind {
+    /// log T set from the training marginals as §6.4 defines T, plus VALUE nats per frame.
+    ExpectedPrior,
+    /// Eq 18 verbatim: VALUE is log T in nats per frame (the authors used -6900 at 11,000 words).
+    PerFrame,
+    /// Eq 18 with log T = VALUE × vocabulary size (the authors' -6900/11000 = -0.627).
+    PerWord,
+    /// This frame's likelihood under the prior view plus VALUE nats per present word.
+    Relative,
+    /// This frame's likelihood under the map's mean-field view plus VALUE nats per present word.
+    MeanField,
+}
+
+/// The model's parameters on the command line (defaults from `egomap_map::MapParams`).
+#[derive(Clone, Debug, Args)]
+pub struct MapArgs {
+    /// Form of the new-station threshold T_new_station (paper eq 18).
+    #[arg(long, value_enum, default_value_t = ThresholdKind::ExpectedPrior)]
+    pub threshold_kind: ThresholdKind,
+    /// The threshold's number (see --threshold-kind); the main free parameter: it sets how
+    /// many stations the map gets.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub threshold: f64,
+    /// Detector true-positive rate P(z=1|e=1) (authors' code: 0.68).
+    #[arg(long)]
+    pub p_detect: Option<f64>,
+    /// Detector true-negative rate P(z=0|e=0) (authors' code: 0.68).
+    #[arg(long)]
+    pub p_reject: Option<f64>,
+    /// Ablation (paper §7.4): at most one view per station.
+    #[arg(long)]
+    pub one_view: bool,
+    /// Store likelihood weights as f32 (half the memory traffic, bounded error).
+    #[arg(long)]
+    pub f32_weights: bool,
+}
+
+impl MapArgs {
+    /// The threshold these flags describe.
+    pub fn threshold(&self) -> NewStationThreshold {
+        let v = self.threshold;
+        match self.threshold_kind {
+            ThresholdKind::ExpectedPrior => NewStationThreshold::ExpectedPrior { offset: v },
+            ThresholdKind::PerFrame => NewStationThreshold::LogPerFrame(v),
+            ThresholdKind::PerWord => NewStationThreshold::LogPerVocabularyWord(v),
+            ThresholdKind::Relative => NewStationThreshold::RelativeToPrior { margin: v },
+            ThresholdKind::MeanField => NewStationThreshold::MeanField { margin: v },
+        }
+    }
+
+    /// The full parameter set, validated.
+    pub fn params(&self) -> Result<MapParams> {
+        let d = MapParams::default();
+        let p = MapParams {
+            p_detect: self.p_detect.unwrap_or(d.p_detect),
+            p_reject: self.p_reject.unwrap_or(d.p_reject),
+            new_station: self.threshold(),
+            one_view_per_station: self.one_view,
+            storage: if self.f32_weights {
+                WeightStorage::F32
+            } else {
+                WeightStorage::F64
+            },
+            ..d
+        };
+        p.validate()?;
+        Ok(p)
+    }
+}
