@@ -74,7 +74,7 @@ class Ours:
         n, dim = np.frombuffer(b[8:16], "<u4")
         k = np.frombuffer(b[16:16 + 28 * n], "<f4").reshape(n, 7)
         d = np.frombuffer(b[16 + 28 * n:], "<f4").reshape(n, dim)
-        return k[:, 0:2].astype(np.float64), k[:, 2].astype(np.float64), d, info["median_ms"]
+        return k[:, 0:2].astype(np.float64), k[:, 2].astype(np.float64), d, info["median_ms"], info["cpu_ms"]
 
 
 class Sift:
@@ -86,15 +86,17 @@ class Sift:
 
     def run(self, img, repeat=1):
         ts = []
+        c0 = time.process_time()
         for _ in range(repeat):
             t = time.perf_counter()
             kps, d = self.sift.detectAndCompute(img, None)
             ts.append((time.perf_counter() - t) * 1e3)
+        cpu = (time.process_time() - c0) * 1e3 / repeat
         if d is None:
             d = np.zeros((0, 128), np.float32)
         pts = np.array([k.pt for k in kps], np.float64).reshape(-1, 2)
         sizes = np.array([k.size for k in kps], np.float64)
-        return pts, sizes, d, statistics.median(ts)
+        return pts, sizes, d, statistics.median(ts), cpu
 
 
 class Mahotas:
@@ -105,13 +107,15 @@ class Mahotas:
 
     def run(self, img, repeat=1):
         ts = []
+        c0 = time.process_time()
         for _ in range(repeat):
             t = time.perf_counter()
             s = msurf.surf(img, max_points=self.max_points)
             ts.append((time.perf_counter() - t) * 1e3)
+        cpu = (time.process_time() - c0) * 1e3 / repeat
         # Columns: y, x, scale, score, laplacian, angle, 64 descriptor values.
         pts = s[:, [1, 0]].astype(np.float64)
-        return pts, s[:, 2].astype(np.float64), s[:, 6:].astype(np.float32), statistics.median(ts)
+        return pts, s[:, 2].astype(np.float64), s[:, 6:].astype(np.float32), statistics.median(ts), cpu
 
 
 # ---------------------------------------------------------------- geometry and measures
@@ -231,7 +235,7 @@ def main():
     results = {"quality": [], "speed": []}
 
     def feats(m, img):
-        p, z, d, _ = m.run(img)
+        p, z, d, _, _ = m.run(img)
         return p, z, d
 
     if not args.skip_quality:
@@ -260,15 +264,18 @@ def main():
 
     if not args.skip_speed:
         src = gray("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg")
-        print(f"## speed, median of {args.repeat} runs, {args.threads} threads")
+        print(f"## speed, median wall time of {args.repeat} runs and mean CPU time (all threads) per run, "
+              f"{args.threads} threads (mahotas is single-threaded)")
         capped = [Ours(exe, args.threads, ["--max", "500"]), Sift(args.threads, nfeatures=500), Mahotas(max_points=500)]
         for w, h in [(640, 360), (1280, 720), (1920, 1080)]:
             img = resize_to(src, w, h)
             for tag, ms in [("all", methods), ("500", capped)]:
                 for m in ms:
-                    p, _, _, t = m.run(img, repeat=args.repeat)
-                    results["speed"].append(dict(size=f"{w}x{h}", cap=tag, method=m.name, keypoints=len(p), median_ms=t))
-                    print(f"{w}x{h} cap={tag:3s} {m.name:14s} {len(p):6d} kps {t:9.2f} ms", flush=True)
+                    p, _, _, t, cpu = m.run(img, repeat=args.repeat)
+                    results["speed"].append(dict(size=f"{w}x{h}", cap=tag, method=m.name, keypoints=len(p),
+                                                 median_ms=t, cpu_ms=cpu))
+                    print(f"{w}x{h} cap={tag:3s} {m.name:14s} {len(p):6d} kps  wall {t:9.2f} ms  cpu {cpu:9.2f} ms",
+                          flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)

@@ -271,6 +271,30 @@ fn lloyd(
     }
 }
 
+/// Turns one label per visit (a k-means clustering, say) into predicted visits for
+/// [`evaluate`](crate::evaluate): visit i gets station `labels[i]`.
+pub fn predicted_from_labels(
+    visits: &[Segment],
+    labels: &[usize],
+) -> Result<Vec<crate::PredictedVisit>> {
+    if visits.len() != labels.len() {
+        return Err(Error::LengthMismatch {
+            left: visits.len(),
+            right: labels.len(),
+        });
+    }
+    Ok(visits
+        .iter()
+        .zip(labels)
+        .map(|(v, l)| crate::PredictedVisit {
+            video: None,
+            start_frame: v.start_frame,
+            end_frame: v.end_frame,
+            station: l.to_string(),
+        })
+        .collect())
+}
+
 /// Per-visit mean feature vectors: the mean over a visit's frames of the binary
 /// bag-of-words vector z_t (length `vocab_size`), the paper's baseline representation.
 /// Frames outside every visit are skipped. Returns the vectors and each visit's frame
@@ -435,5 +459,62 @@ mod tests {
         assert_eq!(v[1], [0.5, 1.0, 0.0, 0.0]);
         assert_eq!(v[2], [0.0; 4]);
         assert!(visit_mean_vectors(&frames, &visits, 3).is_err());
+        let p = predicted_from_labels(&visits, &[4, 0, 4]).unwrap();
+        assert_eq!(
+            (p[0].start_frame, p[0].end_frame, p[0].station.as_str()),
+            (5, 6, "4")
+        );
+        assert!(predicted_from_labels(&visits, &[1]).is_err());
+    }
+
+    #[test]
+    fn baseline_end_to_end_scores_against_truth() {
+        // Three stations, visits of noisy word sets: k-means at k = 3 recovers them.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let vocab = 60;
+        let mut frames = Vec::new();
+        let mut visits = Vec::new();
+        let mut truth = Vec::new();
+        for v in 0..18u64 {
+            let station = (v * 7 % 3) as u32;
+            let start = v * 50;
+            for f in start..start + 30 {
+                let words: Vec<u32> = (0..vocab as u32)
+                    .filter(|w| {
+                        let own = w / 20 == station;
+                        rng.random::<f64>() < if own { 0.6 } else { 0.05 }
+                    })
+                    .collect();
+                frames.push(FrameObservation {
+                    frame_index: f,
+                    timestamp: 0.0,
+                    words,
+                    counts: None,
+                    features: 0,
+                });
+            }
+            visits.push(Segment {
+                start_frame: start,
+                end_frame: start + 29,
+                kind: SegmentKind::Visit,
+                label: None,
+            });
+            truth.push(Segment {
+                start_frame: start,
+                end_frame: start + 29,
+                kind: SegmentKind::Visit,
+                label: Some(format!("s{station}")),
+            });
+        }
+        let (vectors, counts) = visit_mean_vectors(&frames, &visits, vocab).unwrap();
+        assert!(counts.iter().all(|&c| c == 30));
+        let labels = kmeans_baseline(&vectors, 3, 42).unwrap();
+        let report =
+            crate::evaluate(&predicted_from_labels(&visits, &labels).unwrap(), &truth).unwrap();
+        assert!((report.ami() - 1.0).abs() < 1e-12, "AMI {}", report.ami());
+        // k = 1 puts everything in one station: AMI 0.
+        let one = kmeans_baseline(&vectors, 1, 42).unwrap();
+        let r1 = crate::evaluate(&predicted_from_labels(&visits, &one).unwrap(), &truth).unwrap();
+        assert_eq!(r1.ami(), 0.0);
     }
 }

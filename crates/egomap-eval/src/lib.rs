@@ -37,7 +37,9 @@ pub use figures::{
     map_graph_dot, FigureOptions, Heatmap, MapGraph, MatchingCircle, SweepFigure, SweepPoint,
     SweepSeries,
 };
-pub use kmeans::{kmeans, kmeans_baseline, visit_mean_vectors, KMeansParams, KMeansResult};
+pub use kmeans::{
+    kmeans, kmeans_baseline, predicted_from_labels, visit_mean_vectors, KMeansParams, KMeansResult,
+};
 pub use matching::{match_visits, natural_cmp, MatchedPair, Matching, PredictedVisit};
 pub use metrics::{
     ami, ari, entropy, expected_mutual_info, mutual_info, nmi, purity, AverageMethod, InfoTerms,

@@ -114,7 +114,7 @@ pub fn mutual_info(c: &Contingency) -> f64 {
     mi.max(0.0)
 }
 
-/// The exact expected mutual information E[MI] under the permutation model (random
+/// The exact expected mutual information E\[MI\] under the permutation model (random
 /// labelings with the table's row and column sums), Vinh, Epps & Bailey (JMLR 2010),
 /// eq. 24a.
 ///
@@ -233,8 +233,8 @@ impl InfoTerms {
     }
 }
 
-/// Adjusted mutual information, AMI = (MI − E[MI]) / (avg(H(L), H(G)) − E[MI]), with the
-/// exact E[MI] of Vinh, Epps & Bailey (2010). The paper's eq 20 is `AverageMethod::Max`.
+/// Adjusted mutual information, AMI = (MI − E\[MI\]) / (avg(H(L), H(G)) − E\[MI\]), with the
+/// exact E\[MI\] of Vinh, Epps & Bailey (2010). The paper's eq 20 is `AverageMethod::Max`.
 ///
 /// 1 for identical partitions, about 0 for independent ones, can be negative. Edge cases
 /// (scikit-learn's where it defines them): no samples, or both labelings a single
@@ -595,6 +595,40 @@ mod tests {
         let singletons: Vec<u32> = (0..n).collect();
         let s = Scores::from_labels(&truth, &singletons).unwrap();
         assert!(s.ami.max.abs() < 1e-9);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn invariants_hold(
+            pairs in proptest::collection::vec((0u32..6, 0u32..9), 0..120),
+            shift in 1u32..50,
+        ) {
+            let truth: Vec<u32> = pairs.iter().map(|p| p.0).collect();
+            let pred: Vec<u32> = pairs.iter().map(|p| p.1).collect();
+            let c = table(&truth, &pred);
+            let s = Scores::new(&c);
+            let hmin = s.h_truth.min(s.h_pred);
+            proptest::prop_assert!(s.mi >= 0.0 && s.mi <= hmin + 1e-12);
+            proptest::prop_assert!(s.emi >= 0.0 && s.emi <= hmin + 1e-12);
+            for m in AverageMethod::ALL {
+                proptest::prop_assert!(s.ami.get(m) <= 1.0 + 1e-12);
+                proptest::prop_assert!(s.nmi.get(m) >= 0.0 && s.nmi.get(m) <= 1.0 + 1e-12);
+            }
+            proptest::prop_assert!(s.ari <= 1.0 + 1e-12);
+            // Symmetric in its arguments (every average is symmetric).
+            let t = Scores::new(&c.transposed());
+            for m in AverageMethod::ALL {
+                proptest::prop_assert!((s.ami.get(m) - t.ami.get(m)).abs() < 1e-12);
+            }
+            proptest::prop_assert!((s.ari - t.ari).abs() < 1e-15);
+            // Renaming the labels (here reversing their order) changes nothing.
+            let renamed: Vec<u32> = pred.iter().map(|p| 500 + shift - p * 7).collect();
+            let r = Scores::from_labels(&truth, &renamed).unwrap();
+            proptest::prop_assert!((r.ami.max - s.ami.max).abs() < 1e-12);
+            proptest::prop_assert!((r.emi - s.emi).abs() < 1e-12);
+            proptest::prop_assert_eq!(r.ari, s.ari);
+            proptest::prop_assert_eq!(r.purity, s.purity);
+        }
     }
 
     #[test]

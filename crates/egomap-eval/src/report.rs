@@ -71,6 +71,19 @@ impl EvalReport {
         self.matching.truth_visit_counts.len()
     }
 
+    /// The ground-truth station a learned station shares most co-occurrences with (ties:
+    /// the first in natural order), e.g. to name the nodes of a [`crate::MapGraph`].
+    pub fn majority_truth(&self, learned: &str) -> Option<&str> {
+        let j = self.learned_stations.iter().position(|s| s == learned)?;
+        let mut best: Option<(u64, usize)> = None;
+        for &(i, jj, c) in self.contingency.cells() {
+            if jj == j && best.is_none_or(|(bc, _)| c > bc) {
+                best = Some((c, i));
+            }
+        }
+        best.map(|(_, i)| self.truth_stations[i].as_str())
+    }
+
     /// The contingency table as text, ground-truth stations as rows. Columns beyond
     /// `max_cols` are summed into one "other" column so wide tables stay readable.
     pub fn contingency_table(&self, max_cols: usize) -> String {
@@ -146,6 +159,9 @@ fn cell(c: u64) -> String {
     }
 }
 
+/// The summary: matching counts, station counts and every score. The alternate form
+/// (`{:#}`) appends the contingency table (at most 30 columns; see
+/// [`EvalReport::contingency_table`] for another width).
 impl fmt::Display for EvalReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let s = &self.scores;
@@ -196,8 +212,11 @@ impl fmt::Display for EvalReport {
             "  MI {:.4}  E[MI] {:.4}  H(ground truth) {:.4}  H(learned) {:.4}",
             s.mi, s.emi, s.h_truth, s.h_pred
         )?;
-        writeln!(f, "contingency table (co-occurrences)")?;
-        f.write_str(&self.contingency_table(30))
+        if f.alternate() {
+            writeln!(f, "contingency table (co-occurrences)")?;
+            f.write_str(&self.contingency_table(30))?;
+        }
+        Ok(())
     }
 }
 
@@ -251,7 +270,9 @@ mod tests {
         assert_eq!(r.contingency.get(0, 2), 3); // desk ↔ 10
         let text = r.to_string();
         assert!(text.contains("AMI (max, eq 20)    1.0000"), "{text}");
-        assert!(text.contains("desk"), "{text}");
+        assert!(!text.contains("desk"), "{text}");
+        let full = format!("{r:#}");
+        assert!(full.starts_with(&text) && full.contains("desk"), "{full}");
     }
 
     #[test]
@@ -279,6 +300,9 @@ mod tests {
         assert!(r.ami() > 0.3 && r.ami() < 0.95, "{}", r.ami());
         assert_eq!((r.truth_station_count(), r.learned_station_count()), (4, 3));
         assert!((r.scores.purity - 0.75).abs() < 1e-12);
+        assert_eq!(r.majority_truth("0"), Some("a"));
+        assert_eq!(r.majority_truth("2"), Some("c"));
+        assert_eq!(r.majority_truth("9"), None);
         assert_eq!(r.scores.inverse_purity, 1.0);
     }
 

@@ -54,7 +54,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Extraction parameters for every kind; [`extract`] uses the part its kind needs.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct FeatureParams {
     /// SURF settings. `extended` and `upright` are taken from the [`DescriptorKind`] and the
     /// values here are ignored, so that a vocabulary's kind always decides. Default
@@ -65,15 +65,6 @@ pub struct FeatureParams {
     /// SIFT settings. Default [`SiftParams::default`]: OpenCV's `SIFT::create()` defaults,
     /// as the authors' code used for its "SIFT" option.
     pub sift: SiftParams,
-}
-
-impl Default for FeatureParams {
-    fn default() -> Self {
-        FeatureParams {
-            surf: SurfParams::default(),
-            sift: SiftParams::default(),
-        }
-    }
 }
 
 impl FeatureParams {

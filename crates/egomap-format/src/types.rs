@@ -27,6 +27,8 @@ impl DescriptorKind {
     };
 
     /// Length of one descriptor of this kind.
+    // A descriptor length is never zero, so an `is_empty` would be meaningless.
+    #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> usize {
         match self {
             DescriptorKind::Surf { extended: true, .. } => 128,

@@ -201,5 +201,95 @@ fn bench_learning(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_likelihood, bench_bandwidth, bench_learning);
+/// This thread's on-CPU time in ns (first field of /proc/thread-self/schedstat): the machine
+/// is shared, so wall time includes time other processes held the core.
+fn cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// `EGOMAP_BENCH_CPU=1`: per-frame wall and on-CPU time of the headline configurations, and
+/// the read bandwidth in on-CPU terms, printed to stderr (criterion measures wall time only).
+fn cpu_report(_: &mut Criterion) {
+    if std::env::var_os("EGOMAP_BENCH_CPU").is_none() {
+        return;
+    }
+    let time = |reps: usize, f: &mut dyn FnMut()| -> (f64, f64) {
+        f();
+        let (c0, t0) = (cpu_ns().unwrap_or(0), std::time::Instant::now());
+        for _ in 0..reps {
+            f();
+        }
+        let wall = t0.elapsed().as_secs_f64() / reps as f64;
+        let cpu = (cpu_ns().unwrap_or(0) - c0) as f64 * 1e-9 / reps as f64;
+        (wall, cpu)
+    };
+    let n = (1usize << 30) / 8;
+    let buf: Vec<u64> = (0..n as u64).collect();
+    let (w, c) = time(5, &mut || {
+        let mut acc = [0u64; 8];
+        for ch in black_box(&buf).chunks_exact(8) {
+            for k in 0..8 {
+                acc[k] = acc[k].wrapping_add(ch[k]);
+            }
+        }
+        black_box(acc);
+    });
+    eprintln!(
+        "bandwidth read 1 GiB: wall {:.2} GB/s, on-CPU {:.2} GB/s",
+        1.0737e9 / w / 1e9,
+        1.0737e9 / c / 1e9
+    );
+    drop(buf);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for (nv, storage) in [
+        (1000, WeightStorage::F64),
+        (1000, WeightStorage::F32),
+        (10_000, WeightStorage::F32),
+        (10_000, WeightStorage::F64),
+    ] {
+        let mut t = LikelihoodTable::with_capacity(D, storage, nv);
+        for _ in 0..nv {
+            t.insert(&DET, &view(&mut rng));
+        }
+        for nw in [100, 500, 2000] {
+            let w = words(&mut rng, nw);
+            let mut out = Vec::new();
+            let reps = (2_000_000 / (nv * nw / 100)).clamp(5, 2000);
+            let (wall, cpu) = time(reps, &mut || {
+                t.log_likelihoods(black_box(&w), &mut out).unwrap()
+            });
+            eprintln!(
+                "{nv} views x {nw} words {storage:?}: wall {:.1} us, on-CPU {:.1} us per frame ({} MB read)",
+                wall * 1e6,
+                cpu * 1e6,
+                t.bytes_per_frame(nw) as f64 / 1e6
+            );
+        }
+        let mut u = view(&mut rng);
+        let (wall, cpu) = time(50, &mut || {
+            for x in u.iter_mut() {
+                *x = 0.5 * *x + 0.5 * 0.05;
+            }
+            t.set(nv / 2, &DET, &u)
+        });
+        eprintln!(
+            "{nv} views {storage:?}: view update wall {:.0} us, on-CPU {:.0} us",
+            wall * 1e6,
+            cpu * 1e6
+        );
+    }
+}
+
+criterion_group!(
+    benches,
+    cpu_report,
+    bench_likelihood,
+    bench_bandwidth,
+    bench_learning
+);
 criterion_main!(benches);

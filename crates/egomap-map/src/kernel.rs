@@ -284,6 +284,23 @@ impl LikelihoodTable {
     pub(crate) fn log_likelihoods_unchecked(&self, words: &[u32], out: &mut Vec<f64>) {
         out.clear();
         out.extend_from_slice(&self.consts[..self.len]);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above. The AVX2 build performs the
+            // same IEEE additions in the same order (Rust never contracts to FMA), so results
+            // are bit-identical to the portable path.
+            unsafe {
+                match &self.weights {
+                    Weights::F64(w) => {
+                        accumulate_avx2(w, self.capacity, self.len, words, out, |x| x)
+                    }
+                    Weights::F32(w) => {
+                        accumulate_avx2(w, self.capacity, self.len, words, out, |x| x as f64)
+                    }
+                }
+            }
+            return;
+        }
         match &self.weights {
             Weights::F64(w) => accumulate(w, self.capacity, self.len, words, out, |x| x),
             Weights::F32(w) => accumulate(w, self.capacity, self.len, words, out, |x| x as f64),
@@ -315,10 +332,27 @@ impl LikelihoodTable {
     }
 }
 
+/// [`accumulate`] compiled for AVX2 (4 f64 lanes instead of SSE2's 2).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn accumulate_avx2<T: Copy>(
+    w: &[T],
+    stride: usize,
+    len: usize,
+    words: &[u32],
+    out: &mut [f64],
+    f: impl Fn(T) -> f64 + Copy,
+) {
+    accumulate(w, stride, len, words, out, f)
+}
+
 /// out[j] += Σ_{d ∈ words} w[d·stride + j] for j < len, column block by column block, four
 /// rows at a time. Each column's additions happen in the same order whatever its position, so
 /// a view's likelihood does not depend on which slot it occupies.
-#[inline]
+#[inline(always)]
 fn accumulate<T: Copy>(
     w: &[T],
     stride: usize,

@@ -508,6 +508,20 @@ impl Map {
         Ok(())
     }
 
+    /// Refuse observations quantised with a vocabulary of another size (for inputs whose
+    /// header carries only the size, not the fingerprint).
+    pub fn check_vocabulary_size(&self, vocab_size: usize) -> Result<()> {
+        if vocab_size != self.data.vocab_size {
+            return Err(Error::VocabularyMismatch {
+                expected_size: self.data.vocab_size,
+                expected_fingerprint: self.data.fingerprint,
+                found_size: vocab_size,
+                found_fingerprint: 0,
+            });
+        }
+        Ok(())
+    }
+
     /// Number of stations M.
     pub fn num_stations(&self) -> usize {
         self.data.stations.len()

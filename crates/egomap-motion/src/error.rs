@@ -49,6 +49,17 @@ pub enum Error {
         /// What is wrong.
         reason: String,
     },
+    /// A motion file could not be written or read.
+    #[error(transparent)]
+    Format(#[from] egomap_format::Error),
+    /// A video or folder with fewer than two frames: there is no frame pair to measure.
+    #[error("{path}: {frames} frame(s) decoded; motion needs at least two")]
+    TooShort {
+        /// The source.
+        path: PathBuf,
+        /// Frames decoded.
+        frames: u64,
+    },
     /// Drawing a plot failed.
     #[error("{path}: plot: {reason}")]
     Plot {

@@ -41,8 +41,11 @@ pub mod metrics;
 mod params;
 pub mod plot;
 mod segmenter;
+pub mod video;
 pub mod zoom;
 
 pub use error::{Error, Result};
 pub use params::{Boundaries, MotionParams};
-pub use segmenter::{processing_size, GreyFrame, MotionSegmenter};
+pub use segmenter::{
+    processing_size, segment_curve, segments_from_betas, smooth_causal, smooth_zero_phase, GreyFrame, MotionSegmenter,
+};

@@ -14,9 +14,11 @@ pub enum Boundaries {
     ///
     /// [`MotionFrame::raw_label`]: egomap_format::MotionFrame::raw_label
     Causal,
-    /// Segments from β* filtered forward and then backward with the same s (zero phase, like
-    /// `filtfilt`), computed at [`finish`](crate::MotionSegmenter::finish). The per-frame
-    /// β̂ and raw labels stay causal. Beyond the paper: removes the lag.
+    /// Segments from β* filtered forward and then backward (zero phase, like `filtfilt`),
+    /// computed at [`finish`](crate::MotionSegmenter::finish). Each pass uses s² (half the
+    /// time constant: 2 s at s = 0.99), so the two together smooth about as much as the
+    /// paper's one pass (the same pass twice would halve the peak of a 5 s walk). The
+    /// per-frame β̂ and raw labels stay causal. Beyond the paper: removes the lag.
     #[default]
     ZeroPhase,
 }

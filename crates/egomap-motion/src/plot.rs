@@ -26,6 +26,9 @@ pub struct PlotInput<'a> {
     pub truth: Option<&'a [Segment]>,
     /// Processed frame rate (frame index / fps gives the time axis).
     pub fps: f64,
+    /// The curve the segments were thresholded on, when it is not the causal β̂ of
+    /// `frames` (the zero-phase smoothing, [`crate::smooth_zero_phase`]); one value per frame.
+    pub segment_curve: Option<&'a [f64]>,
     /// The transition threshold drawn as a line.
     pub threshold: f64,
     /// Title line.
@@ -152,6 +155,15 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
         .draw_series(LineSeries::new(pts(|m| m.beta_hat), BLACK.stroke_width(2)))?
         .label("β̂ (smoothed)")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], BLACK.stroke_width(2)));
+    if let Some(curve) = input.segment_curve {
+        let blue = RGBColor(30, 90, 200);
+        let pts: Vec<(f64, f64)> =
+            input.frames.iter().zip(curve).map(|(m, &v)| (m.frame_index as f64 / fps, v.clamp(lo, hi))).collect();
+        chart
+            .draw_series(LineSeries::new(pts, blue.stroke_width(2)))?
+            .label("zero-phase β̂ (segments)")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], blue.stroke_width(2)));
+    }
     let thr = input.threshold;
     chart
         .draw_series(LineSeries::new([(0.0, thr), (t_end, thr)], RED.stroke_width(2)))?
@@ -194,7 +206,7 @@ mod tests {
         let seg = |a, b, kind| Segment { start_frame: a, end_frame: b, kind, label: None };
         let pred = vec![seg(0, 109, SegmentKind::Visit), seg(110, 209, SegmentKind::Transition), seg(210, 299, SegmentKind::Visit)];
         let truth = vec![seg(0, 99, SegmentKind::Visit), seg(100, 199, SegmentKind::Transition), seg(200, 299, SegmentKind::Visit)];
-        let input = PlotInput { frames: &f, predicted: &pred, truth: Some(&truth), fps: 25.0, threshold: 1.008, title: "test" };
+        let input = PlotInput { frames: &f, predicted: &pred, truth: Some(&truth), fps: 25.0, segment_curve: None, threshold: 1.008, title: "test" };
         for name in ["a.png", "a.svg"] {
             let p = dir.path().join(name);
             plot(&p, &input, 800, 400).unwrap();

@@ -1,7 +1,7 @@
 //! The streaming segmenter: grey frames in, one [`MotionFrame`] per frame out, segments at
 //! the end.
 
-use crate::cleanup::{clean_up, runs, smoothing_at, Run};
+use crate::cleanup::{clean_up, runs, smoothing_at};
 use crate::params::{Boundaries, MotionParams};
 use crate::zoom::{fit_beta, CellPoint};
 use crate::{Error, Result};
@@ -50,8 +50,8 @@ pub fn processing_size(width: u32, height: u32, process_width: u32) -> (u32, u32
 /// - A buffer that does not match its size, or a frame index not after the previous one: an
 ///   error, and the segmenter state is unchanged.
 ///
-/// Memory: 13 bytes per processed frame are kept for the segments at
-/// [`finish`](Self::finish) (about 4.7 MB for four hours at 25 fps).
+/// Memory: 16 bytes per processed frame are kept for the segments at
+/// [`finish`](Self::finish) (about 5.8 MB for four hours at 25 fps).
 #[derive(Debug)]
 pub struct MotionSegmenter {
     params: MotionParams,
@@ -65,8 +65,7 @@ pub struct MotionSegmenter {
     fallback_frames: u64,
     size_changes: u64,
     indices: Vec<u64>,
-    betas: Vec<f32>,
-    raw: Vec<SegmentKind>,
+    betas: Vec<f64>,
 }
 
 impl MotionSegmenter {
@@ -93,7 +92,6 @@ impl MotionSegmenter {
             size_changes: 0,
             indices: Vec::new(),
             betas: Vec::new(),
-            raw: Vec::new(),
         })
     }
 
@@ -176,8 +174,7 @@ impl MotionSegmenter {
         self.beta_hat = self.s * self.beta_hat + (1.0 - self.s) * beta_star;
         let raw_label = self.label(self.beta_hat);
         self.indices.push(frame.frame_index);
-        self.betas.push(beta_star as f32);
-        self.raw.push(raw_label);
+        self.betas.push(beta_star);
         Ok(MotionFrame {
             frame_index: frame.frame_index,
             timestamp: frame.timestamp,
@@ -227,50 +224,80 @@ impl MotionSegmenter {
     /// frames skipped by a stride belong to the segment before them). No frames: no
     /// segments. One frame: one visit.
     pub fn finish(self) -> MotionSummary {
-        let labels = match self.params.boundaries {
-            Boundaries::Causal => self.raw.clone(),
-            Boundaries::ZeroPhase => self.zero_phase_labels(),
+        MotionSummary {
+            segments: segments_from_betas(&self.indices, &self.betas, self.fps, &self.params),
+            fallback_frames: self.fallback_frames,
+        }
+    }
+}
+
+/// The causal smoothing of `betas`: β̂_t = s β̂_{t−1} + (1 − s) β*_t from β̂ = 1, exactly as
+/// [`MotionSegmenter::push`] computes it.
+pub fn smooth_causal(betas: &[f64], s: f64) -> Vec<f64> {
+    let mut b = 1.0f64;
+    betas
+        .iter()
+        .map(|&x| {
+            b = s * b + (1.0 - s) * x;
+            b
+        })
+        .collect()
+}
+
+/// Zero-phase smoothing of `betas` ([`Boundaries::ZeroPhase`]): the causal filter, then the
+/// same filter run backwards over its output (like `filtfilt`), the backward pass started
+/// from the forward pass's last value. The lag of the forward pass is cancelled by the
+/// backward one.
+pub fn smooth_zero_phase(betas: &[f64], s: f64) -> Vec<f64> {
+    let mut out = smooth_causal(betas, s);
+    let mut back = out.last().copied().unwrap_or(1.0);
+    for v in out.iter_mut().rev() {
+        back = s * back + (1.0 - s) * *v;
+        *v = back;
+    }
+    out
+}
+
+/// The curve that [`segments_from_betas`] thresholds: the causal β̂ or the zero-phase
+/// smoothing of `betas`, as `params.boundaries` says, at `fps`.
+pub fn segment_curve(betas: &[f64], fps: f64, params: &MotionParams) -> Vec<f64> {
+    let s = smoothing_at(params.smoothing, params.reference_fps, fps);
+    match params.boundaries {
+        Boundaries::Causal => smooth_causal(betas, s),
+        // Each pass with half the time constant (s²), so that the two passes together
+        // smooth about as much as the paper's single pass.
+        Boundaries::ZeroPhase => smooth_zero_phase(betas, s * s),
+    }
+}
+
+/// Segments from stored β* (`betas[i]` for frame `indices[i]`, rate-normalised as
+/// [`MotionFrame::beta_star`] reports it) under `params` at `fps`: what
+/// [`MotionSegmenter::finish`] computes, without tracking again. Use it to sweep the
+/// threshold, the smoothing or the clean-up over a motion file.
+pub fn segments_from_betas(indices: &[u64], betas: &[f64], fps: f64, params: &MotionParams) -> Vec<Segment> {
+    let n = indices.len().min(betas.len());
+    let smoothed = segment_curve(&betas[..n], fps, params);
+    let labels: Vec<SegmentKind> = smoothed
+        .iter()
+        .map(|&b| if b > params.threshold { SegmentKind::Transition } else { SegmentKind::Visit })
+        .collect();
+    let cleaned = clean_up(
+        runs(&labels),
+        fps,
+        params.min_visit_seconds,
+        params.min_transition_seconds,
+        params.cleanup_order,
+    );
+    let mut out = Vec::with_capacity(cleaned.len());
+    for (i, r) in cleaned.iter().enumerate() {
+        let start_frame = indices[r.start];
+        let end_frame = match cleaned.get(i + 1) {
+            Some(next) => indices[next.start] - 1,
+            None => indices[r.start + r.len - 1],
         };
-        let cleaned = clean_up(
-            runs(&labels),
-            self.fps,
-            self.params.min_visit_seconds,
-            self.params.min_transition_seconds,
-            self.params.cleanup_order,
-        );
-        MotionSummary { segments: self.segments(&cleaned), fallback_frames: self.fallback_frames }
+        out.push(Segment { start_frame, end_frame, kind: r.kind, label: None });
     }
-
-    /// Forward-backward exponential smoothing of the stored β*, thresholded.
-    fn zero_phase_labels(&self) -> Vec<SegmentKind> {
-        let s = self.s;
-        let mut fwd = Vec::with_capacity(self.betas.len());
-        let mut b = 1.0f64;
-        for &x in &self.betas {
-            b = s * b + (1.0 - s) * f64::from(x);
-            fwd.push(b);
-        }
-        let mut out = vec![SegmentKind::Visit; fwd.len()];
-        let mut back = fwd.last().copied().unwrap_or(1.0);
-        for i in (0..fwd.len()).rev() {
-            back = s * back + (1.0 - s) * fwd[i];
-            out[i] = self.label(back);
-        }
-        out
-    }
-
-    fn segments(&self, runs: &[Run]) -> Vec<Segment> {
-        let mut out = Vec::with_capacity(runs.len());
-        for (i, r) in runs.iter().enumerate() {
-            let start_frame = self.indices[r.start];
-            let end_frame = match runs.get(i + 1) {
-                Some(next) => self.indices[next.start] - 1,
-                None => self.indices[r.start + r.len - 1],
-            };
-            out.push(Segment { start_frame, end_frame, kind: r.kind, label: None });
-        }
-        out
-    }
+    out
 }
 
 #[cfg(test)]

@@ -26,7 +26,7 @@
 //! # What β means
 //!
 //! With normalised coordinates (|u| ≤ 0.5) and f = 150, g(u) = u · (1 + (2/3)(u/f)² + …)
-//! differs from u by less than 10⁻⁵ relative. So the model is, in effect, X′ = β X: β is the
+//! differs from u by less than 10⁻⁵ relative (the fitted β by a few parts in a million). So the model is, in effect, X′ = β X: β is the
 //! frame-to-frame *image scale* about the centre. An image magnified by 1.5 % per frame
 //! gives β* ≈ 1.015; a pan (every cell shifted alike) gives β* = 1 exactly when the tracked
 //! cells are placed symmetrically about the centre (Σ X = Σ Y = 0 for the full grid), since
@@ -132,7 +132,7 @@ pub fn fit_beta(cells: &[CellPoint], focal_length: f64, model: ZoomFit) -> Optio
 mod tests {
     use super::*;
 
-    fn grid(f: impl Fn(f64, f64) -> (f64, f64)) -> Vec<CellPoint> {
+    fn grid(mut f: impl FnMut(f64, f64) -> (f64, f64)) -> Vec<CellPoint> {
         let mut v = Vec::new();
         for r in 0..5 {
             for c in 0..10 {
@@ -189,15 +189,16 @@ mod tests {
     #[test]
     fn pans_are_neutral_on_a_full_grid_but_leak_on_half_a_grid() {
         let pan = grid(|x, y| (x + 0.02, y - 0.01));
+        // The shift cancels; what is left is g(u) ≠ u, a few parts in a million.
         let b = fit_beta(&pan, 150.0, ZoomFit::Zoom).unwrap();
-        assert!((b - 1.0).abs() < 1e-9, "{b}");
+        assert!((b - 1.0).abs() < 1e-5, "{b}");
         // Right half only: the paper's model reads the pan as zoom, the translation model
         // does not.
         let right: Vec<_> = pan.iter().copied().filter(|c| c.x > 0.0).collect();
         let b = fit_beta(&right, 150.0, ZoomFit::Zoom).unwrap();
         assert!(b > 1.02, "{b}");
         let b = fit_beta(&right, 150.0, ZoomFit::Translation).unwrap();
-        assert!((b - 1.0).abs() < 1e-9, "{b}");
+        assert!((b - 1.0).abs() < 1e-5, "{b}");
     }
 
     #[test]

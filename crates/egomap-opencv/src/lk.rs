@@ -62,6 +62,15 @@ pub struct LkParams {
     pub max_iterations: i32,
     /// Lucas–Kanade convergence epsilon, pixels. Default 0.03 (authors' code).
     pub epsilon: f64,
+    /// `calcOpticalFlowPyrLK` minEigThreshold: a point whose window's spatial-gradient matrix
+    /// has a smaller minimum eigenvalue (divided by the window area, gradients in 0..255
+    /// units scaled as OpenCV does) is reported lost. Default 1e-3, ten times OpenCV's
+    /// default (which the authors' code uses implicitly): at 1e-4, the corners that
+    /// goodFeaturesToTrack finds in a cell of plain sky (its quality level is relative to the
+    /// cell's best corner) "track" with zero flow whatever the camera does, measured on
+    /// lomiri's Bridge photo panned 6 px/frame: six sky columns reported 0 px, so β* read
+    /// the pan as zoom. At 1e-3 those points are lost and textured cells are unaffected.
+    pub min_eig_threshold: f64,
     /// Minimum tracked corners for a cell to count as tracked. Default 1: any tracked corner
     /// gives the cell a mean displacement (authors' code; they also count cells with none,
     /// as zero flow, which we do not).
@@ -81,6 +90,7 @@ impl Default for LkParams {
             max_level: 2,
             max_iterations: 10,
             epsilon: 0.03,
+            min_eig_threshold: 1e-3,
             min_points_per_cell: 1,
         }
     }
@@ -117,6 +127,9 @@ impl LkParams {
         }
         if !(self.epsilon > 0.0 && self.epsilon.is_finite()) {
             return bad("epsilon must be finite and > 0");
+        }
+        if !(self.min_eig_threshold >= 0.0 && self.min_eig_threshold.is_finite()) {
+            return bad("min_eig_threshold must be finite and >= 0");
         }
         if self.min_points_per_cell == 0 {
             return bad("min_points_per_cell must be at least 1");
@@ -376,7 +389,7 @@ impl GridTracker {
                 p.max_level,
                 self.criteria,
                 0,
-                1e-4,
+                p.min_eig_threshold,
             )?;
             for (i, cell) in prev.point_cell.iter().enumerate() {
                 if status.get(i)? != 1 {

@@ -118,7 +118,7 @@ fn probe_inner(codec: Codec) -> Result<bool> {
             writer.write_bgr(&frame)?;
         }
         writer.finish()?;
-        let mut cap = videoio::VideoCapture::from_file(path.to_string_lossy().as_ref(), videoio::CAP_ANY)?;
+        let mut cap = videoio::VideoCapture::from_file(path.as_os_str(), videoio::CAP_ANY)?;
         if !cap.is_opened()? {
             return Ok(false);
         }
@@ -174,7 +174,7 @@ impl VideoWriter {
             Codec::Mjpeg => videoio::CAP_OPENCV_MJPEG,
         };
         let writer = videoio::VideoWriter::new_with_backend(
-            path.to_string_lossy().as_ref(),
+            path.as_os_str(),
             api,
             codec.fourcc()?,
             fps,

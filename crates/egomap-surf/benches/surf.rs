@@ -30,7 +30,10 @@ fn bench(c: &mut Criterion) {
         let gray = GrayImage::new(img.as_raw(), w as usize, h as usize, w as usize).unwrap();
         g.throughput(Throughput::Elements(u64::from(w * h)));
         for (label, cap) in [("all", None), ("max500", Some(500))] {
-            let p = SurfParams { max_keypoints: cap, ..Default::default() };
+            let p = SurfParams {
+                max_keypoints: cap,
+                ..Default::default()
+            };
             let n = detect_and_describe(&gray, &p).unwrap().len();
             let id = format!("{w}x{h}/{label}/{n}kp");
             g.bench_function(BenchmarkId::new("detect_and_describe", &id), |b| {
@@ -38,7 +41,9 @@ fn bench(c: &mut Criterion) {
             });
         }
         let p = SurfParams::default();
-        g.bench_function(BenchmarkId::new("detect", format!("{w}x{h}")), |b| b.iter(|| detect(&gray, &p).unwrap()));
+        g.bench_function(BenchmarkId::new("detect", format!("{w}x{h}")), |b| {
+            b.iter(|| detect(&gray, &p).unwrap())
+        });
     }
     g.finish();
 }

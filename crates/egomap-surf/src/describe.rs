@@ -31,7 +31,9 @@ pub(crate) const UPRIGHT_ANGLE: f32 = 270.0;
 /// `getGaussianKernel(n, sigma)`: normalised samples at `i - (n - 1) / 2`.
 fn gaussian(n: usize, sigma: f32) -> Vec<f32> {
     let c = (n as f32 - 1.0) / 2.0;
-    let g: Vec<f32> = (0..n).map(|i| (-(i as f32 - c).powi(2) / (2.0 * sigma * sigma)).exp()).collect();
+    let g: Vec<f32> = (0..n)
+        .map(|i| (-(i as f32 - c).powi(2) / (2.0 * sigma * sigma)).exp())
+        .collect();
     let s: f32 = g.iter().sum();
     g.into_iter().map(|v| v / s).collect()
 }
@@ -52,12 +54,18 @@ impl Describer {
         for i in -ORI_RADIUS..=ORI_RADIUS {
             for j in -ORI_RADIUS..=ORI_RADIUS {
                 if i * i + j * j <= ORI_RADIUS * ORI_RADIUS {
-                    ori.push((i, j, g[(i + ORI_RADIUS) as usize] * g[(j + ORI_RADIUS) as usize]));
+                    ori.push((
+                        i,
+                        j,
+                        g[(i + ORI_RADIUS) as usize] * g[(j + ORI_RADIUS) as usize],
+                    ));
                 }
             }
         }
         let gd = gaussian(PATCH, DESC_SIGMA);
-        let weights = (0..PATCH * PATCH).map(|k| gd[k / PATCH] * gd[k % PATCH]).collect();
+        let weights = (0..PATCH * PATCH)
+            .map(|k| gd[k / PATCH] * gd[k % PATCH])
+            .collect();
         Self { ori, weights }
     }
 
@@ -72,17 +80,17 @@ impl Describer {
         if h + 1 < wav || w + 1 < wav || wav <= 0 {
             return None;
         }
-        let half = wav as usize / 2;
-        let wav_u = wav as usize;
+        let (half, wav_u) = (wav as usize / 2, wav as usize);
         let area = (half * wav_u) as f32;
-        // Histogram of vector sums by rounded angle: the sliding window then needs one pass.
         let mut bins = [[0.0f32; 2]; 360];
         let mut any = false;
         for &(i, j, g) in &self.ori {
-            // OpenCV's `apt[k] = Point(i, j)` puts `i` on x.
+            // Whole-pixel wavelet positions as OpenCV (`cvRound`): integer box sums are
+            // several times cheaper than sub-pixel ones, and sub-pixel positions moved the
+            // rotation scores by only a few points.
             let x = (kp.x + i as f32 * s - (wav - 1) as f32 / 2.0).round() as i64;
             let y = (kp.y + j as f32 * s - (wav - 1) as f32 / 2.0).round() as i64;
-            if y < 0 || y >= h + 1 - wav || x < 0 || x >= w + 1 - wav {
+            if y < 0 || y > h - wav || x < 0 || x > w - wav {
                 continue;
             }
             let (x, y) = (x as usize, y as usize);
@@ -195,7 +203,11 @@ impl Describer {
             }
         }
         // Unit length gives contrast invariance.
-        let norm = out.iter().map(|v| f64::from(*v) * f64::from(*v)).sum::<f64>().sqrt();
+        let norm = out
+            .iter()
+            .map(|v| f64::from(*v) * f64::from(*v))
+            .sum::<f64>()
+            .sqrt();
         let scale = (1.0 / (norm + f64::from(f32::EPSILON))) as f32;
         out.iter_mut().for_each(|v| *v *= scale);
     }
@@ -232,7 +244,15 @@ mod tests {
                 .collect();
             let img = GrayImage::new(&px, w, h, w).unwrap();
             let ii = Integral::new(&img);
-            let kp = KeyPoint { x: 60.0, y: 60.0, size: 15.0, angle: -1.0, response: 1.0, octave: 0, laplacian: 1 };
+            let kp = KeyPoint {
+                x: 60.0,
+                y: 60.0,
+                size: 15.0,
+                angle: -1.0,
+                response: 1.0,
+                octave: 0,
+                laplacian: 1,
+            };
             let a = d.orientation(&ii, &kp).unwrap();
             let diff = ((a - deg + 540.0) % 360.0 - 180.0).abs();
             assert!(diff < 3.0, "ramp at {deg}°: orientation {a}°");

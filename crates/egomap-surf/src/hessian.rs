@@ -142,7 +142,13 @@ impl Layer {
     fn new(ii: &Integral, size: usize, step: usize) -> Self {
         let rows = ii.height / step;
         let cols = ii.width / step;
-        Self { size, step, rows, cols, det: vec![0.0; rows * cols] }
+        Self {
+            size,
+            step,
+            rows,
+            cols,
+            det: vec![0.0; rows * cols],
+        }
     }
 
     fn margin(&self) -> usize {
@@ -160,30 +166,40 @@ impl Layer {
         let margin = self.margin();
         let filter = HessianFilter::new(size, ii.stride);
         let d = &ii.data;
-        self.det.par_chunks_mut(cols * ROWS_PER_TASK).enumerate().for_each(|(chunk, out)| {
-            let mut dxx = vec![0.0f32; samples_j];
-            let mut dyy = vec![0.0f32; samples_j];
-            let mut dxy = vec![0.0f32; samples_j];
-            for (k, row) in out.chunks_mut(cols).enumerate() {
-                let r = chunk * ROWS_PER_TASK + k;
-                let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
-                    continue;
-                };
-                let base = i * step * ii.stride;
-                for (acc, boxes) in
-                    [(&mut dxx, &filter.dxx[..]), (&mut dyy, &filter.dyy[..]), (&mut dxy, &filter.dxy[..])]
-                {
-                    acc.fill(0.0);
-                    for b in boxes {
-                        add_box(acc, d, base, step, b);
+        self.det
+            .par_chunks_mut(cols * ROWS_PER_TASK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                let mut dxx = vec![0.0f32; samples_j];
+                let mut dyy = vec![0.0f32; samples_j];
+                let mut dxy = vec![0.0f32; samples_j];
+                for (k, row) in out.chunks_mut(cols).enumerate() {
+                    let r = chunk * ROWS_PER_TASK + k;
+                    let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
+                        continue;
+                    };
+                    let base = i * step * ii.stride;
+                    for (acc, boxes) in [
+                        (&mut dxx, &filter.dxx[..]),
+                        (&mut dyy, &filter.dyy[..]),
+                        (&mut dxy, &filter.dxy[..]),
+                    ] {
+                        acc.fill(0.0);
+                        for b in boxes {
+                            add_box(acc, d, base, step, b);
+                        }
+                    }
+                    let n = samples_j.min(cols - margin);
+                    for (((o, xx), yy), xy) in row[margin..margin + n]
+                        .iter_mut()
+                        .zip(&dxx)
+                        .zip(&dyy)
+                        .zip(&dxy)
+                    {
+                        *o = xx * yy - DXY_WEIGHT * xy * xy;
                     }
                 }
-                let n = samples_j.min(cols - margin);
-                for (((o, xx), yy), xy) in row[margin..margin + n].iter_mut().zip(&dxx).zip(&dyy).zip(&dxy) {
-                    *o = xx * yy - DXY_WEIGHT * xy * xy;
-                }
-            }
-        });
+            });
     }
 }
 
@@ -232,8 +248,9 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
         b.swap(col, piv);
         for r in col + 1..3 {
             let f = a[r][col] / a[col][col];
-            for c in col..3 {
-                a[r][c] -= f * a[col][c];
+            let pivot_row = a[col];
+            for (x, p) in a[r].iter_mut().zip(pivot_row).skip(col) {
+                *x -= f * p;
             }
             b[r] -= f * b[col];
         }
@@ -263,9 +280,7 @@ pub(crate) fn find_maxima(ii: &Integral, layers: &[Layer], p: &SurfParams) -> Ve
             (margin..end.max(margin))
                 .into_par_iter()
                 .with_min_len(ROWS_PER_TASK)
-                .flat_map_iter(move |r| {
-                    maxima_in_row(ii, layers, li, octave, r, margin, threshold)
-                })
+                .flat_map_iter(move |r| maxima_in_row(ii, layers, li, octave, r, margin, threshold))
         })
         .collect();
     kps.sort_by(keypoint_greater);
@@ -287,8 +302,12 @@ fn maxima_in_row(
     let (size, step) = (layer.size, layer.step);
     let mut out = Vec::new();
     let row = &layer.det[r * cols..(r + 1) * cols];
-    for c in margin..cols.saturating_sub(margin) {
-        let v = row[c];
+    for (c, &v) in row
+        .iter()
+        .enumerate()
+        .take(cols.saturating_sub(margin))
+        .skip(margin)
+    {
         if v <= threshold {
             continue;
         }
@@ -299,7 +318,11 @@ fn maxima_in_row(
                 n[s][dy * 3..dy * 3 + 3].copy_from_slice(&l.det[base..base + 3]);
             }
         }
-        let is_max = n.iter().flatten().enumerate().all(|(k, &x)| k == 13 || v > x);
+        let is_max = n
+            .iter()
+            .flatten()
+            .enumerate()
+            .all(|(k, &x)| k == 13 || v > x);
         if !is_max {
             continue;
         }
@@ -352,21 +375,31 @@ mod tests {
     /// Direct evaluation of OpenCV's three-lobe patterns, box by box, for the fast path.
     fn reference_det(ii: &Integral, size: usize, ti: usize, tj: usize) -> f32 {
         let r = |k| scaled(k, size);
-        let bx = |x0, y0, x1, y1| ii.box_sum(tj + x0, ti + y0, tj + x1, ti + y1) / ((x1 - x0) * (y1 - y0)) as f32;
-        let dx = bx(0, r(2), r(3), r(7)) - 2.0 * bx(r(3), r(2), r(6), r(7)) + bx(r(6), r(2), size, r(7));
-        let dy = bx(r(2), 0, r(7), r(3)) - 2.0 * bx(r(2), r(3), r(7), r(6)) + bx(r(2), r(6), r(7), size);
-        let dxy = bx(r(1), r(1), r(4), r(4)) - bx(r(5), r(1), r(8), r(4)) - bx(r(1), r(5), r(4), r(8))
-            + bx(r(5), r(5), r(8), r(8));
+        let bx = |x0, y0, x1, y1| {
+            ii.box_sum(tj + x0, ti + y0, tj + x1, ti + y1) / ((x1 - x0) * (y1 - y0)) as f32
+        };
+        let dx =
+            bx(0, r(2), r(3), r(7)) - 2.0 * bx(r(3), r(2), r(6), r(7)) + bx(r(6), r(2), size, r(7));
+        let dy =
+            bx(r(2), 0, r(7), r(3)) - 2.0 * bx(r(2), r(3), r(7), r(6)) + bx(r(2), r(6), r(7), size);
+        let dxy =
+            bx(r(1), r(1), r(4), r(4)) - bx(r(5), r(1), r(8), r(4)) - bx(r(1), r(5), r(4), r(8))
+                + bx(r(5), r(5), r(8), r(8));
         dx * dy - 0.81 * dxy * dxy
     }
 
     #[test]
     fn layers_match_direct_box_filters() {
         let (w, h) = (97, 80);
-        let px: Vec<u8> = (0..w * h).map(|i| ((i * 7919 + (i / w) * 31) % 256) as u8).collect();
+        let px: Vec<u8> = (0..w * h)
+            .map(|i| ((i * 7919 + (i / w) * 31) % 256) as u8)
+            .collect();
         let img = GrayImage::new(&px, w, h, w).unwrap();
         let ii = Integral::new(&img);
-        let p = SurfParams { n_octaves: 3, ..Default::default() };
+        let p = SurfParams {
+            n_octaves: 3,
+            ..Default::default()
+        };
         let layers = build_layers(&ii, &p);
         assert_eq!(layers.len(), 15);
         for l in &layers {
@@ -374,11 +407,21 @@ mod tests {
             for r in 0..l.rows {
                 for c in 0..l.cols {
                     let got = l.det[r * l.cols + c];
-                    let (ti, tj) = ((r as isize - m as isize) * l.step as isize, (c as isize - m as isize) * l.step as isize);
-                    let inside = ti >= 0 && tj >= 0 && ti as usize + l.size <= h && tj as usize + l.size <= w;
+                    let (ti, tj) = (
+                        (r as isize - m as isize) * l.step as isize,
+                        (c as isize - m as isize) * l.step as isize,
+                    );
+                    let inside = ti >= 0
+                        && tj >= 0
+                        && ti as usize + l.size <= h
+                        && tj as usize + l.size <= w;
                     if inside {
                         let want = reference_det(&ii, l.size, ti as usize, tj as usize);
-                        assert!((got - want).abs() <= 1e-3 * want.abs().max(10.0), "size {} ({r},{c}): {got} vs {want}", l.size);
+                        assert!(
+                            (got - want).abs() <= 1e-3 * want.abs().max(10.0),
+                            "size {} ({r},{c}): {got} vs {want}",
+                            l.size
+                        );
                     } else {
                         assert_eq!(got, 0.0, "size {} ({r},{c}) outside", l.size);
                     }
@@ -390,13 +433,14 @@ mod tests {
     #[test]
     fn interpolation_recovers_a_quadratic_peak() {
         // f = -(x - 0.3)² - 2 (y + 0.2)² - 0.5 (s - 0.4)², sampled on the 3x3x3 grid.
-        let f = |x: f64, y: f64, s: f64| 10.0 - (x - 0.3).powi(2) - 2.0 * (y + 0.2).powi(2) - 0.5 * (s - 0.4).powi(2);
+        let f = |x: f64, y: f64, s: f64| {
+            10.0 - (x - 0.3).powi(2) - 2.0 * (y + 0.2).powi(2) - 0.5 * (s - 0.4).powi(2)
+        };
         let mut n = [[0.0f32; 9]; 3];
-        for s in 0..3 {
-            for y in 0..3 {
-                for x in 0..3 {
-                    n[s][y * 3 + x] = f(x as f64 - 1.0, y as f64 - 1.0, s as f64 - 1.0) as f32;
-                }
+        for (s, layer) in n.iter_mut().enumerate() {
+            for (k, v) in layer.iter_mut().enumerate() {
+                let (x, y) = ((k % 3) as f64 - 1.0, (k / 3) as f64 - 1.0);
+                *v = f(x, y, s as f64 - 1.0) as f32;
             }
         }
         let off = interpolate(&n).unwrap();

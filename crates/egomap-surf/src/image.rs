@@ -23,7 +23,12 @@ impl<'a> GrayImage<'a> {
     /// Fails if either side is zero, the stride is shorter than a row, or the slice is
     /// shorter than `(height - 1) * stride + width`.
     pub fn new(data: &'a [u8], width: usize, height: usize, stride: usize) -> Result<Self> {
-        let img = Self { data, width, height, stride };
+        let img = Self {
+            data,
+            width,
+            height,
+            stride,
+        };
         img.validate()?;
         Ok(img)
     }

@@ -33,7 +33,12 @@ impl Integral {
                 below[x + 1] = above[x + 1].wrapping_add(run);
             }
         }
-        Self { data, stride, width: w, height: h }
+        Self {
+            data,
+            stride,
+            width: w,
+            height: h,
+        }
     }
 
     /// Sum of the pixels in `[x0, x1) x [y0, y1)` (integer corners inside the table).
@@ -52,33 +57,38 @@ impl Integral {
     /// bounds in integral-table coordinates (pixel `k` covers `[k, k + 1)`). The box must lie
     /// inside `[0, width] x [0, height]` and be non-empty.
     ///
-    /// The table is interpolated bilinearly at the four corners, which is exact for the image
-    /// seen as piecewise constant (its integral is bilinear inside each cell), so this is the
-    /// true area average, partial pixels weighted by coverage.
+    /// This is the true area average of the image seen as piecewise constant: partial
+    /// pixels are weighted by their coverage. Per axis, the covered pixels are the whole
+    /// ones in `[floor x0, floor x1)`, less a fraction of the first column, plus a fraction
+    /// of the last; the nine products of these ranges are exact integer box sums over 16
+    /// table entries, so no large table values ever meet floating point.
+    #[inline]
     pub(crate) fn box_mean(&self, x0: f32, y0: f32, x1: f32, y1: f32) -> f32 {
-        let d = &self.data;
-        let cell = |x: f32, y: f32| {
-            let ix = (x.max(0.0) as usize).min(self.width - 1);
-            let iy = (y.max(0.0) as usize).min(self.height - 1);
-            (iy * self.stride + ix, x - ix as f32, y - iy as f32)
+        let split = |v: f32, n: usize| {
+            let i = (v.max(0.0) as usize).min(n - 1);
+            (i, v - i as f32)
         };
-        let corners = [(x1, y1, 1.0f32), (x0, y1, -1.0), (x1, y0, -1.0), (x0, y0, 1.0)];
-        let reference = d[cell(x0, y0).0];
-        // The 16 weights sum to zero, so entries can be taken relative to one of them: the
-        // wrapping differences stay exact even when the table itself has wrapped.
-        let rel = |i: usize| f64::from(d[i].wrapping_sub(reference) as i32);
-        let mut s = 0.0f64;
-        for (x, y, sign) in corners {
-            let (i, fx, fy) = cell(x, y);
-            let (fx, fy, sign) = (f64::from(fx), f64::from(fy), f64::from(sign));
-            let j = i + self.stride;
-            s += sign
-                * (rel(i) * (1.0 - fx) * (1.0 - fy)
-                    + rel(i + 1) * fx * (1.0 - fy)
-                    + rel(j) * (1.0 - fx) * fy
-                    + rel(j + 1) * fx * fy);
+        let ((ix0, fx0), (ix1, fx1)) = (split(x0, self.width), split(x1, self.width));
+        let ((iy0, fy0), (iy1, fy1)) = (split(y0, self.height), split(y1, self.height));
+        let d = &self.data;
+        let mut t = [[0u32; 4]; 4];
+        for (row, y) in t.iter_mut().zip([iy0, iy0 + 1, iy1, iy1 + 1]) {
+            let r = y * self.stride;
+            *row = [d[r + ix0], d[r + ix0 + 1], d[r + ix1], d[r + ix1 + 1]];
         }
-        (s / (f64::from(x1 - x0) * f64::from(y1 - y0))) as f32
+        let sum = |xa: usize, xb: usize, ya: usize, yb: usize| {
+            t[yb][xb].wrapping_sub(t[yb][xa]).wrapping_sub(t[ya][xb]).wrapping_add(t[ya][xa]) as i32 as f32
+        };
+        // Per axis: whole pixels (entries 0..2), first partial (0..1), last partial (2..3).
+        let (wx, wy) = ([1.0, -fx0, fx1], [1.0, -fy0, fy1]);
+        const R: [(usize, usize); 3] = [(0, 2), (0, 1), (2, 3)];
+        let mut acc = 0.0f32;
+        for (i, &(xa, xb)) in R.iter().enumerate() {
+            for (j, &(ya, yb)) in R.iter().enumerate() {
+                acc += wx[i] * wy[j] * sum(xa, xb, ya, yb);
+            }
+        }
+        acc / ((x1 - x0) * (y1 - y0))
     }
 }
 
@@ -87,7 +97,9 @@ mod tests {
     use super::*;
 
     fn pixels(w: usize, h: usize) -> Vec<u8> {
-        (0..w * h).map(|i| ((i * 37 + i / w * 11) % 251) as u8).collect()
+        (0..w * h)
+            .map(|i| ((i * 37 + i / w * 11) % 251) as u8)
+            .collect()
     }
 
     #[test]
@@ -97,9 +109,15 @@ mod tests {
         let img = GrayImage::new(&px, w, h, w).unwrap();
         let ii = Integral::new(&img);
         for (x0, y0, x1, y1) in [(0, 0, w, h), (2, 1, 5, 6), (12, 6, 13, 7), (3, 3, 3, 5)] {
-            let brute: u32 =
-                (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y))).map(|(x, y)| u32::from(px[y * w + x])).sum();
-            assert_eq!(ii.box_sum(x0, y0, x1, y1), brute as f32, "box {x0},{y0},{x1},{y1}");
+            let brute: u32 = (y0..y1)
+                .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                .map(|(x, y)| u32::from(px[y * w + x]))
+                .sum();
+            assert_eq!(
+                ii.box_sum(x0, y0, x1, y1),
+                brute as f32,
+                "box {x0},{y0},{x1},{y1}"
+            );
         }
     }
 
@@ -126,8 +144,13 @@ mod tests {
         // Whole-pixel boxes are plain averages.
         let exact = ii.box_sum(1, 1, 4, 3) / 6.0;
         assert!((ii.box_mean(1.0, 1.0, 4.0, 3.0) - exact).abs() < 1e-3);
+        // A box inside one pixel is that pixel.
+        let inner = ii.box_mean(2.2, 3.1, 2.9, 3.6);
+        assert!((inner - f32::from(px[3 * w + 2])).abs() < 1e-3, "{inner}");
         // The far edge of the table is reachable.
         let last = f32::from(px[(h - 1) * w + w - 1]);
-        assert!((ii.box_mean(w as f32 - 1.0, h as f32 - 1.0, w as f32, h as f32) - last).abs() < 1e-3);
+        assert!(
+            (ii.box_mean(w as f32 - 1.0, h as f32 - 1.0, w as f32, h as f32) - last).abs() < 1e-3
+        );
     }
 }

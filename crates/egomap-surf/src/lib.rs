@@ -129,7 +129,9 @@ pub fn describe(img: &GrayImage<'_>, kps: &[KeyPoint], p: &SurfParams) -> Result
     p.validate()?;
     let ii = Integral::new(img);
     let d = Describer::new();
-    let usable = kps.iter().filter(|k| k.x.is_finite() && k.y.is_finite() && k.size.is_finite() && k.size > 0.0);
+    let usable = kps
+        .iter()
+        .filter(|k| k.x.is_finite() && k.y.is_finite() && k.size.is_finite() && k.size > 0.0);
     let oriented = orient(&ii, usable.copied().collect(), p, &d);
     Ok(describe_on(&ii, oriented, p, &d))
 }
@@ -138,11 +140,21 @@ fn detect_on(ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
     let layers = hessian::build_layers(ii, p);
     let kps = hessian::find_maxima(ii, &layers, p);
     drop(layers);
-    let mut kps = orient(ii, kps, p, d);
-    if let Some(n) = p.max_keypoints {
-        kps.truncate(n);
+    let Some(n) = p.max_keypoints else {
+        return orient(ii, kps, p, d);
+    };
+    // Orient only as many of the strongest as needed to keep `n` (a few are dropped at the
+    // border), instead of all of them.
+    let mut kept = Vec::with_capacity(n.min(kps.len()));
+    let mut rest = kps.as_slice();
+    while kept.len() < n && !rest.is_empty() {
+        let want = n - kept.len();
+        let take = (want + want / 8 + 16).min(rest.len());
+        kept.extend(orient(ii, rest[..take].to_vec(), p, d));
+        rest = &rest[take..];
     }
-    kps
+    kept.truncate(n);
+    kept
 }
 
 /// Assigns orientations in parallel, dropping keypoints that get none (order kept).
@@ -174,5 +186,9 @@ fn describe_on(ii: &Integral, keypoints: Vec<KeyPoint>, p: &SurfParams, d: &Desc
         .zip(keypoints.par_iter())
         .with_min_len(8)
         .for_each(|(out, kp)| d.describe(ii, kp, out));
-    Features { keypoints, descriptors, dim }
+    Features {
+        keypoints,
+        descriptors,
+        dim,
+    }
 }

@@ -76,10 +76,16 @@ impl SurfParams {
                 reason: "must be >= 1",
             });
         }
-        if self.largest_filter_size().is_none_or(|s| s > MAX_FILTER_SIZE) {
+        if self
+            .largest_filter_size()
+            .is_none_or(|s| s > MAX_FILTER_SIZE)
+        {
             return Err(Error::InvalidParam {
                 name: "n_octaves",
-                value: format!("{} (with n_octave_layers {})", self.n_octaves, self.n_octave_layers),
+                value: format!(
+                    "{} (with n_octave_layers {})",
+                    self.n_octaves, self.n_octave_layers
+                ),
                 reason: "the largest box filter must be at most 2900 pixels wide",
             });
         }
@@ -123,12 +129,48 @@ mod tests {
     fn defaults_validate_and_bad_values_are_named() {
         assert!(SurfParams::default().validate().is_ok());
         for (p, name) in [
-            (SurfParams { hessian_threshold: -1.0, ..Default::default() }, "hessian_threshold"),
-            (SurfParams { hessian_threshold: f64::NAN, ..Default::default() }, "hessian_threshold"),
-            (SurfParams { n_octaves: 0, ..Default::default() }, "n_octaves"),
-            (SurfParams { n_octaves: 12, ..Default::default() }, "n_octaves"),
-            (SurfParams { n_octave_layers: 0, ..Default::default() }, "n_octave_layers"),
-            (SurfParams { max_keypoints: Some(0), ..Default::default() }, "max_keypoints"),
+            (
+                SurfParams {
+                    hessian_threshold: -1.0,
+                    ..Default::default()
+                },
+                "hessian_threshold",
+            ),
+            (
+                SurfParams {
+                    hessian_threshold: f64::NAN,
+                    ..Default::default()
+                },
+                "hessian_threshold",
+            ),
+            (
+                SurfParams {
+                    n_octaves: 0,
+                    ..Default::default()
+                },
+                "n_octaves",
+            ),
+            (
+                SurfParams {
+                    n_octaves: 12,
+                    ..Default::default()
+                },
+                "n_octaves",
+            ),
+            (
+                SurfParams {
+                    n_octave_layers: 0,
+                    ..Default::default()
+                },
+                "n_octave_layers",
+            ),
+            (
+                SurfParams {
+                    max_keypoints: Some(0),
+                    ..Default::default()
+                },
+                "max_keypoints",
+            ),
         ] {
             match p.validate() {
                 Err(Error::InvalidParam { name: n, .. }) => assert_eq!(n, name),

@@ -47,7 +47,10 @@ fn descriptor_like(n: usize, clusters: usize, seed: u64) -> Vec<f32> {
 fn data(n: usize) -> Vec<f32> {
     if let Ok(path) = std::env::var("EGOMAP_VOCAB_BENCH_DATA") {
         let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-        assert!(bytes.len() >= n * DIM * 4, "{path}: fewer than {n} × {DIM} f32 values");
+        assert!(
+            bytes.len() >= n * DIM * 4,
+            "{path}: fewer than {n} × {DIM} f32 values"
+        );
         return bytes[..n * DIM * 4]
             .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
@@ -74,9 +77,7 @@ fn lloyd(c: &mut Criterion) {
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function(BenchmarkId::from_parameter("200000x128_k1000"), |b| {
         b.iter(|| {
-            black_box(
-                kmeans_from(&x, DIM, &init, &p, &mut |_| ControlFlow::Continue(())).unwrap(),
-            )
+            black_box(kmeans_from(&x, DIM, &init, &p, &mut |_| ControlFlow::Continue(())).unwrap())
         })
     });
     g.finish();

@@ -114,10 +114,7 @@ fn main() {
             }
             let bytes: Vec<u8> = out.iter().flat_map(|(w, _)| w.to_le_bytes()).collect();
             std::fs::write(&args[8], bytes).expect("cannot write labels");
-            println!(
-                "{{\"threads\":{threads},\"seconds\":{}}}",
-                json_list(&secs)
-            );
+            println!("{{\"threads\":{threads},\"seconds\":{}}}", json_list(&secs));
         }
         _ => {
             eprintln!("usage: see the doc comment of examples/compare.rs");

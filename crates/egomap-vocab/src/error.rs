@@ -52,7 +52,9 @@ pub enum Error {
     #[error("no training images were given")]
     NoImages,
     /// An image's descriptors do not have the vocabulary's descriptor length.
-    #[error("{path}: {len} descriptor values is not a whole number of {dim}-d descriptors ({kind})")]
+    #[error(
+        "{path}: {len} descriptor values is not a whole number of {dim}-d descriptors ({kind})"
+    )]
     DescriptorLength {
         /// The image's path.
         path: String,

@@ -351,29 +351,26 @@ pub(crate) fn update_centroids(
         order[fill[l as usize]] = i as u32;
         fill[l as usize] += 1;
     }
-    centroids
-        .par_chunks_mut(dim)
-        .enumerate()
-        .for_each_init(
-            || vec![0f64; dim],
-            |acc, (j, c)| {
-                let members = &order[start[j]..start[j + 1]];
-                if members.is_empty() {
-                    return;
+    centroids.par_chunks_mut(dim).enumerate().for_each_init(
+        || vec![0f64; dim],
+        |acc, (j, c)| {
+            let members = &order[start[j]..start[j + 1]];
+            if members.is_empty() {
+                return;
+            }
+            acc.fill(0.0);
+            for &i in members {
+                let x = &data[i as usize * dim..(i as usize + 1) * dim];
+                for (a, v) in acc.iter_mut().zip(x) {
+                    *a += f64::from(*v);
                 }
-                acc.fill(0.0);
-                for &i in members {
-                    let x = &data[i as usize * dim..(i as usize + 1) * dim];
-                    for (a, v) in acc.iter_mut().zip(x) {
-                        *a += f64::from(*v);
-                    }
-                }
-                let inv = 1.0 / members.len() as f64;
-                for (cv, a) in c.iter_mut().zip(acc.iter()) {
-                    *cv = (*a * inv) as f32;
-                }
-            },
-        );
+            }
+            let inv = 1.0 / members.len() as f64;
+            for (cv, a) in c.iter_mut().zip(acc.iter()) {
+                *cv = (*a * inv) as f32;
+            }
+        },
+    );
     counts
 }
 

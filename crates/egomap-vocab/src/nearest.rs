@@ -301,9 +301,7 @@ impl NearestIndex {
             let exact_only = !(margin.is_finite()) || r > MAX_SAFE_NORM;
             let scan = scan_scores(col, &self.half_norms);
             let best = f64::from(scan.best);
-            let unique = !exact_only
-                && best.is_finite()
-                && f64::from(scan.second) - best > margin;
+            let unique = !exact_only && best.is_finite() && f64::from(scan.second) - best > margin;
             let (w, d) = if unique {
                 let j = scan.best_index as usize;
                 (
@@ -386,10 +384,13 @@ fn scan_scores(col: &[f32], half: &[f32]) -> Scan {
     }
     for l in 0..LANES {
         push(b1[l], id[l]);
-        // A lane's second best never beats its best, so pushing it after is enough.
-        if b2[l] < second {
-            second = b2[l];
-        }
+    }
+    // A lane's second best never beats the overall best, so it only competes for second.
+    let lane_second = b2
+        .iter()
+        .fold(f32::INFINITY, |m, &v| if v < m { v } else { m });
+    if lane_second < second {
+        second = lane_second;
     }
     Scan {
         best,

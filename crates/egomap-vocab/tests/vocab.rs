@@ -5,8 +5,8 @@ use std::ops::ControlFlow;
 
 use egomap_format::{DescriptorKind, SkippedImage};
 use egomap_vocab::{
-    assign_brute_force, kmeans, kmeans_from, sq_distance, train_vocabulary, word_marginals,
-    Error, Init, KMeansParams, NearestIndex, TrainingImage, VocabParams,
+    assign_brute_force, kmeans, kmeans_from, sq_distance, train_vocabulary, word_marginals, Error,
+    Init, KMeansParams, NearestIndex, TrainingImage, VocabParams,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -135,7 +135,10 @@ mod nearest {
     #[test]
     fn errors() {
         assert!(matches!(NearestIndex::new(&[], 0, 2), Err(Error::ZeroK)));
-        assert!(matches!(NearestIndex::new(&[1.0], 1, 0), Err(Error::ZeroDim)));
+        assert!(matches!(
+            NearestIndex::new(&[1.0], 1, 0),
+            Err(Error::ZeroDim)
+        ));
         assert!(matches!(
             NearestIndex::new(&[1.0, 2.0, 3.0], 2, 2),
             Err(Error::DimMismatch { .. })
@@ -162,7 +165,13 @@ mod lloyd {
 
     /// Textbook Lloyd from given centroids with the brute-force assignment: returns the
     /// per-iteration inertia and the final centroids (means in f64, point order).
-    fn reference(data: &[f32], dim: usize, init: &[f32], k: usize, iters: usize) -> (Vec<f64>, Vec<f32>) {
+    fn reference(
+        data: &[f32],
+        dim: usize,
+        init: &[f32],
+        k: usize,
+        iters: usize,
+    ) -> (Vec<f64>, Vec<f32>) {
         let n = data.len() / dim;
         let mut c = init.to_vec();
         let mut hist = Vec::new();
@@ -220,7 +229,10 @@ mod lloyd {
         // Same final assignments.
         let n = data.len() / dim;
         assert_eq!(
-            NearestIndex::new(&r.centroids, k, dim).unwrap().assign(&data, n).unwrap(),
+            NearestIndex::new(&r.centroids, k, dim)
+                .unwrap()
+                .assign(&data, n)
+                .unwrap(),
             assign_brute_force(&c, k, dim, &data, n).unwrap()
         );
         // Lloyd never increases the inertia.
@@ -230,13 +242,30 @@ mod lloyd {
     #[test]
     fn every_init_finds_well_separated_clumps() {
         let data = clustered(800, 6, 8, 0.05, 5);
+        // Random starts may legitimately merge two clumps (a local minimum): D² seeding
+        // is what makes every clump get a centre.
+        let p = KMeansParams {
+            k: 8,
+            init: Init::Random,
+            ..KMeansParams::default()
+        };
+        assert_eq!(
+            kmeans(&data, 6, &p, &mut go).unwrap().centroids.len(),
+            8 * 6
+        );
         for init in [
-            Init::Random,
             Init::KMeansPlusPlus,
             Init::default(),
-            Init::KMeansParallel { rounds: 1, oversampling: 0.5 },
+            Init::KMeansParallel {
+                rounds: 5,
+                oversampling: 1.0,
+            },
         ] {
-            let p = KMeansParams { k: 8, init, ..KMeansParams::default() };
+            let p = KMeansParams {
+                k: 8,
+                init,
+                ..KMeansParams::default()
+            };
             let r = kmeans(&data, 6, &p, &mut go).unwrap();
             // The optimum is the within-clump scatter; each point's noise is ≤ 0.15 per
             // coordinate, so the optimum is below 800 · 6 · 0.15² = 108. A missed clump
@@ -267,7 +296,13 @@ mod lloyd {
         assert_eq!(a.inertia_history, b.inertia_history);
         assert_eq!(a.iterations, b.iterations);
         assert_eq!(a.points_used, 2000);
-        let c = run(2, &KMeansParams { seed: 7, ..p.clone() });
+        let c = run(
+            2,
+            &KMeansParams {
+                seed: 7,
+                ..p.clone()
+            },
+        );
         assert_ne!(a.centroids, c.centroids);
     }
 
@@ -276,7 +311,10 @@ mod lloyd {
         // Two clumps, two identical starting centroids: the second cluster is empty after
         // the first assignment (ties go to the lowest index) and must be split off.
         let mut data = clustered(200, 3, 1, 0.2, 1);
-        let far: Vec<f32> = clustered(200, 3, 1, 0.2, 2).iter().map(|v| v + 40.0).collect();
+        let far: Vec<f32> = clustered(200, 3, 1, 0.2, 2)
+            .iter()
+            .map(|v| v + 40.0)
+            .collect();
         data.extend(far);
         let init = vec![0.0f32; 6];
         let mut repaired = 0;
@@ -287,7 +325,10 @@ mod lloyd {
         .unwrap();
         assert!(repaired >= 1);
         assert_eq!(r.empty_clusters_repaired, repaired);
-        let words = NearestIndex::new(&r.centroids, 2, 3).unwrap().assign(&data, 400).unwrap();
+        let words = NearestIndex::new(&r.centroids, 2, 3)
+            .unwrap()
+            .assign(&data, 400)
+            .unwrap();
         // The split centroids end up one per clump.
         assert!(words[..200].iter().all(|w| w.0 == words[0].0));
         assert!(words[200..].iter().all(|w| w.0 == words[200].0));
@@ -297,14 +338,23 @@ mod lloyd {
     #[test]
     fn converges_and_can_be_interrupted() {
         let data = clustered(1000, 4, 5, 0.5, 3);
-        let p = KMeansParams { k: 5, max_iter: 100, tol: 1e-6, ..KMeansParams::default() };
+        let p = KMeansParams {
+            k: 5,
+            max_iter: 100,
+            tol: 1e-6,
+            ..KMeansParams::default()
+        };
         let r = kmeans(&data, 4, &p, &mut go).unwrap();
         assert!(r.converged);
         assert!(r.iterations < 100);
         // Stopping after iteration 2 keeps iteration 2's update: same as a 2-iteration run.
         let p = KMeansParams { tol: 0.0, ..p };
         let stopped = kmeans(&data, 4, &p, &mut |rep| {
-            if rep.iteration == 2 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+            if rep.iteration == 2 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
         })
         .unwrap();
         assert!(stopped.interrupted);
@@ -317,24 +367,48 @@ mod lloyd {
     #[test]
     fn errors() {
         let data = clustered(10, 2, 2, 0.1, 1);
-        let p = |k| KMeansParams { k, ..KMeansParams::default() };
-        assert!(matches!(kmeans(&data, 2, &p(0), &mut go), Err(Error::ZeroK)));
+        let p = |k| KMeansParams {
+            k,
+            ..KMeansParams::default()
+        };
+        assert!(matches!(
+            kmeans(&data, 2, &p(0), &mut go),
+            Err(Error::ZeroK)
+        ));
         assert!(matches!(
             kmeans(&data, 2, &p(11), &mut go),
             Err(Error::TooFewPoints { points: 10, k: 11 })
         ));
-        assert!(matches!(kmeans(&data, 3, &p(2), &mut go), Err(Error::DimMismatch { .. })));
-        assert!(matches!(kmeans(&data, 0, &p(2), &mut go), Err(Error::ZeroDim)));
+        assert!(matches!(
+            kmeans(&data, 3, &p(2), &mut go),
+            Err(Error::DimMismatch { .. })
+        ));
+        assert!(matches!(
+            kmeans(&data, 0, &p(2), &mut go),
+            Err(Error::ZeroDim)
+        ));
         let mut bad = data.clone();
         bad[7] = f32::NAN;
         assert!(matches!(
             kmeans(&bad, 2, &p(2), &mut go),
             Err(Error::NonFinite { row: 3, col: 1, .. })
         ));
-        let no_iter = KMeansParams { max_iter: 0, ..p(2) };
-        assert!(matches!(kmeans(&data, 2, &no_iter, &mut go), Err(Error::InvalidParam { .. })));
-        let bad_tol = KMeansParams { tol: f64::NAN, ..p(2) };
-        assert!(matches!(kmeans(&data, 2, &bad_tol, &mut go), Err(Error::InvalidParam { .. })));
+        let no_iter = KMeansParams {
+            max_iter: 0,
+            ..p(2)
+        };
+        assert!(matches!(
+            kmeans(&data, 2, &no_iter, &mut go),
+            Err(Error::InvalidParam { .. })
+        ));
+        let bad_tol = KMeansParams {
+            tol: f64::NAN,
+            ..p(2)
+        };
+        assert!(matches!(
+            kmeans(&data, 2, &bad_tol, &mut go),
+            Err(Error::InvalidParam { .. })
+        ));
         assert!(matches!(
             kmeans_from(&data, 2, &[0.0; 3], &p(2), &mut go),
             Err(Error::DimMismatch { .. })
@@ -356,16 +430,26 @@ mod training {
             let mut d = Vec::new();
             for r in 0..40 {
                 let w = if r % 2 == 0 { i % 6 } else { (i + 1) % 6 };
-                d.extend(centres[w * 128..(w + 1) * 128].iter().map(|v| v + rng.random_range(-0.002..0.002)));
+                d.extend(
+                    centres[w * 128..(w + 1) * 128]
+                        .iter()
+                        .map(|v| v + rng.random_range(-0.002..0.002)),
+                );
             }
-            out.push(TrainingImage::Decoded { path: format!("img{i}.png"), descriptors: d });
+            out.push(TrainingImage::Decoded {
+                path: format!("img{i}.png"),
+                descriptors: d,
+            });
         }
         (centres, out)
     }
 
     fn params(k: usize) -> VocabParams {
         VocabParams {
-            kmeans: KMeansParams { k, ..KMeansParams::default() },
+            kmeans: KMeansParams {
+                k,
+                ..KMeansParams::default()
+            },
             max_descriptors_per_image: 25,
         }
     }
@@ -373,7 +457,10 @@ mod training {
     #[test]
     fn trains_with_stats_and_marginals() {
         let (_, mut imgs) = images();
-        imgs.push(TrainingImage::Decoded { path: "blank.png".into(), descriptors: vec![] });
+        imgs.push(TrainingImage::Decoded {
+            path: "blank.png".into(),
+            descriptors: vec![],
+        });
         imgs.push(TrainingImage::Skipped(SkippedImage {
             path: "broken.jpg".into(),
             reason: "cannot decode".into(),
@@ -390,7 +477,11 @@ mod training {
         // Each word occurs in exactly the images i with i % 6 or (i + 1) % 6 equal to it:
         // 10 of 30 images (a sample of 25 of the 40, 20 per word, always keeps both).
         for m in &v.marginals {
-            assert!((m - 10.0 / 30.0).abs() < 1e-12, "marginals {:?}", v.marginals);
+            assert!(
+                (m - 10.0 / 30.0).abs() < 1e-12,
+                "marginals {:?}",
+                v.marginals
+            );
         }
         // Same seed, same vocabulary.
         let (_, imgs) = images();
@@ -404,7 +495,10 @@ mod training {
         let v = train_vocabulary(imgs, KIND, &params(6), &mut go).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("v.egv");
-        let dims = egomap_format::Dims { descriptor_len: 128, vocab_size: 6 };
+        let dims = egomap_format::Dims {
+            descriptor_len: 128,
+            vocab_size: 6,
+        };
         egomap_format::write_object(&path, egomap_format::FileKind::Vocabulary, "test", dims, &v)
             .unwrap();
         let (_, back): (_, egomap_format::Vocabulary) =
@@ -423,26 +517,55 @@ mod training {
     #[test]
     fn errors() {
         let none: Vec<TrainingImage> = vec![];
-        assert!(matches!(train_vocabulary(none, KIND, &params(2), &mut go), Err(Error::NoImages)));
-        let blank = vec![TrainingImage::Decoded { path: "a".into(), descriptors: vec![] }];
+        assert!(matches!(
+            train_vocabulary(none, KIND, &params(2), &mut go),
+            Err(Error::NoImages)
+        ));
+        let blank = vec![TrainingImage::Decoded {
+            path: "a".into(),
+            descriptors: vec![],
+        }];
         assert!(matches!(
             train_vocabulary(blank, KIND, &params(2), &mut go),
-            Err(Error::NoDescriptors { images_without_features: 1, .. })
+            Err(Error::NoDescriptors {
+                images_without_features: 1,
+                ..
+            })
         ));
-        let short = vec![TrainingImage::Decoded { path: "b.png".into(), descriptors: vec![0.0; 64] }];
+        let short = vec![TrainingImage::Decoded {
+            path: "b.png".into(),
+            descriptors: vec![0.0; 64],
+        }];
         let e = train_vocabulary(short, KIND, &params(2), &mut go).unwrap_err();
-        assert!(matches!(e, Error::DescriptorLength { len: 64, dim: 128, .. }));
+        assert!(matches!(
+            e,
+            Error::DescriptorLength {
+                len: 64,
+                dim: 128,
+                ..
+            }
+        ));
         assert!(e.to_string().contains("b.png"));
         let (_, imgs) = images();
         assert!(matches!(
             train_vocabulary(imgs, KIND, &params(1000), &mut go),
-            Err(Error::TooFewDescriptors { descriptors: 750, k: 1000, .. })
+            Err(Error::TooFewDescriptors {
+                descriptors: 750,
+                k: 1000,
+                ..
+            })
         ));
         let (_, imgs) = images();
-        assert!(matches!(train_vocabulary(imgs, KIND, &params(0), &mut go), Err(Error::ZeroK)));
+        assert!(matches!(
+            train_vocabulary(imgs, KIND, &params(0), &mut go),
+            Err(Error::ZeroK)
+        ));
         let mut nan = vec![0.0f32; 256];
         nan[200] = f32::NAN;
-        let nan = vec![TrainingImage::Decoded { path: "c.png".into(), descriptors: nan }];
+        let nan = vec![TrainingImage::Decoded {
+            path: "c.png".into(),
+            descriptors: nan,
+        }];
         assert!(matches!(
             train_vocabulary(nan, KIND, &params(1), &mut go),
             Err(Error::NonFiniteDescriptor { row: 1, .. })

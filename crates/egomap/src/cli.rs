@@ -66,6 +66,8 @@ enum Command {
     Map(crate::cmd_map::MapCmd),
     /// Evaluate visit assignments against ground truth (AMI and companions).
     Eval(crate::cmd_eval::EvalCmd),
+    /// The paper's Fig. 3 experiment: AMI against station count over a parameter sweep.
+    Sweep(crate::cmd_sweep::SweepCmd),
     /// Run the whole pipeline on one or more videos.
     Run {
         /// Videos, in order; they continue one map.
@@ -86,13 +88,7 @@ enum Command {
 #[derive(Debug, Subcommand)]
 enum VocabCommand {
     /// Train a vocabulary from image folders.
-    Train {
-        /// Image folders, walked recursively.
-        folders: Vec<PathBuf>,
-        /// Output file (.egv).
-        #[arg(short, long)]
-        output: PathBuf,
-    },
+    Train(crate::cmd_vocab::TrainCmd),
     /// Show a vocabulary's training statistics.
     Info {
         /// The vocabulary file.
@@ -105,8 +101,12 @@ pub fn run() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Inspect { file } => crate::inspect::inspect(&file)?,
+        Command::Vocab(VocabCommand::Train(cmd)) => {
+            crate::cmd_vocab::run(&cmd)?;
+        }
         Command::Map(cmd) => crate::cmd_map::run(&cmd)?,
         Command::Eval(cmd) => crate::cmd_eval::run(&cmd)?,
+        Command::Sweep(cmd) => crate::cmd_sweep::run(&cmd)?,
         Command::Vocab(VocabCommand::Info { file }) => crate::inspect::inspect(&file)?,
         other => bail!(
             "`{}` is not implemented yet in this build (see the issue tracker)",
@@ -123,6 +123,7 @@ fn name_of(c: &Command) -> &'static str {
         Command::Segment { .. } => "segment",
         Command::Map(_) => "map",
         Command::Eval(_) => "eval",
+        Command::Sweep(_) => "sweep",
         Command::Run { .. } => "run",
         Command::Demo => "demo",
         Command::Inspect { .. } => "inspect",

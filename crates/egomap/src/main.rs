@@ -5,8 +5,11 @@ mod atomic;
 mod cli;
 mod cmd_eval;
 mod cmd_map;
+mod cmd_sweep;
+mod cmd_vocab;
 mod files;
 mod inspect;
+mod interrupt;
 mod mapargs;
 mod progress;
 

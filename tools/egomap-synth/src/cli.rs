@@ -57,6 +57,10 @@ pub struct SynthArgs {
     /// Write world.json and the ground-truth CSVs only (no rendering, no photos needed).
     #[arg(long)]
     pub gt_only: bool,
+    /// Instead of videos, write a PNG frame every SECONDS (named by frame, kind and station)
+    /// and each station's panorama: for looking at what is rendered.
+    #[arg(long, value_name = "SECONDS")]
+    pub snapshots: Option<f64>,
     /// Folder holding photos/ (default: $EGOMAP_DATA, else the workspace's data/).
     #[arg(long, value_name = "DIR")]
     pub data: Option<PathBuf>,
@@ -120,6 +124,10 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
         }
         return Ok(Vec::new());
     }
+    if let Some(every) = args.snapshots {
+        write_snapshots(&world, &params, args.videos, every, out)?;
+        return Ok(Vec::new());
+    }
     let total = params.frame_count();
     let mut progress = |video: u32, done: u64| {
         eprint!("\rvideo {video}: {done}/{total} frames ({:.0} %)   ", 100.0 * done as f64 / total as f64);
@@ -128,4 +136,39 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
         }
     };
     render_videos(&world, &params, args.videos, out, &mut progress)
+}
+
+fn write_snapshots(world: &World, params: &RenderParams, videos: u32, every: f64, out: &std::path::Path) -> Result<()> {
+    if !(every > 0.0) {
+        return Err(Error::InvalidParams(format!("--snapshots {every}")));
+    }
+    let assets = std::sync::Arc::new(crate::Assets::load(world, params)?);
+    for (i, st) in world.stations.iter().enumerate() {
+        if let Some(p) = assets.panorama(i) {
+            p.write_png(out.join(format!("panorama_{i:02}_{}.png", st.name)))?;
+        }
+    }
+    let step = ((every * params.fps).round() as u64).max(1);
+    for k in 0..videos {
+        let p = RenderParams {
+            video: params.video + k,
+            ..params.clone()
+        };
+        let src = crate::FrameSource::with_assets(world, &p, assets.clone())?;
+        for i in (0..src.frame_count()).step_by(step as usize) {
+            if let Some(f) = src.render(i) {
+                let label = match f.truth.station {
+                    Some(s) => world.stations[s].name.clone(),
+                    None => "walk".to_string(),
+                };
+                let img = crate::Image {
+                    width: f.width as usize,
+                    height: f.height as usize,
+                    data: f.bgr,
+                };
+                img.write_png(out.join(format!("{}_{i:06}_{label}.png", video_stem(p.video))))?;
+            }
+        }
+    }
+    Ok(())
 }

@@ -55,7 +55,7 @@ impl Image {
     pub fn write_png(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
         let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, &self.data)?;
-        let ok = imgcodecs::imwrite(path.as_os_str(), &*mat, &opencv::core::Vector::new())?;
+        let ok = imgcodecs::imwrite(path.as_os_str(), &mat, &opencv::core::Vector::new())?;
         if !ok {
             return Err(Error::io(path, std::io::Error::other("imwrite failed")));
         }
@@ -81,12 +81,12 @@ impl Image {
             (ch.round() as i32).clamp(1, self.height as i32 - y0.round() as i32),
         );
         let src = Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, &self.data)?;
-        let roi = Mat::roi(&*src, rect)?;
+        let roi = Mat::roi(&src, rect)?;
         let mut dst = Mat::default();
         let shrinking = out_w < rect.width as usize;
         let interp = if shrinking { imgproc::INTER_AREA } else { imgproc::INTER_LINEAR };
         imgproc::resize(
-            &*roi,
+            &roi,
             &mut dst,
             Size::new(out_w.max(1) as i32, out_h.max(1) as i32),
             0.0,

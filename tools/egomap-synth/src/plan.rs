@@ -72,7 +72,6 @@ pub(crate) struct VisitPlan {
     pub start: u64,
     /// Inclusive.
     pub end: u64,
-    pub habit: usize,
     pub fixations: Vec<Fixation>,
     pub light: Light,
     pub hands: Vec<Hand>,
@@ -113,12 +112,6 @@ pub(crate) enum Part {
 }
 
 impl Part {
-    pub(crate) fn start(&self) -> u64 {
-        match self {
-            Part::Visit(v) => v.start,
-            Part::Transition(t) => t.start,
-        }
-    }
     pub(crate) fn end(&self) -> u64 {
         match self {
             Part::Visit(v) => v.end,
@@ -517,7 +510,6 @@ fn plan_visit(
         station,
         start: 0,
         end: 0,
-        habit,
         fixations,
         light,
         hands,

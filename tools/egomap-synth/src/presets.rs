@@ -64,27 +64,27 @@ const OBJECTS: [(&str, f64); 30] = [
     ("opencv/Blender_Suzanne1.jpg", 1.333),
 ];
 
-/// Corridor walls: indoor photos never used in stations (the chessboard office shots of
-/// OpenCV's calibration set, defocused text, a bridge).
+/// Corridor walls: photos never used in stations (the twins of some station objects: the
+/// other view of a stereo pair or sequence, books, a bridge, text, painted stripes).
 const CORRIDOR: [&str; 18] = [
-    "opencv/left01.jpg",
-    "opencv/left02.jpg",
-    "opencv/left03.jpg",
-    "opencv/left04.jpg",
-    "opencv/left05.jpg",
-    "opencv/left06.jpg",
-    "opencv/left07.jpg",
-    "opencv/left08.jpg",
-    "opencv/left09.jpg",
-    "opencv/left11.jpg",
-    "opencv/left12.jpg",
-    "opencv/left13.jpg",
-    "opencv/left14.jpg",
+    "opencv/left.jpg",
+    "opencv/right.jpg",
+    "opencv/aero3.jpg",
+    "opencv/leuvenB.jpg",
+    "opencv/graf3.png",
+    "opencv/rubberwhale2.png",
+    "opencv/basketball2.png",
+    "opencv/aloeR.jpg",
+    "opencv/ela_modified.jpg",
     "opencv/text_defocus.jpg",
     "opencv/text_motion.jpg",
     "opencv/Blender_Suzanne2.jpg",
     "lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg",
-    "opencv/ela_modified.jpg",
+    "opencv/box.png",
+    "opencv/left03.jpg",
+    "opencv/left12.jpg",
+    "lomiri-20.04/Painting-Colors_by__herobrine7gamer.jpg",
+    "lomiri-16.04/umang_by_Abhishek_Mudgal.jpg",
 ];
 
 const STATION_NAMES: [&str; 15] = [

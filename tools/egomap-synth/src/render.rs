@@ -407,8 +407,8 @@ impl WalkCtx<'_> {
                         .depart
                         .sample(x / self.half_w * self.img_half.0, y / self.half_h * self.img_half.1);
                     let a = self.depart_alpha;
-                    for ch in 0..3 {
-                        col[ch] = col[ch] * (1.0 - a) + dep[ch] * a;
+                    for (ch, d) in col.iter_mut().zip(dep) {
+                        *ch = *ch * (1.0 - a) + d * a;
                     }
                 }
             }
@@ -566,7 +566,7 @@ pub(crate) fn render_frame(
     let mut grey = vec![0u8; w * h];
     bgr.par_chunks_mut(w * 3).zip(grey.par_chunks_mut(w)).enumerate().for_each(|(y, (row, grow))| {
         let py = y as f32 + 0.5 - cy;
-        let noff = (mix(noise_key ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ (y as u64) << 40) & 0xffff) as usize;
+        let noff = (mix(noise_key ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ ((y as u64) << 40)) & 0xffff) as usize;
         for x in 0..w {
             let px = x as f32 + 0.5 - cx;
             let mut acc = [0.0f32; 3];

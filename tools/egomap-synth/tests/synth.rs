@@ -267,7 +267,7 @@ fn measured_scale(a: &[u8], b: &[u8], w: i32, h: i32) -> Option<f64> {
     let ma = Mat::new_rows_cols_with_data(h, w, a).unwrap();
     let mb = Mat::new_rows_cols_with_data(h, w, b).unwrap();
     let mut corners = Vector::<Point2f>::new();
-    opencv::imgproc::good_features_to_track(&*ma, &mut corners, 300, 0.01, 5.0, &Mat::default(), 3, false, 0.04).unwrap();
+    opencv::imgproc::good_features_to_track(&ma, &mut corners, 300, 0.01, 5.0, &Mat::default(), 3, false, 0.04).unwrap();
     if corners.len() < 20 {
         return None;
     }
@@ -275,8 +275,8 @@ fn measured_scale(a: &[u8], b: &[u8], w: i32, h: i32) -> Option<f64> {
     let mut status = Vector::<u8>::new();
     let mut err = Vector::<f32>::new();
     opencv::video::calc_optical_flow_pyr_lk(
-        &*ma,
-        &*mb,
+        &ma,
+        &mb,
         &corners,
         &mut next,
         &mut status,
@@ -429,4 +429,24 @@ fn missing_photos_are_an_error_that_says_how_to_fetch_them() {
     };
     let err = Assets::load(&world, &p).unwrap_err().to_string();
     assert!(err.contains("fetch-data.sh") && err.contains("photos"), "{err}");
+}
+
+#[test]
+#[ignore]
+fn tmp_timing() {
+    let (world, assets) = hard8_assets();
+    let p = small(10.0);
+    let src = FrameSource::with_assets(&world, &p, assets).unwrap();
+    for kind in [SegmentKind::Visit, SegmentKind::Transition] {
+        let frames: Vec<u64> = (0..src.frame_count()).filter(|&i| src.truth(i).unwrap().kind == kind).step_by(7).take(200).collect();
+        let t = std::time::Instant::now();
+        for &i in &frames { std::hint::black_box(src.render(i)); }
+        let dt = t.elapsed().as_secs_f64();
+        eprintln!("{kind:?}: {:.2} ms/frame render", 1e3 * dt / frames.len() as f64);
+        let a = src.render(frames[0]).unwrap();
+        let b = src.render(frames[0] + 1).unwrap();
+        let t = std::time::Instant::now();
+        for _ in 0..50 { std::hint::black_box(measured_scale(&a.grey, &b.grey, 320, 180)); }
+        eprintln!("LK: {:.2} ms/pair", 1e3 * t.elapsed().as_secs_f64() / 50.0);
+    }
 }

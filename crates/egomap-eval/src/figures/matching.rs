@@ -29,7 +29,9 @@ impl MatchingCircle {
     /// stations that matched nothing have no link); learned stations are ordered by the
     /// ground-truth stations they match, so links cross as little as possible.
     pub fn from_report(r: &EvalReport) -> Self {
-        let truth: Vec<(String, usize)> = r
+        // Matched ground-truth stations (contingency rows, so link indices hold), then any
+        // that no predicted visit overlapped.
+        let mut truth: Vec<(String, usize)> = r
             .truth_stations
             .iter()
             .map(|s| {
@@ -39,6 +41,11 @@ impl MatchingCircle {
                 )
             })
             .collect();
+        for (s, &n) in &r.matching.truth_visit_counts {
+            if !r.truth_stations.contains(s) {
+                truth.push((s.clone(), n));
+            }
+        }
         // Learned stations: matched ones (contingency columns) then unmatched ones.
         let mut learned: Vec<(String, usize, f64)> = Vec::new();
         for (j, s) in r.learned_stations.iter().enumerate() {
@@ -259,7 +266,7 @@ mod tests {
 
     fn report() -> EvalReport {
         let names = ["desk", "kitchen", "lab", "3d-lab", "corridor"];
-        let gt: Vec<Segment> = (0..40)
+        let mut gt: Vec<Segment> = (0..40)
             .map(|i| Segment {
                 start_frame: i * 100,
                 end_frame: i * 100 + 79,
@@ -296,13 +303,22 @@ mod tests {
             end_frame: 5050,
             station: "9".into(),
         });
+        // A ground-truth station that no prediction overlaps.
+        gt.push(Segment {
+            start_frame: 6000,
+            end_frame: 6100,
+            kind: SegmentKind::Visit,
+            label: Some("attic".into()),
+        });
         evaluate(&p, &gt).unwrap()
     }
 
     #[test]
     fn from_report_orders_learned_by_match() {
         let f = MatchingCircle::from_report(&report());
-        assert_eq!(f.truth.len(), 5);
+        assert_eq!(f.truth.len(), 6);
+        assert_eq!(f.truth.last().unwrap(), &("attic".to_string(), 1));
+        assert!(f.links.iter().all(|l| l.0 != 5));
         assert_eq!(f.learned.len(), 6);
         // The unmatched learned station goes last, and has no link.
         assert_eq!(f.learned.last().unwrap().0, "9");

@@ -93,3 +93,13 @@ fn run_stream_reports_every_frame_and_visit_and_writes_csv() {
         v.segments[3].start_frame
     );
 }
+
+#[test]
+fn everything_sent_between_stages_is_send() {
+    fn send<T: Send + 'static>() {}
+    send::<Map>();
+    send::<Event>();
+    send::<egomap_map::FrameLocalisation>();
+    send::<egomap_map::VisitDecision>();
+    send::<egomap_map::Error>();
+}

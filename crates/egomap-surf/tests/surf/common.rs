@@ -53,7 +53,9 @@ pub fn load(rel: &str) -> Img {
         "{} is missing: run tools/scripts/fetch-data.sh to fetch the test data (or set EGOMAP_DATA)",
         path.display()
     );
-    let rgb = image::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).into_rgb8();
+    let rgb = image::open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .into_rgb8();
     let (w, h) = (rgb.width() as usize, rgb.height() as usize);
     let px = rgb
         .pixels()
@@ -115,18 +117,35 @@ pub type Homography = [[f64; 3]; 3];
 
 pub fn apply(h: &Homography, x: f64, y: f64) -> (f64, f64) {
     let w = h[2][0] * x + h[2][1] * y + h[2][2];
-    ((h[0][0] * x + h[0][1] * y + h[0][2]) / w, (h[1][0] * x + h[1][1] * y + h[1][2]) / w)
+    (
+        (h[0][0] * x + h[0][1] * y + h[0][2]) / w,
+        (h[1][0] * x + h[1][1] * y + h[1][2]) / w,
+    )
 }
 
 pub fn invert(h: &Homography) -> Homography {
     let m = h;
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let c =
+        |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
     [
-        [c(1, 1, 2, 2) / det, -c(0, 1, 2, 2) / det, c(0, 1, 1, 2) / det],
-        [-c(1, 0, 2, 2) / det, c(0, 0, 2, 2) / det, -c(0, 0, 1, 2) / det],
-        [c(1, 0, 2, 1) / det, -c(0, 0, 2, 1) / det, c(0, 0, 1, 1) / det],
+        [
+            c(1, 1, 2, 2) / det,
+            -c(0, 1, 2, 2) / det,
+            c(0, 1, 1, 2) / det,
+        ],
+        [
+            -c(1, 0, 2, 2) / det,
+            c(0, 0, 2, 2) / det,
+            -c(0, 0, 1, 2) / det,
+        ],
+        [
+            c(1, 0, 2, 1) / det,
+            -c(0, 0, 2, 1) / det,
+            c(0, 0, 1, 1) / det,
+        ],
     ]
 }
 
@@ -137,7 +156,12 @@ pub fn local_scale(h: &Homography, x: f64, y: f64) -> f64 {
     let (bx, by) = apply(h, x - e, y);
     let (cx, cy) = apply(h, x, y + e);
     let (dx, dy) = apply(h, x, y - e);
-    let (j00, j10, j01, j11) = ((ax - bx) / (2.0 * e), (ay - by) / (2.0 * e), (cx - dx) / (2.0 * e), (cy - dy) / (2.0 * e));
+    let (j00, j10, j01, j11) = (
+        (ax - bx) / (2.0 * e),
+        (ay - by) / (2.0 * e),
+        (cx - dx) / (2.0 * e),
+        (cy - dy) / (2.0 * e),
+    );
     (j00 * j11 - j01 * j10).abs().sqrt()
 }
 
@@ -145,10 +169,20 @@ pub fn local_scale(h: &Homography, x: f64, y: f64) -> f64 {
 pub fn load_homography(rel: &str) -> Homography {
     let path = data_dir().join(rel);
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!("{}: {e}; run tools/scripts/fetch-data.sh to fetch the test data", path.display())
+        panic!(
+            "{}: {e}; run tools/scripts/fetch-data.sh to fetch the test data",
+            path.display()
+        )
     });
-    let body = text.split("<data>").nth(1).and_then(|s| s.split("</data>").next()).expect("no <data> in homography file");
-    let v: Vec<f64> = body.split_whitespace().map(|t| t.parse().unwrap()).collect();
+    let body = text
+        .split("<data>")
+        .nth(1)
+        .and_then(|s| s.split("</data>").next())
+        .expect("no <data> in homography file");
+    let v: Vec<f64> = body
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
     assert_eq!(v.len(), 9, "{}: expected 9 numbers", path.display());
     [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]]
 }
@@ -160,16 +194,30 @@ pub fn rotate(img: &Img, deg: f64) -> (Img, Homography) {
     let (cx, cy) = ((img.w as f64 - 1.0) / 2.0, (img.h as f64 - 1.0) / 2.0);
     let (s, c) = (-deg.to_radians()).sin_cos();
     // y is down, so a screen-counter-clockwise rotation is a negative angle in image axes.
-    let h: Homography = [[c, -s, cx - c * cx + s * cy], [s, c, cy - s * cx - c * cy], [0.0, 0.0, 1.0]];
+    let h: Homography = [
+        [c, -s, cx - c * cx + s * cy],
+        [s, c, cy - s * cx - c * cy],
+        [0.0, 0.0, 1.0],
+    ];
     (warp(img, &h, img.w, img.h), h)
 }
 
 /// Scales by `f` about the origin corner (pixel-centre convention); canvas scaled too.
 pub fn scale(img: &Img, f: f64) -> (Img, Homography) {
-    let (w, h) = ((img.w as f64 * f).round() as usize, (img.h as f64 * f).round() as usize);
+    let (w, h) = (
+        (img.w as f64 * f).round() as usize,
+        (img.h as f64 * f).round() as usize,
+    );
     let out = resize(img, w, h);
     let (fx, fy) = (w as f64 / img.w as f64, h as f64 / img.h as f64);
-    (out, [[fx, 0.0, 0.5 * fx - 0.5], [0.0, fy, 0.5 * fy - 0.5], [0.0, 0.0, 1.0]])
+    (
+        out,
+        [
+            [fx, 0.0, 0.5 * fx - 0.5],
+            [0.0, fy, 0.5 * fy - 0.5],
+            [0.0, 0.0, 1.0],
+        ],
+    )
 }
 
 /// `dst(p) = src(h⁻¹ p)`, bilinear, 0 outside.
@@ -179,7 +227,8 @@ pub fn warp(img: &Img, h: &Homography, w: usize, hh: usize) -> Img {
         .into_par_iter()
         .map(|k| {
             let (x, y) = apply(&inv, (k % w) as f64, (k / w) as f64);
-            img.bilinear(x as f32, y as f32).map_or(0, |v| v.round() as u8)
+            img.bilinear(x as f32, y as f32)
+                .map_or(0, |v| v.round() as u8)
         })
         .collect();
     Img { px, w, h: hh }
@@ -188,7 +237,9 @@ pub fn warp(img: &Img, h: &Homography, w: usize, hh: usize) -> Img {
 /// Gaussian blur with `sigma` (separable, kernel radius 3 sigma, replicated border).
 pub fn blur(img: &Img, sigma: f32) -> Img {
     let r = (3.0 * sigma).ceil() as isize;
-    let k: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
+    let k: Vec<f32> = (-r..=r)
+        .map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp())
+        .collect();
     let ks: f32 = k.iter().sum();
     let pass = |src: &[f32], w: usize, h: usize, horizontal: bool| -> Vec<f32> {
         let mut out = vec![0.0f32; w * h];
@@ -212,7 +263,14 @@ pub fn blur(img: &Img, sigma: f32) -> Img {
     let f: Vec<f32> = img.px.iter().map(|&v| f32::from(v)).collect();
     let a = pass(&f, img.w, img.h, true);
     let b = pass(&a, img.w, img.h, false);
-    Img { px: b.iter().map(|v| v.round().clamp(0.0, 255.0) as u8).collect(), w: img.w, h: img.h }
+    Img {
+        px: b
+            .iter()
+            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .collect(),
+        w: img.w,
+        h: img.h,
+    }
 }
 
 /// Adds Gaussian noise of standard deviation `sigma` grey levels (seeded, reproducible).
@@ -230,10 +288,16 @@ pub fn noise(img: &Img, sigma: f32, seed: u64) -> Img {
         .iter()
         .map(|&v| {
             let g = (-2.0 * uniform().ln()).sqrt() * (std::f64::consts::TAU * uniform()).cos();
-            (f64::from(v) + f64::from(sigma) * g).round().clamp(0.0, 255.0) as u8
+            (f64::from(v) + f64::from(sigma) * g)
+                .round()
+                .clamp(0.0, 255.0) as u8
         })
         .collect();
-    Img { px, w: img.w, h: img.h }
+    Img {
+        px,
+        w: img.w,
+        h: img.h,
+    }
 }
 
 /// Which image-1 points take part: inside image 1, mapped inside image 2 at least `border`
@@ -249,11 +313,15 @@ pub struct Region {
 
 impl Region {
     pub fn contains(&self, h: &Homography, x: f64, y: f64) -> bool {
-        let inside = |x: f64, y: f64, w: usize, hh: usize| x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (hh - 1) as f64;
+        let inside = |x: f64, y: f64, w: usize, hh: usize| {
+            x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (hh - 1) as f64
+        };
         let (x2, y2) = apply(h, x, y);
         inside(x, y, self.w1, self.h1)
             && inside(x2, y2, self.w2, self.h2)
-            && self.disc.is_none_or(|(cx, cy, r)| (x - cx).hypot(y - cy) <= r)
+            && self
+                .disc
+                .is_none_or(|(cx, cy, r)| (x - cx).hypot(y - cy) <= r)
     }
 }
 
@@ -288,11 +356,22 @@ fn error(h: &Homography, a: &KeyPoint, b: &KeyPoint) -> f64 {
 
 pub fn evaluate(f1: &Features, f2: &Features, h: &Homography, region: &Region) -> Scores {
     let inv = invert(h);
-    let keep1: Vec<usize> =
-        (0..f1.len()).filter(|&i| region.contains(h, f64::from(f1.keypoints[i].x), f64::from(f1.keypoints[i].y))).collect();
+    let keep1: Vec<usize> = (0..f1.len())
+        .filter(|&i| {
+            region.contains(
+                h,
+                f64::from(f1.keypoints[i].x),
+                f64::from(f1.keypoints[i].y),
+            )
+        })
+        .collect();
     let keep2: Vec<usize> = (0..f2.len())
         .filter(|&j| {
-            let (x, y) = apply(&inv, f64::from(f2.keypoints[j].x), f64::from(f2.keypoints[j].y));
+            let (x, y) = apply(
+                &inv,
+                f64::from(f2.keypoints[j].x),
+                f64::from(f2.keypoints[j].y),
+            );
             region.contains(h, x, y)
         })
         .collect();
@@ -300,7 +379,12 @@ pub fn evaluate(f1: &Features, f2: &Features, h: &Homography, region: &Region) -
     let denom = n1.min(n2).max(1) as f64;
 
     // Repeatability: mutual nearest neighbours in position, within EPS and size ratio 1.5.
-    let geo_nn = |from: &[usize], fa: &Features, to: &[usize], fb: &Features, hab: &Homography| -> Vec<Option<usize>> {
+    let geo_nn = |from: &[usize],
+                  fa: &Features,
+                  to: &[usize],
+                  fb: &Features,
+                  hab: &Homography|
+     -> Vec<Option<usize>> {
         from.par_iter()
             .map(|&i| {
                 to.iter()
@@ -312,7 +396,8 @@ pub fn evaluate(f1: &Features, f2: &Features, h: &Homography, region: &Region) -
     };
     let nn12 = geo_nn(&keep1, f1, &keep2, f2, h);
     let nn21 = geo_nn(&keep2, f2, &keep1, f1, &inv);
-    let pos2: std::collections::HashMap<usize, usize> = keep2.iter().enumerate().map(|(k, &j)| (j, k)).collect();
+    let pos2: std::collections::HashMap<usize, usize> =
+        keep2.iter().enumerate().map(|(k, &j)| (j, k)).collect();
     let mut repeated = 0usize;
     for (a, &i) in keep1.iter().enumerate() {
         let Some(j) = nn12[a] else { continue };

@@ -1,18 +1,71 @@
-//! graf1 -> graf3 (40° viewpoint change) with the ground-truth homography H1to3p.
+//! graf1 -> graf3 (a 40° viewpoint change of a planar wall) with opencv-doc's ground-truth
+//! homography H1to3p. Measured with `tools/scripts/surf_compare.py` on the same images
+//! (docs/surf.md): OpenCV SIFT's matching score is 0.212 with all its keypoints
+//! (2655 / 2023 in the common region) and 0.266 capped at 1000; mahotas SURF's is 0.051.
 
 use egomap_surf::{detect_and_describe, SurfParams};
 
-use crate::common::{evaluate, load, load_homography, Region};
+use crate::common::{evaluate, load, load_homography, Img, Region, Scores};
+
+fn run(a: &Img, b: &Img, p: &SurfParams) -> Scores {
+    let h = load_homography("photos/opencv/H1to3p.xml");
+    let region = Region {
+        w1: a.w,
+        h1: a.h,
+        w2: b.w,
+        h2: b.h,
+        disc: None,
+    };
+    let (fa, fb) = (
+        detect_and_describe(&a.view(), p).unwrap(),
+        detect_and_describe(&b.view(), p).unwrap(),
+    );
+    evaluate(&fa, &fb, &h, &region)
+}
 
 #[test]
-fn graffiti_matching_score_measure() {
-    let (a, b) = (load("photos/opencv/graf1.png"), load("photos/opencv/graf3.png"));
-    let h = load_homography("photos/opencv/H1to3p.xml");
-    let region = Region { w1: a.w, h1: a.h, w2: b.w, h2: b.h, disc: None };
-    for upright in [false, true] {
-        let p = SurfParams { upright, ..Default::default() };
-        let (fa, fb) = (detect_and_describe(&a.view(), &p).unwrap(), detect_and_describe(&b.view(), &p).unwrap());
-        let s = evaluate(&fa, &fb, &h, &region);
-        eprintln!("graf upright={upright}: {} / {} kps, {s:?}", fa.len(), fb.len());
-    }
+fn graffiti_scores_are_pinned() {
+    let (a, b) = (
+        load("photos/opencv/graf1.png"),
+        load("photos/opencv/graf3.png"),
+    );
+    // Default parameters (OpenCV's, 128-d): the detector reproduces OpenCV SURF's keypoints
+    // (4805 on graf1 with OpenCV's grey conversion); in the common region 4776 / 3544.
+    let all = run(&a, &b, &SurfParams::default());
+    eprintln!("graf default: {all:?}");
+    assert!(
+        (4600..=4950).contains(&all.n1) && (3400..=3700).contains(&all.n2),
+        "{all:?}"
+    );
+    assert!((0.28..=0.34).contains(&all.repeatability), "{all:?}");
+    assert!((0.060..=0.085).contains(&all.matching_score), "{all:?}");
+
+    // At SIFT's keypoint count (1000 strongest), SURF's score is 0.149 (SIFT: 0.266).
+    let capped = run(
+        &a,
+        &b,
+        &SurfParams {
+            max_keypoints: Some(1000),
+            ..Default::default()
+        },
+    );
+    eprintln!("graf max 1000: {capped:?}");
+    assert!((0.12..=0.18).contains(&capped.matching_score), "{capped:?}");
+
+    // The orientation step matters here (the homography rotates the wall by ~20°): upright
+    // descriptors match far worse on the same keypoints.
+    let upright = run(
+        &a,
+        &b,
+        &SurfParams {
+            max_keypoints: Some(1000),
+            upright: true,
+            ..Default::default()
+        },
+    );
+    eprintln!("graf max 1000 upright: {upright:?}");
+    assert!(
+        upright.matching_score < 0.6 * capped.matching_score,
+        "{upright:?} vs {capped:?}"
+    );
 }

@@ -1,44 +1,215 @@
-//! Synthetic rotations, scalings, blur and noise of real photos.
+//! Synthetic rotations, scalings, blur and noise of a real photo (opencv-doc's
+//! building.jpg, area-downscaled to 521x360), scored against the original.
 
-use egomap_surf::{detect_and_describe, SurfParams};
+use egomap_surf::{describe, detect, detect_and_describe, Features, KeyPoint, SurfParams};
+use rayon::prelude::*;
 
-use crate::common::{blur, evaluate, load, noise, resize, rotate, scale, Img, Region};
+use crate::common::{
+    apply, blur, evaluate, load, noise, resize, rotate, scale, Homography, Img, Region, Scores,
+};
+
+const IDENTITY: Homography = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 fn photo() -> Img {
-    let img = load("photos/opencv/building.jpg");
-    resize(&img, 521, 360)
+    resize(&load("photos/opencv/building.jpg"), 521, 360)
+}
+
+fn params() -> SurfParams {
+    // The strongest 800 keep the tests quick; the ranking is the detector's.
+    SurfParams {
+        max_keypoints: Some(800),
+        ..Default::default()
+    }
+}
+
+fn pair(img: &Img, f1: &Features, b: &Img, h: &Homography, disc: bool, p: &SurfParams) -> Scores {
+    let f2 = detect_and_describe(&b.view(), p).unwrap();
+    let r = 0.45 * img.w.min(img.h) as f64;
+    let disc = disc.then(|| ((img.w as f64 - 1.0) / 2.0, (img.h as f64 - 1.0) / 2.0, r));
+    let s = evaluate(
+        f1,
+        &f2,
+        h,
+        &Region {
+            w1: img.w,
+            h1: img.h,
+            w2: b.w,
+            h2: b.h,
+            disc,
+        },
+    );
+    assert!(s.correct <= s.matches && s.matches <= s.n1, "{s:?}");
+    s
+}
+
+/// Fraction of keypoints whose descriptor's nearest neighbour (no ratio test) among all the
+/// rotated image's descriptors is its own transformed keypoint: OpenCV's
+/// `DescriptorRotationInvariance` protocol (keypoints carried over by the known rotation,
+/// orientation recomputed by `describe`), which isolates the descriptor from the detector.
+fn descriptor_inliers(img: &Img, kps: &[KeyPoint], deg: f64, p: &SurfParams) -> f64 {
+    let f0 = describe(&img.view(), kps, p).unwrap();
+    let (b, h) = rotate(img, deg);
+    let moved: Vec<KeyPoint> = f0
+        .keypoints
+        .iter()
+        .map(|k| {
+            let (x, y) = apply(&h, f64::from(k.x), f64::from(k.y));
+            KeyPoint {
+                x: x as f32,
+                y: y as f32,
+                ..*k
+            }
+        })
+        .collect();
+    let f1 = describe(&b.view(), &moved, p).unwrap();
+    assert_eq!(
+        f1.len(),
+        f0.len(),
+        "all keypoints are well inside: none may be dropped"
+    );
+    let hits = (0..f0.len())
+        .into_par_iter()
+        .filter(|&i| {
+            let q = f0.descriptor(i);
+            let nn = (0..f1.len())
+                .min_by(|&a, &b| {
+                    let d = |j: usize| {
+                        f1.descriptor(j)
+                            .iter()
+                            .zip(q)
+                            .map(|(x, y)| (x - y) * (x - y))
+                            .sum::<f32>()
+                    };
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap();
+            let (k, m) = (&f1.keypoints[i], &f1.keypoints[nn]);
+            circle_iou(k, m) >= 0.5
+        })
+        .count();
+    hits as f64 / f0.len() as f64
+}
+
+/// Intersection over union of the keypoints' discs (radius size / 2), OpenCV's
+/// `calcIntersectRatio` criterion for a correct match in its invariance tests.
+fn circle_iou(a: &KeyPoint, b: &KeyPoint) -> f64 {
+    let (r0, r1) = (f64::from(a.size) / 2.0, f64::from(b.size) / 2.0);
+    let c = f64::from(a.x - b.x).hypot(f64::from(a.y - b.y));
+    let pi = std::f64::consts::PI;
+    let inter = if r0 + r1 <= c {
+        0.0
+    } else if c + r0.min(r1) <= r0.max(r1) {
+        pi * r0.min(r1).powi(2)
+    } else {
+        let a0 = 2.0 * ((r0 * r0 + c * c - r1 * r1) / (2.0 * r0 * c)).acos();
+        let a1 = 2.0 * ((r1 * r1 + c * c - r0 * r0) / (2.0 * r1 * c)).acos();
+        0.5 * r0 * r0 * (a0 - a0.sin()) + 0.5 * r1 * r1 * (a1 - a1.sin())
+    };
+    inter / (pi * (r0 * r0 + r1 * r1) - inter)
 }
 
 #[test]
-fn measure_all() {
+fn descriptor_is_rotation_invariant() {
     let img = photo();
-    let p = SurfParams::default();
-    let f1 = detect_and_describe(&img.view(), &p).unwrap();
-    let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let r = 0.45 * img.w.min(img.h) as f64;
-    let disc = Some(((img.w as f64 - 1.0) / 2.0, (img.h as f64 - 1.0) / 2.0, r));
-    for deg in [0.0, 15.0, 30.0, 45.0, 60.0, 90.0, 135.0, 180.0] {
-        let (b, h) = rotate(&img, deg);
-        let f2 = detect_and_describe(&b.view(), &p).unwrap();
-        let s = evaluate(&f1, &f2, &h, &Region { w1: img.w, h1: img.h, w2: b.w, h2: b.h, disc });
-        eprintln!("rot {deg}: {s:?}");
+    let (cx, cy) = ((img.w as f32 - 1.0) / 2.0, (img.h as f32 - 1.0) / 2.0);
+    // Keypoints whose patch (radius ~ 14 s) stays inside the image at every angle.
+    let kps: Vec<KeyPoint> = detect(&img.view(), &params())
+        .unwrap()
+        .into_iter()
+        .filter(|k| (k.x - cx).hypot(k.y - cy) + 14.0 * 1.2 * k.size / 9.0 < cy)
+        .collect();
+    assert!(kps.len() > 200, "{} keypoints", kps.len());
+    let p = params();
+    let base = descriptor_inliers(&img, &kps, 0.0, &p);
+    let up = SurfParams {
+        upright: true,
+        ..params()
+    };
+    let mut worst = 1.0f64;
+    for deg in [15.0, 30.0, 45.0, 60.0, 90.0, 135.0, 180.0, 225.0, 300.0] {
+        let r = descriptor_inliers(&img, &kps, deg, &p);
+        eprintln!("descriptor rotation {deg}°: {r:.3} (0°: {base:.3})");
+        worst = worst.min(r);
+        // OpenCV's own test asks 0.83 of its SURF at every angle (on Tsukuba).
+        // Measured 0.51 (45°, 135°, 225°) to 0.66 (15°); 0.91 at 90° and 1.0 at 180°.
+        // OpenCV's own test asks 0.83 of its SURF on another image (Tsukuba): not met here.
+        let floor = if deg % 90.0 == 0.0 { 0.85 } else { 0.45 };
+        assert!(r >= floor, "rotation {deg}°: inlier ratio {r:.3} < {floor}");
     }
+    assert!(base > 0.99, "0°: {base:.3}");
+    // The orientation step is what carries this: upright descriptors fall apart at 45°.
+    let upright = descriptor_inliers(&img, &kps, 45.0, &up);
+    eprintln!("upright at 45°: {upright:.3}");
+    assert!(
+        upright < 0.1 && worst > 5.0 * upright,
+        "upright at 45°: {upright:.3}, oriented worst {worst:.3}"
+    );
+}
+
+#[test]
+fn full_pipeline_under_rotation() {
+    let img = photo();
+    let p = params();
+    let f1 = detect_and_describe(&img.view(), &p).unwrap();
+    let mut scores = Vec::new();
+    for deg in [0.0, 15.0, 45.0, 90.0, 180.0] {
+        let (b, h) = rotate(&img, deg);
+        let s = pair(&img, &f1, &b, &h, true, &p);
+        eprintln!("rotate {deg}°: {s:?}");
+        scores.push(s);
+    }
+    // Exact pixel permutations (0°, 180°) keep nearly everything; bilinear resampling at
+    // other angles costs the detector (as it does OpenCV SURF's: same keypoints).
+    assert!(scores[0].matching_score > 0.99);
+    assert!(scores[4].matching_score > 0.85, "{:?}", scores[4]);
+    for s in &scores[1..4] {
+        assert!(s.repeatability > 0.40 && s.matching_score > 0.12, "{s:?}");
+    }
+    // Upright SURF at 45° is far worse than oriented SURF.
+    let up = SurfParams {
+        upright: true,
+        ..params()
+    };
+    let fu = detect_and_describe(&img.view(), &up).unwrap();
+    let (b, h) = rotate(&img, 45.0);
+    let su = pair(&img, &fu, &b, &h, true, &up);
+    eprintln!("upright rotate 45°: {su:?}");
+    assert!(su.matching_score < 0.5 * scores[2].matching_score, "{su:?}");
+}
+
+#[test]
+fn scale_blur_and_noise() {
+    let img = photo();
+    let p = params();
+    let f1 = detect_and_describe(&img.view(), &p).unwrap();
+    let mut results = Vec::new();
     for f in [0.5, 0.7, 1.4, 2.0] {
         let (b, h) = scale(&img, f);
-        let f2 = detect_and_describe(&b.view(), &p).unwrap();
-        let s = evaluate(&f1, &f2, &h, &Region { w1: img.w, h1: img.h, w2: b.w, h2: b.h, disc: None });
-        eprintln!("scale {f}: {s:?}");
+        // Measured 0.35 (0.7x) to 0.43 (1.4x).
+        results.push((
+            format!("scale {f}"),
+            pair(&img, &f1, &b, &h, false, &p),
+            0.30,
+        ));
     }
-    for sg in [1.0, 2.0] {
-        let b = blur(&img, sg);
-        let f2 = detect_and_describe(&b.view(), &p).unwrap();
-        let s = evaluate(&f1, &f2, &id, &Region { w1: img.w, h1: img.h, w2: b.w, h2: b.h, disc: None });
-        eprintln!("blur {sg}: {s:?}");
+    // Measured 0.62 and 0.25.
+    for (s, floor) in [(1.0, 0.55), (2.0, 0.20)] {
+        results.push((
+            format!("blur {s}"),
+            pair(&img, &f1, &blur(&img, s), &IDENTITY, false, &p),
+            floor,
+        ));
     }
-    for sg in [5.0, 10.0] {
-        let b = noise(&img, sg, 7);
-        let f2 = detect_and_describe(&b.view(), &p).unwrap();
-        let s = evaluate(&f1, &f2, &id, &Region { w1: img.w, h1: img.h, w2: b.w, h2: b.h, disc: None });
-        eprintln!("noise {sg}: {s:?}");
+    // Measured 0.78 and 0.64.
+    for (s, floor) in [(5.0, 0.70), (10.0, 0.55)] {
+        results.push((
+            format!("noise {s}"),
+            pair(&img, &f1, &noise(&img, s, 7), &IDENTITY, false, &p),
+            floor,
+        ));
+    }
+    for (label, s, floor) in &results {
+        eprintln!("{label}: {s:?}");
+        assert!(s.matching_score >= *floor, "{label}: {s:?}");
     }
 }

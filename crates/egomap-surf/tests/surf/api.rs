@@ -1,0 +1,152 @@
+//! The public API's contracts, on a real image (graf1, halved).
+
+use egomap_surf::{describe, detect, detect_and_describe, Error, GrayImage, SurfParams};
+
+use crate::common::{load, resize, Img};
+
+fn image() -> Img {
+    resize(&load("photos/opencv/graf1.png"), 400, 320)
+}
+
+#[test]
+fn stride_padding_does_not_change_results() {
+    let img = image();
+    let stride = img.w + 13;
+    let mut padded = vec![0xAAu8; stride * img.h];
+    for y in 0..img.h {
+        padded[y * stride..y * stride + img.w].copy_from_slice(&img.px[y * img.w..(y + 1) * img.w]);
+    }
+    let p = SurfParams::default();
+    let a = detect_and_describe(&img.view(), &p).unwrap();
+    let b =
+        detect_and_describe(&GrayImage::new(&padded, img.w, img.h, stride).unwrap(), &p).unwrap();
+    assert!(a.len() > 100);
+    assert_eq!(a, b);
+    // Deterministic whatever the thread schedule.
+    assert_eq!(a, detect_and_describe(&img.view(), &p).unwrap());
+}
+
+#[test]
+fn caps_thresholds_and_dims() {
+    let img = image();
+    let all = detect(&img.view(), &SurfParams::default()).unwrap();
+    assert!(
+        all.windows(2).all(|w| w[0].response >= w[1].response),
+        "strongest first"
+    );
+    assert!(all
+        .iter()
+        .all(|k| k.response > 100.0 && (0.0..360.0).contains(&k.angle)));
+    let capped = detect(
+        &img.view(),
+        &SurfParams {
+            max_keypoints: Some(50),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(capped[..], all[..50]);
+    let strong = detect(
+        &img.view(),
+        &SurfParams {
+            hessian_threshold: 2000.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(!strong.is_empty() && strong.len() < all.len() / 2);
+    assert_eq!(
+        strong[..],
+        all[..strong.len()],
+        "a higher threshold keeps a prefix"
+    );
+
+    let f64d = detect_and_describe(
+        &img.view(),
+        &SurfParams {
+            extended: false,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let f128 = detect_and_describe(&img.view(), &SurfParams::default()).unwrap();
+    assert_eq!((f64d.dim, f128.dim), (64, 128));
+    assert_eq!(f64d.keypoints, f128.keypoints);
+    for f in [&f64d, &f128] {
+        for i in 0..f.len() {
+            let n: f32 = f.descriptor(i).iter().map(|v| v * v).sum();
+            assert!(
+                (n - 1.0).abs() < 1e-3,
+                "descriptor {i} has squared norm {n}"
+            );
+        }
+    }
+    let up = detect_and_describe(
+        &img.view(),
+        &SurfParams {
+            upright: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(up.keypoints.iter().all(|k| k.angle == 270.0));
+    assert_ne!(up.descriptors, f128.descriptors);
+}
+
+#[test]
+fn describe_reproduces_detect_and_describe() {
+    let img = image();
+    let p = SurfParams::default();
+    let full = detect_and_describe(&img.view(), &p).unwrap();
+    let kps = detect(&img.view(), &p).unwrap();
+    let again = describe(&img.view(), &kps, &p).unwrap();
+    assert_eq!(full, again);
+    // Unusable keypoints are dropped, the rest kept in order.
+    let mut odd = kps[..5].to_vec();
+    odd[1].size = -3.0;
+    odd[3].x = f32::NAN;
+    let some = describe(&img.view(), &odd, &p).unwrap();
+    assert_eq!(some.keypoints, vec![kps[0], kps[2], kps[4]]);
+    assert_eq!(some.descriptor(1), full.descriptor(2));
+}
+
+#[test]
+fn bad_inputs_are_errors() {
+    let img = image();
+    let bad = GrayImage {
+        data: &img.px[..10],
+        width: img.w,
+        height: img.h,
+        stride: img.w,
+    };
+    assert!(matches!(
+        detect(&bad, &SurfParams::default()),
+        Err(Error::InvalidImage { .. })
+    ));
+    let p = SurfParams {
+        n_octaves: 0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        detect(&img.view(), &p),
+        Err(Error::InvalidParam {
+            name: "n_octaves",
+            ..
+        })
+    ));
+    // Tiny and flat images are valid and have no keypoints.
+    let flat = vec![77u8; 64 * 48];
+    assert!(detect(
+        &GrayImage::new(&flat, 64, 48, 64).unwrap(),
+        &SurfParams::default()
+    )
+    .unwrap()
+    .is_empty());
+    let tiny = [0u8, 255, 255, 0];
+    assert!(detect(
+        &GrayImage::new(&tiny, 2, 2, 2).unwrap(),
+        &SurfParams::default()
+    )
+    .unwrap()
+    .is_empty());
+}

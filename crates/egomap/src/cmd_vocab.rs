@@ -1,0 +1,236 @@
+//! `egomap vocab train`: walk image folders, extract descriptors, train k-means, write the
+//! vocabulary with its training statistics and word marginals.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use egomap_features::{extract, FeatureParams};
+use egomap_format::{DescriptorKind, SkippedImage};
+use egomap_vocab::{train_vocabulary, KMeansParams, TrainingImage, VocabParams};
+
+use crate::files;
+use crate::progress::Progress;
+
+/// The descriptor a vocabulary is built on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Descriptor {
+    /// 128-d extended SURF with orientation: the paper's choice.
+    Surf128,
+    /// 64-d SURF with orientation.
+    Surf64,
+    /// 128-d extended SURF without orientation (faster, not rotation invariant).
+    Surf128Upright,
+    /// 64-d SURF without orientation.
+    Surf64Upright,
+    /// OpenCV's SIFT, 128-d.
+    Sift,
+}
+
+impl Descriptor {
+    /// The format's descriptor kind.
+    pub fn kind(self) -> DescriptorKind {
+        match self {
+            Descriptor::Surf128 => DescriptorKind::Surf {
+                extended: true,
+                upright: false,
+            },
+            Descriptor::Surf64 => DescriptorKind::Surf {
+                extended: false,
+                upright: false,
+            },
+            Descriptor::Surf128Upright => DescriptorKind::Surf {
+                extended: true,
+                upright: true,
+            },
+            Descriptor::Surf64Upright => DescriptorKind::Surf {
+                extended: false,
+                upright: true,
+            },
+            Descriptor::Sift => DescriptorKind::Sift,
+        }
+    }
+}
+
+/// Flags of `egomap vocab train`.
+#[derive(Debug, Args)]
+pub struct TrainCmd {
+    /// Image folders, walked recursively (jpg, jpeg, png, pgm, ppm, bmp, tif, tiff, webp).
+    #[arg(required = true)]
+    pub folders: Vec<PathBuf>,
+    /// Output vocabulary (.egv).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Number of words k (the paper: 10,000).
+    #[arg(short, long, default_value_t = 10_000)]
+    pub k: usize,
+    /// Descriptor.
+    #[arg(long, value_enum, default_value_t = Descriptor::Surf128)]
+    pub descriptor: Descriptor,
+    /// Keep at most this many descriptors per image, seeded sample (authors' code: 863).
+    #[arg(long, default_value_t = 863)]
+    pub per_image: usize,
+    /// Shrink images so that the long side is at most this many pixels (0: keep).
+    #[arg(long, default_value_t = 640)]
+    pub max_side: u32,
+    /// Use at most this many images (the first ones in walk order; 0: all).
+    #[arg(long, default_value_t = 0)]
+    pub max_images: usize,
+    /// SURF hessian threshold (OpenCV's default 100).
+    #[arg(long)]
+    pub hessian_threshold: Option<f64>,
+    /// k-means iteration cap.
+    #[arg(long)]
+    pub max_iter: Option<u32>,
+    /// Seed of sampling and k-means.
+    #[arg(long, default_value_t = 42)]
+    pub seed: u64,
+    /// No progress bars.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+const EXTENSIONS: &[&str] = &[
+    "jpg", "jpeg", "png", "pgm", "ppm", "pbm", "pnm", "bmp", "tif", "tiff", "webp",
+];
+
+/// Every image file under `dir`, recursively, in sorted order (hidden entries skipped).
+pub fn walk_images(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading folder {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            !p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+        })
+        .collect();
+    entries.sort();
+    for p in entries {
+        // Follow symlinks: data folders are often links into package trees.
+        if p.is_dir() {
+            walk_images(&p, out)?;
+        } else if p
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .is_some_and(|e| EXTENSIONS.contains(&e.as_str()))
+        {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+/// Train a vocabulary; returns it (also written to `cmd.output`).
+pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
+    crate::interrupt::install();
+    let mut images = Vec::new();
+    for f in &cmd.folders {
+        if !f.is_dir() {
+            bail!("{}: not a folder", f.display());
+        }
+        walk_images(f, &mut images)?;
+    }
+    if images.is_empty() {
+        bail!(
+            "no images found under {} (looked for {})",
+            cmd.folders
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            EXTENSIONS.join(", ")
+        );
+    }
+    if cmd.max_images > 0 {
+        images.truncate(cmd.max_images);
+    }
+    let kind = cmd.descriptor.kind();
+    let mut features = FeatureParams::default();
+    if let Some(h) = cmd.hessian_threshold {
+        features.surf.hessian_threshold = h;
+    }
+    features.validate(kind)?;
+    let max_side = (cmd.max_side > 0).then_some(cmd.max_side);
+
+    let progress = Progress::new("features", Some(images.len() as u64), cmd.quiet);
+    let mut training = Vec::with_capacity(images.len());
+    for path in &images {
+        if crate::interrupt::requested() {
+            bail!("interrupted while extracting features; nothing written");
+        }
+        let name = path.display().to_string();
+        let item = match egomap_opencv::images::read_gray(path, max_side) {
+            Err(e) => {
+                eprintln!("egomap: warning: skipping {name}: {e}");
+                TrainingImage::Skipped(SkippedImage {
+                    path: name,
+                    reason: e.to_string(),
+                })
+            }
+            Ok(img) => match extract(kind, &features, img.view()) {
+                Ok(d) => TrainingImage::Decoded {
+                    path: name,
+                    descriptors: d.data,
+                },
+                Err(e) => {
+                    eprintln!("egomap: warning: skipping {name}: {e}");
+                    TrainingImage::Skipped(SkippedImage {
+                        path: name,
+                        reason: format!("feature extraction failed: {e}"),
+                    })
+                }
+            },
+        };
+        training.push(item);
+        progress.inc(1);
+    }
+    progress.finish();
+
+    let defaults = KMeansParams::default();
+    let params = VocabParams {
+        kmeans: KMeansParams {
+            k: cmd.k,
+            seed: cmd.seed,
+            max_iter: cmd.max_iter.unwrap_or(defaults.max_iter),
+            ..defaults
+        },
+        max_descriptors_per_image: cmd.per_image,
+    };
+    let km = Progress::new("k-means", Some(u64::from(params.kmeans.max_iter)), cmd.quiet);
+    let mut on_iter = |r: egomap_vocab::IterationReport| {
+        km.inc(1);
+        km.set_message(format!(
+            "inertia {:.4e} on {} points",
+            r.inertia, r.points
+        ));
+        if crate::interrupt::requested() {
+            eprintln!(
+                "egomap: stopping k-means after iteration {}; the vocabulary keeps it",
+                r.iteration
+            );
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    };
+    let vocab = train_vocabulary(training, kind, &params, &mut on_iter)
+        .with_context(|| "training the vocabulary")?;
+    km.finish();
+    files::save_vocab(&cmd.output, &vocab)?;
+    let s = &vocab.stats;
+    println!(
+        "wrote {}: k = {} {} words from {} images ({} skipped, {} without features), {} descriptors, {} iterations, inertia {:.4e}, {:.1} s",
+        cmd.output.display(),
+        vocab.k,
+        vocab.kind,
+        s.images_used,
+        s.images_skipped.len(),
+        s.images_without_features,
+        s.descriptors_trained,
+        s.iterations,
+        s.final_inertia,
+        s.seconds
+    );
+    Ok(vocab)
+}
