@@ -50,7 +50,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         times.push(t.elapsed().as_secs_f64() * 1e3);
         f = Some(r);
     }
-    let cpu = cpu_ms().zip(cpu0).map(|(b, a)| (b - a) / repeat.max(1) as f64);
+    let cpu = cpu_ms()
+        .zip(cpu0)
+        .map(|(b, a)| (b - a) / repeat.max(1) as f64);
     let f = f.ok_or("no run")?;
     times.sort_by(f64::total_cmp);
     let mut out = std::io::BufWriter::new(

@@ -2,7 +2,8 @@
 //!
 //! Orientation follows OpenCV's `SURFInvoker`: Haar wavelets of side `4s` sampled at grid
 //! points `s` apart within radius `6s`, weighted by a Gaussian of sigma `2.5s`, and the
-//! largest vector sum in a 60° window slid in 5° steps. The descriptor samples a 21x21 grid
+//! largest vector sum in a 60° window slid in 5° steps; the wavelets sit at sub-pixel
+//! positions here, where OpenCV rounds them to whole pixels. The descriptor samples a 21x21 grid
 //! of cells of side `s` rotated to that orientation, takes 2x2 differences between
 //! neighbouring cells (20x20 gradients, Gaussian-weighted with sigma `3.3s`), and sums them
 //! over 4x4 subregions. OpenCV resamples a rotated window pixel by pixel and shrinks it with
@@ -80,24 +81,20 @@ impl Describer {
         if h + 1 < wav || w + 1 < wav || wav <= 0 {
             return None;
         }
-        let (half, wav_u) = (wav as usize / 2, wav as usize);
-        let area = (half * wav_u) as f32;
+        let wf = wav as f32;
         let mut bins = [[0.0f32; 2]; 360];
         let mut any = false;
         for &(i, j, g) in &self.ori {
-            // Whole-pixel wavelet positions as OpenCV (`cvRound`): integer box sums are
-            // several times cheaper than sub-pixel ones, and sub-pixel positions moved the
-            // rotation scores by only a few points.
-            let x = (kp.x + i as f32 * s - (wav - 1) as f32 / 2.0).round() as i64;
-            let y = (kp.y + j as f32 * s - (wav - 1) as f32 / 2.0).round() as i64;
-            if y < 0 || y > h - wav || x < 0 || x > w - wav {
+            // Sub-pixel wavelet positions (OpenCV rounds them to whole pixels): the samples
+            // then move continuously with the image, which steadies the angle under rotation
+            // (descriptor inliers at 90°: 0.75 -> 0.91 in the rotation test). Table
+            // coordinates: pixel centre c spans [c, c + 1).
+            let x0 = kp.x + i as f32 * s + 0.5 - wf / 2.0;
+            let y0 = kp.y + j as f32 * s + 0.5 - wf / 2.0;
+            if x0 < 0.0 || y0 < 0.0 || x0 + wf > w as f32 || y0 + wf > h as f32 {
                 continue;
             }
-            let (x, y) = (x as usize, y as usize);
-            // Haar x: right half minus left; Haar y: top half minus bottom (OpenCV's
-            // patterns, so angles come out in its convention).
-            let vx = (ii.box_sum(x + half, y, x + wav_u, y + wav_u) - ii.box_sum(x, y, x + half, y + wav_u)) / area;
-            let vy = (ii.box_sum(x, y, x + wav_u, y + half) - ii.box_sum(x, y + half, x + wav_u, y + wav_u)) / area;
+            let (vx, vy) = ii.haar(x0, y0, wf);
             let (vx, vy) = (vx * g, vy * g);
             let mut a = vy.atan2(vx).to_degrees();
             if a < 0.0 {

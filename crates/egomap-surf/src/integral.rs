@@ -41,8 +41,9 @@ impl Integral {
         }
     }
 
-    /// Sum of the pixels in `[x0, x1) x [y0, y1)` (integer corners inside the table).
-    #[inline]
+    /// Sum of the pixels in `[x0, x1) x [y0, y1)` (integer corners inside the table): the
+    /// reference for the detector's inlined box sums.
+    #[cfg(test)]
     pub(crate) fn box_sum(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> f32 {
         let d = &self.data;
         let (r0, r1) = (y0 * self.stride, y1 * self.stride);
@@ -77,7 +78,10 @@ impl Integral {
             *row = [d[r + ix0], d[r + ix0 + 1], d[r + ix1], d[r + ix1 + 1]];
         }
         let sum = |xa: usize, xb: usize, ya: usize, yb: usize| {
-            t[yb][xb].wrapping_sub(t[yb][xa]).wrapping_sub(t[ya][xb]).wrapping_add(t[ya][xa]) as i32 as f32
+            t[yb][xb]
+                .wrapping_sub(t[yb][xa])
+                .wrapping_sub(t[ya][xb])
+                .wrapping_add(t[ya][xa]) as i32 as f32
         };
         // Per axis: whole pixels (entries 0..2), first partial (0..1), last partial (2..3).
         let (wx, wy) = ([1.0, -fx0, fx1], [1.0, -fy0, fy1]);
@@ -89,6 +93,46 @@ impl Integral {
             }
         }
         acc / ((x1 - x0) * (y1 - y0))
+    }
+    /// Haar wavelet responses of the square `[x0, x0 + side) x [y0, y0 + side)` at
+    /// sub-pixel position (table coordinates, inside the table): x is the right half's mean
+    /// minus the left's, y the top half's minus the bottom's (OpenCV's signs).
+    ///
+    /// The table is interpolated bilinearly at the 3x3 corners and midpoints (exact area
+    /// integrals, as [`Self::box_mean`]), relative to one entry so that the values stay
+    /// small enough for `f32`: 36 reads instead of 64 for four separate box means.
+    #[inline]
+    pub(crate) fn haar(&self, x0: f32, y0: f32, side: f32) -> (f32, f32) {
+        let d = &self.data;
+        let split = |v: f32, n: usize| {
+            let i = (v.max(0.0) as usize).min(n - 1);
+            (i, v - i as f32)
+        };
+        let half = side / 2.0;
+        let xs = [x0, x0 + half, x0 + side].map(|x| split(x, self.width));
+        let ys = [y0, y0 + half, y0 + side].map(|y| split(y, self.height));
+        let base = d[ys[0].0 * self.stride + xs[0].0];
+        let rel = |i: usize| d[i].wrapping_sub(base) as i32 as f32;
+        let mut t = [[0.0f32; 3]; 3];
+        for (row, &(iy, fy)) in t.iter_mut().zip(&ys) {
+            for (v, &(ix, fx)) in row.iter_mut().zip(&xs) {
+                let i = iy * self.stride + ix;
+                let (a, b, c, e) = (
+                    rel(i),
+                    rel(i + 1),
+                    rel(i + self.stride),
+                    rel(i + self.stride + 1),
+                );
+                *v = a + fx * (b - a) + fy * (c - a) + fx * fy * (a - b - c + e);
+            }
+        }
+        let area = |xa: usize, xb: usize, ya: usize, yb: usize| {
+            t[yb][xb] - t[yb][xa] - t[ya][xb] + t[ya][xa]
+        };
+        let norm = 1.0 / (side * half);
+        let vx = (area(1, 2, 0, 2) - area(0, 1, 0, 2)) * norm;
+        let vy = (area(0, 2, 0, 1) - area(0, 2, 1, 2)) * norm;
+        (vx, vy)
     }
 }
 
@@ -144,6 +188,16 @@ mod tests {
         // Whole-pixel boxes are plain averages.
         let exact = ii.box_sum(1, 1, 4, 3) / 6.0;
         assert!((ii.box_mean(1.0, 1.0, 4.0, 3.0) - exact).abs() < 1e-3);
+        // Haar responses are differences of half-box means.
+        let (x0, y0, side) = (0.7f32, 0.4f32, 3.6f32);
+        let (vx, vy) = ii.haar(x0, y0, side);
+        let m = |a: f32, b: f32, c: f32, d: f32| ii.box_mean(a, b, c, d);
+        let hx = m(x0 + 1.8, y0, x0 + 3.6, y0 + 3.6) - m(x0, y0, x0 + 1.8, y0 + 3.6);
+        let hy = m(x0, y0, x0 + 3.6, y0 + 1.8) - m(x0, y0 + 1.8, x0 + 3.6, y0 + 3.6);
+        assert!(
+            (vx - hx).abs() < 1e-2 && (vy - hy).abs() < 1e-2,
+            "{vx} {vy} vs {hx} {hy}"
+        );
         // A box inside one pixel is that pixel.
         let inner = ii.box_mean(2.2, 3.1, 2.9, 3.6);
         assert!((inner - f32::from(px[3 * w + 2])).abs() < 1e-3, "{inner}");

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 const ABOUT: &str = "Unsupervised, online, hierarchical semantic mapping from first-person video \
@@ -44,24 +44,9 @@ enum Command {
     #[command(subcommand)]
     Vocab(VocabCommand),
     /// Turn a video into per-frame bags of visual words.
-    Quantise {
-        /// The video file or image-sequence folder.
-        video: PathBuf,
-        /// The vocabulary file.
-        #[arg(long)]
-        vocab: PathBuf,
-        /// Output file (.egq).
-        #[arg(short, long)]
-        output: PathBuf,
-    },
+    Quantise(crate::cmd_quantise::QuantiseCmd),
     /// Split a video into visits and transitions from Lucas-Kanade zoom.
-    Segment {
-        /// The video file or image-sequence folder.
-        video: PathBuf,
-        /// Output file (.egs).
-        #[arg(short, long)]
-        output: PathBuf,
-    },
+    Segment(crate::cmd_segment::SegmentCmd),
     /// Learn (or continue) a map from quantised frames and segments.
     Map(crate::cmd_map::MapCmd),
     /// Evaluate visit assignments against ground truth (AMI and companions).
@@ -69,15 +54,11 @@ enum Command {
     /// The paper's Fig. 3 experiment: AMI against station count over a parameter sweep.
     Sweep(crate::cmd_sweep::SweepCmd),
     /// Run the whole pipeline on one or more videos.
-    Run {
-        /// Videos, in order; they continue one map.
-        videos: Vec<PathBuf>,
-        /// Output folder.
-        #[arg(short, long)]
-        output: PathBuf,
-    },
+    Run(crate::pipeline::RunCmd),
     /// Run the pipeline on the embedded default: a synthetic video from real photos.
-    Demo,
+    Demo(crate::cmd_demo::DemoCmd),
+    /// Render synthetic first-person video with exact ground truth from real photos.
+    Synth(egomap_synth::cli::SynthArgs),
     /// Show an intermediate file's header and a summary of its contents.
     Inspect {
         /// Any egomap intermediate file.
@@ -104,28 +85,34 @@ pub fn run() -> Result<ExitCode> {
         Command::Vocab(VocabCommand::Train(cmd)) => {
             crate::cmd_vocab::run(&cmd)?;
         }
+        Command::Quantise(cmd) => crate::cmd_quantise::run(&cmd)?,
+        Command::Segment(cmd) => crate::cmd_segment::run(&cmd)?,
+        Command::Run(cmd) => {
+            let s = crate::pipeline::run(&cmd)?;
+            println!(
+                "{} frames ({:.1} min of video) in {:.1} s; {} visits, {} stations; outputs in {}",
+                s.frames,
+                s.video_seconds / 60.0,
+                s.wall_seconds,
+                s.visits,
+                s.stations,
+                s.output.display()
+            );
+            if let Some(a) = s.ami {
+                println!("AMI {a:.3} against {} true stations", s.true_stations.unwrap_or(0));
+            }
+        }
+        Command::Demo(cmd) => crate::cmd_demo::run(&cmd)?,
+        Command::Synth(args) => {
+            for r in egomap_synth::cli::run(&args)? {
+                println!("wrote {} ({} frames, {})", r.video.display(), r.frames, r.codec);
+            }
+        }
         Command::Map(cmd) => crate::cmd_map::run(&cmd)?,
         Command::Eval(cmd) => crate::cmd_eval::run(&cmd)?,
         Command::Sweep(cmd) => crate::cmd_sweep::run(&cmd)?,
         Command::Vocab(VocabCommand::Info { file }) => crate::inspect::inspect(&file)?,
-        other => bail!(
-            "`{}` is not implemented yet in this build (see the issue tracker)",
-            name_of(&other)
-        ),
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn name_of(c: &Command) -> &'static str {
-    match c {
-        Command::Vocab(_) => "vocab train",
-        Command::Quantise { .. } => "quantise",
-        Command::Segment { .. } => "segment",
-        Command::Map(_) => "map",
-        Command::Eval(_) => "eval",
-        Command::Sweep(_) => "sweep",
-        Command::Run { .. } => "run",
-        Command::Demo => "demo",
-        Command::Inspect { .. } => "inspect",
-    }
-}

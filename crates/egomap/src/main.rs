@@ -4,13 +4,18 @@
 mod atomic;
 mod cli;
 mod cmd_eval;
+mod cmd_demo;
 mod cmd_map;
+mod cmd_quantise;
+mod cmd_segment;
 mod cmd_sweep;
 mod cmd_vocab;
+mod figures;
 mod files;
 mod inspect;
 mod interrupt;
 mod mapargs;
+mod pipeline;
 mod progress;
 
 use std::process::ExitCode;

@@ -267,16 +267,16 @@ fn bilinear(img: &Image, x: f32, y: f32) -> [f32; 3] {
     let y0 = y as usize;
     let fx = x - x0 as f32;
     let fy = y - y0 as f32;
-    let d = &img.data;
     let i00 = (y0 * w + x0) * 3;
-    let i10 = i00 + 3;
     let i01 = i00 + w * 3;
-    let i11 = i01 + 3;
+    // Two slice checks instead of twelve index checks.
+    let top = &img.data[i00..i00 + 6];
+    let bot = &img.data[i01..i01 + 6];
     let mut out = [0.0f32; 3];
     for c in 0..3 {
-        let top = d[i00 + c] as f32 + (d[i10 + c] as f32 - d[i00 + c] as f32) * fx;
-        let bot = d[i01 + c] as f32 + (d[i11 + c] as f32 - d[i01 + c] as f32) * fx;
-        out[c] = top + (bot - top) * fy;
+        let t = top[c] as f32 + (top[c + 3] as f32 - top[c] as f32) * fx;
+        let b = bot[c] as f32 + (bot[c + 3] as f32 - bot[c] as f32) * fx;
+        out[c] = t + (b - t) * fy;
     }
     out
 }
@@ -337,11 +337,13 @@ struct WalkCtx<'a> {
 impl WalkCtx<'_> {
     #[inline(always)]
     fn tile(&self, set: usize, wall: u64, s: f32, r: f32, tile_len: f32) -> [f32; 3] {
-        let k = (s / tile_len).floor();
+        // s >= 0 (the walk runs from z = 0 to the end wall), so truncation is the floor.
+        let q = s / tile_len;
+        let k = q as u64;
         let set_tiles = &self.tiles[set];
-        let id = (mix(self.corridor_key ^ wall.wrapping_mul(0x9E37) ^ (k as i64 as u64).wrapping_mul(0x1_0000_0001))
-            % set_tiles.len() as u64) as usize;
-        let u = (s / tile_len - k) * self.tile_px;
+        let hash = mix(self.corridor_key ^ wall.wrapping_mul(0x9E37) ^ k.wrapping_mul(0x1_0000_0001));
+        let id = (((hash >> 32) * set_tiles.len() as u64) >> 32) as usize;
+        let u = (q - k as f32) * self.tile_px;
         let v = (r / (2.0 * if set == 0 { self.half_h } else { self.half_w })) * self.tile_px;
         bilinear(&set_tiles[id], u, v)
     }
@@ -542,7 +544,8 @@ pub(crate) fn render_frame(
     let exposure_dt = params.shutter / plan.fps;
     let samples = if params.motion_blur && exposure_dt > 0.0 {
         let motion = image_motion(plan, world, geo, frame, exposure_dt);
-        ((motion / 1.5).ceil() as usize).clamp(1, 10)
+        // One sample per 2 px of motion: finer steps cost more than they show.
+        ((motion / 2.0).ceil() as usize).clamp(1, 10)
     } else {
         1
     };
@@ -562,42 +565,72 @@ pub(crate) fn render_frame(
     let r2_norm = 1.0 / ((w * w + h * h) as f32 / 4.0);
     let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
     let noise = &*NOISE;
+    // Per frame: noise amplitude per channel and coded value, in noise-table units.
+    let mut amp = [[0.0f32; 256]; 3];
+    for c in 0..3 {
+        for v in 0..256 {
+            amp[c][v] = noise_gain * (2.25 + 0.02 * lut[c][v] as f32).sqrt() / 64.0;
+        }
+    }
+    let single_look = match poses.as_slice() {
+        [Prepared::Look(a)] => Some(*a),
+        _ => None,
+    };
     let mut bgr = vec![0u8; w * h * 3];
     let mut grey = vec![0u8; w * h];
     bgr.par_chunks_mut(w * 3).zip(grey.par_chunks_mut(w)).enumerate().for_each(|(y, (row, grow))| {
         let py = y as f32 + 0.5 - cy;
         let noff = (mix(noise_key ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ ((y as u64) << 40)) & 0xffff) as usize;
-        for x in 0..w {
+        // Sampling first (the tight loop), then tone, noise and luma.
+        let mut cols = vec![[0.0f32; 3]; w];
+        match single_look {
+            Some(a) => {
+                for (x, col) in cols.iter_mut().enumerate() {
+                    *col = a.sample(x as f32 + 0.5 - cx, py);
+                }
+            }
+            None => {
+                for (x, col) in cols.iter_mut().enumerate() {
+                    let px = x as f32 + 0.5 - cx;
+                    let mut acc = [0.0f32; 3];
+                    for p in &poses {
+                        let s = p.sample(px, py);
+                        acc[0] += s[0];
+                        acc[1] += s[1];
+                        acc[2] += s[2];
+                    }
+                    *col = acc.map(|v| v * inv_samples);
+                }
+            }
+        }
+        for (hand, presence) in &hands {
+            for (x, col) in cols.iter_mut().enumerate() {
+                hand_over(col, hand, *presence as f32, x as f32 + 0.5, y as f32 + 0.5, w as f32, h as f32);
+            }
+        }
+        let py2 = py * py;
+        for (x, ((col, out), g)) in cols.iter().zip(row.chunks_exact_mut(3)).zip(grow.iter_mut()).enumerate() {
             let px = x as f32 + 0.5 - cx;
-            let mut acc = [0.0f32; 3];
-            for p in &poses {
-                let s = p.sample(px, py);
-                acc[0] += s[0];
-                acc[1] += s[1];
-                acc[2] += s[2];
-            }
-            let mut col = acc.map(|v| v * inv_samples);
-            for (hand, presence) in &hands {
-                hand_over(&mut col, hand, *presence as f32, x as f32 + 0.5, y as f32 + 0.5, w as f32, h as f32);
-            }
-            let r2 = (px * px + py * py) * r2_norm;
-            let v = 1.0 - vig * r2;
+            let v = 1.0 - vig * (px * px + py2) * r2_norm;
             let mut sum = 0u32;
-            let weights = [29u32, 150, 77];
             for c in 0..3 {
-                let toned = lut[c][col[c].round().clamp(0.0, 255.0) as usize] as f32 * v;
-                let sigma = noise_gain * (2.25 + 0.02 * toned).sqrt();
-                let n = noise[(noff + x * 3 + c) & 0xffff] as f32 * (sigma / 64.0);
-                let out = (toned + n).round().clamp(0.0, 255.0) as u8;
-                row[x * 3 + c] = out;
-                sum += weights[c] * out as u32;
+                // `as u8` saturates: +0.5 then truncation rounds and clamps in one step.
+                let idx = (col[c] + 0.5) as u8 as usize;
+                let toned = lut[c][idx] as f32 * v;
+                let n = noise[(noff + x * 3 + c) & 0xffff] as f32 * amp[c][idx];
+                let o = (toned + n + 0.5) as u8;
+                out[c] = o;
+                sum += LUMA[c] * o as u32;
             }
             // ITU-R BT.601 luma, as OpenCV's BGR2GRAY.
-            grow[x] = ((sum + 128) >> 8) as u8;
+            *g = ((sum + 128) >> 8) as u8;
         }
     });
     Pixels { bgr, grey }
 }
+
+/// BT.601 luma weights of B, G, R in 1/256.
+const LUMA: [u32; 3] = [29, 150, 77];
 
 /// A hand rising into the bottom of the frame: a soft, shaded ellipse of skin colour.
 #[inline]

@@ -439,14 +439,15 @@ fn tmp_timing() {
     let src = FrameSource::with_assets(&world, &p, assets).unwrap();
     for kind in [SegmentKind::Visit, SegmentKind::Transition] {
         let frames: Vec<u64> = (0..src.frame_count()).filter(|&i| src.truth(i).unwrap().kind == kind).step_by(7).take(200).collect();
-        let t = std::time::Instant::now();
+        let cpu = || { let s = std::fs::read_to_string("/proc/self/stat").unwrap(); let f: Vec<&str> = s.rsplit(')').next().unwrap().split_whitespace().collect(); (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0 };
+        let t = cpu();
         for &i in &frames { std::hint::black_box(src.render(i)); }
-        let dt = t.elapsed().as_secs_f64();
+        let dt = cpu() - t;
         eprintln!("{kind:?}: {:.2} ms/frame render", 1e3 * dt / frames.len() as f64);
         let a = src.render(frames[0]).unwrap();
         let b = src.render(frames[0] + 1).unwrap();
-        let t = std::time::Instant::now();
+        let t = cpu();
         for _ in 0..50 { std::hint::black_box(measured_scale(&a.grey, &b.grey, 320, 180)); }
-        eprintln!("LK: {:.2} ms/pair", 1e3 * t.elapsed().as_secs_f64() / 50.0);
+        eprintln!("LK: {:.2} ms/pair", 1e3 * (cpu() - t) / 50.0);
     }
 }

@@ -162,27 +162,6 @@ impl Draw for MatchingCircle {
         // Node radius grows with the square root of visits, so area tracks the count.
         let r_max = (radius * std::f64::consts::PI / (nt.max(nl) * 2.2)).clamp(4.0, s * 0.045);
         let node_r = |v: usize| r_max * (0.25 + 0.75 * (v as f64 / max_visits).sqrt());
-        // Separator between the halves.
-        root.draw(&PathElement::new(
-            vec![
-                ((cx - radius * 1.1) as i32, cy as i32),
-                ((cx + radius * 1.1) as i32, cy as i32),
-            ],
-            RGBColor(225, 225, 225).stroke_width(1),
-        ))?;
-        let small = ("sans-serif", font * 0.9)
-            .into_font()
-            .color(&RGBColor(120, 120, 120));
-        root.draw(&Text::new(
-            "ground truth".to_string(),
-            ((cx - radius * 1.1) as i32, (cy - font) as i32),
-            small.clone().pos(Pos::new(HPos::Left, VPos::Bottom)),
-        ))?;
-        root.draw(&Text::new(
-            "learned".to_string(),
-            ((cx - radius * 1.1) as i32, (cy + font) as i32),
-            small.pos(Pos::new(HPos::Left, VPos::Top)),
-        ))?;
         // Links, heaviest last so they sit on top; control point near the centre.
         let max_link = self.links.iter().map(|l| l.2).max().unwrap_or(1).max(1) as f64;
         let mut links = self.links.clone();
@@ -204,7 +183,7 @@ impl Draw for MatchingCircle {
             ))?;
         }
         let label_font = ("sans-serif", font).into_font().color(&BLACK);
-        let node = |label: &str, visits: usize, a: f64, colour: RGBColor| {
+        let node = |label: &str, visits: usize, a: f64, colour: RGBColor, stagger: bool| {
             let r = node_r(visits);
             let (x, y) = at(a, radius);
             root.draw(&Circle::new(
@@ -217,7 +196,9 @@ impl Draw for MatchingCircle {
                 r as i32,
                 BLACK.stroke_width(1),
             ))?;
-            let (lx, ly) = at(a, radius + r_max + font * 0.6);
+            // Crowded halves alternate two label rings so neighbours' labels do not collide.
+            let extra = if stagger { font * 1.5 } else { 0.0 };
+            let (lx, ly) = at(a, radius + r_max + font * 0.6 + extra);
             let hpos = if a.cos() > 0.2 {
                 HPos::Left
             } else if a.cos() < -0.2 {
@@ -239,11 +220,23 @@ impl Draw for MatchingCircle {
             ))
         };
         for (i, (label, v)) in self.truth.iter().enumerate() {
-            node(label, *v, ang_t(i), palette(i))?;
+            node(
+                label,
+                *v,
+                ang_t(i),
+                palette(i),
+                self.truth.len() > 12 && i % 2 == 1,
+            )?;
         }
         let colours = self.learned_colours();
         for (j, (label, v)) in self.learned.iter().enumerate() {
-            node(label, *v, ang_l(j), colours[j])?;
+            node(
+                label,
+                *v,
+                ang_l(j),
+                colours[j],
+                self.learned.len() > 12 && j % 2 == 1,
+            )?;
         }
         root.draw(&Text::new(
             "label (visits); node area: visits; link width: matched visit pairs".to_string(),
@@ -362,6 +355,41 @@ mod tests {
             f.render(Path::new(&dir).join("matching.png"), &opts)
                 .unwrap();
             f.render(Path::new(&dir).join("matching.svg"), &opts)
+                .unwrap();
+            // A crowded one: 15 ground-truth stations, a map that over-segments into 30.
+            let gt: Vec<Segment> = (0..300u64)
+                .map(|i| Segment {
+                    start_frame: i * 100,
+                    end_frame: i * 100 + 79,
+                    kind: SegmentKind::Visit,
+                    label: Some(format!("room-{:02}", (i * i + 3 * i) % 15)),
+                })
+                .collect();
+            let p: Vec<PredictedVisit> = gt
+                .iter()
+                .enumerate()
+                .map(|(i, g)| {
+                    let room: u64 = g.label.as_deref().unwrap()[5..].parse().unwrap();
+                    let station = if i % 11 == 0 {
+                        (i as u64 * 7) % 30
+                    } else {
+                        room * 2 + (i as u64 % 2)
+                    };
+                    PredictedVisit {
+                        video: None,
+                        start_frame: g.start_frame,
+                        end_frame: g.end_frame,
+                        station: station.to_string(),
+                    }
+                })
+                .collect();
+            let big = MatchingCircle::from_report(&evaluate(&p, &gt).unwrap());
+            let opts = FigureOptions {
+                width: 1200,
+                height: 1200,
+                font: None,
+            };
+            big.render(Path::new(&dir).join("matching-crowded.png"), &opts)
                 .unwrap();
         }
     }

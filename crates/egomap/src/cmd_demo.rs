@@ -1,0 +1,133 @@
+//! `egomap demo`: the embedded default. Builds a small vocabulary from the real photos
+//! (cached after the first run), renders a short synthetic first-person video with exact
+//! ground truth (cached too), runs the whole pipeline on it and prints what it found.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use crate::mapargs::{MapArgs, ThresholdKind};
+
+/// Flags of `egomap demo`.
+#[derive(Debug, Args)]
+pub struct DemoCmd {
+    /// Synthetic world to render (easy-N or hard-N, N = 3..=15).
+    #[arg(long, default_value = "easy-5")]
+    pub world: String,
+    /// Seed of the world.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Minutes of video.
+    #[arg(long, default_value_t = 4.0)]
+    pub minutes: f64,
+    /// Output folder.
+    #[arg(short, long, default_value = "demo-output")]
+    pub output: PathBuf,
+    /// Words in the demo vocabulary (the paper's 10,000 takes much longer to train).
+    #[arg(long, default_value_t = 1000)]
+    pub k: usize,
+    /// No progress bars.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("EGOMAP_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("data"))
+}
+
+/// Run the demo.
+pub fn run(cmd: &DemoCmd) -> Result<()> {
+    let data = data_dir();
+    let photos = data.join("photos");
+    if !photos.join("opencv").exists() {
+        bail!(
+            "the real photos are missing under {}: run `tools/scripts/fetch-data.sh` (or `make demo`, which does it)",
+            photos.display()
+        );
+    }
+    let cache = data.join("cache");
+    std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
+
+    // 1. The vocabulary, cached by its size.
+    let vocab_path = cache.join(format!("demo-vocab-surf128-k{}.egv", cmd.k));
+    if !vocab_path.exists() {
+        eprintln!("demo: training a {}-word SURF vocabulary on the real photos (once)", cmd.k);
+        crate::cmd_vocab::run(&crate::cmd_vocab::TrainCmd {
+            folders: vec![
+                photos.join("opencv"),
+                photos.join("lomiri-16.04"),
+                photos.join("lomiri-20.04"),
+            ],
+            output: vocab_path.clone(),
+            k: cmd.k,
+            descriptor: crate::cmd_vocab::Descriptor::Surf128,
+            per_image: 863,
+            max_side: 640,
+            max_images: 0,
+            hessian_threshold: None,
+            max_iter: Some(15),
+            seed: 42,
+            quiet: cmd.quiet,
+        })?;
+    }
+
+    // 2. The synthetic video, cached by world, seed and length.
+    std::env::set_var("EGOMAP_CACHE", cache.join("synth"));
+    let world = egomap_synth::World::preset(&cmd.world, cmd.seed)?;
+    let params = egomap_synth::RenderParams {
+        minutes: cmd.minutes,
+        data_dir: Some(data.clone()),
+        ..egomap_synth::RenderParams::default()
+    };
+    eprintln!(
+        "demo: rendering {} min of world {} (seed {}) from real photos (cached)",
+        cmd.minutes, cmd.world, cmd.seed
+    );
+    let video = egomap_synth::cached_video(&world, &params)?;
+
+    // 3. The pipeline, with evaluation against the exact ground truth.
+    let run = crate::pipeline::RunCmd {
+        videos: vec![video.video.clone()],
+        vocab: vocab_path,
+        output: cmd.output.clone(),
+        map: None,
+        gt: vec![video.annotation.clone()],
+        manual_segmentation: false,
+        rate: 5.0,
+        max_side: 640,
+        keep_intermediates: false,
+        resume: false,
+        quiet: cmd.quiet,
+        model: MapArgs {
+            threshold_kind: ThresholdKind::MeanField,
+            threshold: 0.05,
+            p_detect: None,
+            p_reject: None,
+            one_view: false,
+            f32_weights: false,
+        },
+    };
+    let s = crate::pipeline::run(&run)?;
+    println!();
+    println!("egomap demo: world {} (seed {}), {:.1} min of synthetic first-person video", cmd.world, cmd.seed, s.video_seconds / 60.0);
+    println!(
+        "  stations found: {} (true: {})",
+        s.stations,
+        s.true_stations.map_or("?".into(), |n| n.to_string())
+    );
+    println!("  visits:         {}", s.visits);
+    if let Some(a) = s.ami {
+        println!("  AMI (max):      {a:.3}");
+    }
+    println!(
+        "  speed:          {:.0} frames in {:.1} s = {:.2}x real time",
+        s.frames,
+        s.wall_seconds,
+        s.video_seconds / s.wall_seconds.max(1e-9)
+    );
+    println!("  outputs in {}: map.egm, map.json, visits.csv, localisation.csv, eval.txt, *.beta.png, map.png, matching.png", s.output.display());
+    Ok(())
+}

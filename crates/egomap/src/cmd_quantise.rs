@@ -1,0 +1,131 @@
+//! `egomap quantise`: a video to per-frame bags of visual words, streamed to a frames file.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use egomap_format::{FileKind, FrameObservation, StreamWriter};
+use egomap_opencv::reader::{ReaderParams, Resize, Stride};
+use egomap_quantise::{QuantiseParams, QuantiseRun};
+
+use crate::files;
+use crate::progress::Progress;
+
+/// Flags of `egomap quantise`.
+#[derive(Debug, Args)]
+pub struct QuantiseCmd {
+    /// The video file (anything OpenCV+FFmpeg decodes) or image-sequence folder.
+    pub video: PathBuf,
+    /// The vocabulary file (.egv).
+    #[arg(long)]
+    pub vocab: PathBuf,
+    /// Output frames file (.egq).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Frames per second to quantise (0: every frame).
+    #[arg(long, default_value_t = 5.0)]
+    pub rate: f64,
+    /// Shrink frames so that the long side is at most this many pixels (0: native size).
+    #[arg(long, default_value_t = 640)]
+    pub max_side: u32,
+    /// Keep at most this many strongest features per frame (0: all).
+    #[arg(long, default_value_t = 0)]
+    pub max_features: usize,
+    /// Also store how often each word occurs.
+    #[arg(long)]
+    pub counts: bool,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+impl QuantiseCmd {
+    /// The quantisation parameters these flags describe.
+    pub fn params(&self) -> QuantiseParams {
+        quantise_params(self.rate, self.max_side, self.max_features, self.counts)
+    }
+}
+
+/// Quantisation parameters from the common flags.
+pub fn quantise_params(rate: f64, max_side: u32, max_features: usize, counts: bool) -> QuantiseParams {
+    let reader = ReaderParams {
+        resize: if max_side > 0 {
+            Resize::MaxSide(max_side)
+        } else {
+            Resize::Native
+        },
+        stride: if rate > 0.0 {
+            Stride::TargetFps(rate)
+        } else {
+            Stride::All
+        },
+        ..ReaderParams::default()
+    };
+    let mut p = QuantiseParams {
+        counts,
+        ..QuantiseParams::default()
+    }
+    .with_reader(reader);
+    p.features = p
+        .features
+        .with_max_features((max_features > 0).then_some(max_features));
+    p
+}
+
+/// Run `egomap quantise`.
+pub fn run(cmd: &QuantiseCmd) -> Result<()> {
+    crate::interrupt::install();
+    let vocab = files::load_vocab(&cmd.vocab)?;
+    let run = QuantiseRun::open(&cmd.video, &vocab, &cmd.params())?;
+    let info = run.source_info();
+    let mut writer = StreamWriter::<FrameObservation>::create(
+        &cmd.output,
+        FileKind::Frames,
+        egomap_format::producer!(),
+        files::vocab_dims(&vocab),
+        &info,
+    )?;
+    let progress = Progress::new("quantise", run.expected_frames(), cmd.quiet);
+    let result = run.run(|obs| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        if crate::interrupt::requested() {
+            return Err("interrupted by the user".into());
+        }
+        writer.write(&obs)?;
+        progress.inc(1);
+        Ok(())
+    });
+    progress.finish();
+    match result {
+        Ok(report) => {
+            writer.finish(&())?;
+            for s in &report.skipped {
+                eprintln!("egomap: warning: skipped frame {}: {}", s.index, s.reason);
+            }
+            println!(
+                "wrote {}: {} frames from {} ({:.1} frames/s)",
+                cmd.output.display(),
+                writer_frames(&cmd.output)?,
+                info.source,
+                report.fps()
+            );
+            Ok(())
+        }
+        Err(failure) => {
+            let n = writer.records();
+            let reason = failure.error.to_string();
+            writer
+                .finish_stopped(&(), &reason)
+                .context("closing the partial output")?;
+            Err(anyhow::Error::new(failure.error).context(format!(
+                "quantising {} stopped after {n} frames; {} holds them and says where it stopped",
+                cmd.video.display(),
+                cmd.output.display()
+            )))
+        }
+    }
+}
+
+fn writer_frames(path: &std::path::Path) -> Result<u64> {
+    let mut r = egomap_format::StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
+    Ok(r.skip_to_end()?.records)
+}

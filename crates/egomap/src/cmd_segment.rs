@@ -1,0 +1,178 @@
+//! `egomap segment`: visits versus transitions from Lucas-Kanade zoom, with the β̂ plot and
+//! the annotation-CSV export.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use egomap_format::{FileKind, MotionFrame, StreamWriter};
+use egomap_motion::MotionParams;
+use egomap_opencv::reader::{FrameReader, ReaderParams, Resize, Stride};
+
+use crate::progress::Progress;
+
+/// Flags of `egomap segment`.
+#[derive(Debug, Args)]
+pub struct SegmentCmd {
+    /// The video file or image-sequence folder.
+    pub video: PathBuf,
+    /// Output motion file (.egs): per-frame β*, β̂, label, and the segments.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also export the segments as an annotation CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Also draw β̂ and β* over time (PNG or SVG by extension; both when neither).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Ground-truth annotation CSV to shade on the plot.
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// Transition threshold on β̂ (paper: 1.008).
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// Run `egomap segment`.
+pub fn run(cmd: &SegmentCmd) -> Result<()> {
+    let mut params = MotionParams::default();
+    if let Some(t) = cmd.threshold {
+        params.threshold = t;
+    }
+    params.validate()?;
+    let reader = FrameReader::open(
+        &cmd.video,
+        &ReaderParams {
+            resize: Resize::MaxSide(params.process_width),
+            stride: Stride::All,
+            ..ReaderParams::default()
+        },
+    )?;
+    let info = reader.info().clone();
+    let source = egomap_format::SourceInfo {
+        source: info.path.display().to_string(),
+        width: info.width,
+        height: info.height,
+        fps: info.fps,
+        frame_count: info.frame_count,
+        processed_fps: info.processed_fps,
+    };
+    let mut writer = StreamWriter::<MotionFrame>::create(
+        &cmd.output,
+        FileKind::Motion,
+        egomap_format::producer!(),
+        egomap_format::Dims::default(),
+        &source,
+    )?;
+    let mut seg = egomap_motion::MotionSegmenter::new(params.clone(), info.processed_fps)?;
+    let progress = Progress::new("segment", info.frame_count, cmd.quiet);
+    let mut frames = Vec::new();
+    let mut failure: Option<anyhow::Error> = None;
+    for item in reader {
+        let f = match item {
+            Ok(f) => f,
+            Err(e) if e.is_recoverable() => {
+                eprintln!("egomap: warning: {e}; frame skipped");
+                continue;
+            }
+            Err(e) => {
+                failure = Some(e.into());
+                break;
+            }
+        };
+        let out = match seg.push(egomap_motion::GreyFrame {
+            data: &f.data,
+            width: f.width,
+            height: f.height,
+            frame_index: f.index,
+            timestamp: f.timestamp,
+        }) {
+            Ok(o) => o,
+            Err(e) => {
+                failure = Some(e.into());
+                break;
+            }
+        };
+        writer.write(&out)?;
+        if cmd.plot.is_some() {
+            frames.push(out);
+        }
+        progress.inc(1);
+    }
+    progress.finish();
+    let n = seg.frames();
+    let summary = seg.finish();
+    if let Some(e) = failure {
+        writer.finish_stopped(&summary, &e.to_string())?;
+        return Err(e.context(format!(
+            "segmenting {} stopped after {n} frames; {} holds them",
+            cmd.video.display(),
+            cmd.output.display()
+        )));
+    }
+    if n < 2 {
+        anyhow::bail!(
+            "{}: {n} frame(s): motion needs at least two frames",
+            cmd.video.display()
+        );
+    }
+    writer.finish(&summary)?;
+    if let Some(csv) = &cmd.csv {
+        egomap_motion::annotation::write_segments(csv, &summary.segments)?;
+    }
+    if let Some(p) = &cmd.plot {
+        let truth = cmd
+            .gt
+            .as_deref()
+            .map(egomap_motion::annotation::read_segments)
+            .transpose()?;
+        draw_plot(p, &frames, &summary.segments, truth.as_deref(), &params, info.processed_fps, &info.path.display().to_string())?;
+    }
+    let transitions = summary
+        .segments
+        .iter()
+        .filter(|s| s.kind == egomap_format::SegmentKind::Transition)
+        .count();
+    println!(
+        "wrote {}: {n} frames, {} segments ({transitions} transitions), {} frames without tracking",
+        cmd.output.display(),
+        summary.segments.len(),
+        summary.fallback_frames
+    );
+    Ok(())
+}
+
+/// Draw the β̂ plot to `path` (by extension; with none, both .png and .svg).
+pub fn draw_plot(
+    path: &std::path::Path,
+    frames: &[MotionFrame],
+    predicted: &[egomap_format::Segment],
+    truth: Option<&[egomap_format::Segment]>,
+    params: &MotionParams,
+    fps: f64,
+    title: &str,
+) -> Result<()> {
+    let betas: Vec<f64> = frames.iter().map(|f| f.beta_star).collect();
+    let curve = egomap_motion::segment_curve(&betas, fps, params);
+    let input = egomap_motion::plot::PlotInput {
+        frames,
+        predicted,
+        truth,
+        fps,
+        segment_curve: Some(&curve),
+        threshold: params.threshold,
+        title,
+    };
+    let paths: Vec<PathBuf> = match path.extension().and_then(|e| e.to_str()) {
+        Some("png") | Some("svg") => vec![path.to_path_buf()],
+        _ => vec![path.with_extension("png"), path.with_extension("svg")],
+    };
+    for p in paths {
+        egomap_motion::plot::plot(&p, &input, 1400, 500)
+            .with_context(|| format!("drawing {}", p.display()))?;
+    }
+    Ok(())
+}
