@@ -80,9 +80,9 @@ class Ours:
 class Sift:
     name = "OpenCV SIFT"
 
-    def __init__(self, threads, nfeatures=0):
+    def __init__(self, threads, nfeatures=0, contrast=0.04):
         cv2.setNumThreads(threads)
-        self.sift = cv2.SIFT_create(nfeatures=nfeatures)
+        self.sift = cv2.SIFT_create(nfeatures=nfeatures, contrastThreshold=contrast)
 
     def run(self, img, repeat=1):
         ts = []
@@ -266,7 +266,10 @@ def main():
         src = gray("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg")
         print(f"## speed, median wall time of {args.repeat} runs and mean CPU time (all threads) per run, "
               f"{args.threads} threads (mahotas is single-threaded)")
-        capped = [Ours(exe, args.threads, ["--max", "500"]), Sift(args.threads, nfeatures=500), Mahotas(max_points=500)]
+        # Comparable counts: 500 strongest each; SIFT's contrast threshold lowered from 0.04 to
+        # 0.005 so that it finds 500 on this smooth photo at 640x360 too.
+        capped = [Ours(exe, args.threads, ["--max", "500"]), Sift(args.threads, nfeatures=500, contrast=0.005),
+                  Mahotas(max_points=500)]
         for w, h in [(640, 360), (1280, 720), (1920, 1080)]:
             img = resize_to(src, w, h)
             for tag, ms in [("all", methods), ("500", capped)]:

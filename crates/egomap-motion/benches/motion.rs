@@ -19,7 +19,11 @@ fn data_dir() -> PathBuf {
     let dir = std::env::var_os("EGOMAP_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-    assert!(dir.join("photos").exists(), "data missing in {}: run tools/scripts/fetch-data.sh", dir.display());
+    assert!(
+        dir.join("photos").exists(),
+        "data missing in {}: run tools/scripts/fetch-data.sh",
+        dir.display()
+    );
     dir
 }
 
@@ -37,8 +41,16 @@ fn frames_640() -> Vec<Vec<u8>> {
             *m.at_2d_mut::<f64>(0, 2).unwrap() += 320.0 - f64::from(c.x) + 2.0 * t;
             *m.at_2d_mut::<f64>(1, 2).unwrap() += 180.0 - f64::from(c.y);
             let mut out = Mat::default();
-            imgproc::warp_affine(&src, &mut out, &m, Size::new(640, 360), imgproc::INTER_LINEAR,
-                opencv::core::BORDER_REFLECT, opencv::core::Scalar::default()).unwrap();
+            imgproc::warp_affine(
+                &src,
+                &mut out,
+                &m,
+                Size::new(640, 360),
+                imgproc::INTER_LINEAR,
+                opencv::core::BORDER_REFLECT,
+                opencv::core::Scalar::default(),
+            )
+            .unwrap();
             out.data_bytes().unwrap().to_vec()
         })
         .collect()
@@ -53,7 +65,14 @@ fn bench_stage(c: &mut Criterion) {
         b.iter(|| {
             let mut seg = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
             for (i, f) in frames.iter().enumerate() {
-                seg.push(GreyFrame { data: f, width: 640, height: 360, frame_index: i as u64, timestamp: 0.0 }).unwrap();
+                seg.push(GreyFrame {
+                    data: f,
+                    width: 640,
+                    height: 360,
+                    frame_index: i as u64,
+                    timestamp: 0.0,
+                })
+                .unwrap();
             }
             seg.finish()
         })
@@ -64,7 +83,9 @@ fn bench_stage(c: &mut Criterion) {
 /// A 1080p H.264 clip of `n` frames, made once with ffmpeg.
 fn video_1080p(n: usize) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-data");
-    let dir = std::env::var_os("CARGO_TARGET_DIR").map(|d| PathBuf::from(d).join("bench-data")).unwrap_or(dir);
+    let dir = std::env::var_os("CARGO_TARGET_DIR")
+        .map(|d| PathBuf::from(d).join("bench-data"))
+        .unwrap_or(dir);
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join(format!("zoom1080p-{n}.mp4"));
     if !out.exists() {
@@ -73,8 +94,20 @@ fn video_1080p(n: usize) -> PathBuf {
         let status = std::process::Command::new("ffmpeg")
             .args(["-y", "-loglevel", "error", "-loop", "1", "-i"])
             .arg(&photo)
-            .args(["-vf", &format!("scale=3840:-2,zoompan=z='1+0.002*on':d={n}:s=1920x1080:fps=25,format=yuv420p"),
-                "-frames:v", &n.to_string(), "-c:v", "libx264", "-preset", "medium", "-crf", "20"])
+            .args([
+                "-vf",
+                &format!(
+                    "scale=3840:-2,zoompan=z='1+0.002*on':d={n}:s=1920x1080:fps=25,format=yuv420p"
+                ),
+                "-frames:v",
+                &n.to_string(),
+                "-c:v",
+                "libx264",
+                "-preset",
+                "medium",
+                "-crf",
+                "20",
+            ])
             .arg(&tmp)
             .status()
             .expect("ffmpeg must be installed for this benchmark");
@@ -92,13 +125,21 @@ fn bench_decode(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("decode_and_motion_1080p", |b| {
         b.iter(|| {
-            let mut cap = videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
+            let mut cap =
+                videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
             let (mut bgr, mut grey) = (Mat::default(), Mat::default());
             let mut seg = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
             let mut i = 0u64;
             while cap.read(&mut bgr).unwrap() && !bgr.empty() {
                 imgproc::cvt_color_def(&bgr, &mut grey, imgproc::COLOR_BGR2GRAY).unwrap();
-                seg.push(GreyFrame { data: grey.data_bytes().unwrap(), width: 1920, height: 1080, frame_index: i, timestamp: 0.0 }).unwrap();
+                seg.push(GreyFrame {
+                    data: grey.data_bytes().unwrap(),
+                    width: 1920,
+                    height: 1080,
+                    frame_index: i,
+                    timestamp: 0.0,
+                })
+                .unwrap();
                 i += 1;
             }
             assert_eq!(i, n as u64);

@@ -6,8 +6,8 @@
 //! cargo run --release -p egomap-motion --example evaluate -- DIR [DIR ...]
 //! ```
 
-use egomap_motion::{annotation, metrics, segments_from_betas, video, Boundaries, MotionParams};
 use egomap_motion::cleanup::CleanupOrder;
+use egomap_motion::{annotation, metrics, segments_from_betas, video, Boundaries, MotionParams};
 use egomap_opencv::reader::Stride;
 use std::path::PathBuf;
 
@@ -17,9 +17,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: evaluate DIR [DIR ...]".into());
     }
     let configs: Vec<(&str, MotionParams)> = vec![
-        ("default (zero-phase, transitions first)", MotionParams::default()),
-        ("zero-phase, visits first", MotionParams { cleanup_order: CleanupOrder::VisitsFirst, ..MotionParams::default() }),
-        ("causal, transitions first", MotionParams { boundaries: Boundaries::Causal, ..MotionParams::default() }),
+        (
+            "default (zero-phase, transitions first)",
+            MotionParams::default(),
+        ),
+        (
+            "zero-phase, visits first",
+            MotionParams {
+                cleanup_order: CleanupOrder::VisitsFirst,
+                ..MotionParams::default()
+            },
+        ),
+        (
+            "causal, transitions first",
+            MotionParams {
+                boundaries: Boundaries::Causal,
+                ..MotionParams::default()
+            },
+        ),
         ("paper (causal, visits first)", MotionParams::paper()),
     ];
     let mut videos = Vec::new();
@@ -59,13 +74,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 s.f1,
                 s.precision,
                 s.recall,
-                s.median_boundary_error.map_or("-".into(), |m| format!("{m:.2}")),
+                s.median_boundary_error
+                    .map_or("-".into(), |m| format!("{m:.2}")),
                 run.summary.fallback_frames
             );
             per_config[ci].0.push(s.f1);
             per_config[ci].1.extend(s.boundary_errors);
         }
-        eprintln!("{}: {} frames, {:.0} frames/s", v.display(), run.frames, run.frames as f64 / secs);
+        eprintln!(
+            "{}: {} frames, {:.0} frames/s",
+            v.display(),
+            run.frames,
+            run.frames as f64 / secs
+        );
     }
     println!();
     println!("| config | videos | mean F1 | min F1 | median boundary error (s) | boundaries |");

@@ -16,19 +16,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut input, mut out, mut csv, mut plot_path, mut truth) = (None, None, None, None, None);
     let mut params = MotionParams::default();
     while let Some(a) = args.next() {
-        let mut val = || args.next().map(PathBuf::from).ok_or(format!("{a} needs a value"));
+        let mut val = || {
+            args.next()
+                .map(PathBuf::from)
+                .ok_or(format!("{a} needs a value"))
+        };
         match a.as_str() {
             "-o" => out = Some(val()?),
             "--csv" => csv = Some(val()?),
             "--plot" => plot_path = Some(val()?),
             "--truth" => truth = Some(val()?),
-            "--paper" => params = MotionParams { threshold: params.threshold, ..MotionParams::paper() },
+            "--paper" => {
+                params = MotionParams {
+                    threshold: params.threshold,
+                    ..MotionParams::paper()
+                }
+            }
             "--threshold" => params.threshold = val()?.to_string_lossy().parse()?,
             _ if input.is_none() => input = Some(PathBuf::from(a)),
             _ => return Err(format!("unexpected argument {a}").into()),
         }
     }
-    let input = input.ok_or("usage: segment VIDEO [-o out.egs] [--csv out.csv] [--plot p.png] [--truth gt.csv]")?;
+    let input = input.ok_or(
+        "usage: segment VIDEO [-o out.egs] [--csv out.csv] [--plot p.png] [--truth gt.csv]",
+    )?;
     let t0 = std::time::Instant::now();
     let mut frames = Vec::new();
     let run = match &out {
@@ -58,7 +69,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(c) = &csv {
         annotation::write_segments(c, &run.summary.segments)?;
     }
-    let gt = truth.as_deref().map(annotation::read_segments).transpose()?;
+    let gt = truth
+        .as_deref()
+        .map(annotation::read_segments)
+        .transpose()?;
     if let Some(gt) = &gt {
         let n = frames.last().map_or(0, |f| f.frame_index + 1);
         let s = metrics::score(&run.summary.segments, gt, n, fps);
@@ -68,7 +82,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     if let Some(p) = &plot_path {
-        let title = format!("{} — threshold {}", input.file_name().unwrap_or_default().to_string_lossy(), params.threshold);
+        let title = format!(
+            "{} — threshold {}",
+            input.file_name().unwrap_or_default().to_string_lossy(),
+            params.threshold
+        );
         let curve = (params.boundaries == egomap_motion::Boundaries::ZeroPhase).then(|| {
             let betas: Vec<f64> = frames.iter().map(|f| f.beta_star).collect();
             egomap_motion::segment_curve(&betas, fps, &params)

@@ -24,9 +24,15 @@ pub const HEADER: [&str; 4] = ["start_frame", "end_frame", "kind", "station"];
 
 /// Writes `segments` as annotation CSV to `out`; `path` names the destination in errors.
 pub fn write_segments_to(out: impl Write, segments: &[Segment], path: &Path) -> Result<()> {
-    let io = |e: std::io::Error| Error::Io { path: path.to_path_buf(), source: e };
+    let io = |e: std::io::Error| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
     let mut w = csv::Writer::from_writer(out);
-    let csv_err = |e: csv::Error| Error::Io { path: path.to_path_buf(), source: std::io::Error::other(e) };
+    let csv_err = |e: csv::Error| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    };
     w.write_record(HEADER).map_err(csv_err)?;
     for s in segments {
         w.write_record([
@@ -43,10 +49,16 @@ pub fn write_segments_to(out: impl Write, segments: &[Segment], path: &Path) -> 
 /// Writes `segments` to the CSV file `path`, atomically (a temporary file in the same
 /// folder, then a rename).
 pub fn write_segments(path: &Path, segments: &[Segment]) -> Result<()> {
-    let io = |e: std::io::Error| Error::Io { path: path.to_path_buf(), source: e };
+    let io = |e: std::io::Error| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
     let mut buf = Vec::new();
     write_segments_to(&mut buf, segments, path)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
     std::fs::write(&tmp, &buf).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(|e| {
@@ -57,7 +69,11 @@ pub fn write_segments(path: &Path, segments: &[Segment]) -> Result<()> {
 
 /// Reads annotation CSV from `input`; `path` names the source in errors.
 pub fn read_segments_from(input: impl Read, path: &Path) -> Result<Vec<Segment>> {
-    let err = |line: u64, reason: String| Error::Csv { path: path.to_path_buf(), line, reason };
+    let err = |line: u64, reason: String| Error::Csv {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    };
     let mut r = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
@@ -65,42 +81,70 @@ pub fn read_segments_from(input: impl Read, path: &Path) -> Result<Vec<Segment>>
         .from_reader(input);
     let header = r.headers().map_err(|e| err(1, e.to_string()))?.clone();
     if header.iter().collect::<Vec<_>>() != HEADER {
-        return Err(err(1, format!("header must be `{}`, found `{}`", HEADER.join(","), header.iter().collect::<Vec<_>>().join(","))));
+        return Err(err(
+            1,
+            format!(
+                "header must be `{}`, found `{}`",
+                HEADER.join(","),
+                header.iter().collect::<Vec<_>>().join(",")
+            ),
+        ));
     }
     let mut out: Vec<Segment> = Vec::new();
     for (i, rec) in r.records().enumerate() {
         let line = i as u64 + 2;
         let rec = rec.map_err(|e| err(line, e.to_string()))?;
         let num = |j: usize, name: &str| -> Result<u64> {
-            rec[j].parse::<u64>().map_err(|_| err(line, format!("{name} `{}` is not a frame index", &rec[j])))
+            rec[j]
+                .parse::<u64>()
+                .map_err(|_| err(line, format!("{name} `{}` is not a frame index", &rec[j])))
         };
         let start_frame = num(0, "start_frame")?;
         let end_frame = num(1, "end_frame")?;
         if end_frame < start_frame {
-            return Err(err(line, format!("end_frame {end_frame} before start_frame {start_frame}")));
+            return Err(err(
+                line,
+                format!("end_frame {end_frame} before start_frame {start_frame}"),
+            ));
         }
         let kind = match rec[2].to_ascii_lowercase().as_str() {
             "visit" => SegmentKind::Visit,
             "transition" => SegmentKind::Transition,
-            other => return Err(err(line, format!("kind `{other}` is neither visit nor transition"))),
+            other => {
+                return Err(err(
+                    line,
+                    format!("kind `{other}` is neither visit nor transition"),
+                ))
+            }
         };
         if let Some(prev) = out.last() {
             if start_frame <= prev.end_frame {
                 return Err(err(
                     line,
-                    format!("segment starts at {start_frame}, not after the previous one's end {}", prev.end_frame),
+                    format!(
+                        "segment starts at {start_frame}, not after the previous one's end {}",
+                        prev.end_frame
+                    ),
                 ));
             }
         }
         let label = (!rec[3].is_empty()).then(|| rec[3].to_string());
-        out.push(Segment { start_frame, end_frame, kind, label });
+        out.push(Segment {
+            start_frame,
+            end_frame,
+            kind,
+            label,
+        });
     }
     Ok(out)
 }
 
 /// Reads the annotation CSV file `path`.
 pub fn read_segments(path: &Path) -> Result<Vec<Segment>> {
-    let f = std::fs::File::open(path).map_err(|e| Error::Io { path: path.to_path_buf(), source: e })?;
+    let f = std::fs::File::open(path).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
     read_segments_from(std::io::BufReader::new(f), path)
 }
 
@@ -124,7 +168,12 @@ mod tests {
     use super::*;
 
     fn seg(a: u64, b: u64, k: SegmentKind, l: Option<&str>) -> Segment {
-        Segment { start_frame: a, end_frame: b, kind: k, label: l.map(str::to_string) }
+        Segment {
+            start_frame: a,
+            end_frame: b,
+            kind: k,
+            label: l.map(str::to_string),
+        }
     }
 
     #[test]
@@ -138,7 +187,10 @@ mod tests {
         ];
         write_segments(&p, &segs).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
-        assert!(text.starts_with("start_frame,end_frame,kind,station\n0,249,visit,\"kitchen, east\"\n"), "{text}");
+        assert!(
+            text.starts_with("start_frame,end_frame,kind,station\n0,249,visit,\"kitchen, east\"\n"),
+            "{text}"
+        );
         assert_eq!(read_segments(&p).unwrap(), segs);
         // No temporary file left behind.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
@@ -148,24 +200,49 @@ mod tests {
     fn hand_written_csv_is_accepted() {
         let text = "start_frame, end_frame, kind, station\n0, 10, Visit, desk\n20,30,TRANSITION,\n";
         let s = read_segments_from(text.as_bytes(), Path::new("gt.csv")).unwrap();
-        assert_eq!(s, vec![seg(0, 10, SegmentKind::Visit, Some("desk")), seg(20, 30, SegmentKind::Transition, None)]);
+        assert_eq!(
+            s,
+            vec![
+                seg(0, 10, SegmentKind::Visit, Some("desk")),
+                seg(20, 30, SegmentKind::Transition, None)
+            ]
+        );
     }
 
     #[test]
     fn malformed_csv_names_file_and_line() {
         let cases = [
             ("start,end,kind,station\n", 1, "header"),
-            ("start_frame,end_frame,kind,station\n0,5,visit,a\n5,9,visit,b\n", 3, "not after"),
-            ("start_frame,end_frame,kind,station\n9,5,visit,a\n", 2, "before"),
-            ("start_frame,end_frame,kind,station\n0,5,walk,a\n", 2, "neither"),
-            ("start_frame,end_frame,kind,station\n-1,5,visit,a\n", 2, "frame index"),
+            (
+                "start_frame,end_frame,kind,station\n0,5,visit,a\n5,9,visit,b\n",
+                3,
+                "not after",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n9,5,visit,a\n",
+                2,
+                "before",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n0,5,walk,a\n",
+                2,
+                "neither",
+            ),
+            (
+                "start_frame,end_frame,kind,station\n-1,5,visit,a\n",
+                2,
+                "frame index",
+            ),
             ("start_frame,end_frame,kind,station\n0,5,visit\n", 2, ""),
         ];
         for (text, line, needle) in cases {
             let e = read_segments_from(text.as_bytes(), Path::new("gt.csv")).unwrap_err();
             let msg = e.to_string();
             assert!(msg.starts_with("gt.csv: line "), "{msg}");
-            assert!(matches!(e, Error::Csv { line: l, .. } if l == line), "{msg}");
+            assert!(
+                matches!(e, Error::Csv { line: l, .. } if l == line),
+                "{msg}"
+            );
             assert!(msg.contains(needle), "{msg}");
         }
         let e = read_segments(Path::new("/nonexistent/gt.csv")).unwrap_err();
@@ -174,9 +251,22 @@ mod tests {
 
     #[test]
     fn frame_labels_cover_segments_and_leave_gaps() {
-        let segs = [seg(1, 2, SegmentKind::Visit, None), seg(4, 10, SegmentKind::Transition, None)];
+        let segs = [
+            seg(1, 2, SegmentKind::Visit, None),
+            seg(4, 10, SegmentKind::Transition, None),
+        ];
         let l = frame_labels(&segs, 6);
         use SegmentKind::*;
-        assert_eq!(l, vec![None, Some(Visit), Some(Visit), None, Some(Transition), Some(Transition)]);
+        assert_eq!(
+            l,
+            vec![
+                None,
+                Some(Visit),
+                Some(Visit),
+                None,
+                Some(Transition),
+                Some(Transition)
+            ]
+        );
     }
 }

@@ -62,7 +62,11 @@ pub fn runs(labels: &[SegmentKind]) -> Vec<Run> {
     for (i, &k) in labels.iter().enumerate() {
         match out.last_mut() {
             Some(r) if r.kind == k => r.len += 1,
-            _ => out.push(Run { kind: k, start: i, len: 1 }),
+            _ => out.push(Run {
+                kind: k,
+                start: i,
+                len: 1,
+            }),
         }
     }
     out
@@ -134,7 +138,9 @@ mod tests {
     use SegmentKind::{Transition as T, Visit as V};
 
     fn labels(spec: &[(SegmentKind, usize)]) -> Vec<SegmentKind> {
-        spec.iter().flat_map(|&(k, n)| std::iter::repeat_n(k, n)).collect()
+        spec.iter()
+            .flat_map(|&(k, n)| std::iter::repeat_n(k, n))
+            .collect()
     }
 
     fn kinds_lens(r: &[Run]) -> Vec<(SegmentKind, usize)> {
@@ -155,11 +161,26 @@ mod tests {
     #[test]
     fn runs_group_labels() {
         let r = runs(&labels(&[(V, 3), (T, 2), (V, 1)]));
-        assert_eq!(r, vec![
-            Run { kind: V, start: 0, len: 3 },
-            Run { kind: T, start: 3, len: 2 },
-            Run { kind: V, start: 5, len: 1 }
-        ]);
+        assert_eq!(
+            r,
+            vec![
+                Run {
+                    kind: V,
+                    start: 0,
+                    len: 3
+                },
+                Run {
+                    kind: T,
+                    start: 3,
+                    len: 2
+                },
+                Run {
+                    kind: V,
+                    start: 5,
+                    len: 1
+                }
+            ]
+        );
         assert!(runs(&[]).is_empty());
     }
 
@@ -189,7 +210,10 @@ mod tests {
         let c = clean_up(r.clone(), 1.0, 10.0, 3.0, CleanupOrder::TransitionsFirst);
         assert_eq!(c, r);
         let lone = runs(&labels(&[(V, 4)]));
-        assert_eq!(clean_up(lone.clone(), 1.0, 10.0, 3.0, CleanupOrder::VisitsFirst), lone);
+        assert_eq!(
+            clean_up(lone.clone(), 1.0, 10.0, 3.0, CleanupOrder::VisitsFirst),
+            lone
+        );
     }
 
     #[test]

@@ -47,5 +47,6 @@ pub mod zoom;
 pub use error::{Error, Result};
 pub use params::{Boundaries, MotionParams};
 pub use segmenter::{
-    processing_size, segment_curve, segments_from_betas, smooth_causal, smooth_zero_phase, GreyFrame, MotionSegmenter,
+    gate, processing_size, segment_curve, segments_from_betas, smooth_causal, smooth_zero_phase,
+    GreyFrame, MotionSegmenter,
 };

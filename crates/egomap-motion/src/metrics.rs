@@ -31,7 +31,11 @@ pub struct SegmentationScore {
 /// Frame indices where the kind changes (the first frame of each segment after the first),
 /// skipping changes across unlabelled gaps' far side only when kinds are equal.
 pub fn boundaries(segments: &[Segment]) -> Vec<u64> {
-    segments.windows(2).filter(|w| w[0].kind != w[1].kind).map(|w| w[1].start_frame).collect()
+    segments
+        .windows(2)
+        .filter(|w| w[0].kind != w[1].kind)
+        .map(|w| w[1].start_frame)
+        .collect()
 }
 
 /// Scores `predicted` against `truth` over frames `0..n` at `fps` frames per second.
@@ -51,14 +55,28 @@ pub fn score(predicted: &[Segment], truth: &[Segment], n: u64, fps: f64) -> Segm
             _ => {}
         }
     }
-    let precision = if tp + fp == 0 { 1.0 } else { tp as f64 / (tp + fp) as f64 };
-    let recall = if tp + fn_ == 0 { 1.0 } else { tp as f64 / (tp + fn_) as f64 };
-    let f1 = if precision + recall == 0.0 { 0.0 } else { 2.0 * precision * recall / (precision + recall) };
+    let precision = if tp + fp == 0 {
+        1.0
+    } else {
+        tp as f64 / (tp + fp) as f64
+    };
+    let recall = if tp + fn_ == 0 {
+        1.0
+    } else {
+        tp as f64 / (tp + fn_) as f64
+    };
+    let f1 = if precision + recall == 0.0 {
+        0.0
+    } else {
+        2.0 * precision * recall / (precision + recall)
+    };
     let pb = boundaries(predicted);
     let boundary_errors: Vec<f64> = boundaries(truth)
         .iter()
         .map(|&b| {
-            pb.iter().map(|&q| (q as f64 - b as f64).abs() / fps).fold(f64::INFINITY, f64::min)
+            pb.iter()
+                .map(|&q| (q as f64 - b as f64).abs() / fps)
+                .fold(f64::INFINITY, f64::min)
         })
         .collect();
     let median_boundary_error = median(&boundary_errors);
@@ -83,7 +101,11 @@ pub fn median(v: &[f64]) -> Option<f64> {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
     let m = s.len() / 2;
-    Some(if s.len() % 2 == 1 { s[m] } else { (s[m - 1] + s[m]) / 2.0 })
+    Some(if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        (s[m - 1] + s[m]) / 2.0
+    })
 }
 
 #[cfg(test)]
@@ -92,7 +114,14 @@ mod tests {
     use SegmentKind::{Transition as T, Visit as V};
 
     fn segs(spec: &[(u64, u64, SegmentKind)]) -> Vec<Segment> {
-        spec.iter().map(|&(a, b, k)| Segment { start_frame: a, end_frame: b, kind: k, label: None }).collect()
+        spec.iter()
+            .map(|&(a, b, k)| Segment {
+                start_frame: a,
+                end_frame: b,
+                kind: k,
+                label: None,
+            })
+            .collect()
     }
 
     #[test]
@@ -103,7 +132,10 @@ mod tests {
         // Predicted 25 frames late: 25 of 50 transition frames found, 25 false.
         let late = segs(&[(0, 124, V), (125, 174, T), (175, 299, V)]);
         let s = score(&late, &truth, 300, 25.0);
-        assert_eq!((s.true_positives, s.false_positives, s.false_negatives), (25, 25, 25));
+        assert_eq!(
+            (s.true_positives, s.false_positives, s.false_negatives),
+            (25, 25, 25)
+        );
         assert!((s.f1 - 0.5).abs() < 1e-12);
         assert_eq!(s.boundary_errors, vec![1.0, 1.0]);
     }

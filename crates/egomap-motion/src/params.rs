@@ -46,6 +46,12 @@ pub struct MotionParams {
     /// β* used when no fit is possible (no cell tracked: black or featureless frames).
     /// Default 1: no evidence of forward motion, so β̂ decays towards "no motion".
     pub fallback_beta: f64,
+    /// β* further than this from 1 (after rate normalisation) is treated as a failed fit:
+    /// β = 1 enters the smoothing instead (the frame's `beta_star` still reports the fit).
+    /// Default 0.05, i.e. 5 % zoom per 1/25 s, beyond any walking pace (a 2 %/frame walk is
+    /// brisk). Beyond the paper: on the synthetic videos, head turns give single-frame fits
+    /// of β* ≈ 0.7–0.9 that pulled β̂ down to 0.95 for seconds and hid a 3.6 s walk.
+    pub max_zoom_step: f64,
     /// Smoothing factor s at [`reference_fps`](Self::reference_fps). Default 0.99 (paper §4,
     /// authors' `--smooth 0.99`).
     pub smoothing: f64,
@@ -83,6 +89,7 @@ impl Default for MotionParams {
             fit: ZoomFit::Zoom,
             min_tracked_cells: 1,
             fallback_beta: 1.0,
+            max_zoom_step: 0.05,
             smoothing: 0.99,
             reference_fps: 25.0,
             rate_normalise: true,
@@ -96,9 +103,11 @@ impl Default for MotionParams {
 }
 
 impl MotionParams {
-    /// The paper's method as published: causal boundaries and the authors' clean-up order.
+    /// The paper's method as published: causal boundaries, the authors' clean-up order and
+    /// no outlier gate on β*.
     pub fn paper() -> Self {
         MotionParams {
+            max_zoom_step: f64::INFINITY,
             cleanup_order: CleanupOrder::VisitsFirst,
             boundaries: Boundaries::Causal,
             ..MotionParams::default()
@@ -121,6 +130,9 @@ impl MotionParams {
         if !(self.fallback_beta > 0.0 && self.fallback_beta.is_finite()) {
             return bad("fallback_beta must be finite and > 0");
         }
+        if self.max_zoom_step.is_nan() || self.max_zoom_step <= 0.0 {
+            return bad("max_zoom_step must be > 0 (use infinity to keep every fit)");
+        }
         if !(0.0..1.0).contains(&self.smoothing) {
             return bad("smoothing must be in [0, 1)");
         }
@@ -130,9 +142,8 @@ impl MotionParams {
         if !(self.threshold > 0.0 && self.threshold.is_finite()) {
             return bad("threshold must be finite and > 0");
         }
-        if !(self.min_visit_seconds >= 0.0 && self.min_visit_seconds.is_finite())
-            || !(self.min_transition_seconds >= 0.0 && self.min_transition_seconds.is_finite())
-        {
+        let ok = |v: f64| v >= 0.0 && v.is_finite();
+        if !ok(self.min_visit_seconds) || !ok(self.min_transition_seconds) {
             return bad("minimum durations must be finite and >= 0");
         }
         Ok(())
@@ -148,11 +159,29 @@ mod tests {
         assert!(MotionParams::default().validate().is_ok());
         assert!(MotionParams::paper().validate().is_ok());
         for p in [
-            MotionParams { smoothing: 1.0, ..Default::default() },
-            MotionParams { threshold: f64::NAN, ..Default::default() },
-            MotionParams { process_width: 0, ..Default::default() },
-            MotionParams { min_visit_seconds: -1.0, ..Default::default() },
-            MotionParams { lk: LkParams { win_size: 1, ..Default::default() }, ..Default::default() },
+            MotionParams {
+                smoothing: 1.0,
+                ..Default::default()
+            },
+            MotionParams {
+                threshold: f64::NAN,
+                ..Default::default()
+            },
+            MotionParams {
+                process_width: 0,
+                ..Default::default()
+            },
+            MotionParams {
+                min_visit_seconds: -1.0,
+                ..Default::default()
+            },
+            MotionParams {
+                lk: LkParams {
+                    win_size: 1,
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
         ] {
             assert!(p.validate().is_err(), "{p:?}");
         }

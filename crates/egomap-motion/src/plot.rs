@@ -2,8 +2,8 @@
 //! and ground-truth transitions shaded when given. PNG or SVG by the file extension.
 //!
 //! PNG text is drawn with a TrueType font: `$EGOMAP_FONT` if set, else Debian's DejaVu Sans
-//! (`fonts-dejavu-core`, /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf). SVG leaves the
-//! font to the viewer.
+//! (`fonts-dejavu-core`, /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf). SVG needs it too,
+//! for text metrics.
 
 use crate::{Error, Result};
 use egomap_format::{MotionFrame, Segment, SegmentKind};
@@ -53,11 +53,17 @@ fn ensure_font() -> std::result::Result<(), String> {
 
 /// Draws the plot to `path` (`.png` or `.svg`), `width × height` pixels.
 pub fn plot(path: &Path, input: &PlotInput<'_>, width: u32, height: u32) -> Result<()> {
-    let perr = |reason: String| Error::Plot { path: path.to_path_buf(), reason };
+    let perr = |reason: String| Error::Plot {
+        path: path.to_path_buf(),
+        reason,
+    };
     if !(input.fps > 0.0 && input.fps.is_finite()) {
         return Err(perr(format!("frame rate must be > 0, got {}", input.fps)));
     }
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("png") => {
             ensure_font().map_err(perr)?;
@@ -66,6 +72,8 @@ pub fn plot(path: &Path, input: &PlotInput<'_>, width: u32, height: u32) -> Resu
             root.present().map_err(|e| perr(e.to_string()))
         }
         Some("svg") => {
+            // Text layout needs the font's metrics even though SVG leaves drawing to the viewer.
+            ensure_font().map_err(perr)?;
             let root = SVGBackend::new(path, (width, height)).into_drawing_area();
             draw(&root, input).map_err(|e| perr(e.to_string()))?;
             root.present().map_err(|e| perr(e.to_string()))
@@ -79,9 +87,13 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[i]
 }
 
-type DrawResult<T, DB> = std::result::Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+type DrawResult<T, DB> =
+    std::result::Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>) -> DrawResult<(), DB> {
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    input: &PlotInput<'_>,
+) -> DrawResult<(), DB> {
     root.fill(&WHITE)?;
     let fps = input.fps;
     let t_end = input
@@ -89,14 +101,33 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
         .last()
         .map(|f| f.frame_index as f64 / fps)
         .into_iter()
-        .chain(input.predicted.last().map(|s| (s.end_frame + 1) as f64 / fps))
-        .chain(input.truth.and_then(|t| t.last()).map(|s| (s.end_frame + 1) as f64 / fps))
+        .chain(
+            input
+                .predicted
+                .last()
+                .map(|s| (s.end_frame + 1) as f64 / fps),
+        )
+        .chain(
+            input
+                .truth
+                .and_then(|t| t.last())
+                .map(|s| (s.end_frame + 1) as f64 / fps),
+        )
         .fold(1.0f64, f64::max);
-    // The y range follows the bulk of β* (1st to 99th percentile) so that a few wild fits do
+    // The y range follows the bulk of β* (2nd to 98th percentile) so that a few wild fits do
     // not flatten the curves, and always shows 1 and the threshold.
-    let mut ys: Vec<f64> = input.frames.iter().flat_map(|f| [f.beta_star, f.beta_hat]).filter(|v| v.is_finite()).collect();
+    let mut ys: Vec<f64> = input
+        .frames
+        .iter()
+        .flat_map(|f| [f.beta_star, f.beta_hat])
+        .filter(|v| v.is_finite())
+        .collect();
     ys.sort_by(f64::total_cmp);
-    let (mut lo, mut hi) = if ys.is_empty() { (1.0, 1.0) } else { (quantile(&ys, 0.01), quantile(&ys, 0.99)) };
+    let (mut lo, mut hi) = if ys.is_empty() {
+        (1.0, 1.0)
+    } else {
+        (quantile(&ys, 0.02), quantile(&ys, 0.98))
+    };
     lo = lo.min(1.0).min(input.threshold);
     hi = hi.max(1.0).max(input.threshold);
     let pad = ((hi - lo) * 0.1).max(0.002);
@@ -123,7 +154,10 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
             .filter(|s| s.kind == SegmentKind::Transition)
             .map(move |s| {
                 Rectangle::new(
-                    [(s.start_frame as f64 / fps, y0), ((s.end_frame + 1) as f64 / fps, y1)],
+                    [
+                        (s.start_frame as f64 / fps, y0),
+                        ((s.end_frame + 1) as f64 / fps, y1),
+                    ],
                     colour.mix(0.25).filled(),
                 )
             })
@@ -136,7 +170,9 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
         chart
             .draw_series(shade(truth, lo, mid, BLUE))?
             .label("ground-truth transition")
-            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], BLUE.mix(0.25).filled()));
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 16, y + 5)], BLUE.mix(0.25).filled())
+            });
     }
     chart
         .draw_series(shade(input.predicted, mid, hi, RED))?
@@ -144,7 +180,11 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], RED.mix(0.25).filled()));
 
     let pts = |f: fn(&MotionFrame) -> f64| {
-        input.frames.iter().map(move |m| (m.frame_index as f64 / fps, f(m).clamp(lo, hi))).collect::<Vec<_>>()
+        input
+            .frames
+            .iter()
+            .map(move |m| (m.frame_index as f64 / fps, f(m).clamp(lo, hi)))
+            .collect::<Vec<_>>()
     };
     let grey = RGBColor(150, 150, 150);
     chart
@@ -157,8 +197,12 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
         .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], BLACK.stroke_width(2)));
     if let Some(curve) = input.segment_curve {
         let blue = RGBColor(30, 90, 200);
-        let pts: Vec<(f64, f64)> =
-            input.frames.iter().zip(curve).map(|(m, &v)| (m.frame_index as f64 / fps, v.clamp(lo, hi))).collect();
+        let pts: Vec<(f64, f64)> = input
+            .frames
+            .iter()
+            .zip(curve)
+            .map(|(m, &v)| (m.frame_index as f64 / fps, v.clamp(lo, hi)))
+            .collect();
         chart
             .draw_series(LineSeries::new(pts, blue.stroke_width(2)))?
             .label("zero-phase β̂ (segments)")
@@ -166,12 +210,15 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, input: &PlotInput<'_>
     }
     let thr = input.threshold;
     chart
-        .draw_series(LineSeries::new([(0.0, thr), (t_end, thr)], RED.stroke_width(2)))?
+        .draw_series(LineSeries::new(
+            [(0.0, thr), (t_end, thr)],
+            RED.stroke_width(2),
+        ))?
         .label(format!("threshold {thr}"))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], RED.stroke_width(2)));
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
         .label_font(("sans-serif", 13))
@@ -193,7 +240,11 @@ mod tests {
                     beta_star: if walking { 1.02 } else { 1.0 },
                     beta_hat: 1.0 + if walking { 0.01 } else { 0.0 },
                     tracked_cells: 50,
-                    raw_label: if walking { SegmentKind::Transition } else { SegmentKind::Visit },
+                    raw_label: if walking {
+                        SegmentKind::Transition
+                    } else {
+                        SegmentKind::Visit
+                    },
                 }
             })
             .collect()
@@ -203,10 +254,31 @@ mod tests {
     fn writes_png_and_svg_and_rejects_other_extensions() {
         let dir = tempfile::tempdir().unwrap();
         let f = frames(300);
-        let seg = |a, b, kind| Segment { start_frame: a, end_frame: b, kind, label: None };
-        let pred = vec![seg(0, 109, SegmentKind::Visit), seg(110, 209, SegmentKind::Transition), seg(210, 299, SegmentKind::Visit)];
-        let truth = vec![seg(0, 99, SegmentKind::Visit), seg(100, 199, SegmentKind::Transition), seg(200, 299, SegmentKind::Visit)];
-        let input = PlotInput { frames: &f, predicted: &pred, truth: Some(&truth), fps: 25.0, segment_curve: None, threshold: 1.008, title: "test" };
+        let seg = |a, b, kind| Segment {
+            start_frame: a,
+            end_frame: b,
+            kind,
+            label: None,
+        };
+        let pred = vec![
+            seg(0, 109, SegmentKind::Visit),
+            seg(110, 209, SegmentKind::Transition),
+            seg(210, 299, SegmentKind::Visit),
+        ];
+        let truth = vec![
+            seg(0, 99, SegmentKind::Visit),
+            seg(100, 199, SegmentKind::Transition),
+            seg(200, 299, SegmentKind::Visit),
+        ];
+        let input = PlotInput {
+            frames: &f,
+            predicted: &pred,
+            truth: Some(&truth),
+            fps: 25.0,
+            segment_curve: None,
+            threshold: 1.008,
+            title: "test",
+        };
         for name in ["a.png", "a.svg"] {
             let p = dir.path().join(name);
             plot(&p, &input, 800, 400).unwrap();

@@ -29,7 +29,8 @@ pub fn processing_size(width: u32, height: u32, process_width: u32) -> (u32, u32
     if width <= process_width {
         return (width, height);
     }
-    let h = (u64::from(height) * u64::from(process_width) + u64::from(width) / 2) / u64::from(width);
+    let h =
+        (u64::from(height) * u64::from(process_width) + u64::from(width) / 2) / u64::from(width);
     (process_width, (h as u32).max(1))
 }
 
@@ -64,6 +65,7 @@ pub struct MotionSegmenter {
     source_size: Option<(u32, u32)>,
     fallback_frames: u64,
     size_changes: u64,
+    rejected_frames: u64,
     indices: Vec<u64>,
     betas: Vec<f64>,
 }
@@ -74,10 +76,16 @@ impl MotionSegmenter {
     pub fn new(params: MotionParams, fps: f64) -> Result<Self> {
         params.validate()?;
         if !(fps > 0.0 && fps.is_finite()) {
-            return Err(Error::InvalidParams(format!("frame rate must be finite and > 0, got {fps}")));
+            return Err(Error::InvalidParams(format!(
+                "frame rate must be finite and > 0, got {fps}"
+            )));
         }
         let s = smoothing_at(params.smoothing, params.reference_fps, fps);
-        let rate_exponent = if params.rate_normalise { params.reference_fps / fps } else { 1.0 };
+        let rate_exponent = if params.rate_normalise {
+            params.reference_fps / fps
+        } else {
+            1.0
+        };
         let tracker = GridTracker::new(params.lk.clone())?;
         Ok(MotionSegmenter {
             params,
@@ -90,6 +98,7 @@ impl MotionSegmenter {
             source_size: None,
             fallback_frames: 0,
             size_changes: 0,
+            rejected_frames: 0,
             indices: Vec::new(),
             betas: Vec::new(),
         })
@@ -115,6 +124,12 @@ impl MotionSegmenter {
         self.fallback_frames
     }
 
+    /// Frames so far whose β* was beyond [`MotionParams::max_zoom_step`] and entered the
+    /// smoothing as 1.
+    pub fn rejected_frames(&self) -> u64 {
+        self.rejected_frames
+    }
+
     /// Frame-size changes seen so far.
     pub fn size_changes(&self) -> u64 {
         self.size_changes
@@ -133,7 +148,10 @@ impl MotionSegmenter {
         }
         if let Some(prev) = self.last_index {
             if frame.frame_index <= prev {
-                return Err(Error::FrameOrder { previous: prev, got: frame.frame_index });
+                return Err(Error::FrameOrder {
+                    previous: prev,
+                    got: frame.frame_index,
+                });
             }
         }
         let size = (frame.width, frame.height);
@@ -171,7 +189,11 @@ impl MotionSegmenter {
                 self.params.fallback_beta
             }
         };
-        self.beta_hat = self.s * self.beta_hat + (1.0 - self.s) * beta_star;
+        let gated = gate(beta_star, &self.params);
+        if gated != beta_star {
+            self.rejected_frames += 1;
+        }
+        self.beta_hat = self.s * self.beta_hat + (1.0 - self.s) * gated;
         let raw_label = self.label(self.beta_hat);
         self.indices.push(frame.frame_index);
         self.betas.push(beta_star);
@@ -258,10 +280,21 @@ pub fn smooth_zero_phase(betas: &[f64], s: f64) -> Vec<f64> {
     out
 }
 
+/// β* as it enters the smoothing: 1 when further than `max_zoom_step` from 1.
+pub fn gate(beta_star: f64, params: &MotionParams) -> f64 {
+    if (beta_star - 1.0).abs() > params.max_zoom_step {
+        1.0
+    } else {
+        beta_star
+    }
+}
+
 /// The curve that [`segments_from_betas`] thresholds: the causal β̂ or the zero-phase
 /// smoothing of `betas`, as `params.boundaries` says, at `fps`.
 pub fn segment_curve(betas: &[f64], fps: f64, params: &MotionParams) -> Vec<f64> {
     let s = smoothing_at(params.smoothing, params.reference_fps, fps);
+    let betas: Vec<f64> = betas.iter().map(|&b| gate(b, params)).collect();
+    let betas = &betas[..];
     match params.boundaries {
         Boundaries::Causal => smooth_causal(betas, s),
         // Each pass with half the time constant (s²), so that the two passes together
@@ -274,12 +307,23 @@ pub fn segment_curve(betas: &[f64], fps: f64, params: &MotionParams) -> Vec<f64>
 /// [`MotionFrame::beta_star`] reports it) under `params` at `fps`: what
 /// [`MotionSegmenter::finish`] computes, without tracking again. Use it to sweep the
 /// threshold, the smoothing or the clean-up over a motion file.
-pub fn segments_from_betas(indices: &[u64], betas: &[f64], fps: f64, params: &MotionParams) -> Vec<Segment> {
+pub fn segments_from_betas(
+    indices: &[u64],
+    betas: &[f64],
+    fps: f64,
+    params: &MotionParams,
+) -> Vec<Segment> {
     let n = indices.len().min(betas.len());
     let smoothed = segment_curve(&betas[..n], fps, params);
     let labels: Vec<SegmentKind> = smoothed
         .iter()
-        .map(|&b| if b > params.threshold { SegmentKind::Transition } else { SegmentKind::Visit })
+        .map(|&b| {
+            if b > params.threshold {
+                SegmentKind::Transition
+            } else {
+                SegmentKind::Visit
+            }
+        })
         .collect();
     let cleaned = clean_up(
         runs(&labels),
@@ -295,7 +339,12 @@ pub fn segments_from_betas(indices: &[u64], betas: &[f64], fps: f64, params: &Mo
             Some(next) => indices[next.start] - 1,
             None => indices[r.start + r.len - 1],
         };
-        out.push(Segment { start_frame, end_frame, kind: r.kind, label: None });
+        out.push(Segment {
+            start_frame,
+            end_frame,
+            kind: r.kind,
+            label: None,
+        });
     }
     out
 }
@@ -303,6 +352,36 @@ pub fn segments_from_betas(indices: &[u64], betas: &[f64], fps: f64, params: &Mo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn outlier_fits_are_gated_but_walking_zoom_is_not() {
+        let p = MotionParams::default();
+        assert_eq!(gate(0.8, &p), 1.0);
+        assert_eq!(gate(1.2, &p), 1.0);
+        assert_eq!(gate(1.02, &p), 1.02);
+        assert_eq!(gate(0.8, &MotionParams::paper()), 0.8);
+        // A head-turn spike inside a walk does not break the transition.
+        let mut betas = vec![1.0; 400];
+        betas.extend(vec![1.02; 250]);
+        betas.extend(vec![1.0; 400]);
+        betas[500] = 0.6;
+        let idx: Vec<u64> = (0..betas.len() as u64).collect();
+        let segs = segments_from_betas(&idx, &betas, 25.0, &p);
+        let kinds: Vec<_> = segs.iter().map(|s| s.kind).collect();
+        assert_eq!(
+            kinds,
+            vec![
+                SegmentKind::Visit,
+                SegmentKind::Transition,
+                SegmentKind::Visit
+            ]
+        );
+        let t = &segs[1];
+        assert!(
+            (t.start_frame as i64 - 400).abs() <= 25 && (t.end_frame as i64 - 649).abs() <= 25,
+            "{t:?}"
+        );
+    }
 
     #[test]
     fn processing_size_keeps_aspect_and_never_upscales() {
@@ -318,7 +397,13 @@ mod tests {
         assert!(MotionSegmenter::new(MotionParams::default(), f64::NAN).is_err());
         let mut m = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
         let buf = vec![0u8; 99];
-        let f = GreyFrame { data: &buf, width: 10, height: 10, frame_index: 0, timestamp: 0.0 };
+        let f = GreyFrame {
+            data: &buf,
+            width: 10,
+            height: 10,
+            frame_index: 0,
+            timestamp: 0.0,
+        };
         assert!(matches!(m.push(f), Err(Error::FrameBuffer { .. })));
         assert_eq!(m.frames(), 0);
     }
@@ -330,16 +415,28 @@ mod tests {
         let mut m = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
         let buf = vec![0u8; 64 * 48];
         let out = m
-            .push(GreyFrame { data: &buf, width: 64, height: 48, frame_index: 7, timestamp: 0.28 })
+            .push(GreyFrame {
+                data: &buf,
+                width: 64,
+                height: 48,
+                frame_index: 7,
+                timestamp: 0.28,
+            })
             .unwrap();
-        assert_eq!((out.beta_star, out.beta_hat, out.tracked_cells), (1.0, 1.0, 0));
+        assert_eq!(
+            (out.beta_star, out.beta_hat, out.tracked_cells),
+            (1.0, 1.0, 0)
+        );
         let s = m.finish();
         assert_eq!(s.fallback_frames, 0);
-        assert_eq!(s.segments, vec![Segment {
-            start_frame: 7,
-            end_frame: 7,
-            kind: SegmentKind::Visit,
-            label: None
-        }]);
+        assert_eq!(
+            s.segments,
+            vec![Segment {
+                start_frame: 7,
+                end_frame: 7,
+                kind: SegmentKind::Visit,
+                label: None
+            }]
+        );
     }
 }

@@ -43,7 +43,11 @@ fn source_info(info: &VideoInfo) -> SourceInfo {
 }
 
 fn reader_params(params: &MotionParams, stride: Stride) -> ReaderParams {
-    ReaderParams { resize: Resize::MaxSide(params.process_width), stride, ..ReaderParams::default() }
+    ReaderParams {
+        resize: Resize::MaxSide(params.process_width),
+        stride,
+        ..ReaderParams::default()
+    }
 }
 
 /// Segments the video or image folder at `path`, calling `on_frame` with each frame's
@@ -93,14 +97,27 @@ fn segment_reader(
     }
     let frames = seg.frames();
     if frames < 2 {
-        return Err(Error::TooShort { path: path.to_path_buf(), frames });
+        return Err(Error::TooShort {
+            path: path.to_path_buf(),
+            frames,
+        });
     }
-    Ok(MotionRun { info, frames, skipped_frames: skipped, summary: seg.finish() })
+    Ok(MotionRun {
+        info,
+        frames,
+        skipped_frames: skipped,
+        summary: seg.finish(),
+    })
 }
 
 /// Segments `video` and writes the motion file `out`. Atomic: on any error (including a
 /// video too short to segment) nothing appears under `out`.
-pub fn segment_video_to_file(video: &Path, out: &Path, params: &MotionParams, stride: Stride) -> Result<MotionRun> {
+pub fn segment_video_to_file(
+    video: &Path,
+    out: &Path,
+    params: &MotionParams,
+    stride: Stride,
+) -> Result<MotionRun> {
     params.validate()?;
     let reader = FrameReader::open(video, &reader_params(params, stride))?;
     let mut writer = StreamWriter::<MotionFrame>::create(
@@ -117,7 +134,10 @@ pub fn segment_video_to_file(video: &Path, out: &Path, params: &MotionParams, st
 
 /// Reads a motion file: its source description, every frame record and the summary.
 pub fn read_motion_file(path: &Path) -> Result<(SourceInfo, Vec<MotionFrame>, MotionSummary)> {
-    let (_, source, frames, _, summary) =
-        egomap_format::read_stream::<SourceInfo, MotionFrame, MotionSummary>(path, FileKind::Motion)?;
+    let (_, source, frames, _, summary) = egomap_format::read_stream::<
+        SourceInfo,
+        MotionFrame,
+        MotionSummary,
+    >(path, FileKind::Motion)?;
     Ok((source, frames, summary))
 }

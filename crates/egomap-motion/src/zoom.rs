@@ -82,7 +82,12 @@ impl CellPoint {
     pub fn from_pixels(cx: f64, cy: f64, dx: f64, dy: f64, width: f64, height: f64) -> Self {
         let x = (cx - width / 2.0) / width;
         let y = (cy - height / 2.0) / height;
-        CellPoint { x, y, x1: x + dx / width, y1: y + dy / height }
+        CellPoint {
+            x,
+            y,
+            x1: x + dx / width,
+            y1: y + dy / height,
+        }
     }
 }
 
@@ -178,7 +183,9 @@ mod tests {
         let r = |beta: f64| -> f64 {
             cells
                 .iter()
-                .map(|c| (c.x1 - beta * g(c.x, 150.0)).powi(2) + (c.y1 - beta * g(c.y, 150.0)).powi(2))
+                .map(|c| {
+                    (c.x1 - beta * g(c.x, 150.0)).powi(2) + (c.y1 - beta * g(c.y, 150.0)).powi(2)
+                })
                 .sum()
         };
         for d in [-1e-3, -1e-5, 1e-5, 1e-3] {
@@ -204,10 +211,20 @@ mod tests {
     #[test]
     fn undetermined_fits_are_none() {
         assert_eq!(fit_beta(&[], 150.0, ZoomFit::Zoom), None);
-        let one = [CellPoint { x: 0.2, y: 0.1, x1: 0.21, y1: 0.1 }];
+        let one = [CellPoint {
+            x: 0.2,
+            y: 0.1,
+            x1: 0.21,
+            y1: 0.1,
+        }];
         assert!(fit_beta(&one, 150.0, ZoomFit::Zoom).is_some());
         assert_eq!(fit_beta(&one, 150.0, ZoomFit::Translation), None);
-        let centre = [CellPoint { x: 0.0, y: 0.0, x1: 0.01, y1: 0.0 }];
+        let centre = [CellPoint {
+            x: 0.0,
+            y: 0.0,
+            x1: 0.01,
+            y1: 0.0,
+        }];
         assert_eq!(fit_beta(&centre, 150.0, ZoomFit::Zoom), None);
     }
 

@@ -10,14 +10,25 @@ use opencv::prelude::*;
 const W: i32 = 640;
 const H: i32 = 360;
 
-fn run(frames: &[Vec<u8>], w: u32, h: u32, params: MotionParams) -> (Vec<MotionFrame>, egomap_format::MotionSummary) {
+fn run(
+    frames: &[Vec<u8>],
+    w: u32,
+    h: u32,
+    params: MotionParams,
+) -> (Vec<MotionFrame>, egomap_format::MotionSummary) {
     let mut seg = MotionSegmenter::new(params, 25.0).unwrap();
     let out = frames
         .iter()
         .enumerate()
         .map(|(i, f)| {
-            seg.push(GreyFrame { data: f, width: w, height: h, frame_index: i as u64, timestamp: i as f64 / 25.0 })
-                .unwrap()
+            seg.push(GreyFrame {
+                data: f,
+                width: w,
+                height: h,
+                frame_index: i as u64,
+                timestamp: i as f64 / 25.0,
+            })
+            .unwrap()
         })
         .collect();
     (out, seg.finish())
@@ -32,7 +43,13 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// Frames of `photo` warped per frame t by scale(t), angle(t) and shift(t).
-fn sequence_of(photo: &str, scale: impl Fn(f64) -> f64, angle: impl Fn(f64) -> f64, shift: impl Fn(f64) -> (f64, f64), n: usize) -> Vec<Vec<u8>> {
+fn sequence_of(
+    photo: &str,
+    scale: impl Fn(f64) -> f64,
+    angle: impl Fn(f64) -> f64,
+    shift: impl Fn(f64) -> (f64, f64),
+    n: usize,
+) -> Vec<Vec<u8>> {
     let src = common::photo(photo);
     (0..n)
         .map(|t| {
@@ -44,7 +61,12 @@ fn sequence_of(photo: &str, scale: impl Fn(f64) -> f64, angle: impl Fn(f64) -> f
 }
 
 /// The opencv-doc building photo (868 × 600): texture in every cell.
-fn sequence(scale: impl Fn(f64) -> f64, angle: impl Fn(f64) -> f64, shift: impl Fn(f64) -> (f64, f64), n: usize) -> Vec<Vec<u8>> {
+fn sequence(
+    scale: impl Fn(f64) -> f64,
+    angle: impl Fn(f64) -> f64,
+    shift: impl Fn(f64) -> (f64, f64),
+    n: usize,
+) -> Vec<Vec<u8>> {
     sequence_of("photos/opencv/building.jpg", scale, angle, shift, n)
 }
 
@@ -55,7 +77,11 @@ fn expansion_of_one_and_a_half_percent_per_frame_gives_beta_1_015() {
     let b = betas(&out);
     let m = median(&b);
     assert!((m - 1.015).abs() < 0.0015, "median β* {m}, all {b:?}");
-    assert!(out[1..].iter().all(|f| f.tracked_cells >= 40), "{:?}", out.iter().map(|f| f.tracked_cells).collect::<Vec<_>>());
+    assert!(
+        out[1..].iter().all(|f| f.tracked_cells >= 40),
+        "{:?}",
+        out.iter().map(|f| f.tracked_cells).collect::<Vec<_>>()
+    );
 }
 
 #[test]
@@ -89,18 +115,55 @@ fn a_walk_between_two_visits_is_one_transition() {
         0.21 * 1.02f64.powf(k)
     };
     // A large textured photo (3088 × 2056), so the 11-fold zoom stays inside it.
-    let frames = sequence_of("photos/lomiri-16.04/picosdeeuropa_by_Aitzol_Berasategi.jpg", scale, |t| (t * 0.05).sin() * 0.3, jitter, v1 + walk + v2);
+    let frames = sequence_of(
+        "photos/lomiri-16.04/picosdeeuropa_by_Aitzol_Berasategi.jpg",
+        scale,
+        |t| (t * 0.05).sin() * 0.3,
+        jitter,
+        v1 + walk + v2,
+    );
     let truth = vec![
-        egomap_format::Segment { start_frame: 0, end_frame: v1 as u64 - 1, kind: SegmentKind::Visit, label: None },
-        egomap_format::Segment { start_frame: v1 as u64, end_frame: (v1 + walk) as u64 - 1, kind: SegmentKind::Transition, label: None },
-        egomap_format::Segment { start_frame: (v1 + walk) as u64, end_frame: (v1 + walk + v2) as u64 - 1, kind: SegmentKind::Visit, label: None },
+        egomap_format::Segment {
+            start_frame: 0,
+            end_frame: v1 as u64 - 1,
+            kind: SegmentKind::Visit,
+            label: None,
+        },
+        egomap_format::Segment {
+            start_frame: v1 as u64,
+            end_frame: (v1 + walk) as u64 - 1,
+            kind: SegmentKind::Transition,
+            label: None,
+        },
+        egomap_format::Segment {
+            start_frame: (v1 + walk) as u64,
+            end_frame: (v1 + walk + v2) as u64 - 1,
+            kind: SegmentKind::Visit,
+            label: None,
+        },
     ];
     let (out, summary) = run(&frames, W as u32, H as u32, MotionParams::default());
     let kinds: Vec<_> = summary.segments.iter().map(|s| s.kind).collect();
-    assert_eq!(kinds, vec![SegmentKind::Visit, SegmentKind::Transition, SegmentKind::Visit], "{:?}", summary.segments);
+    assert_eq!(
+        kinds,
+        vec![
+            SegmentKind::Visit,
+            SegmentKind::Transition,
+            SegmentKind::Visit
+        ],
+        "{:?}",
+        summary.segments
+    );
     let s = metrics::score(&summary.segments, &truth, out.len() as u64, fps);
-    eprintln!("default: F1 {:.3}, boundary errors {:?} s", s.f1, s.boundary_errors);
-    assert!(s.boundary_errors.iter().all(|e| *e <= 1.5), "{:?}", s.boundary_errors);
+    eprintln!(
+        "default: F1 {:.3}, boundary errors {:?} s",
+        s.f1, s.boundary_errors
+    );
+    assert!(
+        s.boundary_errors.iter().all(|e| *e <= 1.5),
+        "{:?}",
+        s.boundary_errors
+    );
     assert!(s.f1 >= 0.8, "F1 {}", s.f1);
     assert_eq!(summary.fallback_frames, 0);
     // The paper's causal β̂ lags: its transition starts late. (Its clean-up order then
@@ -111,16 +174,25 @@ fn a_walk_between_two_visits_is_one_transition() {
         fps,
         &MotionParams::paper(),
     );
-    let start = paper.iter().find(|s| s.kind == SegmentKind::Transition).expect("paper finds the walk").start_frame;
+    let start = paper
+        .iter()
+        .find(|s| s.kind == SegmentKind::Transition)
+        .expect("paper finds the walk")
+        .start_frame;
     eprintln!("paper: {paper:?}");
-    assert!(start as f64 > v1 as f64 + 1.0 * fps, "causal start {start} should lag the walk at {v1}");
+    assert!(
+        start as f64 > v1 as f64 + 1.0 * fps,
+        "causal start {start} should lag the walk at {v1}"
+    );
 }
 
 #[test]
 fn black_frames_fall_back_and_frozen_frames_do_not() {
     let black = vec![vec![0u8; (W * H) as usize]; 10];
     let (out, summary) = run(&black, W as u32, H as u32, MotionParams::default());
-    assert!(out.iter().all(|m| m.beta_star == 1.0 && m.tracked_cells == 0));
+    assert!(out
+        .iter()
+        .all(|m| m.beta_star == 1.0 && m.tracked_cells == 0));
     assert_eq!(summary.fallback_frames, 9);
     assert_eq!(summary.segments.len(), 1);
 
@@ -129,28 +201,56 @@ fn black_frames_fall_back_and_frozen_frames_do_not() {
     let (out, summary) = run(&frozen, W as u32, H as u32, MotionParams::default());
     assert_eq!(summary.fallback_frames, 0);
     // Zero flow fits β* = Σ X g(X) / Σ g(X)², a few parts in a million below 1 (g(u) ≠ u).
-    assert!(out[1..].iter().all(|m| (m.beta_star - 1.0).abs() < 1e-5 && m.tracked_cells >= 40));
+    assert!(out[1..]
+        .iter()
+        .all(|m| (m.beta_star - 1.0).abs() < 1e-5 && m.tracked_cells >= 40));
 }
 
 #[test]
 fn a_frame_size_change_restarts_tracking() {
     let big = sequence(|_| 1.0, |_| 0.0, |t| (t, 0.0), 5);
     let src = common::photo("photos/opencv/building.jpg");
-    let small: Vec<Vec<u8>> = (0..5).map(|t| common::warp(&src, 0.6, 0.0, t as f64, 0.0, 400, 300)).collect();
+    let small: Vec<Vec<u8>> = (0..5)
+        .map(|t| common::warp(&src, 0.6, 0.0, t as f64, 0.0, 400, 300))
+        .collect();
     let mut seg = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
     let mut out = Vec::new();
     for (i, f) in big.iter().enumerate() {
-        out.push(seg.push(GreyFrame { data: f, width: W as u32, height: H as u32, frame_index: i as u64, timestamp: 0.0 }).unwrap());
+        out.push(
+            seg.push(GreyFrame {
+                data: f,
+                width: W as u32,
+                height: H as u32,
+                frame_index: i as u64,
+                timestamp: 0.0,
+            })
+            .unwrap(),
+        );
     }
     for (i, f) in small.iter().enumerate() {
-        out.push(seg.push(GreyFrame { data: f, width: 400, height: 300, frame_index: 5 + i as u64, timestamp: 0.0 }).unwrap());
+        out.push(
+            seg.push(GreyFrame {
+                data: f,
+                width: 400,
+                height: 300,
+                frame_index: 5 + i as u64,
+                timestamp: 0.0,
+            })
+            .unwrap(),
+        );
     }
     assert_eq!(seg.size_changes(), 1);
     assert_eq!(seg.fallback_frames(), 1);
     assert_eq!(out[5].tracked_cells, 0);
     assert!(out[6].tracked_cells > 0);
     // Going backwards in frame index is an error and changes nothing.
-    let e = seg.push(GreyFrame { data: &small[0], width: 400, height: 300, frame_index: 3, timestamp: 0.0 });
+    let e = seg.push(GreyFrame {
+        data: &small[0],
+        width: 400,
+        height: 300,
+        frame_index: 3,
+        timestamp: 0.0,
+    });
     assert!(e.unwrap_err().to_string().contains("does not follow"));
     assert_eq!(seg.frames(), 10);
     let summary = seg.finish();
@@ -166,12 +266,24 @@ fn bikes_video_has_no_transition() {
         let mut seg = MotionSegmenter::new(params, fps).unwrap();
         let mut max_hat = 0.0f64;
         for (i, f) in frames.iter().enumerate() {
-            let m = seg.push(GreyFrame { data: f, width: w, height: h, frame_index: i as u64, timestamp: i as f64 / fps }).unwrap();
+            let m = seg
+                .push(GreyFrame {
+                    data: f,
+                    width: w,
+                    height: h,
+                    frame_index: i as u64,
+                    timestamp: i as f64 / fps,
+                })
+                .unwrap();
             max_hat = max_hat.max(m.beta_hat);
         }
         let s = seg.finish();
         eprintln!("bikes: max β̂ {max_hat:.5}, fallbacks {}", s.fallback_frames);
-        assert!(s.segments.iter().all(|s| s.kind == SegmentKind::Visit), "{:?}", s.segments);
+        assert!(
+            s.segments.iter().all(|s| s.kind == SegmentKind::Visit),
+            "{:?}",
+            s.segments
+        );
     }
     let _ = Mat::default();
 }

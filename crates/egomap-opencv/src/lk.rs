@@ -100,7 +100,10 @@ impl LkParams {
     /// Checks every field is in its valid range.
     pub fn validate(&self) -> Result<()> {
         let bad = |what: &str| Err(Error::InvalidParams(what.to_string()));
-        if self.grid_cols == 0 || self.grid_rows == 0 || self.grid_cols > 1000 || self.grid_rows > 1000
+        if self.grid_cols == 0
+            || self.grid_rows == 0
+            || self.grid_cols > 1000
+            || self.grid_rows > 1000
         {
             return bad("grid_cols and grid_rows must be in 1..=1000");
         }
@@ -204,10 +207,17 @@ fn wrap<'a>(data: &'a [u8], width: u32, height: u32) -> Result<BoxedRef<'a, Mat>
         return Err(Error::FrameSize {
             width,
             height,
-            reason: format!("buffer holds {} bytes, expected width*height = {n}", data.len()),
+            reason: format!(
+                "buffer holds {} bytes, expected width*height = {n}",
+                data.len()
+            ),
         });
     }
-    Ok(Mat::new_rows_cols_with_data(height as i32, width as i32, data)?)
+    Ok(Mat::new_rows_cols_with_data(
+        height as i32,
+        width as i32,
+        data,
+    )?)
 }
 
 /// Resizes a grey frame to `dst_width × dst_height` with area interpolation (the right filter
@@ -224,7 +234,10 @@ pub fn resize_grey(
         return Ok(data.to_vec());
     }
     // Validate the destination size the same way.
-    if dst_width == 0 || dst_height == 0 || dst_width > i32::MAX as u32 / 2 || dst_height > i32::MAX as u32 / 2
+    if dst_width == 0
+        || dst_height == 0
+        || dst_width > i32::MAX as u32 / 2
+        || dst_height > i32::MAX as u32 / 2
     {
         return Err(Error::FrameSize {
             width: dst_width,
@@ -234,8 +247,13 @@ pub fn resize_grey(
     }
     let mut out = vec![0u8; dst_width as usize * dst_height as usize];
     {
-        let mut dst = Mat::new_rows_cols_with_data_mut(dst_height as i32, dst_width as i32, &mut out)?;
-        let interpolation = if dst_width < width { imgproc::INTER_AREA } else { imgproc::INTER_LINEAR };
+        let mut dst =
+            Mat::new_rows_cols_with_data_mut(dst_height as i32, dst_width as i32, &mut out)?;
+        let interpolation = if dst_width < width {
+            imgproc::INTER_AREA
+        } else {
+            imgproc::INTER_LINEAR
+        };
         imgproc::resize(
             &src,
             &mut dst,
@@ -286,7 +304,11 @@ impl GridTracker {
             params.max_iterations,
             params.epsilon,
         )?;
-        Ok(GridTracker { params, criteria, previous: None })
+        Ok(GridTracker {
+            params,
+            criteria,
+            previous: None,
+        })
     }
 
     /// The tracker's parameters.
@@ -366,7 +388,14 @@ impl GridTracker {
                 corners_per_cell[cell as usize] = cell_corners.len() as u32;
             }
         }
-        Ok(Previous { frame, width, height, points, point_cell, corners_per_cell })
+        Ok(Previous {
+            frame,
+            width,
+            height,
+            points,
+            point_cell,
+            corners_per_cell,
+        })
     }
 
     /// Tracks the previous frame's corners into `next` and averages per cell.
@@ -414,7 +443,11 @@ impl GridTracker {
                 let rect = cell_rect(prev.width, prev.height, p.grid_cols, p.grid_rows, col, row);
                 let (sx, sy, n) = sum[i];
                 let tracked = n >= p.min_points_per_cell;
-                let (dx, dy) = if n > 0 { (sx / f64::from(n), sy / f64::from(n)) } else { (0.0, 0.0) };
+                let (dx, dy) = if n > 0 {
+                    (sx / f64::from(n), sy / f64::from(n))
+                } else {
+                    (0.0, 0.0)
+                };
                 cells.push(CellFlow {
                     centre_x: rect.x as f32 + rect.width as f32 / 2.0,
                     centre_y: rect.y as f32 + rect.height as f32 / 2.0,
@@ -426,17 +459,29 @@ impl GridTracker {
                 });
             }
         }
-        Ok(GridFlow { width: prev.width, height: prev.height, cols: p.grid_cols, rows: p.grid_rows, cells })
+        Ok(GridFlow {
+            width: prev.width,
+            height: prev.height,
+            cols: p.grid_cols,
+            rows: p.grid_rows,
+            cells,
+        })
     }
 }
 
 /// Grid flow between two frames of the same size (a one-off [`GridTracker`]).
-pub fn grid_flow(prev: &[u8], next: &[u8], width: u32, height: u32, params: &LkParams) -> Result<GridFlow> {
+pub fn grid_flow(
+    prev: &[u8],
+    next: &[u8],
+    width: u32,
+    height: u32,
+    params: &LkParams,
+) -> Result<GridFlow> {
     let mut tracker = GridTracker::new(params.clone())?;
     tracker.push(prev, width, height)?;
-    tracker.push(next, width, height)?.ok_or_else(|| {
-        Error::InvalidParams("internal: second frame gave no pair".to_string())
-    })
+    tracker
+        .push(next, width, height)?
+        .ok_or_else(|| Error::InvalidParams("internal: second frame gave no pair".to_string()))
 }
 
 #[cfg(test)]
@@ -453,7 +498,8 @@ mod tests {
                 let fy = y as f32 - shift_y;
                 let v = (fx * 0.21).sin() * (fy * 0.17).cos() * 60.0
                     + (fx * 0.05 + fy * 0.09).sin() * 50.0
-                    + (((fx / 9.0).floor() as i32 * 7 + (fy / 9.0).floor() as i32 * 13) % 5) as f32 * 12.0;
+                    + (((fx / 9.0).floor() as i32 * 7 + (fy / 9.0).floor() as i32 * 13) % 5) as f32
+                        * 12.0;
                 out[(y * width + x) as usize] = (128.0 + v).clamp(0.0, 255.0) as u8;
             }
         }
@@ -473,7 +519,10 @@ mod tests {
         }
         assert_eq!(area, i64::from(w) * i64::from(h));
         let last = cell_rect(w, h, cols, rows, cols - 1, rows - 1);
-        assert_eq!((last.x + last.width, last.y + last.height), (w as i32, h as i32));
+        assert_eq!(
+            (last.x + last.width, last.y + last.height),
+            (w as i32, h as i32)
+        );
         // Cell width follows the width, not the height (SPEC §8 quirk not copied).
         assert_eq!(cell_rect(w, h, cols, rows, 0, 0).width, 32);
     }
@@ -485,9 +534,16 @@ mod tests {
         let b = texture(w, h, 2.0, -1.0);
         let flow = grid_flow(&a, &b, w, h, &LkParams::default()).unwrap();
         assert_eq!(flow.cells.len(), 50);
-        assert!(flow.tracked_cells() >= 45, "tracked {}", flow.tracked_cells());
+        assert!(
+            flow.tracked_cells() >= 45,
+            "tracked {}",
+            flow.tracked_cells()
+        );
         for c in flow.cells.iter().filter(|c| c.tracked) {
-            assert!((c.dx - 2.0).abs() < 0.3 && (c.dy + 1.0).abs() < 0.3, "{c:?}");
+            assert!(
+                (c.dx - 2.0).abs() < 0.3 && (c.dy + 1.0).abs() < 0.3,
+                "{c:?}"
+            );
         }
     }
 
@@ -503,20 +559,36 @@ mod tests {
     #[test]
     fn size_errors_are_reported() {
         let mut t = GridTracker::new(LkParams::default()).unwrap();
-        assert!(matches!(t.push(&[0u8; 10], 4, 4), Err(Error::FrameSize { .. })));
-        assert!(t.push(&texture(64, 48, 0.0, 0.0), 64, 48).unwrap().is_none());
+        assert!(matches!(
+            t.push(&[0u8; 10], 4, 4),
+            Err(Error::FrameSize { .. })
+        ));
+        assert!(t
+            .push(&texture(64, 48, 0.0, 0.0), 64, 48)
+            .unwrap()
+            .is_none());
         let err = t.push(&texture(80, 48, 0.0, 0.0), 80, 48).unwrap_err();
         assert!(err.to_string().contains("changed"), "{err}");
         t.reset();
-        assert!(t.push(&texture(80, 48, 0.0, 0.0), 80, 48).unwrap().is_none());
+        assert!(t
+            .push(&texture(80, 48, 0.0, 0.0), 80, 48)
+            .unwrap()
+            .is_none());
     }
 
     #[test]
     fn params_are_validated() {
         assert!(LkParams::default().validate().is_ok());
-        let bad = LkParams { block_size: 4, ..LkParams::default() };
+        let bad = LkParams {
+            block_size: 4,
+            ..LkParams::default()
+        };
         assert!(bad.validate().is_err());
-        assert!(GridTracker::new(LkParams { grid_cols: 0, ..LkParams::default() }).is_err());
+        assert!(GridTracker::new(LkParams {
+            grid_cols: 0,
+            ..LkParams::default()
+        })
+        .is_err());
     }
 
     #[test]

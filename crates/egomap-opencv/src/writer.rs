@@ -156,7 +156,13 @@ pub struct VideoWriter {
 impl VideoWriter {
     /// Opens `path` for writing `width` × `height` frames at `fps` with `codec`. The path's
     /// extension should match [`Codec::extension`] (FFmpeg picks the container from it).
-    pub fn create(path: impl AsRef<Path>, codec: Codec, width: u32, height: u32, fps: f64) -> Result<Self> {
+    pub fn create(
+        path: impl AsRef<Path>,
+        codec: Codec,
+        width: u32,
+        height: u32,
+        fps: f64,
+    ) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let fail = |reason: String| Error::Encode {
             path: path.clone(),
@@ -203,7 +209,8 @@ impl VideoWriter {
                 reason: format!("frame has {} bytes, expected {expected}", bgr.len()),
             });
         }
-        let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, bgr)?;
+        let mat =
+            Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, bgr)?;
         self.writer.write(&mat)?;
         self.frames += 1;
         Ok(())
@@ -262,7 +269,8 @@ mod tests {
         }
         assert_eq!(wr.finish().unwrap(), 12);
 
-        let mut cap = videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
+        let mut cap =
+            videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
         assert!(cap.is_opened().unwrap());
         let mut n = 0;
         let mut mat = Mat::default();

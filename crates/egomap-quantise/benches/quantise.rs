@@ -1,2 +1,2 @@
-//! Placeholder until the throughput bench lands.
+//! Placeholder so the workspace manifest parses; replaced by its owner.
 fn main() {}

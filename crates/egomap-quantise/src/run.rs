@@ -98,7 +98,11 @@ impl QuantiseRun {
     /// Checks the vocabulary and parameters, opens the video or image folder and starts
     /// decoding. Errors: a vocabulary that is inconsistent or of the wrong kind, invalid
     /// parameters, a missing file, a file that is not a video, a folder without images.
-    pub fn open(path: impl AsRef<Path>, vocab: &Vocabulary, params: &QuantiseParams) -> Result<Self> {
+    pub fn open(
+        path: impl AsRef<Path>,
+        vocab: &Vocabulary,
+        params: &QuantiseParams,
+    ) -> Result<Self> {
         // The vocabulary first: no decoding starts for a run that cannot succeed.
         let quantiser = Quantiser::new(vocab, params)?;
         let reader = FrameReader::open(path, &params.reader)?;

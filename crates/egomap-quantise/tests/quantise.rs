@@ -46,7 +46,11 @@ fn vocab() -> &'static Vocabulary {
             .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
             .collect();
         files.sort();
-        assert!(files.len() >= 10, "expected the Lomiri photos in {}", dir.display());
+        assert!(
+            files.len() >= 10,
+            "expected the Lomiri photos in {}",
+            dir.display()
+        );
         let p = FeatureParams::default();
         let images = files.iter().map(|f| {
             let img = read_gray(f, Some(640)).unwrap();
@@ -70,10 +74,9 @@ fn vocab() -> &'static Vocabulary {
     })
 }
 
-fn collect(
-    path: &Path,
-    params: &QuantiseParams,
-) -> (Vec<FrameObservation>, Result<egomap_quantise::RunReport, RunFailure>) {
+type Outcome = Result<egomap_quantise::RunReport, RunFailure>;
+
+fn collect(path: &Path, params: &QuantiseParams) -> (Vec<FrameObservation>, Outcome) {
     let mut out = Vec::new();
     let r = quantise_video(path, vocab(), params, |o| {
         out.push(o);
@@ -83,7 +86,10 @@ fn collect(
 }
 
 fn check_observation(o: &FrameObservation) {
-    assert!(o.words.windows(2).all(|w| w[0] < w[1]), "words not sorted unique");
+    assert!(
+        o.words.windows(2).all(|w| w[0] < w[1]),
+        "words not sorted unique"
+    );
     assert!(o.words.iter().all(|&w| (w as usize) < K));
     if let Some(c) = &o.counts {
         assert_eq!(c.len(), o.words.len());
@@ -107,7 +113,10 @@ fn bikes_at_5_fps_has_ffprobe_indices_and_timestamps() {
     let run = QuantiseRun::open(bikes(), vocab(), &params).unwrap();
     assert_eq!(run.expected_frames(), Some(BIKES_FRAMES / 5));
     let si = run.source_info();
-    assert_eq!((si.width, si.height, si.frame_count), (640, 272, Some(BIKES_FRAMES)));
+    assert_eq!(
+        (si.width, si.height, si.frame_count),
+        (640, 272, Some(BIKES_FRAMES))
+    );
     assert!((si.fps - BIKES_FPS).abs() < 1e-9 && (si.processed_fps - 5.0).abs() < 1e-9);
     let mut obs = Vec::new();
     let report = run
@@ -124,7 +133,10 @@ fn bikes_at_5_fps_has_ffprobe_indices_and_timestamps() {
         check_observation(o);
     }
     assert_eq!(report.last_frame, Some(245));
-    assert_eq!(report.features, obs.iter().map(|o| o.features as u64).sum::<u64>());
+    assert_eq!(
+        report.features,
+        obs.iter().map(|o| o.features as u64).sum::<u64>()
+    );
     // Street footage: every frame has plenty of features, and uses a good part of 200 words.
     assert_eq!(report.frames_without_features, 0);
     let mean_words = obs.iter().map(|o| o.words.len()).sum::<usize>() as f64 / obs.len() as f64;
@@ -144,8 +156,7 @@ fn real_frame_observation_equals_brute_force_argmin() {
     assert_eq!((obs.frame_index, obs.counts.is_none()), (60, true));
     let d = q.descriptors(frame.view()).unwrap();
     assert!(d.n > 100);
-    let brute =
-        egomap_vocab::assign_brute_force(&v.centroids, K, 128, &d.data, d.n).unwrap();
+    let brute = egomap_vocab::assign_brute_force(&v.centroids, K, 128, &d.data, d.n).unwrap();
     let mut want: Vec<u32> = brute.into_iter().map(|(w, _)| w).collect();
     want.sort_unstable();
     want.dedup();
@@ -253,13 +264,20 @@ fn truncated_video_gives_every_observation_before_the_failure() {
         other => panic!("expected a decoder failure, got {other}"),
     };
     // Everything decoded before the failure was quantised and handed over, in order.
-    assert!(!obs.is_empty() && obs.len() < 25, "{} observations", obs.len());
+    assert!(
+        !obs.is_empty() && obs.len() < 25,
+        "{} observations",
+        obs.len()
+    );
     assert_eq!(fail.report.frames_processed, obs.len() as u64);
     assert_eq!(fail.report.last_frame, obs.last().map(|o| o.frame_index));
     let want: Vec<u64> = (0..frame).step_by(10).collect();
     assert_eq!(obs.iter().map(|o| o.frame_index).collect::<Vec<_>>(), want);
     let msg = fail.to_string();
-    assert!(msg.contains("bikes-truncated.mp4") && msg.contains(&format!("frame {frame}")), "{msg}");
+    assert!(
+        msg.contains("bikes-truncated.mp4") && msg.contains(&format!("frame {frame}")),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -269,14 +287,22 @@ fn missing_file_and_not_a_video_fail_before_any_frame() {
     let (obs, r) = collect(&missing, &QuantiseParams::default());
     let f = r.unwrap_err();
     assert!(obs.is_empty() && f.report.frames_processed == 0);
-    assert!(matches!(f.error, Error::Video(egomap_opencv::Error::Io { .. })), "{}", f.error);
+    assert!(
+        matches!(f.error, Error::Video(egomap_opencv::Error::Io { .. })),
+        "{}",
+        f.error
+    );
     assert!(f.to_string().contains("nowhere.mp4"));
 
     let text = tmp.path().join("list.mp4");
     std::fs::write(&text, "frame 1\nframe 2\n".repeat(500)).unwrap();
     let (_, r) = collect(&text, &QuantiseParams::default());
     let f = r.unwrap_err();
-    assert!(matches!(f.error, Error::Video(egomap_opencv::Error::Decode { .. })), "{}", f.error);
+    assert!(
+        matches!(f.error, Error::Video(egomap_opencv::Error::Decode { .. })),
+        "{}",
+        f.error
+    );
     assert!(f.to_string().contains("list.mp4"));
 }
 
@@ -327,7 +353,10 @@ fn featureless_frames_are_empty_observations_and_bad_images_are_skipped() {
     write_pgm(&d.join("f5.pgm"), &photo);
     let (obs, r) = collect(d, &QuantiseParams::default());
     let report = r.unwrap();
-    assert_eq!(obs.iter().map(|o| o.frame_index).collect::<Vec<_>>(), [0, 1, 2, 4]);
+    assert_eq!(
+        obs.iter().map(|o| o.frame_index).collect::<Vec<_>>(),
+        [0, 1, 2, 4]
+    );
     assert_eq!(report.frames_processed, 4);
     assert_eq!(report.frames_without_features, 2);
     assert!(obs[0].words.is_empty() && obs[0].features == 0);
@@ -335,7 +364,10 @@ fn featureless_frames_are_empty_observations_and_bad_images_are_skipped() {
     // The same image gives the same observation.
     assert_eq!(obs[1].words, obs[3].words);
     assert_eq!(report.skipped.len(), 1);
-    assert_eq!((report.skipped[0].index, &report.skipped[0].path), (3, &d.join("f4.jpg")));
+    assert_eq!(
+        (report.skipped[0].index, &report.skipped[0].path),
+        (3, &d.join("f4.jpg"))
+    );
 }
 
 #[test]
@@ -399,7 +431,13 @@ fn crop(img: &GrayImage, x: u32, y: u32, w: u32, h: u32) -> GrayImage {
 #[test]
 fn same_place_views_share_many_more_words_than_different_places() {
     let q = Quantiser::new(vocab(), &QuantiseParams::default()).unwrap();
-    let places = ["building.jpg", "home.jpg", "leuvenA.jpg", "fruits.jpg", "board.jpg"];
+    let places = [
+        "building.jpg",
+        "home.jpg",
+        "leuvenA.jpg",
+        "fruits.jpg",
+        "board.jpg",
+    ];
     let mut same = Vec::new();
     let mut views: Vec<Vec<Vec<u32>>> = Vec::new();
     for p in places {
@@ -407,7 +445,11 @@ fn same_place_views_share_many_more_words_than_different_places() {
         let (w, h) = (480.min(img.width - 30), 320.min(img.height - 30));
         let v: Vec<Vec<u32>> = [(0, 0), (24, 12), (6, 24)]
             .iter()
-            .map(|&(x, y)| q.quantise_image(crop(&img, x, y, w, h).view(), 0, 0.0).unwrap().words)
+            .map(|&(x, y)| {
+                q.quantise_image(crop(&img, x, y, w, h).view(), 0, 0.0)
+                    .unwrap()
+                    .words
+            })
             .collect();
         same.push(jaccard(&v[0], &v[1]));
         same.push(jaccard(&v[0], &v[2]));
@@ -421,6 +463,9 @@ fn same_place_views_share_many_more_words_than_different_places() {
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (s, d) = (mean(&same), mean(&different));
-    eprintln!("jittered views: mean Jaccard {s:.3}; different photos: {d:.3}; ratio {:.2}", s / d);
+    eprintln!(
+        "jittered views: mean Jaccard {s:.3}; different photos: {d:.3}; ratio {:.2}",
+        s / d
+    );
     assert!(s > 2.0 * d, "same {s:.3} vs different {d:.3}");
 }

@@ -87,7 +87,7 @@ impl Describer {
         for &(i, j, g) in &self.ori {
             // Sub-pixel wavelet positions (OpenCV rounds them to whole pixels): the samples
             // then move continuously with the image, which steadies the angle under rotation
-            // (descriptor inliers at 90°: 0.75 -> 0.91 in the rotation test). Table
+            // (descriptor inliers at 90°: 0.75 -> 0.92 in the rotation test). Table
             // coordinates: pixel centre c spans [c, c + 1).
             let x0 = kp.x + i as f32 * s + 0.5 - wf / 2.0;
             let y0 = kp.y + j as f32 * s + 0.5 - wf / 2.0;

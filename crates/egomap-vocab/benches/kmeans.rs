@@ -7,7 +7,7 @@
 //!
 //! Data: if `EGOMAP_VOCAB_BENCH_DATA` names a raw little-endian f32 file of at least
 //! 200,000 × 128 values (as `tools/scripts/kmeans_compare.py` writes under
-//! `.cache/vocab-bench/`), the bench uses it; otherwise it generates seeded
+//! `.cache/vocab-bench/`; relative to the workspace root), the bench uses it; otherwise it generates seeded
 //! descriptor-like data (non-negative, unit length, clustered). The faiss comparison itself
 //! is in the scripts; this bench tracks our own figures. Threads: `RAYON_NUM_THREADS`.
 
@@ -46,6 +46,12 @@ fn descriptor_like(n: usize, clusters: usize, seed: u64) -> Vec<f32> {
 
 fn data(n: usize) -> Vec<f32> {
     if let Ok(path) = std::env::var("EGOMAP_VOCAB_BENCH_DATA") {
+        // Relative paths are taken from the workspace root (benches run in the crate dir).
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(path)
+            .display()
+            .to_string();
         let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
         assert!(
             bytes.len() >= n * DIM * 4,

@@ -168,7 +168,11 @@ pub fn draw_plot(
     };
     let paths: Vec<PathBuf> = match path.extension().and_then(|e| e.to_str()) {
         Some("png") | Some("svg") => vec![path.to_path_buf()],
-        _ => vec![path.with_extension("png"), path.with_extension("svg")],
+        // No known extension: both formats, keeping any dots in the name ("video.beta").
+        _ => vec![
+            PathBuf::from(format!("{}.png", path.display())),
+            PathBuf::from(format!("{}.svg", path.display())),
+        ],
     };
     for p in paths {
         egomap_motion::plot::plot(&p, &input, 1400, 500)

@@ -268,10 +268,7 @@ fn parse_range(s: &str) -> Result<Vec<f64>> {
                 .trim()
                 .parse()
                 .with_context(|| format!("count {n:?} in {s:?}"))?;
-            ensure!(
-                (1..=10_000).contains(&n),
-                "count {n} in {s:?} (1 to 10000)"
-            );
+            ensure!((1..=10_000).contains(&n), "count {n} in {s:?} (1 to 10000)");
             if n == 1 {
                 vec![a]
             } else {
@@ -366,12 +363,7 @@ fn read_frames(path: &Path, vocab_size: u32) -> Result<(String, Vec<FrameObserva
         descriptor_len: 0,
         vocab_size,
     })
-    .with_context(|| {
-        format!(
-            "{} was quantised with another vocabulary",
-            path.display()
-        )
-    })?;
+    .with_context(|| format!("{} was quantised with another vocabulary", path.display()))?;
     let frames = r
         .by_ref()
         .collect::<std::result::Result<Vec<_>, _>>()
@@ -549,7 +541,12 @@ fn num(v: f64) -> String {
     format!("{v}")
 }
 
-fn write_csv(path: &Path, rows: &[Outcome], param: SweepParam, grid: Option<SweepParam>) -> Result<()> {
+fn write_csv(
+    path: &Path,
+    rows: &[Outcome],
+    param: SweepParam,
+    grid: Option<SweepParam>,
+) -> Result<()> {
     let mut out = String::from("method,segmentation,param,value,");
     if grid.is_some() {
         out.push_str("param2,value2,");
@@ -561,7 +558,13 @@ fn write_csv(path: &Path, rows: &[Outcome], param: SweepParam, grid: Option<Swee
         } else {
             (param.name(), grid)
         };
-        let _ = write!(out, "{},{},{pname},{},", r.method.name(), r.segmentation, num(r.value));
+        let _ = write!(
+            out,
+            "{},{},{pname},{},",
+            r.method.name(),
+            r.segmentation,
+            num(r.value)
+        );
         if grid.is_some() {
             match (p2, r.value2) {
                 (Some(p2), Some(v2)) => {
@@ -579,7 +582,11 @@ fn write_csv(path: &Path, rows: &[Outcome], param: SweepParam, grid: Option<Swee
         }
         match r.scores {
             Some(s) => {
-                let _ = writeln!(out, "{:.6},{:.6},{:.6},{:.6}", s.ami, s.nmi, s.ari, s.purity);
+                let _ = writeln!(
+                    out,
+                    "{:.6},{:.6},{:.6},{:.6}",
+                    s.ami, s.nmi, s.ari, s.purity
+                );
             }
             None => out.push_str(",,,\n"),
         }
@@ -679,7 +686,9 @@ fn write_heatmaps(
             let mut st_text = vec!["–".to_string(); nx * ny];
             for r in cells {
                 let xi = values.iter().position(|&v| v == r.value);
-                let yi = r.value2.and_then(|v2| values2.iter().position(|&v| v == v2));
+                let yi = r
+                    .value2
+                    .and_then(|v2| values2.iter().position(|&v| v == v2));
                 let (Some(xi), Some(yi)) = (xi, yi) else {
                     continue;
                 };
@@ -694,12 +703,32 @@ fn write_heatmaps(
             let xt: Vec<String> = values.iter().map(|&v| num(v)).collect();
             let yt: Vec<String> = values2.iter().map(|&v| num(v)).collect();
             let what = format!("{}, {}", method.legend(), seg_legend(seg));
-            let mut h = Heatmap::new(param.label(kind), xt.clone(), p2.label(kind), yt.clone(), ami)?;
+            // Fixed scales: AMI on [0, 1] (lower if a run scored below chance), stations from
+            // 1, so equal cells do not get an arbitrary colour band around their value.
+            let lo = ami
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::min);
+            let top = stations
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(2.0, f64::max);
+            let mut h = Heatmap::new(
+                param.label(kind),
+                xt.clone(),
+                p2.label(kind),
+                yt.clone(),
+                ami,
+            )?;
+            h.range = Some((lo, 1.0));
             h.title = format!("AMI (learned stations): {what}");
             h.cell_text = Some(text);
             let mut hs = Heatmap::new(param.label(kind), xt, p2.label(kind), yt, stations)?;
             hs.title = format!("Learned stations: {what}");
             hs.value_label = "stations".into();
+            hs.range = Some((1.0, top));
             hs.cell_text = Some(st_text);
             let stem = format!("grid-{}-{seg}", method.name());
             for (fig, suffix) in [(&h, "ami"), (&hs, "stations")] {
@@ -749,7 +778,10 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
         Some(g) => {
             let (name, range) = g.split_once('=').unwrap_or((g.as_str(), ""));
             let p2 = SweepParam::parse(name.trim())?;
-            ensure!(p2 != cmd.param, "--grid must name another parameter than --param");
+            ensure!(
+                p2 != cmd.param,
+                "--grid must name another parameter than --param"
+            );
             Some((p2, range.trim().to_string()))
         }
     };
@@ -885,9 +917,16 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
                 if crate::interrupt::requested() {
                     return None;
                 }
-                let r = run_model(&videos, seg, &vocab.marginals, fingerprint, p.clone(), &progress)
-                    .with_context(|| format!("{} = {v}", cmd.param.name()))
-                    .map(|r| outcome(*m, seg.name, *v, *v2, r));
+                let r = run_model(
+                    &videos,
+                    seg,
+                    &vocab.marginals,
+                    fingerprint,
+                    p.clone(),
+                    &progress,
+                )
+                .with_context(|| format!("{} = {v}", cmd.param.name()))
+                .map(|r| outcome(*m, seg.name, *v, *v2, r));
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress.set_message(format!("{n}/{} runs", jobs.len()));
                 Some(r)
@@ -1029,7 +1068,9 @@ fn summary(rows: &[Outcome], segs: &[&'static str], true_count: usize) -> String
             let at_true = scored
                 .filter(|(_, r)| r.stations == true_count)
                 .max_by(|a, b| a.0.total_cmp(&b.0))
-                .map_or("no run".into(), |(a, r)| format!("{a:.4} (value {})", num(r.value)));
+                .map_or("no run".into(), |(a, r)| {
+                    format!("{a:.4} (value {})", num(r.value))
+                });
             let _ = writeln!(
                 out,
                 "{:<10} {:<12} {:>5} {:>22} {:>24}",
@@ -1050,7 +1091,10 @@ mod tests {
 
     #[test]
     fn ranges_parse() {
-        assert_eq!(parse_range("-0.1:0.3:5").unwrap(), [-0.1, 0.0, 0.1, 0.2, 0.3]);
+        assert_eq!(
+            parse_range("-0.1:0.3:5").unwrap(),
+            [-0.1, 0.0, 0.1, 0.2, 0.3]
+        );
         assert_eq!(parse_range("1,2.5, -3").unwrap(), [1.0, 2.5, -3.0]);
         assert_eq!(parse_range("7:9:1").unwrap(), [7.0]);
         assert!(parse_range("1:2").is_err());
@@ -1068,10 +1112,15 @@ mod tests {
             label: Some("x".into()),
         };
         let c = cover(&[v(5, 9), v(12, 20)], 30);
-        let spans: Vec<(u64, u64, SegmentKind)> =
-            c.iter().map(|s| (s.start_frame, s.end_frame, s.kind)).collect();
+        let spans: Vec<(u64, u64, SegmentKind)> = c
+            .iter()
+            .map(|s| (s.start_frame, s.end_frame, s.kind))
+            .collect();
         use SegmentKind::{Transition as T, Visit as V};
-        assert_eq!(spans, [(0, 4, T), (5, 9, V), (10, 11, T), (12, 20, V), (21, 30, T)]);
+        assert_eq!(
+            spans,
+            [(0, 4, T), (5, 9, V), (10, 11, T), (12, 20, V), (21, 30, T)]
+        );
         assert_eq!(cover(&[v(0, 30)], 30).len(), 1);
     }
 
@@ -1105,11 +1154,20 @@ mod tests {
             ..MapParams::default()
         };
         let p = SweepParam::Threshold.apply(&b, 0.3).unwrap();
-        assert_eq!(p.new_station, NewStationThreshold::MeanField { margin: 0.3 });
+        assert_eq!(
+            p.new_station,
+            NewStationThreshold::MeanField { margin: 0.3 }
+        );
         assert_eq!(SweepParam::PDetect.apply(&b, 0.9).unwrap().p_detect, 0.9);
         assert!(SweepParam::PReject.apply(&b, 1.0).is_err());
         assert!(SweepParam::MinViewUpdates.apply(&b, 2.5).is_err());
-        assert_eq!(SweepParam::MinViewUpdates.apply(&b, 4.0).unwrap().min_view_updates, 4);
+        assert_eq!(
+            SweepParam::MinViewUpdates
+                .apply(&b, 4.0)
+                .unwrap()
+                .min_view_updates,
+            4
+        );
         assert_eq!(SweepParam::parse("P-Detect").unwrap(), SweepParam::PDetect);
         assert!(SweepParam::parse("gamma").is_err());
     }

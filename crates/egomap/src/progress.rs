@@ -43,11 +43,6 @@ impl Progress {
         self.bar.set_message(msg);
     }
 
-    /// Items counted so far.
-    pub fn position(&self) -> u64 {
-        self.bar.position()
-    }
-
     /// Close the bar, leaving its last state on screen.
     pub fn finish(&self) {
         self.bar.finish();

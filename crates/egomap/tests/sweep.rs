@@ -257,9 +257,17 @@ impl Fixture {
         for (i, sch) in schedules.iter().enumerate() {
             let name = format!("video_{i}");
             let v = video(&w, 100 + i as u64, sch, 0);
-            write_frames(&root.join(format!("{name}.egq")), &format!("{name}.mp4"), &v);
+            write_frames(
+                &root.join(format!("{name}.egq")),
+                &format!("{name}.mp4"),
+                &v,
+            );
             write_gt(&root.join(format!("{name}.gt.csv")), &v.truth);
-            write_auto(&root.join(format!("{name}.egs")), &format!("{name}.mp4"), &v);
+            write_auto(
+                &root.join(format!("{name}.egs")),
+                &format!("{name}.mp4"),
+                &v,
+            );
         }
         Fixture { _dir: dir, root }
     }
@@ -343,8 +351,9 @@ fn sweep_of_the_threshold_with_both_segmentations() {
     for s in ["auto", "manual"] {
         let full = pick("full", s);
         assert_eq!(full.len(), 5);
-        // Visits: 16 ground-truth visits; the automatic segmentation split one of them.
-        let visits = if s == "auto" { 17.0 } else { 16.0 };
+        // Visits: 16 ground-truth visits; the automatic segmentation split the first visit
+        // of each video.
+        let visits = if s == "auto" { 18.0 } else { 16.0 };
         assert!(full.iter().all(|r| num(r, "visits") == visits), "{full:?}");
         // The full model finds the four stations at margin 0.05 (docs/model.md) with a
         // high AMI, and keeps several views per station there.
@@ -368,7 +377,9 @@ fn sweep_of_the_threshold_with_both_segmentations() {
         let km = pick("kmeans", s);
         let ks: Vec<f64> = km.iter().map(|r| num(r, "value")).collect();
         assert_eq!(ks, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-        assert!(km.iter().all(|r| r["param"] == "k" && num(r, "visits") == visits));
+        assert!(km
+            .iter()
+            .all(|r| r["param"] == "k" && num(r, "visits") == visits));
         assert!(km.iter().all(|r| num(r, "stations") <= num(r, "value")));
         let k4 = km.iter().find(|r| r["value"] == "4").unwrap();
         let ami = num(k4, "ami");
@@ -401,6 +412,12 @@ fn sweep_of_the_threshold_with_both_segmentations() {
         for f in ["sweep.png", "sweep.svg", "sweep.csv"] {
             std::fs::copy(dir.join(f), Path::new(&keep).join(f)).unwrap();
         }
+        for f in ["vocab.egv", "video_0.egq", "video_1.egq", "video_0.gt.csv"] {
+            std::fs::copy(fx.root.join(f), Path::new(&keep).join(f)).unwrap();
+        }
+        for f in ["video_1.gt.csv", "video_0.egs", "video_1.egs"] {
+            std::fs::copy(fx.root.join(f), Path::new(&keep).join(f)).unwrap();
+        }
     }
 }
 
@@ -410,7 +427,7 @@ fn grid_over_two_parameters_draws_heat_maps() {
     let out = fx.sweep(
         "grid",
         &[
-            "--values=0.02:0.1:3",
+            "--values=-0.05,0.05,4",
             "--grid",
             "p-reject=0.9,0.99",
             "--methods",
@@ -435,7 +452,10 @@ fn grid_over_two_parameters_draws_heat_maps() {
         })
         .collect();
     assert_eq!(cells.len(), 6, "{cells:?}");
-    assert!(cells.contains(&("0.06".into(), "0.99".into())), "{cells:?}");
+    assert!(
+        cells.contains(&("-0.05".into(), "0.99".into())),
+        "{cells:?}"
+    );
     assert!(rows
         .iter()
         .filter(|r| r["method"] == "kmeans")
@@ -452,6 +472,11 @@ fn grid_over_two_parameters_draws_heat_maps() {
     assert!(!dir.join("grid-one-view-manual-ami.png").exists());
     let svg = std::fs::read_to_string(dir.join("grid-full-manual-ami.svg")).unwrap();
     assert!(svg.contains("P(z=0|e=0)") && svg.contains("margin over mean field"));
+    if let Some(keep) = std::env::var_os("EGOMAP_SWEEP_KEEP") {
+        for f in ["grid-full-manual-ami.png", "grid-full-manual-stations.png"] {
+            std::fs::copy(dir.join(f), Path::new(&keep).join(f)).unwrap();
+        }
+    }
 }
 
 #[test]

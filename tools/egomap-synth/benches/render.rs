@@ -35,19 +35,27 @@ fn bench_render(c: &mut Criterion) {
         );
         let src = FrameSource::with_assets(&world, &params, assets).expect("source");
         let kinds: &[(&str, Option<SegmentKind>)] = if w == 640 {
-            &[("visit", Some(SegmentKind::Visit)), ("walk", Some(SegmentKind::Transition)), ("mixed", None)]
+            &[
+                ("visit", Some(SegmentKind::Visit)),
+                ("walk", Some(SegmentKind::Transition)),
+                ("mixed", None),
+            ]
         } else {
             &[("mixed", None)]
         };
         for &(name, kind) in kinds {
             let frames = frames_of(&src, kind, 200);
             let mut k = 0;
-            group.bench_with_input(BenchmarkId::new(name, format!("{w}x{h}")), &frames, |b, frames| {
-                b.iter(|| {
-                    k = (k + 1) % frames.len();
-                    black_box(src.render(frames[k]))
-                })
-            });
+            group.bench_with_input(
+                BenchmarkId::new(name, format!("{w}x{h}")),
+                &frames,
+                |b, frames| {
+                    b.iter(|| {
+                        k = (k + 1) % frames.len();
+                        black_box(src.render(frames[k]))
+                    })
+                },
+            );
         }
     }
     group.finish();

@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use egomap_opencv::writer::Codec;
 
-use crate::output::{annotation_csv, ground_truth, render_videos, video_stem, views_csv, VideoReport};
+use crate::output::{
+    annotation_csv, ground_truth, render_videos, video_stem, views_csv, VideoReport,
+};
 use crate::render::RenderParams;
 use crate::world::World;
 use crate::{Error, Result};
@@ -130,7 +132,10 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
     }
     let total = params.frame_count();
     let mut progress = |video: u32, done: u64| {
-        eprint!("\rvideo {video}: {done}/{total} frames ({:.0} %)   ", 100.0 * done as f64 / total as f64);
+        eprint!(
+            "\rvideo {video}: {done}/{total} frames ({:.0} %)   ",
+            100.0 * done as f64 / total as f64
+        );
         if done == total {
             eprintln!();
         }
@@ -138,7 +143,13 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
     render_videos(&world, &params, args.videos, out, &mut progress)
 }
 
-fn write_snapshots(world: &World, params: &RenderParams, videos: u32, every: f64, out: &std::path::Path) -> Result<()> {
+fn write_snapshots(
+    world: &World,
+    params: &RenderParams,
+    videos: u32,
+    every: f64,
+    out: &std::path::Path,
+) -> Result<()> {
     if !(every > 0.0) {
         return Err(Error::InvalidParams(format!("--snapshots {every}")));
     }

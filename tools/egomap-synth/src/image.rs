@@ -27,7 +27,11 @@ impl Image {
         for _ in 0..width * height {
             data.extend_from_slice(&bgr);
         }
-        Image { width, height, data }
+        Image {
+            width,
+            height,
+            data,
+        }
     }
 
     fn from_mat(mat: &Mat) -> Result<Self> {
@@ -54,7 +58,11 @@ impl Image {
     /// Writes the image as PNG (for looking at frames and panoramas).
     pub fn write_png(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, &self.data)?;
+        let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(
+            self.height as i32,
+            self.width as i32,
+            &self.data,
+        )?;
         let ok = imgcodecs::imwrite(path.as_os_str(), &mat, &opencv::core::Vector::new())?;
         if !ok {
             return Err(Error::io(path, std::io::Error::other("imwrite failed")));
@@ -64,7 +72,13 @@ impl Image {
 
     /// Cuts the rectangle of `crop` with aspect `aspect` (width / height) out of this photo,
     /// flips it if asked, and resizes it to `out_w` × `out_h` (area averaging when shrinking).
-    pub fn crop_resized(&self, crop: &PhotoCrop, aspect: f64, out_w: usize, out_h: usize) -> Result<Image> {
+    pub fn crop_resized(
+        &self,
+        crop: &PhotoCrop,
+        aspect: f64,
+        out_w: usize,
+        out_h: usize,
+    ) -> Result<Image> {
         let (pw, ph) = (self.width as f64, self.height as f64);
         let mut ch = crop.scale.clamp(0.01, 1.0) * ph;
         let mut cw = ch * aspect;
@@ -80,11 +94,19 @@ impl Image {
             (cw.round() as i32).clamp(1, self.width as i32 - x0.round() as i32),
             (ch.round() as i32).clamp(1, self.height as i32 - y0.round() as i32),
         );
-        let src = Mat::new_rows_cols_with_bytes::<Vec3b>(self.height as i32, self.width as i32, &self.data)?;
+        let src = Mat::new_rows_cols_with_bytes::<Vec3b>(
+            self.height as i32,
+            self.width as i32,
+            &self.data,
+        )?;
         let roi = Mat::roi(&src, rect)?;
         let mut dst = Mat::default();
         let shrinking = out_w < rect.width as usize;
-        let interp = if shrinking { imgproc::INTER_AREA } else { imgproc::INTER_LINEAR };
+        let interp = if shrinking {
+            imgproc::INTER_AREA
+        } else {
+            imgproc::INTER_LINEAR
+        };
         imgproc::resize(
             &roi,
             &mut dst,
@@ -125,7 +147,13 @@ impl Image {
 
     /// Alpha-blends `src` onto this image with its top-left corner at (x0, y0); `alpha(x, y)`
     /// in 0..=1 is evaluated in `src` coordinates. Parts outside this image are dropped.
-    pub fn blend_from(&mut self, src: &Image, x0: i64, y0: i64, alpha: impl Fn(usize, usize) -> f32) {
+    pub fn blend_from(
+        &mut self,
+        src: &Image,
+        x0: i64,
+        y0: i64,
+        alpha: impl Fn(usize, usize) -> f32,
+    ) {
         for sy in 0..src.height {
             let ty = y0 + sy as i64;
             if ty < 0 || ty >= self.height as i64 {

@@ -46,14 +46,15 @@ pub use egomap_opencv::writer::Codec;
 pub use error::{Error, Result};
 pub use image::{default_data_dir, Image};
 pub use output::{
-    annotation_csv, cache_root, cached_video, ground_truth, read_annotation_csv, render_video, render_videos,
-    video_stem, views_csv, GroundTruth, VideoReport, ANNOTATION_HEADER, VIEWS_HEADER,
+    annotation_csv, cache_root, cached_video, ground_truth, read_annotation_csv, render_video,
+    render_videos, video_stem, views_csv, GroundTruth, VideoReport, ANNOTATION_HEADER,
+    VIEWS_HEADER,
 };
 pub use plan::{sample_route, FrameTruth};
 pub use presets::STANDARD_PRESETS;
 pub use render::{Assets, RenderParams};
 pub use source::{Frame, FrameSource};
 pub use world::{
-    Aliasing, Behaviour, Camera, Habit, Lighting, Patch, PhotoCrop, Piece, Station, View, World, WorldKind,
-    WORLD_VERSION,
+    Aliasing, Behaviour, Camera, Habit, Lighting, Patch, PhotoCrop, Piece, Station, View, World,
+    WorldKind, WORLD_VERSION,
 };

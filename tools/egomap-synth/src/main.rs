@@ -5,7 +5,11 @@ use clap::Parser;
 use egomap_synth::cli::{run, SynthArgs};
 
 #[derive(Parser)]
-#[command(name = "egomap-synth", version, about = "Synthetic first-person video with exact ground truth, rendered from real photographs")]
+#[command(
+    name = "egomap-synth",
+    version,
+    about = "Synthetic first-person video with exact ground truth, rendered from real photographs"
+)]
 struct Cli {
     #[command(flatten)]
     args: SynthArgs,

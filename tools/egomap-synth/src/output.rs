@@ -89,7 +89,10 @@ pub fn read_annotation_csv(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
     let bad = |line: usize, why: &str| {
         Error::io(
             path,
-            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("line {line}: {why}")),
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("line {line}: {why}"),
+            ),
         )
     };
     let mut lines = text.lines().enumerate();
@@ -106,7 +109,11 @@ pub fn read_annotation_csv(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
         if f.len() != 4 {
             return Err(bad(i + 1, "expected 4 fields"));
         }
-        let num = |s: &str| s.trim().parse::<u64>().map_err(|_| bad(i + 1, "bad frame number"));
+        let num = |s: &str| {
+            s.trim()
+                .parse::<u64>()
+                .map_err(|_| bad(i + 1, "bad frame number"))
+        };
         let kind = match f[2].trim() {
             "visit" => SegmentKind::Visit,
             "transition" => SegmentKind::Transition,
@@ -158,7 +165,11 @@ pub fn video_stem(k: u32) -> String {
 
 /// Renders video `params.video` of `world` into `out_dir`: `video_K.mp4` (or `.avi` when
 /// only MJPEG works), `video_K.gt.csv` and `video_K.views.csv`.
-pub fn render_video(world: &World, params: &RenderParams, out_dir: impl AsRef<Path>) -> Result<VideoReport> {
+pub fn render_video(
+    world: &World,
+    params: &RenderParams,
+    out_dir: impl AsRef<Path>,
+) -> Result<VideoReport> {
     let assets = Arc::new(Assets::load(world, params)?);
     render_video_with(world, params, assets, out_dir.as_ref(), &mut |_, _| {})
 }
@@ -237,7 +248,10 @@ fn render_video_with(
     let written = result?;
     writer.finish()?;
     if written != n {
-        return Err(Error::io(&video, std::io::Error::other(format!("wrote {written} of {n} frames"))));
+        return Err(Error::io(
+            &video,
+            std::io::Error::other(format!("wrote {written} of {n} frames")),
+        ));
     }
     progress(params.video, written);
     Ok(VideoReport {
@@ -263,7 +277,12 @@ pub fn cache_root() -> PathBuf {
 /// version, so a change to any of them renders afresh. For tests of other stages.
 pub fn cached_video(world: &World, params: &RenderParams) -> Result<VideoReport> {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let text = format!("{}|{:?}|{}", world.to_json(), params, env!("CARGO_PKG_VERSION"));
+    let text = format!(
+        "{}|{:?}|{}",
+        world.to_json(),
+        params,
+        env!("CARGO_PKG_VERSION")
+    );
     for b in text.bytes() {
         h ^= b as u64;
         h = h.wrapping_mul(0x0100_0000_01b3);
@@ -283,7 +302,9 @@ pub fn cached_video(world: &World, params: &RenderParams) -> Result<VideoReport>
     let done = dir.join("done");
     if let Ok(text) = std::fs::read_to_string(&done) {
         let mut lines = text.lines();
-        if let (Some(name), Some(frames)) = (lines.next(), lines.next().and_then(|l| l.parse().ok())) {
+        if let (Some(name), Some(frames)) =
+            (lines.next(), lines.next().and_then(|l| l.parse().ok()))
+        {
             if let Some(codec) = Codec::from_name(name) {
                 return Ok(VideoReport {
                     video: dir.join(format!("{stem}.{}", codec.extension())),

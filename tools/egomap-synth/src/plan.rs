@@ -28,7 +28,11 @@ impl Light {
         Light {
             // Interpolate exposure in log space: the eye (and auto-exposure) works in stops.
             exposure: (l(self.exposure.ln(), other.exposure.ln())).exp(),
-            wb: [l(self.wb[0], other.wb[0]), l(self.wb[1], other.wb[1]), l(self.wb[2], other.wb[2])],
+            wb: [
+                l(self.wb[0], other.wb[0]),
+                l(self.wb[1], other.wb[1]),
+                l(self.wb[2], other.wb[2]),
+            ],
         }
     }
 }
@@ -223,14 +227,17 @@ impl Plan {
                 .log_normal(st.dwell_median_s, b.dwell_log_sd)
                 .clamp(b.dwell_min_s, b.dwell_max_s);
             let n = ((dwell * fps).round() as u64).max(1);
-            let mut exposure = st.brightness * day.exposure * (l.visit_exposure_sd * r.normal()).exp();
+            let mut exposure =
+                st.brightness * day.exposure * (l.visit_exposure_sd * r.normal()).exp();
             let u = r.f64();
             if u < l.dim_probability {
                 exposure *= r.range(0.35, 0.55);
             } else if u < l.dim_probability + l.bright_probability {
                 exposure *= r.range(1.6, 2.2);
             }
-            let wb = [0, 1, 2].map(|c| (st.tint[c] * day.wb[c] * (1.0 + l.visit_wb_sd * r.normal())).clamp(0.5, 1.6));
+            let wb = [0, 1, 2].map(|c| {
+                (st.tint[c] * day.wb[c] * (1.0 + l.visit_wb_sd * r.normal())).clamp(0.5, 1.6)
+            });
             let light = Light { exposure, wb };
             let habit_weights: Vec<f64> = st.habits.iter().map(|h| h.weight).collect();
             let habit = r.categorical(&habit_weights);
@@ -241,7 +248,11 @@ impl Plan {
                 t.light_to = light;
                 parts.push(Part::Transition(t));
             }
-            parts.push(Part::Visit(VisitPlan { start: frame, end, ..visit }));
+            parts.push(Part::Visit(VisitPlan {
+                start: frame,
+                end,
+                ..visit
+            }));
             frame += n;
             visit_index += 1;
             if frame >= frames {
@@ -251,7 +262,8 @@ impl Plan {
             let next = chain.categorical(&world.transitions[station]);
             let distance = world.corridor_lengths[station][next];
             let speed = (b.walk_speed_mps + b.walk_speed_sd * r.normal()).clamp(0.8, 2.0);
-            let duration = (distance / speed + WALK_RAMP_S).clamp(b.transition_min_s, b.transition_max_s);
+            let duration =
+                (distance / speed + WALK_RAMP_S).clamp(b.transition_min_s, b.transition_max_s);
             let tn = ((duration * fps).round() as u64).max(2);
             let duration = tn as f64 / fps;
             let tkey = key(world.seed, "walk", video as u64, visit_index);
@@ -287,7 +299,9 @@ impl Plan {
 
     /// Index of the part containing `frame`.
     pub(crate) fn part_index(&self, frame: u64) -> usize {
-        self.parts.partition_point(|p| p.end() < frame).min(self.parts.len().saturating_sub(1))
+        self.parts
+            .partition_point(|p| p.end() < frame)
+            .min(self.parts.len().saturating_sub(1))
     }
 
     /// The ground-truth segments (annotation CSV rows).
@@ -349,7 +363,10 @@ impl Plan {
                 // Half a frame in: neither end of a walk repeats a visit frame exactly.
                 let t = ((frame - tr.start) as f64 + 0.5) / self.fps + dt;
                 let depart = match i.checked_sub(1).map(|k| &self.parts[k]) {
-                    Some(Part::Visit(v)) => (v.station, v.gaze_at((v.end + 1 - v.start) as f64 / self.fps)),
+                    Some(Part::Visit(v)) => (
+                        v.station,
+                        v.gaze_at((v.end + 1 - v.start) as f64 / self.fps),
+                    ),
                     _ => (tr.from, first_gaze(world, tr.from)),
                 };
                 let arrive = match self.parts.get(i + 1) {
@@ -441,7 +458,11 @@ fn plan_visit(
             1.5f64.to_radians() * r.normal()
         };
         // Occasionally look down (reading at the desk) or up.
-        let tilt = if r.chance(0.12) { r.range(0.06, 0.12) * if r.chance(0.7) { 1.0 } else { -1.0 } } else { 0.0 };
+        let tilt = if r.chance(0.12) {
+            r.range(0.06, 0.12) * if r.chance(0.7) { 1.0 } else { -1.0 }
+        } else {
+            0.0
+        };
         Gaze {
             x: view.x + 0.035 * r.normal(),
             y: view.y + 0.025 * r.normal() + tilt,
@@ -457,7 +478,9 @@ fn plan_visit(
     let mut k = 0usize;
     loop {
         let median = st.views[current].fixation_s;
-        let mut dwell = r.log_normal(median, b.fixation_log_sd).max(b.fixation_min_s);
+        let mut dwell = r
+            .log_normal(median, b.fixation_log_sd)
+            .max(b.fixation_min_s);
         if easy_tour && k <= tour.len() {
             // Leave room for the rest of the tour within 90 % of the visit.
             let remaining = (tour.len() - k + 1) as f64;
@@ -493,7 +516,11 @@ fn plan_visit(
         k += 1;
     }
     let mut hands = Vec::new();
-    let hand_p = if world.kind == crate::WorldKind::Hard { 0.35 } else { 0.1 };
+    let hand_p = if world.kind == crate::WorldKind::Hard {
+        0.35
+    } else {
+        0.1
+    };
     if r.chance(hand_p) && duration > 8.0 {
         let len = r.range(1.5, 5.0).min(duration / 3.0);
         let start = r.range(1.0, duration - len - 1.0);
@@ -519,7 +546,9 @@ fn plan_visit(
 
 impl VisitPlan {
     fn fixation_at(&self, t: f64) -> usize {
-        self.fixations.partition_point(|f| f.start <= t).saturating_sub(1)
+        self.fixations
+            .partition_point(|f| f.start <= t)
+            .saturating_sub(1)
     }
 
     /// The view being attended at `t` seconds into the visit: a pan's frames belong to the
@@ -559,7 +588,8 @@ impl VisitPlan {
         Gaze {
             x: base.x + env * (0.012 * n(1, 0.25) + 0.004 * n(2, 1.3) + 0.0008 * n(3, 9.0)),
             y: base.y + env * (0.008 * n(4, 0.3) + 0.003 * n(5, 1.1) + 0.0008 * n(6, 8.0)),
-            roll: base.roll + env * (0.6f64.to_radians() * n(7, 0.4) + 0.15f64.to_radians() * n(8, 3.0)),
+            roll: base.roll
+                + env * (0.6f64.to_radians() * n(7, 0.4) + 0.15f64.to_radians() * n(8, 3.0)),
             // Leaning in and out by under a percent over seconds: expansion stays ≈ 1.
             zoom: 1.0 + env * 0.006 * n(9, 0.12),
         }
@@ -597,9 +627,16 @@ impl TransitionPlan {
         // Vertical bob twice per stride, lateral sway once; the head counter-rotates a little.
         let x = env * self.sway_m * stride.sin();
         let y = env * self.bob_m * step.sin();
-        let yaw = env * (self.heading.0 + 0.6f64.to_radians() * stride.sin() + 2.0f64.to_radians() * n(1, 0.3));
-        let pitch = env * (self.heading.1 + 0.5f64.to_radians() * (step + 1.2).sin() + 1.0f64.to_radians() * n(2, 0.25));
-        let roll = env * (0.8f64.to_radians() * (stride + 0.4).sin() + 0.5f64.to_radians() * n(3, 0.2));
+        let yaw = env
+            * (self.heading.0
+                + 0.6f64.to_radians() * stride.sin()
+                + 2.0f64.to_radians() * n(1, 0.3));
+        let pitch = env
+            * (self.heading.1
+                + 0.5f64.to_radians() * (step + 1.2).sin()
+                + 1.0f64.to_radians() * n(2, 0.25));
+        let roll =
+            env * (0.8f64.to_radians() * (stride + 0.4).sin() + 0.5f64.to_radians() * n(3, 0.2));
         WalkPose {
             pos: [x, y, self.z_at(t)],
             rot: [yaw, pitch, roll],

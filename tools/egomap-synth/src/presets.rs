@@ -3,8 +3,8 @@
 //! world reads no file, rendering it does.
 use crate::rng::Rng;
 use crate::world::{
-    Aliasing, Behaviour, Camera, Habit, Lighting, Patch, PhotoCrop, Piece, Station, View, World, WorldKind,
-    WORLD_VERSION,
+    Aliasing, Behaviour, Camera, Habit, Lighting, Patch, PhotoCrop, Piece, Station, View, World,
+    WorldKind, WORLD_VERSION,
 };
 use crate::{Error, Result};
 
@@ -88,12 +88,13 @@ const CORRIDOR: [&str; 18] = [
 ];
 
 const STATION_NAMES: [&str; 15] = [
-    "office", "kitchen", "lab", "3d-lab", "printer", "meeting", "library", "workshop", "lobby", "canteen",
-    "studio", "seminar", "store", "garden", "porch",
+    "office", "kitchen", "lab", "3d-lab", "printer", "meeting", "library", "workshop", "lobby",
+    "canteen", "studio", "seminar", "store", "garden", "porch",
 ];
 
 const VIEW_NAMES: [&str; 12] = [
-    "desk", "screen", "door", "window", "shelf", "board", "poster", "plant", "cabinet", "sink", "sofa", "clock",
+    "desk", "screen", "door", "window", "shelf", "board", "poster", "plant", "cabinet", "sink",
+    "sofa", "clock",
 ];
 
 /// Parses "easy-5" / "hard-8".
@@ -151,7 +152,11 @@ fn generate(name: &str, kind: WorldKind, n: usize, seed: u64) -> World {
 
     let mut stations = Vec::with_capacity(n);
     for (si, &station_name) in STATION_NAMES.iter().enumerate().take(n) {
-        let n_views = if hard { 3 + rng.below(4) } else { 3 + rng.below(2) };
+        let n_views = if hard {
+            3 + rng.below(4)
+        } else {
+            3 + rng.below(2)
+        };
         let spacing = rng.range(1.0, 1.3);
         let mut view_names: Vec<&str> = VIEW_NAMES.to_vec();
         rng.shuffle(&mut view_names);
@@ -186,7 +191,9 @@ fn generate(name: &str, kind: WorldKind, n: usize, seed: u64) -> World {
             if !rng.chance(patch_p) {
                 continue;
             }
-            let Some((photo, aspect)) = objects.next() else { break };
+            let Some((photo, aspect)) = objects.next() else {
+                break;
+            };
             patches.push(Patch {
                 crop: PhotoCrop {
                     photo: photo.to_string(),
@@ -202,8 +209,16 @@ fn generate(name: &str, kind: WorldKind, n: usize, seed: u64) -> World {
                 framed: rng.chance(0.5),
             });
         }
-        let habits = if hard { hard_habits(&mut rng, &views) } else { vec![all_views_habit(&views)] };
-        let (dwell_lo, dwell_hi, bright_sd, tint_sd) = if hard { (15.0, 120.0, 0.25, 0.08) } else { (20.0, 80.0, 0.1, 0.03) };
+        let habits = if hard {
+            hard_habits(&mut rng, &views)
+        } else {
+            vec![all_views_habit(&views)]
+        };
+        let (dwell_lo, dwell_hi, bright_sd, tint_sd) = if hard {
+            (15.0, 120.0, 0.25, 0.08)
+        } else {
+            (20.0, 80.0, 0.1, 0.03)
+        };
         stations.push(Station {
             name: station_name.to_string(),
             width,
@@ -371,7 +386,11 @@ fn habit_of(views: &[View], mut ids: Vec<usize>, weight: f64) -> Habit {
     ids.sort_unstable();
     ids.dedup();
     Habit {
-        name: ids.iter().map(|&i| views[i].name.as_str()).collect::<Vec<_>>().join("+"),
+        name: ids
+            .iter()
+            .map(|&i| views[i].name.as_str())
+            .collect::<Vec<_>>()
+            .join("+"),
         views: ids,
         weight,
     }
@@ -453,7 +472,10 @@ mod tests {
     #[test]
     fn unknown_presets_are_refused() {
         for bad in ["easy-2", "hard-16", "medium-5", "easy", "easy-x"] {
-            assert!(matches!(World::preset(bad, 1), Err(Error::UnknownPreset(_))), "{bad}");
+            assert!(
+                matches!(World::preset(bad, 1), Err(Error::UnknownPreset(_))),
+                "{bad}"
+            );
         }
     }
 

@@ -73,15 +73,24 @@ impl RenderParams {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::InvalidParams(m));
         if !(32..=7680).contains(&self.width) || !(32..=4320).contains(&self.height) {
-            return bad(format!("size {}x{} (32..7680 × 32..4320)", self.width, self.height));
+            return bad(format!(
+                "size {}x{} (32..7680 × 32..4320)",
+                self.width, self.height
+            ));
         }
         if self.width % 2 != 0 || self.height % 2 != 0 {
-            return bad(format!("size {}x{} must be even (4:2:0 codecs)", self.width, self.height));
+            return bad(format!(
+                "size {}x{} must be even (4:2:0 codecs)",
+                self.width, self.height
+            ));
         }
         if !(self.fps >= 1.0 && self.fps <= 240.0) {
             return bad(format!("fps {}", self.fps));
         }
-        if !(self.minutes > 0.0 && self.minutes.is_finite() && self.minutes * 60.0 * self.fps < 1e10) {
+        if !(self.minutes > 0.0
+            && self.minutes.is_finite()
+            && self.minutes * 60.0 * self.fps < 1e10)
+        {
             return bad(format!("minutes {}", self.minutes));
         }
         if !(0.0..=1.0).contains(&self.shutter) || !(0.0..=10.0).contains(&self.noise) {
@@ -133,7 +142,8 @@ impl Geometry {
         // The vertical field of view is the 16:9 one of the configured horizontal field.
         let tan_v = (world.camera.hfov_deg.to_radians() / 2.0).tan() * 9.0 / 16.0;
         let f = (h as f64 / 2.0) / tan_v;
-        let pano_scale = (h as f64 / world.camera.view_height).min(params.max_panorama_height as f64);
+        let pano_scale =
+            (h as f64 / world.camera.view_height).min(params.max_panorama_height as f64);
         let s0 = world.camera.view_height * pano_scale / h as f64;
         Geometry {
             w,
@@ -173,7 +183,9 @@ impl Assets {
         }
         // Tile resolution: nearest wall points are about VIEW_DISTANCE_M / 1.5 away at the
         // image corners; resolve them at about one texel per pixel.
-        let tile_px = ((2.0 * geometry.half_h * geometry.f / (VIEW_DISTANCE_M / 1.5)).round() as usize).clamp(64, 768);
+        let tile_px = ((2.0 * geometry.half_h * geometry.f / (VIEW_DISTANCE_M / 1.5)).round()
+            as usize)
+            .clamp(64, 768);
         let mut walls = Vec::new();
         let mut floors = Vec::new();
         let mut ceilings = Vec::new();
@@ -182,7 +194,8 @@ impl Assets {
             let photo = photos.get(&crop.photo, (tile_px as f64 / crop.scale) as usize)?;
             let mut tile = photo.crop_resized(crop, 1.0, tile_px, tile_px)?;
             // Wall paint: many of the corridor photos are grey; give each a tint.
-            let tint = [r.range(0.85, 1.1), r.range(0.9, 1.05), r.range(0.85, 1.15)].map(|g| g as f32);
+            let tint =
+                [r.range(0.85, 1.1), r.range(0.9, 1.05), r.range(0.85, 1.15)].map(|g| g as f32);
             let mut floor = tile.clone();
             floor.tone([0.55, 0.55, 0.6], 0.35);
             let mut ceiling = tile.clone();
@@ -213,7 +226,12 @@ impl Assets {
     /// Approximate memory held, bytes.
     pub fn bytes(&self) -> usize {
         self.panoramas.iter().map(|p| p.data.len()).sum::<usize>()
-            + self.tiles.iter().flatten().map(|t| t.data.len()).sum::<usize>()
+            + self
+                .tiles
+                .iter()
+                .flatten()
+                .map(|t| t.data.len())
+                .sum::<usize>()
     }
 }
 
@@ -225,13 +243,22 @@ fn build_panorama(st: &crate::world::Station, ph: usize, photos: &mut PhotoCache
     for (i, piece) in st.pieces.iter().enumerate() {
         let x0 = (piece.x0 - if i > 0 { overlap } else { 0.0 }).max(0.0);
         let x1 = (piece.x1 + overlap).min(st.width);
-        let (px0, px1) = ((x0 * ph as f64).round() as i64, (x1 * ph as f64).round() as i64);
+        let (px0, px1) = (
+            (x0 * ph as f64).round() as i64,
+            (x1 * ph as f64).round() as i64,
+        );
         let w = (px1 - px0).max(1) as usize;
         let photo = photos.get(&piece.crop.photo, (ph as f64 / piece.crop.scale) as usize)?;
         let img = photo.crop_resized(&piece.crop, (x1 - x0).max(0.01), w, ph)?;
         let ramp = (2.0 * overlap * ph as f64).max(1.0) as f32;
         let first = i == 0;
-        pano.blend_from(&img, px0, 0, |x, _| if first { 1.0 } else { (x as f32 / ramp).min(1.0) });
+        pano.blend_from(&img, px0, 0, |x, _| {
+            if first {
+                1.0
+            } else {
+                (x as f32 / ramp).min(1.0)
+            }
+        });
     }
     for patch in &st.patches {
         let hpx = (patch.height * ph as f64).round().max(2.0) as usize;
@@ -243,14 +270,27 @@ fn build_panorama(st: &crate::world::Station, ph: usize, photos: &mut PhotoCache
         if patch.framed {
             let border = (hpx / 18).max(2);
             let frame = Image::filled(wpx + 2 * border, hpx + 2 * border, [28, 28, 30]);
-            pano.blend_from(&frame, cx - (wpx / 2 + border) as i64, cy - (hpx / 2 + border) as i64, |_, _| 1.0);
+            pano.blend_from(
+                &frame,
+                cx - (wpx / 2 + border) as i64,
+                cy - (hpx / 2 + border) as i64,
+                |_, _| 1.0,
+            );
         }
         // A one-pixel soft edge so pasted photos do not look cut out with scissors.
         let (ww, hh) = (wpx as f32, hpx as f32);
-        pano.blend_from(&img, cx - (wpx / 2) as i64, cy - (hpx / 2) as i64, |x, y| {
-            let d = (x as f32 + 0.5).min(ww - x as f32 - 0.5).min(y as f32 + 0.5).min(hh - y as f32 - 0.5);
-            d.clamp(0.0, 1.0)
-        });
+        pano.blend_from(
+            &img,
+            cx - (wpx / 2) as i64,
+            cy - (hpx / 2) as i64,
+            |x, y| {
+                let d = (x as f32 + 0.5)
+                    .min(ww - x as f32 - 0.5)
+                    .min(y as f32 + 0.5)
+                    .min(hh - y as f32 - 0.5);
+                d.clamp(0.0, 1.0)
+            },
+        );
     }
     Ok(pano)
 }
@@ -310,7 +350,11 @@ impl<'a> Affine<'a> {
     }
     #[inline(always)]
     fn sample(&self, px: f32, py: f32) -> [f32; 3] {
-        bilinear(self.pano, self.ox + self.a * px - self.b * py, self.oy + self.b * px + self.a * py)
+        bilinear(
+            self.pano,
+            self.ox + self.a * px - self.b * py,
+            self.oy + self.b * px + self.a * py,
+        )
     }
 }
 
@@ -341,7 +385,8 @@ impl WalkCtx<'_> {
         let q = s / tile_len;
         let k = q as u64;
         let set_tiles = &self.tiles[set];
-        let hash = mix(self.corridor_key ^ wall.wrapping_mul(0x9E37) ^ k.wrapping_mul(0x1_0000_0001));
+        let hash =
+            mix(self.corridor_key ^ wall.wrapping_mul(0x9E37) ^ k.wrapping_mul(0x1_0000_0001));
         let id = (((hash >> 32) * set_tiles.len() as u64) >> 32) as usize;
         let u = (q - k as f32) * self.tile_px;
         let v = (r / (2.0 * if set == 0 { self.half_h } else { self.half_w })) * self.tile_px;
@@ -373,12 +418,19 @@ impl WalkCtx<'_> {
         } else {
             inf
         };
-        let tz = if d[2] > 0.0 { (self.end_z - c[2]) / d[2] } else { inf };
+        let tz = if d[2] > 0.0 {
+            (self.end_z - c[2]) / d[2]
+        } else {
+            inf
+        };
         let t = tx.min(ty).min(tz);
         let mut col = if tz <= tx && tz <= ty {
             let x = c[0] + tz * d[0];
             let y = c[1] + tz * d[1];
-            self.arrive.sample(x / self.half_w * self.img_half.0, y / self.half_h * self.img_half.1)
+            self.arrive.sample(
+                x / self.half_w * self.img_half.0,
+                y / self.half_h * self.img_half.1,
+            )
         } else {
             let z = c[2] + t * d[2];
             let s = if self.reversed { self.end_z - z } else { z };
@@ -405,9 +457,10 @@ impl WalkCtx<'_> {
                 let x = c[0] + tp * d[0];
                 let y = c[1] + tp * d[1];
                 if x.abs() <= self.half_w && y.abs() <= self.half_h {
-                    let dep = self
-                        .depart
-                        .sample(x / self.half_w * self.img_half.0, y / self.half_h * self.img_half.1);
+                    let dep = self.depart.sample(
+                        x / self.half_w * self.img_half.0,
+                        y / self.half_h * self.img_half.1,
+                    );
                     let a = self.depart_alpha;
                     for (ch, d) in col.iter_mut().zip(dep) {
                         *ch = *ch * (1.0 - a) + d * a;
@@ -443,7 +496,9 @@ impl<'a> Prepared<'a> {
     fn new(pose: &Pose, assets: &'a Assets, world: &World) -> Self {
         let geo = &assets.geometry;
         match pose {
-            Pose::Look { station, gaze } => Prepared::Look(Affine::new(&assets.panoramas[*station], gaze, geo)),
+            Pose::Look { station, gaze } => {
+                Prepared::Look(Affine::new(&assets.panoramas[*station], gaze, geo))
+            }
             Pose::Walk(w) => Prepared::Walk(Box::new(walk_ctx(w, assets, world))),
         }
     }
@@ -473,7 +528,12 @@ fn walk_ctx<'a>(w: &WalkPose, assets: &'a Assets, world: &World) -> WalkCtx<'a> 
         arrive: Affine::new(&assets.panoramas[w.arrive.0], &w.arrive.1, geo),
         tiles: &assets.tiles,
         tile_px: assets.tile_px as f32,
-        corridor_key: key(world.seed, "corridor", w.corridor.0 as u64, w.corridor.1 as u64),
+        corridor_key: key(
+            world.seed,
+            "corridor",
+            w.corridor.0 as u64,
+            w.corridor.1 as u64,
+        ),
         reversed: w.reversed,
     }
 }
@@ -487,7 +547,9 @@ fn image_motion(plan: &Plan, world: &World, geo: &Geometry, frame: u64, dt: f64)
     match (a, b) {
         (Pose::Look { gaze: g, .. }, Pose::Look { gaze: h, .. }) => {
             let per_unit = geo.pano_scale / geo.s0;
-            (g.x - h.x).hypot(g.y - h.y) * per_unit + (g.roll - h.roll).abs() * half_diag + (g.zoom - h.zoom).abs() * half_diag
+            (g.x - h.x).hypot(g.y - h.y) * per_unit
+                + (g.roll - h.roll).abs() * half_diag
+                + (g.zoom - h.zoom).abs() * half_diag
         }
         (Pose::Walk(p), Pose::Walk(q)) => {
             let dz = (p.pos[2] - q.pos[2]).abs();
@@ -506,7 +568,9 @@ fn image_motion(plan: &Plan, world: &World, geo: &Geometry, frame: u64, dt: f64)
 /// offsets per row and frame (a per-pixel generator would cost more than the warp).
 static NOISE: LazyLock<Vec<i16>> = LazyLock::new(|| {
     let mut r = Rng::new(0x5eed, "sensor-noise", 0);
-    (0..1 << 16).map(|_| (r.normal() * 64.0).round().clamp(-320.0, 320.0) as i16).collect()
+    (0..1 << 16)
+        .map(|_| (r.normal() * 64.0).round().clamp(-320.0, 320.0) as i16)
+        .collect()
 });
 
 /// A rendered frame's pixels.
@@ -523,7 +587,11 @@ fn tone_lut(light: &Light) -> [[u8; 256]; 3] {
         let gain = (light.exposure * light.wb[c]).powf(1.0 / 2.2);
         for (i, out) in lut[c].iter_mut().enumerate() {
             let y = i as f64 * gain;
-            let y = if y > 200.0 { 200.0 + 55.0 * (1.0 - (-(y - 200.0) / 55.0).exp()) } else { y };
+            let y = if y > 200.0 {
+                200.0 + 55.0 * (1.0 - (-(y - 200.0) / 55.0).exp())
+            } else {
+                y
+            };
             *out = y.round().clamp(0.0, 255.0) as u8;
         }
     }
@@ -551,14 +619,22 @@ pub(crate) fn render_frame(
     };
     let poses: Vec<Prepared<'_>> = (0..samples)
         .map(|k| {
-            let dt = if samples == 1 { 0.0 } else { exposure_dt * (k as f64 / (samples - 1) as f64 - 0.5) };
+            let dt = if samples == 1 {
+                0.0
+            } else {
+                exposure_dt * (k as f64 / (samples - 1) as f64 - 0.5)
+            };
             Prepared::new(&plan.pose(world, frame, dt), assets, world)
         })
         .collect();
     let light = plan.light(frame);
     let lut = tone_lut(&light);
     let inv_samples = 1.0 / samples as f32;
-    let hands: Vec<_> = if params.hands { plan.hands(frame) } else { Vec::new() };
+    let hands: Vec<_> = if params.hands {
+        plan.hands(frame)
+    } else {
+        Vec::new()
+    };
     // Read noise plus shot noise, amplified when the exposure is short (dim light).
     let noise_gain = (params.noise * light.exposure.powf(-0.35).clamp(0.5, 3.0)) as f32;
     let vig = params.vignetting as f32;
@@ -578,54 +654,72 @@ pub(crate) fn render_frame(
     };
     let mut bgr = vec![0u8; w * h * 3];
     let mut grey = vec![0u8; w * h];
-    bgr.par_chunks_mut(w * 3).zip(grey.par_chunks_mut(w)).enumerate().for_each(|(y, (row, grow))| {
-        let py = y as f32 + 0.5 - cy;
-        let noff = (mix(noise_key ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ ((y as u64) << 40)) & 0xffff) as usize;
-        // Sampling first (the tight loop), then tone, noise and luma.
-        let mut cols = vec![[0.0f32; 3]; w];
-        match single_look {
-            Some(a) => {
-                for (x, col) in cols.iter_mut().enumerate() {
-                    *col = a.sample(x as f32 + 0.5 - cx, py);
-                }
-            }
-            None => {
-                for (x, col) in cols.iter_mut().enumerate() {
-                    let px = x as f32 + 0.5 - cx;
-                    let mut acc = [0.0f32; 3];
-                    for p in &poses {
-                        let s = p.sample(px, py);
-                        acc[0] += s[0];
-                        acc[1] += s[1];
-                        acc[2] += s[2];
+    bgr.par_chunks_mut(w * 3)
+        .zip(grey.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (row, grow))| {
+            let py = y as f32 + 0.5 - cy;
+            let noff =
+                (mix(noise_key ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ ((y as u64) << 40))
+                    & 0xffff) as usize;
+            // Sampling first (the tight loop), then tone, noise and luma.
+            let mut cols = vec![[0.0f32; 3]; w];
+            match single_look {
+                Some(a) => {
+                    for (x, col) in cols.iter_mut().enumerate() {
+                        *col = a.sample(x as f32 + 0.5 - cx, py);
                     }
-                    *col = acc.map(|v| v * inv_samples);
+                }
+                None => {
+                    for (x, col) in cols.iter_mut().enumerate() {
+                        let px = x as f32 + 0.5 - cx;
+                        let mut acc = [0.0f32; 3];
+                        for p in &poses {
+                            let s = p.sample(px, py);
+                            acc[0] += s[0];
+                            acc[1] += s[1];
+                            acc[2] += s[2];
+                        }
+                        *col = acc.map(|v| v * inv_samples);
+                    }
                 }
             }
-        }
-        for (hand, presence) in &hands {
-            for (x, col) in cols.iter_mut().enumerate() {
-                hand_over(col, hand, *presence as f32, x as f32 + 0.5, y as f32 + 0.5, w as f32, h as f32);
+            for (hand, presence) in &hands {
+                for (x, col) in cols.iter_mut().enumerate() {
+                    hand_over(
+                        col,
+                        hand,
+                        *presence as f32,
+                        x as f32 + 0.5,
+                        y as f32 + 0.5,
+                        w as f32,
+                        h as f32,
+                    );
+                }
             }
-        }
-        let py2 = py * py;
-        for (x, ((col, out), g)) in cols.iter().zip(row.chunks_exact_mut(3)).zip(grow.iter_mut()).enumerate() {
-            let px = x as f32 + 0.5 - cx;
-            let v = 1.0 - vig * (px * px + py2) * r2_norm;
-            let mut sum = 0u32;
-            for c in 0..3 {
-                // `as u8` saturates: +0.5 then truncation rounds and clamps in one step.
-                let idx = (col[c] + 0.5) as u8 as usize;
-                let toned = lut[c][idx] as f32 * v;
-                let n = noise[(noff + x * 3 + c) & 0xffff] as f32 * amp[c][idx];
-                let o = (toned + n + 0.5) as u8;
-                out[c] = o;
-                sum += LUMA[c] * o as u32;
+            let py2 = py * py;
+            for (x, ((col, out), g)) in cols
+                .iter()
+                .zip(row.chunks_exact_mut(3))
+                .zip(grow.iter_mut())
+                .enumerate()
+            {
+                let px = x as f32 + 0.5 - cx;
+                let v = 1.0 - vig * (px * px + py2) * r2_norm;
+                let mut sum = 0u32;
+                for c in 0..3 {
+                    // `as u8` saturates: +0.5 then truncation rounds and clamps in one step.
+                    let idx = (col[c] + 0.5) as u8 as usize;
+                    let toned = lut[c][idx] as f32 * v;
+                    let n = noise[(noff + x * 3 + c) & 0xffff] as f32 * amp[c][idx];
+                    let o = (toned + n + 0.5) as u8;
+                    out[c] = o;
+                    sum += LUMA[c] * o as u32;
+                }
+                // ITU-R BT.601 luma, as OpenCV's BGR2GRAY.
+                *g = ((sum + 128) >> 8) as u8;
             }
-            // ITU-R BT.601 luma, as OpenCV's BGR2GRAY.
-            *g = ((sum + 128) >> 8) as u8;
-        }
-    });
+        });
     Pixels { bgr, grey }
 }
 
@@ -634,7 +728,15 @@ const LUMA: [u32; 3] = [29, 150, 77];
 
 /// A hand rising into the bottom of the frame: a soft, shaded ellipse of skin colour.
 #[inline]
-fn hand_over(col: &mut [f32; 3], hand: &crate::plan::Hand, presence: f32, x: f32, y: f32, w: f32, h: f32) {
+fn hand_over(
+    col: &mut [f32; 3],
+    hand: &crate::plan::Hand,
+    presence: f32,
+    x: f32,
+    y: f32,
+    w: f32,
+    h: f32,
+) {
     let size = hand.size as f32 * h;
     let (ax, ay) = (0.42 * size, 0.62 * size);
     let hx = hand.x as f32 * w;

@@ -37,7 +37,11 @@ pub(crate) fn smooth_noise(k: u64, t: f64) -> f64 {
     let i = i as i64;
     let p = |d: i64| unit_signed(mix(k ^ (i + d) as u64));
     let (p0, p1, p2, p3) = (p(-1), p(0), p(1), p(2));
-    let v = p1 + 0.5 * f * (p2 - p0 + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)));
+    let v = p1
+        + 0.5
+            * f
+            * (p2 - p0
+                + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)));
     v.clamp(-1.5, 1.5)
 }
 
@@ -148,6 +152,9 @@ mod tests {
         let xs: Vec<f64> = (0..50_000).map(|_| r.normal()).collect();
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
-        assert!(mean.abs() < 0.02 && (var - 1.0).abs() < 0.03, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.02 && (var - 1.0).abs() < 0.03,
+            "{mean} {var}"
+        );
     }
 }

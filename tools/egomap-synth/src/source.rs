@@ -61,7 +61,11 @@ impl FrameSource {
 
     /// As [`FrameSource::new`] with assets already built (several videos of one world at
     /// one size share them; building them decodes the photos).
-    pub fn with_assets(world: &World, params: &RenderParams, assets: Arc<Assets>) -> Result<FrameSource> {
+    pub fn with_assets(
+        world: &World,
+        params: &RenderParams,
+        assets: Arc<Assets>,
+    ) -> Result<FrameSource> {
         world.validate()?;
         params.validate()?;
         if assets.size() != (params.width, params.height) {
@@ -103,7 +107,14 @@ impl FrameSource {
         if index >= self.plan.frames {
             return None;
         }
-        let px = render_frame(&self.plan, &self.world, &self.assets, &self.params, self.noise_key, index);
+        let px = render_frame(
+            &self.plan,
+            &self.world,
+            &self.assets,
+            &self.params,
+            self.noise_key,
+            index,
+        );
         Some(Frame {
             index,
             time: index as f64 / self.plan.fps,

@@ -239,7 +239,10 @@ impl World {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::InvalidWorld(m));
         if self.version != WORLD_VERSION {
-            return bad(format!("version {} (this build reads {WORLD_VERSION})", self.version));
+            return bad(format!(
+                "version {} (this build reads {WORLD_VERSION})",
+                self.version
+            ));
         }
         let n = self.stations.len();
         if !(2..=64).contains(&n) {
@@ -250,8 +253,14 @@ impl World {
         }
         let mut names = std::collections::HashSet::new();
         for (i, s) in self.stations.iter().enumerate() {
-            if !names.insert(s.name.as_str()) || s.name.is_empty() || s.name.contains([',', '"', '\n']) {
-                return bad(format!("station {i}: name {:?} empty, duplicated or not CSV-safe", s.name));
+            if !names.insert(s.name.as_str())
+                || s.name.is_empty()
+                || s.name.contains([',', '"', '\n'])
+            {
+                return bad(format!(
+                    "station {i}: name {:?} empty, duplicated or not CSV-safe",
+                    s.name
+                ));
             }
             if s.views.is_empty() || s.pieces.is_empty() {
                 return bad(format!("station {}: needs views and pieces", s.name));
@@ -264,20 +273,35 @@ impl World {
                 if !vnames.insert(v.name.as_str()) || v.name.contains([',', '"', '\n']) {
                     return bad(format!("station {}: view name {:?}", s.name, v.name));
                 }
-                if !(0.0..=s.width).contains(&v.x) || !(0.0..=1.0).contains(&v.y) || !(v.fixation_s > 0.0) {
-                    return bad(format!("station {}: view {} out of the panorama", s.name, v.name));
+                if !(0.0..=s.width).contains(&v.x)
+                    || !(0.0..=1.0).contains(&v.y)
+                    || !(v.fixation_s > 0.0)
+                {
+                    return bad(format!(
+                        "station {}: view {} out of the panorama",
+                        s.name, v.name
+                    ));
                 }
             }
             if s.habits.is_empty() || s.habits.iter().all(|h| h.weight <= 0.0) {
-                return bad(format!("station {}: needs a habit with positive weight", s.name));
+                return bad(format!(
+                    "station {}: needs a habit with positive weight",
+                    s.name
+                ));
             }
             for h in &s.habits {
-                if h.views.is_empty() || h.views.iter().any(|&v| v >= s.views.len()) || !(h.weight >= 0.0) {
+                if h.views.is_empty()
+                    || h.views.iter().any(|&v| v >= s.views.len())
+                    || !(h.weight >= 0.0)
+                {
                     return bad(format!("station {}: habit {} bad", s.name, h.name));
                 }
             }
             if !(s.dwell_median_s > 0.0 && s.brightness > 0.0 && s.tint.iter().all(|&t| t > 0.0)) {
-                return bad(format!("station {}: dwell, brightness and tint must be positive", s.name));
+                return bad(format!(
+                    "station {}: dwell, brightness and tint must be positive",
+                    s.name
+                ));
             }
             for p in s.pieces.iter() {
                 if !(p.x1 > p.x0) {
@@ -299,7 +323,9 @@ impl World {
                 return bad(format!("row {i} has the wrong length"));
             }
             if row[i] != 0.0 || row.iter().any(|&p| !(p >= 0.0)) {
-                return bad(format!("row {i}: probabilities must be >= 0 with a zero diagonal"));
+                return bad(format!(
+                    "row {i}: probabilities must be >= 0 with a zero diagonal"
+                ));
             }
             let sum: f64 = row.iter().sum();
             // Rows are stored with 6 decimals; sampling normalises them.
@@ -319,7 +345,12 @@ impl World {
         let photos = self
             .stations
             .iter()
-            .flat_map(|s| s.pieces.iter().map(|p| &p.crop).chain(s.patches.iter().map(|p| &p.crop)))
+            .flat_map(|s| {
+                s.pieces
+                    .iter()
+                    .map(|p| &p.crop)
+                    .chain(s.patches.iter().map(|p| &p.crop))
+            })
             .chain(self.corridor_tiles.iter());
         for c in photos {
             if c.photo.is_empty() || c.photo.contains("..") || !(c.scale > 0.0) {
@@ -332,7 +363,11 @@ impl World {
             }
         }
         let c = &self.camera;
-        if !(c.hfov_deg > 10.0 && c.hfov_deg < 150.0 && c.view_height > 0.05 && c.view_height <= 1.0) {
+        if !(c.hfov_deg > 10.0
+            && c.hfov_deg < 150.0
+            && c.view_height > 0.05
+            && c.view_height <= 1.0)
+        {
             return bad(format!("camera {c:?}"));
         }
         let b = &self.behaviour;

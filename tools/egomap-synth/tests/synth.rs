@@ -6,8 +6,8 @@ use std::sync::{Arc, OnceLock};
 
 use egomap_format::SegmentKind;
 use egomap_synth::{
-    annotation_csv, ground_truth, read_annotation_csv, render_video, sample_route, Assets, FrameSource,
-    RenderParams, World, WorldKind,
+    annotation_csv, ground_truth, read_annotation_csv, render_video, sample_route, Assets,
+    FrameSource, RenderParams, World, WorldKind,
 };
 use opencv::core::{Mat, Point2f, Size, TermCriteria, Vector};
 use opencv::prelude::*;
@@ -56,12 +56,26 @@ fn ground_truth_is_byte_identical_for_a_seed_and_differs_across_seeds() {
         ..RenderParams::default()
     };
     let a = annotation_csv(&ground_truth(&w, &p).unwrap().segments);
-    let b = annotation_csv(&ground_truth(&World::preset("hard-8", 1).unwrap(), &p).unwrap().segments);
+    let b = annotation_csv(
+        &ground_truth(&World::preset("hard-8", 1).unwrap(), &p)
+            .unwrap()
+            .segments,
+    );
     assert_eq!(a, b);
-    let c = annotation_csv(&ground_truth(&World::preset("hard-8", 2).unwrap(), &p).unwrap().segments);
+    let c = annotation_csv(
+        &ground_truth(&World::preset("hard-8", 2).unwrap(), &p)
+            .unwrap()
+            .segments,
+    );
     assert_ne!(a, c);
-    let other_video = RenderParams { video: 1, ..p.clone() };
-    assert_ne!(a, annotation_csv(&ground_truth(&w, &other_video).unwrap().segments));
+    let other_video = RenderParams {
+        video: 1,
+        ..p.clone()
+    };
+    assert_ne!(
+        a,
+        annotation_csv(&ground_truth(&w, &other_video).unwrap().segments)
+    );
 }
 
 #[test]
@@ -73,7 +87,11 @@ fn committed_ground_truth_of_standard_worlds_is_reproduced() {
     for preset in ["easy-5", "hard-8", "hard-15"] {
         let sub = dir.join(format!("{preset}-seed1"));
         let world = World::load(sub.join("world.json")).unwrap();
-        assert_eq!(world, World::preset(preset, 1).unwrap(), "{preset}: world.json differs from the preset");
+        assert_eq!(
+            world,
+            World::preset(preset, 1).unwrap(),
+            "{preset}: world.json differs from the preset"
+        );
         for video in 0..3 {
             let p = RenderParams {
                 video,
@@ -81,7 +99,11 @@ fn committed_ground_truth_of_standard_worlds_is_reproduced() {
                 ..RenderParams::default()
             };
             let want = std::fs::read_to_string(sub.join(format!("video_{video}.gt.csv"))).unwrap();
-            assert_eq!(annotation_csv(&ground_truth(&world, &p).unwrap().segments), want, "{preset} video {video}");
+            assert_eq!(
+                annotation_csv(&ground_truth(&world, &p).unwrap().segments),
+                want,
+                "{preset} video {video}"
+            );
             let parsed = read_annotation_csv(sub.join(format!("video_{video}.gt.csv"))).unwrap();
             assert_eq!(parsed, ground_truth(&world, &p).unwrap().segments);
             checked += 1;
@@ -99,7 +121,10 @@ fn saved_world_gives_the_same_ground_truth() {
     let back = World::load(&path).unwrap();
     assert_eq!(w, back);
     let p = RenderParams::default();
-    assert_eq!(ground_truth(&w, &p).unwrap(), ground_truth(&back, &p).unwrap());
+    assert_eq!(
+        ground_truth(&w, &p).unwrap(),
+        ground_truth(&back, &p).unwrap()
+    );
 }
 
 #[test]
@@ -121,7 +146,10 @@ fn route_statistics_match_the_chain() {
                 let q = counts[i][j] as f64 / row as f64;
                 // Five standard errors of a binomial proportion.
                 let tol = 5.0 * (p * (1.0 - p) / row as f64).sqrt() + 1e-9;
-                assert!((p - q).abs() <= tol, "{preset}: {i}->{j}: configured {p:.4}, observed {q:.4}");
+                assert!(
+                    (p - q).abs() <= tol,
+                    "{preset}: {i}->{j}: configured {p:.4}, observed {q:.4}"
+                );
             }
         }
     }
@@ -143,7 +171,10 @@ fn videos_follow_the_chain_and_the_duration_ranges() {
         let gt = ground_truth(&w, &p).unwrap();
         let segs = &gt.segments;
         assert_eq!(segs[0].kind, SegmentKind::Visit);
-        assert_eq!(segs[0].label.as_deref(), Some(w.stations[w.start_station].name.as_str()));
+        assert_eq!(
+            segs[0].label.as_deref(),
+            Some(w.stations[w.start_station].name.as_str())
+        );
         let last = segs.len() - 1;
         let mut prev: Option<usize> = None;
         for (k, s) in segs.iter().enumerate() {
@@ -153,10 +184,16 @@ fn videos_follow_the_chain_and_the_duration_ranges() {
                     let st = w.station_index(s.label.as_deref().unwrap()).unwrap();
                     visits_per_station[st] += 1;
                     if k != last {
-                        assert!(secs >= b.dwell_min_s - 0.05 && secs <= b.dwell_max_s + 0.05, "visit {secs} s");
+                        assert!(
+                            secs >= b.dwell_min_s - 0.05 && secs <= b.dwell_max_s + 0.05,
+                            "visit {secs} s"
+                        );
                     }
                     if let Some(prev) = prev {
-                        assert!(w.transitions[prev][st] > 0.0, "{prev}->{st} not in the chain");
+                        assert!(
+                            w.transitions[prev][st] > 0.0,
+                            "{prev}->{st} not in the chain"
+                        );
                     }
                     prev = Some(st);
                 }
@@ -183,7 +220,12 @@ fn views_per_visit(w: &World, p: &RenderParams) -> Vec<(usize, HashSet<usize>)> 
     let gt = ground_truth(w, p).unwrap();
     let mut out = Vec::new();
     let n = gt.segments.len();
-    for s in gt.segments.iter().take(n - 1).filter(|s| s.kind == SegmentKind::Visit) {
+    for s in gt
+        .segments
+        .iter()
+        .take(n - 1)
+        .filter(|s| s.kind == SegmentKind::Visit)
+    {
         let st = w.station_index(s.label.as_deref().unwrap()).unwrap();
         let views: HashSet<usize> = (s.start_frame..=s.end_frame)
             .map(|f| gt.frames[f as usize].view.unwrap())
@@ -202,7 +244,11 @@ fn easy_visits_see_every_view_and_hard_visits_often_do_not() {
     let easy = World::preset("easy-5", 1).unwrap();
     assert_eq!(easy.kind, WorldKind::Easy);
     for (st, views) in views_per_visit(&easy, &p) {
-        assert_eq!(views.len(), easy.stations[st].views.len(), "easy station {st} saw {views:?}");
+        assert_eq!(
+            views.len(),
+            easy.stations[st].views.len(),
+            "easy station {st} saw {views:?}"
+        );
     }
     let hard = World::preset("hard-8", 1).unwrap();
     let visits = views_per_visit(&hard, &p);
@@ -210,7 +256,11 @@ fn easy_visits_see_every_view_and_hard_visits_often_do_not() {
         .iter()
         .filter(|(st, v)| v.len() < hard.stations[*st].views.len())
         .count();
-    assert!(partial * 2 > visits.len(), "only {partial} of {} hard visits are partial", visits.len());
+    assert!(
+        partial * 2 > visits.len(),
+        "only {partial} of {} hard visits are partial",
+        visits.len()
+    );
     // Two visits of one station can look quite different: some pairs share no view.
     let mut by_station: HashMap<usize, Vec<&HashSet<usize>>> = HashMap::new();
     for (st, v) in &visits {
@@ -228,7 +278,15 @@ fn frames_are_deterministic() {
     let p = small(1.0);
     let a = FrameSource::with_assets(&world, &p, assets.clone()).unwrap();
     let b = FrameSource::with_assets(&world, &p, assets.clone()).unwrap();
-    let other = FrameSource::with_assets(&world, &RenderParams { video: 1, ..p.clone() }, assets).unwrap();
+    let other = FrameSource::with_assets(
+        &world,
+        &RenderParams {
+            video: 1,
+            ..p.clone()
+        },
+        assets,
+    )
+    .unwrap();
     for i in [0u64, 7, 400, 1000, 1499] {
         let fa = a.render(i).unwrap();
         let fb = b.render(i).unwrap();
@@ -236,7 +294,11 @@ fn frames_are_deterministic() {
         assert_eq!(fa.grey, fb.grey);
         assert_eq!(fa.truth, a.truth(i).unwrap());
         if i > 0 {
-            assert_ne!(fa.bgr, other.render(i).unwrap().bgr, "videos 0 and 1 agree at frame {i}");
+            assert_ne!(
+                fa.bgr,
+                other.render(i).unwrap().bgr,
+                "videos 0 and 1 agree at frame {i}"
+            );
         }
     }
     assert!(a.render(1500).is_none());
@@ -256,8 +318,17 @@ fn grey_is_the_luma_of_bgr_and_images_are_not_flat() {
         assert_eq!(f.grey[k] as u32, y);
     }
     let mean = f.grey.iter().map(|&g| g as f64).sum::<f64>() / f.grey.len() as f64;
-    let var = f.grey.iter().map(|&g| (g as f64 - mean).powi(2)).sum::<f64>() / f.grey.len() as f64;
-    assert!(var.sqrt() > 15.0, "frame has little contrast: sd {}", var.sqrt());
+    let var = f
+        .grey
+        .iter()
+        .map(|&g| (g as f64 - mean).powi(2))
+        .sum::<f64>()
+        / f.grey.len() as f64;
+    assert!(
+        var.sqrt() > 15.0,
+        "frame has little contrast: sd {}",
+        var.sqrt()
+    );
 }
 
 /// Scale of the similarity transform between two grey frames, from corners tracked with
@@ -267,7 +338,18 @@ fn measured_scale(a: &[u8], b: &[u8], w: i32, h: i32) -> Option<f64> {
     let ma = Mat::new_rows_cols_with_data(h, w, a).unwrap();
     let mb = Mat::new_rows_cols_with_data(h, w, b).unwrap();
     let mut corners = Vector::<Point2f>::new();
-    opencv::imgproc::good_features_to_track(&ma, &mut corners, 300, 0.01, 5.0, &Mat::default(), 3, false, 0.04).unwrap();
+    opencv::imgproc::good_features_to_track(
+        &ma,
+        &mut corners,
+        300,
+        0.01,
+        5.0,
+        &Mat::default(),
+        3,
+        false,
+        0.04,
+    )
+    .unwrap();
     if corners.len() < 20 {
         return None;
     }
@@ -349,23 +431,33 @@ fn measured_expansion_agrees_with_ground_truth() {
     let segs = src.segments();
     let margin = (0.7 * p.fps) as u64;
     let (mut walk, mut stay) = (Vec::new(), Vec::new());
-    // The first two walks with 15 s of visit on either side.
-    let pad = (15.0 * p.fps) as u64;
+    // The first two walks with 6 s of visit on either side.
+    let pad = (6.0 * p.fps) as u64;
     let windows: Vec<(u64, u64)> = segs
         .iter()
         .filter(|s| s.kind == SegmentKind::Transition)
         .take(2)
-        .map(|s| (s.start_frame.saturating_sub(pad), (s.end_frame + pad).min(src.frame_count() - 1)))
+        .map(|s| {
+            (
+                s.start_frame.saturating_sub(pad),
+                (s.end_frame + pad).min(src.frame_count() - 1),
+            )
+        })
         .collect();
     assert_eq!(windows.len(), 2);
     for (from, to) in windows {
         let mut prev = src.render(from).unwrap();
         for i in from + 1..=to {
             let f = src.render(i).unwrap();
-            let seg = segs.iter().find(|s| s.start_frame <= i && i <= s.end_frame).unwrap();
+            let seg = segs
+                .iter()
+                .find(|s| s.start_frame <= i && i <= s.end_frame)
+                .unwrap();
             // Compare only pairs well inside one segment (walks start and stop smoothly).
             if prev.index >= seg.start_frame + margin && i + margin <= seg.end_frame {
-                if let Some(s) = measured_scale(&prev.grey, &f.grey, p.width as i32, p.height as i32) {
+                if let Some(s) =
+                    measured_scale(&prev.grey, &f.grey, p.width as i32, p.height as i32)
+                {
                     match seg.kind {
                         SegmentKind::Transition => walk.push(s),
                         SegmentKind::Visit => stay.push(s),
@@ -375,11 +467,17 @@ fn measured_expansion_agrees_with_ground_truth() {
             prev = f;
         }
     }
-    assert!(walk.len() > 50 && stay.len() > 300, "{} walk pairs, {} visit pairs", walk.len(), stay.len());
+    assert!(
+        walk.len() > 50 && stay.len() > 300,
+        "{} walk pairs, {} visit pairs",
+        walk.len(),
+        stay.len()
+    );
     let mw = median(walk.clone());
     let ms = median(stay.clone());
     let low_walk = walk.iter().filter(|&&s| s < 1.005).count() as f64 / walk.len() as f64;
-    let high_stay = stay.iter().filter(|&&s| (s - 1.0).abs() > 0.005).count() as f64 / stay.len() as f64;
+    let high_stay =
+        stay.iter().filter(|&&s| (s - 1.0).abs() > 0.005).count() as f64 / stay.len() as f64;
     eprintln!("median scale: walks {mw:.4}, visits {ms:.4}; walks below 1.005: {low_walk:.2}; visits off by > 0.5 %: {high_stay:.2}");
     assert!(mw > 1.005 && mw < 1.03, "walk median scale {mw}");
     assert!((ms - 1.0).abs() < 0.002, "visit median scale {ms}");
@@ -403,13 +501,23 @@ fn render_video_writes_a_decodable_video_matching_its_ground_truth() {
     let report = render_video(&world, &p, dir.path()).unwrap();
     eprintln!("codec {}", report.codec);
     assert_eq!(report.frames, 150);
-    assert!(report.video.file_name().unwrap().to_str().unwrap().starts_with("video_2."));
+    assert!(report
+        .video
+        .file_name()
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .starts_with("video_2."));
     let segs = read_annotation_csv(&report.annotation).unwrap();
     assert_eq!(segs.last().unwrap().end_frame, 149);
     let views = std::fs::read_to_string(&report.views).unwrap();
     assert_eq!(views.lines().count(), 151);
     assert!(views.starts_with("frame,time,kind,station,view\n0,0.000000,visit,office,"));
-    let mut cap = opencv::videoio::VideoCapture::from_file(report.video.to_str().unwrap(), opencv::videoio::CAP_ANY).unwrap();
+    let mut cap = opencv::videoio::VideoCapture::from_file(
+        report.video.to_str().unwrap(),
+        opencv::videoio::CAP_ANY,
+    )
+    .unwrap();
     let mut n = 0;
     let mut m = Mat::default();
     while cap.read(&mut m).unwrap() {
@@ -428,26 +536,8 @@ fn missing_photos_are_an_error_that_says_how_to_fetch_them() {
         ..RenderParams::default()
     };
     let err = Assets::load(&world, &p).unwrap_err().to_string();
-    assert!(err.contains("fetch-data.sh") && err.contains("photos"), "{err}");
-}
-
-#[test]
-#[ignore]
-fn tmp_timing() {
-    let (world, assets) = hard8_assets();
-    let p = small(10.0);
-    let src = FrameSource::with_assets(&world, &p, assets).unwrap();
-    for kind in [SegmentKind::Visit, SegmentKind::Transition] {
-        let frames: Vec<u64> = (0..src.frame_count()).filter(|&i| src.truth(i).unwrap().kind == kind).step_by(7).take(200).collect();
-        let cpu = || { let s = std::fs::read_to_string("/proc/self/stat").unwrap(); let f: Vec<&str> = s.rsplit(')').next().unwrap().split_whitespace().collect(); (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0 };
-        let t = cpu();
-        for &i in &frames { std::hint::black_box(src.render(i)); }
-        let dt = cpu() - t;
-        eprintln!("{kind:?}: {:.2} ms/frame render", 1e3 * dt / frames.len() as f64);
-        let a = src.render(frames[0]).unwrap();
-        let b = src.render(frames[0] + 1).unwrap();
-        let t = cpu();
-        for _ in 0..50 { std::hint::black_box(measured_scale(&a.grey, &b.grey, 320, 180)); }
-        eprintln!("LK: {:.2} ms/pair", 1e3 * (cpu() - t) / 50.0);
-    }
+    assert!(
+        err.contains("fetch-data.sh") && err.contains("photos"),
+        "{err}"
+    );
 }

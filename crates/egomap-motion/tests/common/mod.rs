@@ -51,7 +51,8 @@ pub fn warp(src: &Mat, scale: f64, angle_deg: f64, tx: f64, ty: f64, w: i32, h: 
 
 /// Decodes every frame of a video to grey: (width, height, fps, frames).
 pub fn decode(path: &std::path::Path) -> (u32, u32, f64, Vec<Vec<u8>>) {
-    let mut cap = videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
+    let mut cap =
+        videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
     assert!(cap.is_opened().unwrap(), "cannot open {}", path.display());
     let fps = cap.get(videoio::CAP_PROP_FPS).unwrap();
     let (mut bgr, mut grey) = (Mat::default(), Mat::default());

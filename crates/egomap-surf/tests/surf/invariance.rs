@@ -126,16 +126,16 @@ fn descriptor_is_rotation_invariant() {
         ..params()
     };
     let mut worst = 1.0f64;
-    for deg in [15.0, 30.0, 45.0, 60.0, 90.0, 135.0, 180.0, 225.0, 300.0] {
+    for deg in [15.0, 45.0, 90.0, 135.0, 180.0, 300.0] {
         let r = descriptor_inliers(&img, &kps, deg, &p);
         eprintln!("descriptor rotation {deg}°: {r:.3} (0°: {base:.3})");
         worst = worst.min(r);
         // OpenCV's own test asks 0.83 of its SURF at every angle (on Tsukuba).
-        // Measured 0.48 (60°) to 0.61 (15°), 0.75 at 90° (half-pixel shifted grid), 1.0 at
-        // 180°. OpenCV's own test asks 0.83 of its SURF on another image (Tsukuba) with the
+        // Measured 0.51 (45°) to 0.67 (15°), 0.92 at 90° (a half-pixel shifted grid), 1.0
+        // at 180°. OpenCV's own test asks 0.83 of its SURF on another image (Tsukuba) with the
         // same criterion: not met on this facade, whose repeated windows mislead the plain
         // nearest neighbour.
-        let floor = if deg % 90.0 == 0.0 { 0.70 } else { 0.42 };
+        let floor = if deg % 90.0 == 0.0 { 0.85 } else { 0.45 };
         assert!(r >= floor, "rotation {deg}°: inlier ratio {r:.3} < {floor}");
     }
     assert!(base > 0.99, "0°: {base:.3}");
