@@ -359,12 +359,10 @@ impl<R: Serialize> StreamWriter<R> {
         let out = self.out.take().ok_or_else(|| Error::Closed {
             path: self.path.clone(),
         })?;
-        let file = out
-            .into_inner()
-            .map_err(|e| Error::Io {
-                path: self.tmp.clone(),
-                source: e.into_error(),
-            })?;
+        let file = out.into_inner().map_err(|e| Error::Io {
+            path: self.tmp.clone(),
+            source: e.into_error(),
+        })?;
         file.sync_all().map_err(io_err(&self.tmp))?;
         drop(file);
         std::fs::rename(&self.tmp, &self.path).map_err(io_err(&self.path))?;

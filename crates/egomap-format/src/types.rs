@@ -32,7 +32,9 @@ impl DescriptorKind {
     pub fn len(&self) -> usize {
         match self {
             DescriptorKind::Surf { extended: true, .. } => 128,
-            DescriptorKind::Surf { extended: false, .. } => 64,
+            DescriptorKind::Surf {
+                extended: false, ..
+            } => 64,
             DescriptorKind::Sift => 128,
         }
     }

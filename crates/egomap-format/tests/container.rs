@@ -73,7 +73,8 @@ fn stream_round_trip() {
 fn stopped_runs_stay_readable_and_say_why() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("m.egs");
-    let mut w = StreamWriter::create(&p, FileKind::Motion, "t", Dims::default(), &source()).unwrap();
+    let mut w =
+        StreamWriter::create(&p, FileKind::Motion, "t", Dims::default(), &source()).unwrap();
     w.write(&obs(1)).unwrap();
     let summary = MotionSummary {
         segments: vec![Segment {
@@ -84,7 +85,8 @@ fn stopped_runs_stay_readable_and_say_why() {
         }],
         fallback_frames: 2,
     };
-    w.finish_stopped(&summary, "decoder failed at frame 10").unwrap();
+    w.finish_stopped(&summary, "decoder failed at frame 10")
+        .unwrap();
     let (_, _, recs, trailer, s): (_, SourceInfo, Vec<FrameObservation>, _, MotionSummary) =
         read_stream(&p, FileKind::Motion).unwrap();
     assert_eq!(recs.len(), 1);
@@ -110,8 +112,17 @@ fn object_round_trip() {
         seed: 42,
         stats: Default::default(),
     };
-    write_object(&p, FileKind::Vocabulary, "t", Dims { descriptor_len: 2, vocab_size: 3 }, &v)
-        .unwrap();
+    write_object(
+        &p,
+        FileKind::Vocabulary,
+        "t",
+        Dims {
+            descriptor_len: 2,
+            vocab_size: 3,
+        },
+        &v,
+    )
+    .unwrap();
     let (h, back): (_, Vocabulary) = read_object(&p, FileKind::Vocabulary).unwrap();
     assert_eq!(back, v);
     assert_eq!(h.dims.vocab_size, 3);
@@ -122,18 +133,20 @@ fn unfinished_writer_leaves_nothing_under_the_final_name() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("f.egq");
     {
-        let mut w =
-            StreamWriter::create(&p, FileKind::Frames, "t", DIMS, &source()).unwrap();
+        let mut w = StreamWriter::create(&p, FileKind::Frames, "t", DIMS, &source()).unwrap();
         w.write(&obs(0)).unwrap();
         // Dropped without finish: a crash or an error path.
     }
     assert!(!p.exists());
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "temp file removed");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "temp file removed"
+    );
     // An existing complete file is not replaced by an unfinished run.
     write_small(&p, 3);
     {
-        let mut w =
-            StreamWriter::create(&p, FileKind::Frames, "t", DIMS, &source()).unwrap();
+        let mut w = StreamWriter::create(&p, FileKind::Frames, "t", DIMS, &source()).unwrap();
         w.write(&obs(0)).unwrap();
     }
     assert_eq!(read_all(&p).unwrap().len(), 3);
@@ -191,20 +204,40 @@ fn wrong_magic_kind_version_and_dims_are_named() {
     let e = StreamReader::<()>::open(&p, FileKind::Map).unwrap_err();
     assert!(matches!(
         e,
-        Error::WrongKind { expected: FileKind::Map, found: FileKind::Frames, .. }
+        Error::WrongKind {
+            expected: FileKind::Map,
+            found: FileKind::Frames,
+            ..
+        }
     ));
     assert!(e.to_string().contains("f.egq"));
 
     let r = StreamReader::<FrameObservation>::open(&p, FileKind::Frames).unwrap();
     let e = r
-        .expect_dims(&Dims { descriptor_len: 64, vocab_size: 0 })
+        .expect_dims(&Dims {
+            descriptor_len: 64,
+            vocab_size: 0,
+        })
         .unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("descriptor length") && msg.contains("64") && msg.contains("128"), "{msg}");
+    assert!(
+        msg.contains("descriptor length") && msg.contains("64") && msg.contains("128"),
+        "{msg}"
+    );
     let e = r
-        .expect_dims(&Dims { descriptor_len: 0, vocab_size: 10_000 })
+        .expect_dims(&Dims {
+            descriptor_len: 0,
+            vocab_size: 10_000,
+        })
         .unwrap_err();
-    assert!(matches!(e, Error::DimsMismatch { expected: 10_000, found: 50, .. }));
+    assert!(matches!(
+        e,
+        Error::DimsMismatch {
+            expected: 10_000,
+            found: 50,
+            ..
+        }
+    ));
 
     // A newer format version, with a valid checksum: refused as newer, naming both versions.
     let mut b = std::fs::read(&p).unwrap();
@@ -215,7 +248,17 @@ fn wrong_magic_kind_version_and_dims_are_named() {
     let newer = dir.path().join("newer.egq");
     std::fs::write(&newer, &b).unwrap();
     let e = read_all(&newer).unwrap_err();
-    assert!(matches!(e, Error::NewerVersion { found: 7, supported: 1, .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            Error::NewerVersion {
+                found: 7,
+                supported: 1,
+                ..
+            }
+        ),
+        "{e}"
+    );
 }
 
 #[test]

@@ -71,15 +71,15 @@ pub struct RunFailure {
     /// What stopped the run.
     #[source]
     pub error: Error,
-    /// What was done before.
-    pub report: RunReport,
+    /// What was done before (boxed: keeps `Result<_, RunFailure>` small).
+    pub report: Box<RunReport>,
 }
 
 impl From<Error> for RunFailure {
     fn from(error: Error) -> Self {
         RunFailure {
             error,
-            report: RunReport::default(),
+            report: Box::default(),
         }
     }
 }
@@ -166,7 +166,10 @@ impl QuantiseRun {
         let mut report = RunReport::default();
         let fail = |error: Error, mut report: RunReport| {
             report.seconds = t0.elapsed().as_secs_f64();
-            RunFailure { error, report }
+            RunFailure {
+                error,
+                report: Box::new(report),
+            }
         };
         let mut frames: Vec<GrayFrame> = Vec::with_capacity(batch);
         loop {

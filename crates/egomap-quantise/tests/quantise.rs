@@ -430,7 +430,14 @@ fn crop(img: &GrayImage, x: u32, y: u32, w: u32, h: u32) -> GrayImage {
 /// Photos from opencv-doc, which the vocabulary never saw.
 #[test]
 fn same_place_views_share_many_more_words_than_different_places() {
-    let q = Quantiser::new(vocab(), &QuantiseParams::default()).unwrap();
+    // With k = 200 and a thousand features per view, almost every word occurs in every
+    // view and binary bags saturate (measured: Jaccard 0.97 same place vs 0.85 different);
+    // the strongest 80 features keep the bags sparse, as k = 10,000 does for full frames.
+    let params = QuantiseParams {
+        features: FeatureParams::default().with_max_features(Some(80)),
+        ..Default::default()
+    };
+    let q = Quantiser::new(vocab(), &params).unwrap();
     let places = [
         "building.jpg",
         "home.jpg",

@@ -99,13 +99,21 @@ pub fn run() -> Result<ExitCode> {
                 s.output.display()
             );
             if let Some(a) = s.ami {
-                println!("AMI {a:.3} against {} true stations", s.true_stations.unwrap_or(0));
+                println!(
+                    "AMI {a:.3} against {} true stations",
+                    s.true_stations.unwrap_or(0)
+                );
             }
         }
         Command::Demo(cmd) => crate::cmd_demo::run(&cmd)?,
         Command::Synth(args) => {
             for r in egomap_synth::cli::run(&args)? {
-                println!("wrote {} ({} frames, {})", r.video.display(), r.frames, r.codec);
+                println!(
+                    "wrote {} ({} frames, {})",
+                    r.video.display(),
+                    r.frames,
+                    r.codec
+                );
             }
         }
         Command::Map(cmd) => crate::cmd_map::run(&cmd)?,
@@ -115,4 +123,3 @@ pub fn run() -> Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
-

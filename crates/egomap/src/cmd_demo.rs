@@ -54,7 +54,10 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     // 1. The vocabulary, cached by its size.
     let vocab_path = cache.join(format!("demo-vocab-surf128-k{}.egv", cmd.k));
     if !vocab_path.exists() {
-        eprintln!("demo: training a {}-word SURF vocabulary on the real photos (once)", cmd.k);
+        eprintln!(
+            "demo: training a {}-word SURF vocabulary on the real photos (once)",
+            cmd.k
+        );
         crate::cmd_vocab::run(&crate::cmd_vocab::TrainCmd {
             folders: vec![
                 photos.join("opencv"),
@@ -112,7 +115,12 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     };
     let s = crate::pipeline::run(&run)?;
     println!();
-    println!("egomap demo: world {} (seed {}), {:.1} min of synthetic first-person video", cmd.world, cmd.seed, s.video_seconds / 60.0);
+    println!(
+        "egomap demo: world {} (seed {}), {:.1} min of synthetic first-person video",
+        cmd.world,
+        cmd.seed,
+        s.video_seconds / 60.0
+    );
     println!(
         "  stations found: {} (true: {})",
         s.stations,

@@ -102,7 +102,11 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             vocab_size: map.vocab_size() as u32,
         })
         .context("the frames were quantised with another vocabulary than the map's")?;
-    let seg_path = cmd.segments.as_ref().or(cmd.gt.as_ref()).context("no segments")?;
+    let seg_path = cmd
+        .segments
+        .as_ref()
+        .or(cmd.gt.as_ref())
+        .context("no segments")?;
     let segments = files::load_segments(seg_path)?;
     let video_id = cmd
         .video_id
@@ -145,8 +149,9 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             sink_err.get_or_insert(err.into());
         }
     };
-    let summary = egomap_map::run_stream(&mut map, reader.by_ref(), &segments, &video_id, &mut sink)
-        .with_context(|| format!("mapping {}", cmd.frames.display()))?;
+    let summary =
+        egomap_map::run_stream(&mut map, reader.by_ref(), &segments, &video_id, &mut sink)
+            .with_context(|| format!("mapping {}", cmd.frames.display()))?;
     progress.finish();
     if let Some(e) = sink_err {
         return Err(e.context("writing the CSV outputs"));

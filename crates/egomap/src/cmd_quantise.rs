@@ -47,7 +47,12 @@ impl QuantiseCmd {
 }
 
 /// Quantisation parameters from the common flags.
-pub fn quantise_params(rate: f64, max_side: u32, max_features: usize, counts: bool) -> QuantiseParams {
+pub fn quantise_params(
+    rate: f64,
+    max_side: u32,
+    max_features: usize,
+    counts: bool,
+) -> QuantiseParams {
     let reader = ReaderParams {
         resize: if max_side > 0 {
             Resize::MaxSide(max_side)
@@ -86,14 +91,16 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
         &info,
     )?;
     let progress = Progress::new("quantise", run.expected_frames(), cmd.quiet);
-    let result = run.run(|obs| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-        if crate::interrupt::requested() {
-            return Err("interrupted by the user".into());
-        }
-        writer.write(&obs)?;
-        progress.inc(1);
-        Ok(())
-    });
+    let result = run.run(
+        |obs| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+            if crate::interrupt::requested() {
+                return Err("interrupted by the user".into());
+            }
+            writer.write(&obs)?;
+            progress.inc(1);
+            Ok(())
+        },
+    );
     progress.finish();
     match result {
         Ok(report) => {

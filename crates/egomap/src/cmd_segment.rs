@@ -129,7 +129,15 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
             .as_deref()
             .map(egomap_motion::annotation::read_segments)
             .transpose()?;
-        draw_plot(p, &frames, &summary.segments, truth.as_deref(), &params, info.processed_fps, &info.path.display().to_string())?;
+        draw_plot(
+            p,
+            &frames,
+            &summary.segments,
+            truth.as_deref(),
+            &params,
+            info.processed_fps,
+            &info.path.display().to_string(),
+        )?;
     }
     let transitions = summary
         .segments

@@ -289,8 +289,8 @@ fn parse_range(s: &str) -> Result<Vec<f64>> {
 
 /// Margins (nats per present word) of the default threshold sweep: dense near 0, where
 /// the margin kinds change decisions fastest, and out to where every visit is new.
-const DEFAULT_MARGINS: [f64; 15] = [
-    -0.1, -0.05, -0.02, 0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0,
+const DEFAULT_MARGINS: [f64; 17] = [
+    -0.1, -0.05, -0.02, 0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0,
 ];
 
 /// Frame statistics the default constant-threshold range is placed with.
@@ -1063,11 +1063,11 @@ fn summary(rows: &[Outcome], segs: &[&'static str], true_count: usize) -> String
             let scored = rs.iter().filter_map(|r| r.scores.map(|s| (s.ami, r)));
             let best = scored
                 .clone()
-                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .max_by(|a, b| a.0.total_cmp(&b.0).then(std::cmp::Ordering::Greater))
                 .map_or("–".into(), |(a, r)| format!("{a:.4} ({})", r.stations));
             let at_true = scored
                 .filter(|(_, r)| r.stations == true_count)
-                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .max_by(|a, b| a.0.total_cmp(&b.0).then(std::cmp::Ordering::Greater))
                 .map_or("no run".into(), |(a, r)| {
                     format!("{a:.4} (value {})", num(r.value))
                 });

@@ -197,13 +197,14 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
         },
         max_descriptors_per_image: cmd.per_image,
     };
-    let km = Progress::new("k-means", Some(u64::from(params.kmeans.max_iter)), cmd.quiet);
+    let km = Progress::new(
+        "k-means",
+        Some(u64::from(params.kmeans.max_iter)),
+        cmd.quiet,
+    );
     let mut on_iter = |r: egomap_vocab::IterationReport| {
         km.inc(1);
-        km.set_message(format!(
-            "inertia {:.4e} on {} points",
-            r.inertia, r.points
-        ));
+        km.set_message(format!("inertia {:.4e} on {} points", r.inertia, r.points));
         if crate::interrupt::requested() {
             eprintln!(
                 "egomap: stopping k-means after iteration {}; the vocabulary keeps it",

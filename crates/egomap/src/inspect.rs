@@ -25,7 +25,10 @@ pub fn inspect(path: &Path) -> Result<()> {
         FileKind::Vocabulary => {
             let (_, v): (_, Vocabulary) = read_object(path, FileKind::Vocabulary)?;
             let s = &v.stats;
-            println!("descriptor: {} ({}-d), k = {}, seed {}", v.kind, v.dim, v.k, v.seed);
+            println!(
+                "descriptor: {} ({}-d), k = {}, seed {}",
+                v.kind, v.dim, v.k, v.seed
+            );
             println!(
                 "training:   {} images used, {} skipped, {} without features",
                 s.images_used,
@@ -45,7 +48,10 @@ pub fn inspect(path: &Path) -> Result<()> {
             );
             let used = v.marginals.iter().filter(|&&m| m > 0.0).count();
             let mean = v.marginals.iter().sum::<f64>() / v.marginals.len().max(1) as f64;
-            println!("marginals:  mean P(e=1) {mean:.4}, {used} of {} words seen in training", v.k);
+            println!(
+                "marginals:  mean P(e=1) {mean:.4}, {used} of {} words seen in training",
+                v.k
+            );
         }
         FileKind::Frames => {
             let mut r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
@@ -105,7 +111,10 @@ pub fn inspect(path: &Path) -> Result<()> {
                 println!("  {l}");
             }
             if lines.len() > 40 {
-                println!("  ... ({} more lines; `egomap map --json` writes it all)", lines.len() - 40);
+                println!(
+                    "  ... ({} more lines; `egomap map --json` writes it all)",
+                    lines.len() - 40
+                );
             }
         }
         _ => {}

@@ -15,10 +15,14 @@ pub fn install() {
                 eprintln!("\negomap: second interrupt, exiting now");
                 std::process::exit(130);
             }
-            eprintln!("\negomap: interrupt: stopping at the next safe point (Ctrl-C again to abort)");
+            eprintln!(
+                "\negomap: interrupt: stopping at the next safe point (Ctrl-C again to abort)"
+            );
         });
         if let Err(e) = res {
-            eprintln!("egomap: warning: cannot catch Ctrl-C ({e}); an interrupt will lose unsaved work");
+            eprintln!(
+                "egomap: warning: cannot catch Ctrl-C ({e}); an interrupt will lose unsaved work"
+            );
         }
     });
 }

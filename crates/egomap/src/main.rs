@@ -3,8 +3,8 @@
 
 mod atomic;
 mod cli;
-mod cmd_eval;
 mod cmd_demo;
+mod cmd_eval;
 mod cmd_map;
 mod cmd_quantise;
 mod cmd_segment;

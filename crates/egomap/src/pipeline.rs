@@ -177,8 +177,15 @@ pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
         }
         let frames_file = inter.join(format!("{name}.egq"));
         let motion_file = inter.join(format!("{name}.egs"));
-        let stages = run_stages(video, &vocab, cmd, &motion_params, &frames_file, &motion_file)
-            .with_context(|| format!("processing {}", video.display()))?;
+        let stages = run_stages(
+            video,
+            &vocab,
+            cmd,
+            &motion_params,
+            &frames_file,
+            &motion_file,
+        )
+        .with_context(|| format!("processing {}", video.display()))?;
         summary.frames += stages.frames;
         summary.video_seconds += stages.seconds;
         let segments: Vec<Segment> = if cmd.manual_segmentation {
@@ -469,7 +476,10 @@ fn run_stages(
         frames_out.finish_stopped(&(), "interrupted by the user")?;
     } else {
         if frames < 2 {
-            bail!("{}: {frames} frame(s): too short for motion segmentation", video.display());
+            bail!(
+                "{}: {frames} frame(s): too short for motion segmentation",
+                video.display()
+            );
         }
         motion_out.finish(&motion_summary)?;
         frames_out.finish(&())?;

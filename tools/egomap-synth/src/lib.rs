@@ -30,6 +30,10 @@
 //! ones the docs use). See `docs/synthetic-data.md` for what is simulated and what is not.
 #![deny(missing_docs)]
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
+// `!(x > 0.0)` is deliberate in validation: it rejects NaN, which `x <= 0.0` lets through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops over channels and matrix rows read more plainly than zipped iterators here.
+#![allow(clippy::needless_range_loop)]
 
 pub mod cli;
 mod error;

@@ -71,7 +71,7 @@ impl Rng {
 
     /// Uniform integer in 0..n (n > 0); the bias of the multiply-shift is below 2^-32.
     pub(crate) fn below(&mut self, n: usize) -> usize {
-        ((self.u64() >> 32) * n as u64 >> 32) as usize
+        (((self.u64() >> 32) * n as u64) >> 32) as usize
     }
 
     pub(crate) fn chance(&mut self, p: f64) -> bool {

@@ -1,5 +1,7 @@
 //! Integration tests of the generator: ground truth, route statistics, determinism, and
 //! that what is rendered agrees with the ground truth (expansion in walks, none in visits).
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
