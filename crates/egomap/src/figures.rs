@@ -17,7 +17,7 @@ pub fn map_figures(map: &Map, dir: &Path) -> Result<()> {
         transitions.extend(row.iter().map(|&c| c as f64));
     }
     let graph = egomap_eval::MapGraph {
-        station_ids: s.stations.iter().map(|st| st.id as u32).collect(),
+        station_ids: s.stations.iter().map(|st| st.id).collect(),
         visit_counts: s.stations.iter().map(|st| st.visits as u64).collect(),
         transitions,
         prior: 0.0,
