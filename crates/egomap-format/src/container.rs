@@ -588,28 +588,7 @@ impl<R: DeserializeOwned> StreamReader<R> {
                 Ok(Some(rec))
             }
             TAG_END => {
-                let trailer: Trailer = decode(&self.path, at, &payload)?;
-                if trailer.records != self.records_read {
-                    return Err(Error::Corrupt {
-                        path: self.path.clone(),
-                        offset: at,
-                        reason: format!(
-                            "end block counts {} records, the file has {}",
-                            trailer.records, self.records_read
-                        ),
-                    });
-                }
-                if self.offset != self.file_len {
-                    return Err(Error::Corrupt {
-                        path: self.path.clone(),
-                        offset: self.offset,
-                        reason: format!(
-                            "{} bytes after the end block",
-                            self.file_len - self.offset
-                        ),
-                    });
-                }
-                self.trailer = Some(trailer);
+                self.accept_end(at, &payload)?;
                 Ok(None)
             }
             other => Err(Error::Corrupt {
@@ -627,28 +606,7 @@ impl<R: DeserializeOwned> StreamReader<R> {
             let (tag, at, payload) = self.read_block()?;
             match tag {
                 TAG_RECORD => self.records_read += 1,
-                TAG_END => {
-                    // Reuse the checks of next_inner by re-dispatching the end block.
-                    let trailer: Trailer = decode(&self.path, at, &payload)?;
-                    if trailer.records != self.records_read {
-                        return Err(Error::Corrupt {
-                            path: self.path.clone(),
-                            offset: at,
-                            reason: format!(
-                                "end block counts {} records, the file has {}",
-                                trailer.records, self.records_read
-                            ),
-                        });
-                    }
-                    if self.offset != self.file_len {
-                        return Err(Error::Corrupt {
-                            path: self.path.clone(),
-                            offset: self.offset,
-                            reason: "bytes after the end block".into(),
-                        });
-                    }
-                    self.trailer = Some(trailer);
-                }
+                TAG_END => self.accept_end(at, &payload)?,
                 other => {
                     return Err(Error::Corrupt {
                         path: self.path.clone(),
@@ -661,6 +619,30 @@ impl<R: DeserializeOwned> StreamReader<R> {
         self.trailer.as_ref().ok_or_else(|| Error::Closed {
             path: self.path.clone(),
         })
+    }
+
+    /// Check the end block read at `at` (its record count, nothing after it) and keep it.
+    fn accept_end(&mut self, at: u64, payload: &[u8]) -> Result<()> {
+        let trailer: Trailer = decode(&self.path, at, payload)?;
+        if trailer.records != self.records_read {
+            return Err(Error::Corrupt {
+                path: self.path.clone(),
+                offset: at,
+                reason: format!(
+                    "end block counts {} records, the file has {}",
+                    trailer.records, self.records_read
+                ),
+            });
+        }
+        if self.offset != self.file_len {
+            return Err(Error::Corrupt {
+                path: self.path.clone(),
+                offset: self.offset,
+                reason: format!("{} bytes after the end block", self.file_len - self.offset),
+            });
+        }
+        self.trailer = Some(trailer);
+        Ok(())
     }
 
     /// Read one framed block: (tag, offset of the block, payload).

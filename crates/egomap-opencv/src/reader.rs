@@ -222,23 +222,28 @@ impl GrayFrame {
     }
 }
 
-/// Decides which frames a [`Stride`] keeps.
+/// Decides which frames a [`Stride`] keeps. Public so that a consumer that decodes every
+/// frame (the driver, which feeds motion on every frame) picks the same frames for
+/// quantisation as a reader with that stride would.
 #[derive(Debug)]
-struct Selector {
+pub struct Selector {
     stride: Stride,
     /// For [`Stride::TargetFps`]: the rate bin of the last kept frame.
     last_bin: Option<i64>,
 }
 
 impl Selector {
-    fn new(stride: Stride) -> Self {
+    /// A selector for `stride`, before any frame.
+    pub fn new(stride: Stride) -> Self {
         Selector {
             stride,
             last_bin: None,
         }
     }
 
-    fn keep(&mut self, index: u64, timestamp: f64) -> bool {
+    /// Whether the frame with source `index` and `timestamp` (seconds) is kept. Frames must
+    /// come in source order.
+    pub fn keep(&mut self, index: u64, timestamp: f64) -> bool {
         match self.stride {
             Stride::All => true,
             Stride::EveryNth(n) => index % n as u64 == 0,

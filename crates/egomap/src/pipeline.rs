@@ -25,7 +25,7 @@ use egomap_format::{
 };
 use egomap_map::{Event, FrameCsvWriter, Map, VisitCsvWriter};
 use egomap_motion::MotionParams;
-use egomap_opencv::reader::{FrameReader, GrayFrame, ReaderParams, Resize, Stride};
+use egomap_opencv::reader::{FrameReader, GrayFrame, ReaderParams, Resize, Selector, Stride};
 use egomap_quantise::Quantiser;
 
 use crate::atomic::AtomicFile;
@@ -139,7 +139,6 @@ pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
     // rewritten, so the final files cover every video.
     let visits_path = cmd.output.join("visits.csv");
     let frames_path = cmd.output.join("localisation.csv");
-    let mut visit_rows: Vec<egomap_map::VisitRow> = Vec::new();
     let old_visits = if cmd.resume && visits_path.exists() {
         std::fs::read_to_string(&visits_path).ok()
     } else {
@@ -226,7 +225,6 @@ pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
                     frames_csv.write(row)
                 }
                 Event::Visit(row) => {
-                    visit_rows.push(row.clone());
                     progress.set_message(format!("{} visits", row.visit + 1));
                     visits_csv.write(row)
                 }
@@ -417,7 +415,8 @@ fn run_stages(
             }
             Ok(n)
         });
-        let mut selector = RateSelector::new(cmd.rate);
+        // The same frame choice as `egomap quantise --rate`, so intermediates agree.
+        let mut selector = Selector::new(qparams.reader.stride);
         for item in reader {
             if crate::interrupt::requested() {
                 interrupted = true;
@@ -437,7 +436,7 @@ fn run_stages(
             frames += 1;
             progress.inc(1);
             let f = Arc::new(f);
-            let take = selector.take(f.timestamp);
+            let take = selector.keep(f.index, f.timestamp);
             // A send fails only when the stage has stopped on an error: stop feeding and
             // let the join below report it.
             if motion_tx.send(Arc::clone(&f)).is_err() {
@@ -492,34 +491,4 @@ fn run_stages(
         motion: motion_summary,
         interrupted,
     })
-}
-
-/// Picks about `rate` frames per second of video time: the first frame at or after each
-/// multiple of 1/rate (the same rule as the reader's `Stride::TargetFps`).
-#[derive(Debug)]
-struct RateSelector {
-    rate: f64,
-    last_bin: Option<i64>,
-}
-
-impl RateSelector {
-    fn new(rate: f64) -> Self {
-        RateSelector {
-            rate,
-            last_bin: None,
-        }
-    }
-
-    fn take(&mut self, t: f64) -> bool {
-        if self.rate <= 0.0 {
-            return true;
-        }
-        // A small epsilon so that frame times like 0.19999 land in the bin of 0.2.
-        let bin = ((t + 1e-6) * self.rate).floor() as i64;
-        if self.last_bin == Some(bin) {
-            return false;
-        }
-        self.last_bin = Some(bin);
-        true
-    }
 }
