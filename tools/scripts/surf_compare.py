@@ -195,10 +195,24 @@ def noise(img, s, seed=7):
     return np.clip(np.round(img + rng.normal(0, s, img.shape)), 0, 255).astype(np.uint8), np.eye(3)
 
 
+# Sub-pixel shift of the 0° reference: bilinear interpolation at phase t blurs by a variance
+# t (1 - t) per axis, which a rotation's phases (uniform over [0, 1)) average to 1/6; this t
+# gives exactly 1/6, so the 0° pair goes through the same resampling, on average, as the
+# rotated ones (instead of comparing an image with itself, which scores 1 trivially).
+SHIFT = (1 - (1 / 3) ** 0.5) / 2
+
+
+def shift(img, t):
+    h, w = img.shape
+    m = np.array([[1.0, 0, t], [0, 1.0, t]])
+    return cv2.warpAffine(img, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0), np.vstack([m, [0, 0, 1]])
+
+
 def cases(img):
     h, w = img.shape
     disc = ((w - 1) / 2, (h - 1) / 2, 0.45 * min(w, h))
-    for deg in [0, 15, 30, 45, 60, 90, 135, 180]:
+    yield f"rotate 0° (shift {SHIFT:.3f} px)", *shift(img, SHIFT), disc
+    for deg in [15, 30, 45, 60, 90, 135, 180]:
         yield f"rotate {deg}°", *rotate(img, deg), disc
     for f in [0.5, 0.7, 1.4, 2.0]:
         yield f"scale {f}x", *scale(img, f), None
@@ -232,6 +246,9 @@ def main():
 
     exe = build_ours()
     methods = [Ours(exe, args.threads), Sift(args.threads), Mahotas()]
+    # OpenCV's orientation (Haar wavelets) beside our default, for the quality tables.
+    quality_methods = methods[:1] + [Ours(exe, args.threads, ["--haar"])] + methods[1:]
+    quality_methods[1].name = "egomap-surf (Haar orientation)"
     results = {"quality": [], "speed": []}
 
     def feats(m, img):
@@ -243,20 +260,23 @@ def main():
         fs = cv2.FileStorage(data("photos/opencv/H1to3p.xml"), cv2.FILE_STORAGE_READ)
         h13 = fs.getNode("H13").mat()
         print("## graf1 -> graf3 (H1to3p)")
-        for m in methods:
+        graf = quality_methods + [Ours(exe, args.threads, ["--max", "1000"]), Sift(args.threads, nfeatures=1000)]
+        graf[-2].name, graf[-1].name = "egomap-surf, strongest 1000", "OpenCV SIFT, nfeatures 1000"
+        for m in graf:
             r = evaluate(feats(m, a), feats(m, b), h13, a.shape, b.shape)
             results["quality"].append(dict(image="graf1->graf3", case="homography", method=m.name, **r))
-            print(f"{m.name:14s} n={r['n1']:5d}/{r['n2']:5d} rep={r['repeatability']:.3f} "
+            print(f"{m.name:30s} n={r['n1']:5d}/{r['n2']:5d} rep={r['repeatability']:.3f} "
                   f"matches={r['matches']:5d} correct={r['correct']:5d} score={r['matching_score']:.3f}")
         photos = [("building", resize_to(gray("photos/opencv/building.jpg"), 521, 360))]
         if not args.quick:
             photos.append(("Bridge (lomiri)", resize_to(gray("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg"), 640, 360)))
+            photos.append(("graf1", gray("photos/opencv/graf1.png")))
         for name, img in photos:
             print(f"## {name} {img.shape[1]}x{img.shape[0]}")
-            base = {m.name: feats(m, img) for m in methods}
+            base = {m.name: feats(m, img) for m in quality_methods}
             for label, img2, h, disc in cases(img):
                 line = [f"{label:13s}"]
-                for m in methods:
+                for m in quality_methods:
                     r = evaluate(base[m.name], feats(m, img2), h, img.shape, img2.shape, disc)
                     results["quality"].append(dict(image=name, case=label, method=m.name, **r))
                     line.append(f"{m.name}: rep {r['repeatability']:.3f} ms {r['matching_score']:.3f}")

@@ -2,7 +2,7 @@
 //! and prints the median time of repeated runs. Used by `tools/scripts/surf_compare.py`.
 //!
 //! ```text
-//! cargo run --release -p egomap-surf --example surf_dump -- [--threshold T] [--upright]
+//! cargo run --release -p egomap-surf --example surf_dump -- [--threshold T] [--upright] [--haar]
 //!     [--no-extended] [--max N] [--repeat R] IMAGE OUT
 //! ```
 //! OUT layout (little endian): `b"SURFDUMP"`, `u32` n, `u32` dim, n records of 7 `f32`
@@ -27,6 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 p.hessian_threshold = args.next().ok_or("--threshold needs a value")?.parse()?
             }
             "--upright" => p.upright = true,
+            "--haar" => p.orientation = egomap_surf::Orientation::Haar,
             "--no-extended" => p.extended = false,
             "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),
             "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse()?,

@@ -1,9 +1,14 @@
 //! Orientation assignment and the 4x4-subregion descriptor.
 //!
-//! Orientation follows OpenCV's `SURFInvoker`: Haar wavelets of side `4s` sampled at grid
-//! points `s` apart within radius `6s`, weighted by a Gaussian of sigma `2.5s`, and the
-//! largest vector sum in a 60° window slid in 5° steps; the wavelets sit at sub-pixel
-//! positions here, where OpenCV rounds them to whole pixels. The descriptor samples a 21x21 grid
+//! Orientation, [`Orientation::Haar`], follows OpenCV's `SURFInvoker`: Haar wavelets of side
+//! `4s` sampled at grid points `s` apart within radius `6s`, weighted by a Gaussian of sigma
+//! `2.5s`, and the largest vector sum in a 60° window slid in 5° steps; the wavelets sit at
+//! sub-pixel positions here, where OpenCV rounds them to whole pixels. The default,
+//! [`Orientation::Isotropic`], keeps the disc, the Gaussian and the 60° window but replaces
+//! the Haar wavelet by a Scharr-weighted gradient of box means, sampled twice as densely:
+//! a box Haar wavelet bends the direction of an edge towards the nearest axis (by up to 8°
+//! at 22.5°), so the angle moves by several degrees when the image rotates, and that, not
+//! the descriptor, was what limited rotation invariance (docs/surf.md). The descriptor samples a 21x21 grid
 //! of cells of side `s` rotated to that orientation, takes 2x2 differences between
 //! neighbouring cells (20x20 gradients, Gaussian-weighted with sigma `3.3s`), and sums them
 //! over 4x4 subregions. OpenCV resamples a rotated window pixel by pixel and shrinks it with
@@ -12,7 +17,7 @@
 //! O(1) per cell whatever the keypoint size.
 
 use crate::integral::Integral;
-use crate::KeyPoint;
+use crate::{KeyPoint, Orientation};
 
 /// Radius of the orientation sampling disc, in units of `s` (OpenCV `ORI_RADIUS`).
 const ORI_RADIUS: i32 = 6;
@@ -29,6 +34,49 @@ const DESC_SIGMA: f32 = 3.3;
 /// Orientation reported for upright keypoints (OpenCV: `360 - 90`).
 pub(crate) const UPRIGHT_ANGLE: f32 = 270.0;
 
+/// Isotropic orientation: lattice steps per `s` (samples `s / 2` apart).
+const ISO_SUB: i32 = 2;
+/// Isotropic orientation: sample disc radius in lattice steps (`6s`, as `ORI_RADIUS`).
+const ISO_RADIUS: i32 = ORI_RADIUS * ISO_SUB;
+/// Isotropic orientation: side of one of the 3x3 gradient cells in lattice steps (`1.5s`, so
+/// the 3x3 cells span `4.5s`, about the Haar wavelet's `4s`), so that every cell corner lies
+/// on the lattice and one table interpolation per lattice point serves all samples.
+const ISO_CELL: usize = 3;
+/// Lattice points per side: the disc's diameter plus one window.
+const ISO_SPAN: usize = 2 * ISO_RADIUS as usize + 3 * ISO_CELL + 1;
+/// Box sums of one cell, per lattice position.
+const ISO_BOXES: usize = ISO_SPAN - ISO_CELL;
+/// Scharr's smoothing weights across the derivative (3, 10, 3), the 3x3 weights with the
+/// smallest angular error (Scharr 2000).
+const SCHARR: [f32; 3] = [3.0, 10.0, 3.0];
+
+/// `atan2(y, x)` in degrees `[0, 360)`, max error about 0.01° (OpenCV's `fastAtan2`
+/// polynomial): only used to pick a 1° histogram bin.
+#[inline]
+fn fast_atan2_deg(y: f32, x: f32) -> f32 {
+    const P1: f32 = 0.999_787_9 * 57.295_78;
+    const P3: f32 = -0.325_808_4 * 57.295_78;
+    const P5: f32 = 0.155_578_65 * 57.295_78;
+    const P7: f32 = -0.044_326_556 * 57.295_78;
+    let (ax, ay) = (x.abs(), y.abs());
+    let poly = |c: f32| {
+        let c2 = c * c;
+        (((P7 * c2 + P5) * c2 + P3) * c2 + P1) * c
+    };
+    let mut a = if ax >= ay {
+        poly(ay / (ax + f32::MIN_POSITIVE))
+    } else {
+        90.0 - poly(ax / (ay + f32::MIN_POSITIVE))
+    };
+    if x < 0.0 {
+        a = 180.0 - a;
+    }
+    if y < 0.0 {
+        a = 360.0 - a;
+    }
+    a
+}
+
 /// `getGaussianKernel(n, sigma)`: normalised samples at `i - (n - 1) / 2`.
 fn gaussian(n: usize, sigma: f32) -> Vec<f32> {
     let c = (n as f32 - 1.0) / 2.0;
@@ -39,11 +87,50 @@ fn gaussian(n: usize, sigma: f32) -> Vec<f32> {
     g.into_iter().map(|v| v / s).collect()
 }
 
+/// The direction of the largest vector sum over a 60° window of the 1° histogram `bins`,
+/// the window slid in steps of `inc` degrees, in image axes (y down) `[0, 360)`.
+fn dominant(bins: &[[f32; 2]; 360], inc: usize) -> f32 {
+    // Window at `i` takes angles whose rounded value is within 29° either way (OpenCV:
+    // `d < 30 || d > 330`): a circular running sum over the histogram.
+    let reach = ORI_WIN / 2 - 1;
+    let (mut sx, mut sy) = (0.0f32, 0.0f32);
+    for d in -reach..=reach {
+        let b = d.rem_euclid(360) as usize;
+        sx += bins[b][0];
+        sy += bins[b][1];
+    }
+    let (mut best, mut bx, mut by) = (0.0f32, 0.0f32, 0.0f32);
+    for i in 0..360usize {
+        if i % inc == 0 {
+            let m = sx * sx + sy * sy;
+            if m > best {
+                (best, bx, by) = (m, sx, sy);
+            }
+        }
+        let leave = (i as i32 - reach).rem_euclid(360) as usize;
+        let enter = (i as i32 + reach + 1).rem_euclid(360) as usize;
+        sx += bins[enter][0] - bins[leave][0];
+        sy += bins[enter][1] - bins[leave][1];
+    }
+    // Back to image axes (y down), as OpenCV's `fastAtan2(-besty, bestx)`.
+    let mut dir = (-by).atan2(bx).to_degrees();
+    if dir < 0.0 {
+        dir += 360.0;
+    }
+    if dir >= 360.0 {
+        dir -= 360.0;
+    }
+    dir
+}
+
 /// Tables shared by all keypoints.
 #[derive(Debug)]
 pub(crate) struct Describer {
     /// Orientation sample offsets (in units of `s`) and their Gaussian weights.
     ori: Vec<(i32, i32, f32)>,
+    /// Isotropic orientation samples: lattice offsets of each sample's window (top-left
+    /// cell corner, in lattice steps from the lattice origin) and Gaussian weights.
+    iso: Vec<(usize, usize, f32)>,
     /// Descriptor weights, `PATCH x PATCH`.
     weights: Vec<f32>,
 }
@@ -63,16 +150,98 @@ impl Describer {
                 }
             }
         }
+        // Same Gaussian (sigma 2.5s) on the finer grid; normalisation does not matter for the
+        // argmax.
+        let sigma = ORI_SIGMA * ISO_SUB as f32;
+        let mut iso = Vec::new();
+        for j in -ISO_RADIUS..=ISO_RADIUS {
+            for i in -ISO_RADIUS..=ISO_RADIUS {
+                if i * i + j * j <= ISO_RADIUS * ISO_RADIUS {
+                    let g = (-((i * i + j * j) as f32) / (2.0 * sigma * sigma)).exp();
+                    iso.push(((i + ISO_RADIUS) as usize, (j + ISO_RADIUS) as usize, g));
+                }
+            }
+        }
         let gd = gaussian(PATCH, DESC_SIGMA);
         let weights = (0..PATCH * PATCH)
             .map(|k| gd[k / PATCH] * gd[k % PATCH])
             .collect();
-        Self { ori, weights }
+        Self { ori, iso, weights }
     }
 
     /// Dominant orientation in degrees `[0, 360)`, OpenCV's convention (image axes, y down),
     /// or `None` when the keypoint is too large for the image or no sample fits inside it.
-    pub(crate) fn orientation(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
+    pub(crate) fn orientation(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
+        match m {
+            Orientation::Haar => self.orientation_haar(ii, kp),
+            Orientation::Isotropic => self.orientation_isotropic(ii, kp),
+        }
+    }
+
+    /// [`Orientation::Isotropic`]: Scharr gradients of 1.5s box means on a lattice `s / 2`
+    /// apart, the same 6s disc, 2.5s Gaussian and 60° window as SURF, the window slid in 1°
+    /// steps (not 5°).
+    fn orientation_isotropic(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
+        let s = kp.size * 1.2 / 9.0;
+        let (w, h) = (ii.width as f32, ii.height as f32);
+        // Same size bound as the Haar method, so both keep the same keypoints.
+        let wav = 2.0 * (2.0 * s).round();
+        if h + 1.0 < wav || w + 1.0 < wav || wav <= 0.0 {
+            return None;
+        }
+        let step = s / ISO_SUB as f32;
+        // Lattice point k sits at table coordinate `kp + 0.5 + (k - half) step` (pixel centre
+        // c spans [c, c + 1) in table coordinates), `half` centring the lattice on the
+        // keypoint.
+        let half = (ISO_SPAN - 1) as f32 / 2.0;
+        let coords = |c: f32| -> [f32; ISO_SPAN] {
+            std::array::from_fn(|k| c + 0.5 + (k as f32 - half) * step)
+        };
+        let (xs, ys) = (coords(kp.x), coords(kp.y));
+        // A sample is usable if its whole window lies inside the table; the lattice points
+        // are increasing, so the first and last corners decide.
+        let first_x = xs.iter().position(|&v| v >= 0.0)?;
+        let first_y = ys.iter().position(|&v| v >= 0.0)?;
+        let last_x = xs.iter().rposition(|&v| v <= w)?;
+        let last_y = ys.iter().rposition(|&v| v <= h)?;
+        let table = ii.lattice(&xs, &ys);
+        // Box sums of one cell (ISO_CELL lattice steps) with its top-left corner at (u, v).
+        // (f64 table values: they are large, their differences small.)
+        let mut boxes = [[0.0f32; ISO_BOXES]; ISO_BOXES];
+        for (v, row) in boxes.iter_mut().enumerate() {
+            let (t0, t1) = (&table[v], &table[v + ISO_CELL]);
+            for (u, b) in row.iter_mut().enumerate() {
+                *b = (t1[u + ISO_CELL] - t1[u] - t0[u + ISO_CELL] + t0[u]) as f32;
+            }
+        }
+        let mut bins = [[0.0f32; 2]; 360];
+        let mut any = false;
+        let c = ISO_CELL;
+        for &(u, v, g) in &self.iso {
+            if u < first_x || v < first_y || u + 3 * c > last_x || v + 3 * c > last_y {
+                continue;
+            }
+            let (mut vx, mut vy) = (0.0f32, 0.0f32);
+            for (k, wk) in SCHARR.iter().enumerate() {
+                // Right column minus left, top row minus bottom (the Haar wavelet's signs).
+                vx += wk * (boxes[v + k * c][u + 2 * c] - boxes[v + k * c][u]);
+                vy += wk * (boxes[v][u + k * c] - boxes[v + 2 * c][u + k * c]);
+            }
+            let (vx, vy) = (vx * g, vy * g);
+            if vx == 0.0 && vy == 0.0 {
+                any = true;
+                continue;
+            }
+            let b = (fast_atan2_deg(vy, vx).round() as usize) % 360;
+            bins[b][0] += vx;
+            bins[b][1] += vy;
+            any = true;
+        }
+        any.then(|| dominant(&bins, 1))
+    }
+
+    /// [`Orientation::Haar`]: OpenCV's wavelets and grid (at sub-pixel positions).
+    fn orientation_haar(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
         let s = kp.size * 1.2 / 9.0;
         // Even wavelet side, so the pattern is symmetric about its centre.
         let wav = 2 * (2.0 * s).round() as i64;
@@ -105,40 +274,7 @@ impl Describer {
             bins[b][1] += vy;
             any = true;
         }
-        if !any {
-            return None;
-        }
-        // Window at `i` takes angles whose rounded value is within 29° either way (OpenCV:
-        // `d < 30 || d > 330`): a circular running sum over the histogram.
-        let reach = ORI_WIN / 2 - 1;
-        let (mut sx, mut sy) = (0.0f32, 0.0f32);
-        for d in -reach..=reach {
-            let b = d.rem_euclid(360) as usize;
-            sx += bins[b][0];
-            sy += bins[b][1];
-        }
-        let (mut best, mut bx, mut by) = (0.0f32, 0.0f32, 0.0f32);
-        for i in 0..360usize {
-            if i % ORI_SEARCH_INC == 0 {
-                let m = sx * sx + sy * sy;
-                if m > best {
-                    (best, bx, by) = (m, sx, sy);
-                }
-            }
-            let leave = (i as i32 - reach).rem_euclid(360) as usize;
-            let enter = (i as i32 + reach + 1).rem_euclid(360) as usize;
-            sx += bins[enter][0] - bins[leave][0];
-            sy += bins[enter][1] - bins[leave][1];
-        }
-        // Back to image axes (y down), as OpenCV's `fastAtan2(-besty, bestx)`.
-        let mut dir = (-by).atan2(bx).to_degrees();
-        if dir < 0.0 {
-            dir += 360.0;
-        }
-        if dir >= 360.0 {
-            dir -= 360.0;
-        }
-        Some(dir)
+        any.then(|| dominant(&bins, ORI_SEARCH_INC))
     }
 
     /// Writes the unit-length descriptor of `kp` (oriented by `kp.angle`) into `out`
@@ -225,13 +361,30 @@ mod tests {
         assert!(g[6] > g[5] && g[5] > g[0]);
     }
 
+    #[test]
+    fn fast_atan2_matches_the_library() {
+        for k in 0..3600 {
+            let a = (k as f32 / 10.0).to_radians();
+            for r in [1e-3f32, 1.0, 250.0] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                let want = y.atan2(x).to_degrees().rem_euclid(360.0);
+                let got = fast_atan2_deg(y, x);
+                let diff = ((got - want + 540.0) % 360.0 - 180.0).abs();
+                assert!(diff < 0.02, "({y}, {x}): {got} vs {want}");
+            }
+        }
+    }
+
     /// A linear ramp has one gradient direction; the orientation must point along it, in
     /// OpenCV's convention (degrees, image axes with y down).
     #[test]
     fn orientation_follows_a_ramp() {
         let (w, h) = (120, 120);
         let d = Describer::new();
-        for deg in [0.0f32, 45.0, 90.0, 160.0, 250.0, 315.0] {
+        for (m, deg) in [Orientation::Haar, Orientation::Isotropic]
+            .into_iter()
+            .flat_map(|m| [0.0f32, 45.0, 90.0, 160.0, 250.0, 315.0].map(|d| (m, d)))
+        {
             let (sn, cs) = deg.to_radians().sin_cos();
             let px: Vec<u8> = (0..w * h)
                 .map(|k| {
@@ -250,9 +403,9 @@ mod tests {
                 octave: 0,
                 laplacian: 1,
             };
-            let a = d.orientation(&ii, &kp).unwrap();
+            let a = d.orientation(&ii, &kp, m).unwrap();
             let diff = ((a - deg + 540.0) % 360.0 - 180.0).abs();
-            assert!(diff < 3.0, "ramp at {deg}°: orientation {a}°");
+            assert!(diff < 3.0, "{m:?}, ramp at {deg}°: orientation {a}°");
         }
     }
 }

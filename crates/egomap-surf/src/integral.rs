@@ -134,6 +134,36 @@ impl Integral {
         let vy = (area(0, 2, 0, 1) - area(0, 2, 1, 2)) * norm;
         (vx, vy)
     }
+    /// The table interpolated bilinearly (an exact area integral of the piecewise-constant
+    /// image) at every point of the grid `xs x ys` (table coordinates, clamped into the
+    /// table), relative to the first point's table entry: `out[row][col]` for `(xs[col],
+    /// ys[row])`. One call serves all of a keypoint's overlapping orientation windows.
+    #[inline]
+    pub(crate) fn lattice<const N: usize>(&self, xs: &[f32; N], ys: &[f32; N]) -> [[f64; N]; N] {
+        let split = |v: f32, n: usize| {
+            let v = v.clamp(0.0, n as f32);
+            let i = (v as usize).min(n - 1);
+            (i, f64::from(v - i as f32))
+        };
+        let cx = xs.map(|x| split(x, self.width));
+        let cy = ys.map(|y| split(y, self.height));
+        let d = &self.data;
+        let base = d[cy[0].0 * self.stride + cx[0].0];
+        let rel = |i: usize| f64::from(d[i].wrapping_sub(base) as i32);
+        let mut out = [[0.0f64; N]; N];
+        for (row, &(iy, fy)) in out.iter_mut().zip(&cy) {
+            let r0 = iy * self.stride;
+            let r1 = r0 + self.stride;
+            for (v, &(ix, fx)) in row.iter_mut().zip(&cx) {
+                let (a, b) = (rel(r0 + ix), rel(r0 + ix + 1));
+                let (c, e) = (rel(r1 + ix), rel(r1 + ix + 1));
+                let top = a + fx * (b - a);
+                let bottom = c + fx * (e - c);
+                *v = top + fy * (bottom - top);
+            }
+        }
+        out
+    }
 }
 
 #[cfg(test)]
@@ -206,5 +236,28 @@ mod tests {
         assert!(
             (ii.box_mean(w as f32 - 1.0, h as f32 - 1.0, w as f32, h as f32) - last).abs() < 1e-3
         );
+    }
+
+    #[test]
+    fn lattice_differences_are_area_integrals() {
+        let (w, h) = (23, 17);
+        let px = pixels(w, h);
+        let img = GrayImage::new(&px, w, h, w).unwrap();
+        let ii = Integral::new(&img);
+        let xs: [f32; 5] = [1.3, 4.05, 7.7, 12.0, 22.9];
+        let ys: [f32; 5] = [0.0, 2.6, 5.2, 9.9, 16.4];
+        let t = ii.lattice(&xs, &ys);
+        for r in 0..4 {
+            for c in 0..4 {
+                let sum = t[r + 1][c + 1] - t[r + 1][c] - t[r][c + 1] + t[r][c];
+                let area = f64::from((xs[c + 1] - xs[c]) * (ys[r + 1] - ys[r]));
+                let want = f64::from(ii.box_mean(xs[c], ys[r], xs[c + 1], ys[r + 1]));
+                assert!(
+                    (sum / area - want).abs() < 1e-3,
+                    "cell ({r},{c}): {} vs {want}",
+                    sum / area
+                );
+            }
+        }
     }
 }

@@ -43,7 +43,7 @@ use rayon::prelude::*;
 
 pub use error::{Error, Result};
 pub use image::GrayImage;
-pub use params::SurfParams;
+pub use params::{Orientation, SurfParams};
 
 use describe::{Describer, UPRIGHT_ANGLE};
 use integral::Integral;
@@ -171,7 +171,7 @@ fn orient(ii: &Integral, kps: Vec<KeyPoint>, p: &SurfParams, d: &Describer) -> V
                 }
                 kp.angle = UPRIGHT_ANGLE;
             } else {
-                kp.angle = d.orientation(ii, &kp)?;
+                kp.angle = d.orientation(ii, &kp, p.orientation)?;
             }
             Some(kp)
         })

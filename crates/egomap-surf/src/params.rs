@@ -10,11 +10,33 @@ pub(crate) const HAAR_SIZE_INC: usize = 6;
 /// (255 × 2900² < 2³¹).
 pub(crate) const MAX_FILTER_SIZE: usize = 2900;
 
+/// How the dominant orientation is measured (both use SURF's disc of radius 6s, Gaussian
+/// weights of sigma 2.5s and the largest vector sum in a 60° window).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Orientation {
+    /// OpenCV's `xfeatures2d::SURF`: Haar wavelets of side 4s at grid points s apart, the
+    /// window slid in 5° steps (the wavelets at sub-pixel positions, where OpenCV rounds them
+    /// to whole pixels; angles agree with OpenCV's to about 0.5°, median).
+    Haar,
+    /// A deviation from OpenCV for rotation invariance (the default): Scharr-weighted
+    /// gradients (3, 10, 3) of 3x3 box means of side 1.5s at points s/2 apart, the window
+    /// slid in 1° steps. A box Haar wavelet bends edge directions towards the image axes, so
+    /// the Haar angle of a keypoint moves by several degrees when the image turns (median
+    /// 4.7° at 45° on building.jpg, against 1.2° for this one); see docs/surf.md. Keypoint
+    /// positions, sizes and responses do not change, only the angles, and so the
+    /// descriptors.
+    #[default]
+    Isotropic,
+}
+
 /// Parameters of the detector and descriptor.
 ///
 /// Field names and defaults follow OpenCV's `cv::xfeatures2d::SURF::create(hessianThreshold =
 /// 100, nOctaves = 4, nOctaveLayers = 3, extended = false, upright = false)`, except
-/// `extended`, which defaults to `true` here: the EgoMap paper (SPEC §3) uses 128-d SURF.
+/// `extended`, which defaults to `true` here: the EgoMap paper (SPEC §3) uses 128-d SURF, and
+/// `orientation`, which defaults to a more rotation-invariant method than OpenCV's (set
+/// [`Orientation::Haar`] for OpenCV's angles).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfParams {
     /// Keep only maxima whose approximated Hessian determinant exceeds this. The determinant is
@@ -37,6 +59,10 @@ pub struct SurfParams {
     /// Keep only the strongest N keypoints by response (after the orientation step, which
     /// may drop a few at the image border). Default `None`: keep all (OpenCV has no cap).
     pub max_keypoints: Option<usize>,
+    /// How orientations are measured (ignored when `upright`). Default
+    /// [`Orientation::Isotropic`], a documented deviation from OpenCV's
+    /// [`Orientation::Haar`] that makes descriptors much more rotation invariant.
+    pub orientation: Orientation,
 }
 
 impl Default for SurfParams {
@@ -48,6 +74,7 @@ impl Default for SurfParams {
             extended: true,
             upright: false,
             max_keypoints: None,
+            orientation: Orientation::Isotropic,
         }
     }
 }

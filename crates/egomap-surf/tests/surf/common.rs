@@ -202,6 +202,19 @@ pub fn rotate(img: &Img, deg: f64) -> (Img, Homography) {
     (warp(img, &h, img.w, img.h), h)
 }
 
+/// Sub-pixel shift of the 0° reference in the rotation tests: bilinear interpolation at
+/// phase `t` blurs by a variance `t (1 - t)` per axis, which a rotation's phases (uniform over
+/// [0, 1)) average to 1/6; this `t` gives exactly 1/6. So the 0° pair goes through the same
+/// resampling, on average, as the rotated pairs, instead of comparing an image with itself.
+/// Same value as `SHIFT` in `tools/scripts/surf_compare.py`.
+pub const SHIFT: f64 = 0.211_324_865_405_187_1;
+
+/// Translates by `(t, t)` pixels, bilinear, same canvas (the rotation tests' 0° case).
+pub fn shift(img: &Img, t: f64) -> (Img, Homography) {
+    let h: Homography = [[1.0, 0.0, t], [0.0, 1.0, t], [0.0, 0.0, 1.0]];
+    (warp(img, &h, img.w, img.h), h)
+}
+
 /// Scales by `f` about the origin corner (pixel-centre convention); canvas scaled too.
 pub fn scale(img: &Img, f: f64) -> (Img, Homography) {
     let (w, h) = (

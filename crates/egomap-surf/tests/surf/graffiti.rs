@@ -38,9 +38,11 @@ fn graffiti_scores_are_pinned() {
         "{all:?}"
     );
     assert!((0.28..=0.34).contains(&all.repeatability), "{all:?}");
-    assert!((0.060..=0.085).contains(&all.matching_score), "{all:?}");
+    // 0.087 (0.069 with OpenCV's Haar orientation).
+    assert!((0.078..=0.10).contains(&all.matching_score), "{all:?}");
 
-    // At SIFT's keypoint count (1000 strongest), SURF's score is 0.149 (SIFT: 0.266).
+    // At SIFT's keypoint count (1000 strongest), SURF's score is 0.156 (0.148 with the Haar
+    // orientation; SIFT: 0.266).
     let capped = run(
         &a,
         &b,
@@ -50,7 +52,10 @@ fn graffiti_scores_are_pinned() {
         },
     );
     eprintln!("graf max 1000: {capped:?}");
-    assert!((0.12..=0.18).contains(&capped.matching_score), "{capped:?}");
+    assert!(
+        (0.145..=0.18).contains(&capped.matching_score),
+        "{capped:?}"
+    );
 
     // The orientation step matters here (the homography rotates the wall by ~20°): upright
     // descriptors match far worse on the same keypoints.

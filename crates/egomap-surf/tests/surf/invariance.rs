@@ -1,11 +1,14 @@
 //! Synthetic rotations, scalings, blur and noise of a real photo (opencv-doc's
 //! building.jpg, area-downscaled to 521x360), scored against the original.
 
-use egomap_surf::{describe, detect, detect_and_describe, Features, KeyPoint, SurfParams};
+use egomap_surf::{
+    describe, detect, detect_and_describe, Features, KeyPoint, Orientation, SurfParams,
+};
 use rayon::prelude::*;
 
 use crate::common::{
-    apply, blur, evaluate, load, noise, resize, rotate, scale, Homography, Img, Region, Scores,
+    apply, blur, evaluate, load, noise, resize, rotate, scale, shift, Homography, Img, Region,
+    Scores, SHIFT,
 };
 
 const IDENTITY: Homography = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -42,13 +45,23 @@ fn pair(img: &Img, f1: &Features, b: &Img, h: &Homography, disc: bool, p: &SurfP
     s
 }
 
+/// The image rotated by `deg`, or for 0° shifted by [`SHIFT`] (the same bilinear resampling
+/// as a rotation, so 0° is not trivially perfect).
+fn turned(img: &Img, deg: f64) -> (Img, Homography) {
+    if deg == 0.0 {
+        shift(img, SHIFT)
+    } else {
+        rotate(img, deg)
+    }
+}
+
 /// Fraction of keypoints whose descriptor's nearest neighbour (no ratio test) among all the
 /// rotated image's descriptors is its own transformed keypoint: OpenCV's
 /// `DescriptorRotationInvariance` protocol (keypoints carried over by the known rotation,
 /// orientation recomputed by `describe`), which isolates the descriptor from the detector.
 fn descriptor_inliers(img: &Img, kps: &[KeyPoint], deg: f64, p: &SurfParams) -> f64 {
     let f0 = describe(&img.view(), kps, p).unwrap();
-    let (b, h) = rotate(img, deg);
+    let (b, h) = turned(img, deg);
     let moved: Vec<KeyPoint> = f0
         .keypoints
         .iter()
@@ -108,44 +121,57 @@ fn circle_iou(a: &KeyPoint, b: &KeyPoint) -> f64 {
     inter / (pi * (r0 * r0 + r1 * r1) - inter)
 }
 
-#[test]
-fn descriptor_is_rotation_invariant() {
-    let img = photo();
+/// Keypoints of `img` whose descriptor patch (radius ~ 14 s) stays inside at every angle.
+fn central_keypoints(img: &Img) -> Vec<KeyPoint> {
     let (cx, cy) = ((img.w as f32 - 1.0) / 2.0, (img.h as f32 - 1.0) / 2.0);
-    // Keypoints whose patch (radius ~ 14 s) stays inside the image at every angle.
-    let kps: Vec<KeyPoint> = detect(&img.view(), &params())
+    let r = cx.min(cy);
+    detect(&img.view(), &params())
         .unwrap()
         .into_iter()
-        .filter(|k| (k.x - cx).hypot(k.y - cy) + 14.0 * 1.2 * k.size / 9.0 < cy)
-        .collect();
-    assert!(kps.len() > 200, "{} keypoints", kps.len());
+        .filter(|k| (k.x - cx).hypot(k.y - cy) + 14.0 * 1.2 * k.size / 9.0 < r)
+        .collect()
+}
+
+#[test]
+fn descriptor_is_rotation_invariant() {
     let p = params();
-    let base = descriptor_inliers(&img, &kps, 0.0, &p);
+    let haar = SurfParams {
+        orientation: Orientation::Haar,
+        ..params()
+    };
     let up = SurfParams {
         upright: true,
         ..params()
     };
-    let mut worst = 1.0f64;
-    for deg in [15.0, 45.0, 90.0, 135.0, 180.0, 300.0] {
-        let r = descriptor_inliers(&img, &kps, deg, &p);
-        eprintln!("descriptor rotation {deg}°: {r:.3} (0°: {base:.3})");
-        worst = worst.min(r);
-        // OpenCV's own test asks 0.83 of its SURF at every angle (on Tsukuba).
-        // Measured 0.51 (45°) to 0.67 (15°), 0.92 at 90° (a half-pixel shifted grid), 1.0
-        // at 180°. OpenCV's own test asks 0.83 of its SURF on another image (Tsukuba) with the
-        // same criterion: not met on this facade, whose repeated windows mislead the plain
-        // nearest neighbour.
-        let floor = if deg % 90.0 == 0.0 { 0.85 } else { 0.45 };
-        assert!(r >= floor, "rotation {deg}°: inlier ratio {r:.3} < {floor}");
+    // (image, floor at every angle for the default orientation). Measured (docs/surf.md):
+    // building 0.94 at 0° (shifted), 0.81-0.86 at 15-135°; graf1 0.97-0.99 at every angle.
+    for (name, img, floor) in [
+        ("building", photo(), 0.78),
+        ("graf1", load("photos/opencv/graf1.png"), 0.92),
+    ] {
+        let kps = central_keypoints(&img);
+        assert!(kps.len() > 200, "{name}: {} keypoints", kps.len());
+        for deg in [0.0, 15.0, 30.0, 45.0, 90.0, 135.0, 180.0, 300.0] {
+            let r = descriptor_inliers(&img, &kps, deg, &p);
+            let rh = descriptor_inliers(&img, &kps, deg, &haar);
+            eprintln!("{name} descriptor rotation {deg}°: {r:.3} (Haar orientation {rh:.3})");
+            // OpenCV's own test asks 0.83 of its SURF at every angle (on Tsukuba, which is not
+            // available here).
+            assert!(r >= floor, "{name} {deg}°: inlier ratio {r:.3} < {floor}");
+            // OpenCV's Haar orientation is the weak link at non-right angles (building at
+            // 45°: 0.51 against 0.82).
+            if deg % 90.0 != 0.0 {
+                assert!(
+                    r > rh + 0.05,
+                    "{name} {deg}°: isotropic {r:.3}, Haar {rh:.3}"
+                );
+            }
+        }
+        // The orientation step is what carries this: upright descriptors fall apart at 45°.
+        let upright = descriptor_inliers(&img, &kps, 45.0, &up);
+        eprintln!("{name} upright at 45°: {upright:.3}");
+        assert!(upright < 0.15, "{name} upright at 45°: {upright:.3}");
     }
-    assert!(base > 0.99, "0°: {base:.3}");
-    // The orientation step is what carries this: upright descriptors fall apart at 45°.
-    let upright = descriptor_inliers(&img, &kps, 45.0, &up);
-    eprintln!("upright at 45°: {upright:.3}");
-    assert!(
-        upright < 0.1 && worst > 5.0 * upright,
-        "upright at 45°: {upright:.3}, oriented worst {worst:.3}"
-    );
 }
 
 #[test]
@@ -155,17 +181,21 @@ fn full_pipeline_under_rotation() {
     let f1 = detect_and_describe(&img.view(), &p).unwrap();
     let mut scores = Vec::new();
     for deg in [0.0, 15.0, 45.0, 90.0, 180.0] {
-        let (b, h) = rotate(&img, deg);
+        let (b, h) = turned(&img, deg);
         let s = pair(&img, &f1, &b, &h, true, &p);
         eprintln!("rotate {deg}°: {s:?}");
         scores.push(s);
     }
-    // Exact pixel permutations (0°, 180°) keep nearly everything; bilinear resampling at
-    // other angles costs the detector (as it does OpenCV SURF's: same keypoints).
-    assert!(scores[0].matching_score > 0.99);
+    // 0° is shifted by a fraction of a pixel (the same resampling as the rotations).
+    // Measured (strongest 800): matching score 0.78 at 0°, 0.41 / 0.29 at 15° / 45°, 0.67 at
+    // 90° (a half-pixel shifted pixel grid on this canvas), 0.92 at 180° (a pixel
+    // permutation). What is lost at 15-45° is mostly the detector: repeatability 0.90 at 0°
+    // but 0.59-0.65, because the box filters are not isotropic (docs/surf.md).
+    assert!(scores[0].matching_score > 0.65, "{:?}", scores[0]);
     assert!(scores[4].matching_score > 0.85, "{:?}", scores[4]);
-    for s in &scores[1..4] {
-        assert!(s.repeatability > 0.40 && s.matching_score > 0.12, "{s:?}");
+    assert!(scores[3].matching_score > 0.55, "{:?}", scores[3]);
+    for s in &scores[1..3] {
+        assert!(s.repeatability > 0.50 && s.matching_score > 0.25, "{s:?}");
     }
     // Upright SURF at 45° is far worse than oriented SURF.
     let up = SurfParams {
