@@ -232,7 +232,11 @@ impl Describer {
                 any = true;
                 continue;
             }
-            let b = (fast_atan2_deg(vy, vx).round() as usize) % 360;
+            // Nearest whole degree (the angle is >= 0), 360 wrapping to 0.
+            let mut b = (fast_atan2_deg(vy, vx) + 0.5) as usize;
+            if b >= 360 {
+                b -= 360;
+            }
             bins[b][0] += vx;
             bins[b][1] += vy;
             any = true;
@@ -289,6 +293,9 @@ impl Describer {
         let ch = s.min(h);
         const N: usize = PATCH + 1;
         let mut cells = [[0.0f32; N]; N];
+        // Table values relative to the keypoint's entry stay small (see `box_sum_rel`).
+        let base = ii.entry_near(kp.x + 0.5, kp.y + 0.5);
+        let inv_area = 1.0 / f64::from(cw * ch);
         for (i, row) in cells.iter_mut().enumerate() {
             let v = (i as f32 - 10.0) * s;
             for (j, cell) in row.iter_mut().enumerate() {
@@ -298,9 +305,10 @@ impl Describer {
                 let cx = kp.x + u * cos - v * sin;
                 let cy = kp.y + u * sin + v * cos;
                 // Pixel k is centred at k, i.e. spans [k, k + 1) in table coordinates.
-                let x0 = (cx + 0.5 - cw / 2.0).clamp(0.0, w - cw);
-                let y0 = (cy + 0.5 - ch / 2.0).clamp(0.0, h - ch);
-                *cell = ii.box_mean(x0, y0, x0 + cw, y0 + ch);
+                let x0 = (cx + 0.5 - cw / 2.0).max(0.0).min(w - cw);
+                let y0 = (cy + 0.5 - ch / 2.0).max(0.0).min(h - ch);
+                let sum = ii.box_sum_rel(x0, y0, x0 + cw, y0 + ch, base);
+                *cell = (sum * inv_area) as f32;
             }
         }
         out.fill(0.0);

@@ -81,14 +81,27 @@ impl HessianFilter {
         }
     }
 
-    /// `(Dxx, Dyy, Dxy)` with the filter's top-left corner at table index `p`.
-    #[inline]
-    fn eval(&self, d: &[u32], p: usize) -> (f32, f32, f32) {
+    /// Table entries one filter reads, from its top-left corner to its bottom-right one.
+    fn span(&self) -> usize {
+        self.dxx
+            .iter()
+            .chain(&self.dyy)
+            .chain(&self.dxy)
+            .map(|b| b.o11 + 1)
+            .max()
+            .unwrap_or(1)
+    }
+
+    /// `(Dxx, Dyy, Dxy)` with the filter's top-left corner at `w[0]`. Given windows of one
+    /// length ([`Self::span`]), the bounds checks are the same every call, so the compiler
+    /// hoists them out of a loop.
+    #[inline(always)]
+    fn eval(&self, w: &[u32]) -> (f32, f32, f32) {
         let one = |b: &BoxOff| {
-            let s = d[p + b.o11]
-                .wrapping_sub(d[p + b.o01])
-                .wrapping_sub(d[p + b.o10])
-                .wrapping_add(d[p + b.o00]);
+            let s = w[b.o11]
+                .wrapping_sub(w[b.o01])
+                .wrapping_sub(w[b.o10])
+                .wrapping_add(w[b.o00]);
             b.w * (s as i32 as f32)
         };
         let sum = |bs: &[BoxOff]| bs.iter().map(one).sum::<f32>();
@@ -96,30 +109,18 @@ impl HessianFilter {
     }
 }
 
-/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions, `step` table
-/// columns apart, starting at table index `base`.
+/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions (step 1),
+/// starting at table index `base`: four shifted slices, which the compiler vectorises.
 #[inline]
-fn add_box(acc: &mut [f32], d: &[u32], base: usize, step: usize, b: &BoxOff) {
+fn add_box(acc: &mut [f32], d: &[u32], base: usize, b: &BoxOff) {
     let n = acc.len();
-    if step == 1 {
-        // Contiguous: four shifted slices, which the compiler vectorises.
-        let a = &d[base + b.o00..][..n];
-        let bb = &d[base + b.o01..][..n];
-        let c = &d[base + b.o10..][..n];
-        let e = &d[base + b.o11..][..n];
-        for ((((o, a), bb), c), e) in acc.iter_mut().zip(a).zip(bb).zip(c).zip(e) {
-            let s = e.wrapping_sub(*bb).wrapping_sub(*c).wrapping_add(*a);
-            *o += b.w * (s as i32 as f32);
-        }
-    } else {
-        for (k, o) in acc.iter_mut().enumerate() {
-            let p = base + k * step;
-            let s = d[p + b.o11]
-                .wrapping_sub(d[p + b.o01])
-                .wrapping_sub(d[p + b.o10])
-                .wrapping_add(d[p + b.o00]);
-            *o += b.w * (s as i32 as f32);
-        }
+    let a = &d[base + b.o00..][..n];
+    let bb = &d[base + b.o01..][..n];
+    let c = &d[base + b.o10..][..n];
+    let e = &d[base + b.o11..][..n];
+    for ((((o, a), bb), c), e) in acc.iter_mut().zip(a).zip(bb).zip(c).zip(e) {
+        let s = e.wrapping_sub(*bb).wrapping_sub(*c).wrapping_add(*a);
+        *o += b.w * (s as i32 as f32);
     }
 }
 
@@ -179,6 +180,22 @@ impl Layer {
                         continue;
                     };
                     let base = i * step * ii.stride;
+                    let n = samples_j.min(cols - margin);
+                    let out_row = &mut row[margin..margin + n];
+                    if step > 1 {
+                        // Strided samples cannot be vectorised across columns: evaluate each
+                        // filter whole, with no intermediate rows.
+                        let span = filter.span();
+                        let Some(len) = n.checked_sub(1).map(|m| m * step + span) else {
+                            continue;
+                        };
+                        let windows = d[base..base + len].windows(span).step_by(step);
+                        for (o, w) in out_row.iter_mut().zip(windows) {
+                            let (xx, yy, xy) = filter.eval(w);
+                            *o = xx * yy - DXY_WEIGHT * xy * xy;
+                        }
+                        continue;
+                    }
                     for (acc, boxes) in [
                         (&mut dxx, &filter.dxx[..]),
                         (&mut dyy, &filter.dyy[..]),
@@ -186,16 +203,10 @@ impl Layer {
                     ] {
                         acc.fill(0.0);
                         for b in boxes {
-                            add_box(acc, d, base, step, b);
+                            add_box(acc, d, base, b);
                         }
                     }
-                    let n = samples_j.min(cols - margin);
-                    for (((o, xx), yy), xy) in row[margin..margin + n]
-                        .iter_mut()
-                        .zip(&dxx)
-                        .zip(&dyy)
-                        .zip(&dxy)
-                    {
+                    for (((o, xx), yy), xy) in out_row.iter_mut().zip(&dxx).zip(&dyy).zip(&dxy) {
                         *o = xx * yy - DXY_WEIGHT * xy * xy;
                     }
                 }
@@ -335,7 +346,7 @@ fn maxima_in_row(
         let (ti, tj) = (step * (r - m), step * (c - m));
         let half = (size - 1) as f64 * 0.5;
         let ds = (size - below.size) as f64;
-        let (xx, yy, _) = HessianFilter::new(size, ii.stride).eval(&ii.data, ti * ii.stride + tj);
+        let (xx, yy, _) = HessianFilter::new(size, ii.stride).eval(&ii.data[ti * ii.stride + tj..]);
         let trace = xx + yy;
         out.push(KeyPoint {
             x: (tj as f64 + half + off[0] * step as f64) as f32,

@@ -2,6 +2,24 @@
 
 use crate::GrayImage;
 
+/// The table at `(x1, y) - (x0, y)`, bilinear, for `y` between rows `iy` and `iy + 1` at
+/// fraction `fy` (`xs`: whole and fractional parts of x0 and x1, each at most
+/// `stride - 2`), relative to entry `base`. One slice per row pair, so that the compiler sees
+/// every index inside it.
+#[inline(always)]
+fn row_pair(d: &[u32], st: usize, iy: usize, fy: f64, xs: [(usize, f64); 2], base: u32) -> f64 {
+    let r = &d[iy * st..][..2 * st];
+    let rel = |v: u32| f64::from(v.wrapping_sub(base) as i32);
+    let [(ix0, fx0), (ix1, fx1)] = xs;
+    let mut v = [0.0f64; 2];
+    for (k, o) in [0, st].into_iter().enumerate() {
+        let (a0, b0) = (rel(r[o + ix0]), rel(r[o + ix0 + 1]));
+        let (a1, b1) = (rel(r[o + ix1]), rel(r[o + ix1 + 1]));
+        v[k] = (a1 + fx1 * (b1 - a1)) - (a0 + fx0 * (b0 - a0));
+    }
+    v[0] + fy * (v[1] - v[0])
+}
+
 /// Integral image with one extra leading row and column of zeros, as OpenCV's `integral`:
 /// `at(x, y)` is the sum of pixels `[0, x) x [0, y)`.
 ///
@@ -63,7 +81,7 @@ impl Integral {
     /// ones in `[floor x0, floor x1)`, less a fraction of the first column, plus a fraction
     /// of the last; the nine products of these ranges are exact integer box sums over 16
     /// table entries, so no large table values ever meet floating point.
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn box_mean(&self, x0: f32, y0: f32, x1: f32, y1: f32) -> f32 {
         let split = |v: f32, n: usize| {
             let i = (v.max(0.0) as usize).min(n - 1);
@@ -94,6 +112,37 @@ impl Integral {
         }
         acc / ((x1 - x0) * (y1 - y0))
     }
+    /// Sum of the image over `[x0, x1) x [y0, y1)` (real bounds inside the table, `x0 <= x1`,
+    /// `y0 <= y1`), the table interpolated bilinearly at the four corners (the
+    /// exact integral of the piecewise-constant image), relative to entry `base`. The same
+    /// value as `box_mean` times the area, in a third of the instructions; `f64` keeps the
+    /// differences of the large relative values exact to far below a grey level.
+    #[inline]
+    pub(crate) fn box_sum_rel(&self, x0: f32, y0: f32, x1: f32, y1: f32, base: u32) -> f64 {
+        // i32 conversions are single instructions (usize ones are not); the table is far
+        // smaller than 2³¹ entries per side.
+        let split = |v: f32, n: usize| {
+            let i = (v as i32).clamp(0, n as i32 - 1);
+            (i as usize, f64::from(v - i as f32))
+        };
+        let (ix0, fx0) = split(x0, self.width);
+        let (ix1, fx1) = split(x1, self.width);
+        let (iy0, fy0) = split(y0, self.height);
+        let (iy1, fy1) = split(y1, self.height);
+        let st = self.stride;
+        let xs = [(ix0, fx0), (ix1, fx1)];
+        row_pair(&self.data, st, iy1, fy1, xs, base) - row_pair(&self.data, st, iy0, fy0, xs, base)
+    }
+
+    /// Entry of the table nearest `(x, y)` (clamped into it): a `base` for `box_sum_rel` near
+    /// the values to be differenced, so that the relative values stay small.
+    #[inline]
+    pub(crate) fn entry_near(&self, x: f32, y: f32) -> u32 {
+        let ix = (x.max(0.0) as usize).min(self.width);
+        let iy = (y.max(0.0) as usize).min(self.height);
+        self.data[iy * self.stride + ix]
+    }
+
     /// Haar wavelet responses of the square `[x0, x0 + side) x [y0, y0 + side)` at
     /// sub-pixel position (table coordinates, inside the table): x is the right half's mean
     /// minus the left's, y the top half's minus the bottom's (OpenCV's signs).
@@ -228,6 +277,17 @@ mod tests {
             (vx - hx).abs() < 1e-2 && (vy - hy).abs() < 1e-2,
             "{vx} {vy} vs {hx} {hy}"
         );
+        // The bilinear table gives the same box means.
+        let base = ii.entry_near(2.0, 2.0);
+        for (x0, y0, x1, y1) in [
+            (0.25f32, 1.5f32, 3.75f32, 4.0f32),
+            (0.0, 0.0, 6.0, 5.0),
+            (2.2, 3.1, 2.9, 3.6),
+        ] {
+            let want = f64::from(ii.box_mean(x0, y0, x1, y1));
+            let fast = ii.box_sum_rel(x0, y0, x1, y1, base) / f64::from((x1 - x0) * (y1 - y0));
+            assert!((fast - want).abs() < 1e-3, "{fast} vs {want}");
+        }
         // A box inside one pixel is that pixel.
         let inner = ii.box_mean(2.2, 3.1, 2.9, 3.6);
         assert!((inner - f32::from(px[3 * w + 2])).abs() < 1e-3, "{inner}");
