@@ -207,8 +207,10 @@ impl Describer {
         let table = ii.lattice(&xs, &ys);
         // Box sums of one cell (ISO_CELL lattice steps) with its top-left corner at (u, v).
         // (f64 table values: they are large, their differences small.)
-        let mut boxes = [[0.0f32; ISO_BOXES]; ISO_BOXES];
-        for (v, row) in boxes.iter_mut().enumerate() {
+        // Row-major, flat: each sample reads one fixed-size window of it, so every index
+        // below is a constant that the compiler checks once.
+        let mut boxes = [0.0f32; ISO_BOXES * ISO_BOXES];
+        for (v, row) in boxes.chunks_exact_mut(ISO_BOXES).enumerate() {
             let (t0, t1) = (&table[v], &table[v + ISO_CELL]);
             for (u, b) in row.iter_mut().enumerate() {
                 *b = (t1[u + ISO_CELL] - t1[u] - t0[u + ISO_CELL] + t0[u]) as f32;
@@ -216,16 +218,19 @@ impl Describer {
         }
         let mut bins = [[0.0f32; 2]; 360];
         let mut any = false;
-        let c = ISO_CELL;
+        const C: usize = ISO_CELL;
+        const NB: usize = ISO_BOXES;
+        const WINDOW: usize = 2 * C * NB + 2 * C + 1;
         for &(u, v, g) in &self.iso {
-            if u < first_x || v < first_y || u + 3 * c > last_x || v + 3 * c > last_y {
+            if u < first_x || v < first_y || u + 3 * C > last_x || v + 3 * C > last_y {
                 continue;
             }
+            let w = &boxes[v * NB + u..][..WINDOW];
             let (mut vx, mut vy) = (0.0f32, 0.0f32);
             for (k, wk) in SCHARR.iter().enumerate() {
                 // Right column minus left, top row minus bottom (the Haar wavelet's signs).
-                vx += wk * (boxes[v + k * c][u + 2 * c] - boxes[v + k * c][u]);
-                vy += wk * (boxes[v][u + k * c] - boxes[v + 2 * c][u + k * c]);
+                vx += wk * (w[k * C * NB + 2 * C] - w[k * C * NB]);
+                vy += wk * (w[k * C] - w[2 * C * NB + k * C]);
             }
             let (vx, vy) = (vx * g, vy * g);
             if vx == 0.0 && vy == 0.0 {

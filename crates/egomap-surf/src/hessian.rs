@@ -81,27 +81,14 @@ impl HessianFilter {
         }
     }
 
-    /// Table entries one filter reads, from its top-left corner to its bottom-right one.
-    fn span(&self) -> usize {
-        self.dxx
-            .iter()
-            .chain(&self.dyy)
-            .chain(&self.dxy)
-            .map(|b| b.o11 + 1)
-            .max()
-            .unwrap_or(1)
-    }
-
-    /// `(Dxx, Dyy, Dxy)` with the filter's top-left corner at `w[0]`. Given windows of one
-    /// length ([`Self::span`]), the bounds checks are the same every call, so the compiler
-    /// hoists them out of a loop.
-    #[inline(always)]
-    fn eval(&self, w: &[u32]) -> (f32, f32, f32) {
+    /// `(Dxx, Dyy, Dxy)` with the filter's top-left corner at table index `p`.
+    #[inline]
+    fn eval(&self, d: &[u32], p: usize) -> (f32, f32, f32) {
         let one = |b: &BoxOff| {
-            let s = w[b.o11]
-                .wrapping_sub(w[b.o01])
-                .wrapping_sub(w[b.o10])
-                .wrapping_add(w[b.o00]);
+            let s = d[p + b.o11]
+                .wrapping_sub(d[p + b.o01])
+                .wrapping_sub(d[p + b.o10])
+                .wrapping_add(d[p + b.o00]);
             b.w * (s as i32 as f32)
         };
         let sum = |bs: &[BoxOff]| bs.iter().map(one).sum::<f32>();
@@ -109,18 +96,26 @@ impl HessianFilter {
     }
 }
 
-/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions (step 1),
-/// starting at table index `base`: four shifted slices, which the compiler vectorises.
+/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions (one table
+/// column apart), starting at table index `base`: four shifted slices, which the compiler
+/// vectorises.
+/// `first` overwrites `acc` (as adding to zeros would, without the zeroing pass).
 #[inline]
-fn add_box(acc: &mut [f32], d: &[u32], base: usize, b: &BoxOff) {
+fn add_box(acc: &mut [f32], d: &[u32], base: usize, b: &BoxOff, first: bool) {
     let n = acc.len();
     let a = &d[base + b.o00..][..n];
     let bb = &d[base + b.o01..][..n];
     let c = &d[base + b.o10..][..n];
     let e = &d[base + b.o11..][..n];
-    for ((((o, a), bb), c), e) in acc.iter_mut().zip(a).zip(bb).zip(c).zip(e) {
+    let sums = a.iter().zip(bb).zip(c).zip(e).map(|(((a, bb), c), e)| {
         let s = e.wrapping_sub(*bb).wrapping_sub(*c).wrapping_add(*a);
-        *o += b.w * (s as i32 as f32);
+        b.w * (s as i32 as f32)
+    });
+    if first {
+        // `0 + v`, not `v`: a -0 sum becomes +0 as when adding to zeros (bit-identical layers).
+        acc.iter_mut().zip(sums).for_each(|(o, v)| *o = 0.0 + v);
+    } else {
+        acc.iter_mut().zip(sums).for_each(|(o, v)| *o += v);
     }
 }
 
@@ -171,42 +166,37 @@ impl Layer {
             .par_chunks_mut(cols * ROWS_PER_TASK)
             .enumerate()
             .for_each(|(chunk, out)| {
-                let mut dxx = vec![0.0f32; samples_j];
-                let mut dyy = vec![0.0f32; samples_j];
-                let mut dxy = vec![0.0f32; samples_j];
+                // Octaves above the first sample every `step` columns. Gathering strided
+                // table entries costs about three times the vectorised contiguous pass, so the
+                // filters are evaluated at every column from the first sample to the last and
+                // every `step`-th kept: the same sums in the same order, about half the
+                // instructions of a strided gather for steps 2 and 4.
+                let full = (samples_j - 1) * step + 1;
+                let mut dxx = vec![0.0f32; full];
+                let mut dyy = vec![0.0f32; full];
+                let mut dxy = vec![0.0f32; full];
                 for (k, row) in out.chunks_mut(cols).enumerate() {
                     let r = chunk * ROWS_PER_TASK + k;
                     let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
                         continue;
                     };
                     let base = i * step * ii.stride;
-                    let n = samples_j.min(cols - margin);
-                    let out_row = &mut row[margin..margin + n];
-                    if step > 1 {
-                        // Strided samples cannot be vectorised across columns: evaluate each
-                        // filter whole, with no intermediate rows.
-                        let span = filter.span();
-                        let Some(len) = n.checked_sub(1).map(|m| m * step + span) else {
-                            continue;
-                        };
-                        let windows = d[base..base + len].windows(span).step_by(step);
-                        for (o, w) in out_row.iter_mut().zip(windows) {
-                            let (xx, yy, xy) = filter.eval(w);
-                            *o = xx * yy - DXY_WEIGHT * xy * xy;
-                        }
-                        continue;
-                    }
                     for (acc, boxes) in [
                         (&mut dxx, &filter.dxx[..]),
                         (&mut dyy, &filter.dyy[..]),
                         (&mut dxy, &filter.dxy[..]),
                     ] {
-                        acc.fill(0.0);
-                        for b in boxes {
-                            add_box(acc, d, base, b);
+                        for (k, b) in boxes.iter().enumerate() {
+                            add_box(acc, d, base, b, k == 0);
                         }
                     }
-                    for (((o, xx), yy), xy) in out_row.iter_mut().zip(&dxx).zip(&dyy).zip(&dxy) {
+                    let n = samples_j.min(cols - margin);
+                    let picked = dxx
+                        .iter()
+                        .step_by(step)
+                        .zip(dyy.iter().step_by(step))
+                        .zip(dxy.iter().step_by(step));
+                    for (o, ((xx, yy), xy)) in row[margin..margin + n].iter_mut().zip(picked) {
                         *o = xx * yy - DXY_WEIGHT * xy * xy;
                     }
                 }
@@ -346,7 +336,7 @@ fn maxima_in_row(
         let (ti, tj) = (step * (r - m), step * (c - m));
         let half = (size - 1) as f64 * 0.5;
         let ds = (size - below.size) as f64;
-        let (xx, yy, _) = HessianFilter::new(size, ii.stride).eval(&ii.data[ti * ii.stride + tj..]);
+        let (xx, yy, _) = HessianFilter::new(size, ii.stride).eval(&ii.data, ti * ii.stride + tj);
         let trace = xx + yy;
         out.push(KeyPoint {
             x: (tj as f64 + half + off[0] * step as f64) as f32,
