@@ -16,6 +16,11 @@ raw little-endian f32 files under .cache/vocab-bench/, then:
 2. Optionally (--own-init-iters > 0) each with its own default initialisation (faiss:
    random points; egomap: k-means||) for that many iterations: final inertia.
 
+With --train-only, skips faiss and runs only egomap's own training (k-means|| init,
+--own-init-iters Lloyd iterations, no early stop): the report-only figure of issue 4 item 7,
+
+    python3 tools/scripts/kmeans_compare.py --n 1000000 --k 10000 --train-only
+
 Creates the venv /work/main/.venv-peers with faiss-cpu and numpy if missing.
 """
 
@@ -109,6 +114,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=1, help="repeat the same-init comparison")
     ap.add_argument("--clusters", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=42)
+    ap.add_argument("--train-only", action="store_true",
+                    help="only egomap's own training (k-means|| + --own-init-iters iterations)")
     a = ap.parse_args()
 
     faiss.omp_set_num_threads(a.threads)
@@ -127,6 +134,14 @@ def main():
 
     binary = cargo_example(a.threads)
     print(f"data {a.n} x {a.dim}, k = {a.k}, threads = {a.threads}, faiss {faiss.__version__}")
+    if a.train_only:
+        r = run_rust(binary, ["train", data_path, str(a.n), str(a.dim), str(a.k),
+                              str(a.own_init_iters), "kmeans-parallel"], a.threads)
+        print(f"egomap k-means|| + {a.own_init_iters} iterations: {r['total_seconds']:.1f} s "
+              f"(init {r['init_seconds']:.1f} s), {r['points']} points, final inertia "
+              f"{r['inertia'][-1]:.6f}, {r['repaired']} empty clusters repaired")
+        print("\nJSON " + json.dumps({"train_only": r}))
+        return
 
     # 1. Same initial centroids, same number of iterations.
     f_times, r_times = [], []

@@ -88,8 +88,11 @@ pub fn word_marginals<'a>(per_image_words: impl Iterator<Item = &'a [u32]>, k: u
 /// Each image keeps at most `params.max_descriptors_per_image` descriptors (seeded by
 /// `kmeans.seed` and the image's ordinal, so the sample does not depend on timing); k-means
 /// runs on the pooled sample ([`kmeans`], `progress` hears each iteration and may stop it);
-/// then every image's kept descriptors are quantised with the final centroids to give each
-/// word's marginal ([`word_marginals`]).
+/// then **all** of every image's descriptors (not only the kept sample) are quantised with
+/// the final centroids to give each word's marginal ([`word_marginals`]): P(e_d = 1) is the
+/// fraction of training images in which word d occurs (SPEC §3), as a frame's observation
+/// z_t is built from all of its descriptors. Images over the cap keep their full descriptor
+/// sets (moved, not copied) until then, so peak memory is what the caller handed in.
 ///
 /// Errors: invalid parameters (k = 0 among them), no images, an image whose descriptor
 /// count is not a multiple of `kind.len()` or that holds NaN/∞ (named by path), no
@@ -108,6 +111,9 @@ pub fn train_vocabulary(
     let mut pooled: Vec<f32> = Vec::new();
     // Descriptor-row offsets of each used image in `pooled`.
     let mut bounds: Vec<usize> = vec![0];
+    // Images with more descriptors than the cap: (index among used images, all of them),
+    // for the marginals.
+    let mut capped: Vec<(usize, Vec<f32>)> = Vec::new();
     let mut ordinal = 0u64;
     let mut any_image = false;
     for image in images {
@@ -145,6 +151,7 @@ pub fn train_vocabulary(
                     for i in rng.sample_indices(rows, cap) {
                         pooled.extend_from_slice(&descriptors[i * dim..(i + 1) * dim]);
                     }
+                    capped.push((bounds.len() - 1, descriptors));
                 }
                 bounds.push(pooled.len() / dim);
             }
@@ -170,8 +177,20 @@ pub fn train_vocabulary(
     let result = kmeans(&pooled, dim, &params.kmeans, progress)?;
     let index = NearestIndex::new(&result.centroids, k, dim)?;
     let assigned = index.assign(&pooled, n)?;
-    let words: Vec<u32> = assigned.into_iter().map(|(w, _)| w).collect();
-    let marginals = word_marginals(bounds.windows(2).map(|b| &words[b[0]..b[1]]), k);
+    let sampled: Vec<u32> = assigned.into_iter().map(|(w, _)| w).collect();
+    // Every image's words from all its descriptors: the sample is all of them for images
+    // under the cap; the others are quantised whole.
+    let mut per_image: Vec<&[u32]> = bounds.windows(2).map(|b| &sampled[b[0]..b[1]]).collect();
+    let mut full_words: Vec<(usize, Vec<u32>)> = Vec::with_capacity(capped.len());
+    for (image, descriptors) in capped {
+        let rows = descriptors.len() / dim;
+        let words = index.assign(&descriptors, rows)?;
+        full_words.push((image, words.into_iter().map(|(w, _)| w).collect()));
+    }
+    for (image, words) in &full_words {
+        per_image[*image] = words;
+    }
+    let marginals = word_marginals(per_image.into_iter(), k);
     stats.descriptors_trained = result.points_used as u64;
     stats.iterations = result.iterations;
     stats.final_inertia = result.inertia;

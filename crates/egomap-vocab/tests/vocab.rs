@@ -475,7 +475,7 @@ mod training {
         assert_eq!(v.stats.descriptors_trained, 30 * 25);
         assert_eq!(v.stats.iterations as usize, v.stats.inertia_history.len());
         // Each word occurs in exactly the images i with i % 6 or (i + 1) % 6 equal to it:
-        // 10 of 30 images (a sample of 25 of the 40, 20 per word, always keeps both).
+        // 10 of 30 images (all 40 descriptors of each image are quantised).
         for m in &v.marginals {
             assert!(
                 (m - 10.0 / 30.0).abs() < 1e-12,
@@ -504,6 +504,35 @@ mod training {
         let (_, back): (_, egomap_format::Vocabulary) =
             egomap_format::read_object(&path, egomap_format::FileKind::Vocabulary).unwrap();
         assert_eq!(back, v);
+    }
+
+    /// A word seen only in descriptors that the per-image sample drops still counts for that
+    /// image: the marginals use all of each image's descriptors.
+    #[test]
+    fn marginals_use_all_descriptors_not_the_sample() {
+        let centres = descriptor_like(2, 100);
+        let (c0, c1) = (&centres[..128], &centres[128..]);
+        let image = |name: &str, rows: &[&[f32]]| TrainingImage::Decoded {
+            path: name.into(),
+            descriptors: rows.concat(),
+        };
+        // "both" holds one descriptor of each word, but the cap keeps one of them only.
+        let imgs = vec![
+            image("both.png", &[c0, c1]),
+            image("zero.png", &[c0]),
+            image("one.png", &[c1]),
+        ];
+        let p = VocabParams {
+            max_descriptors_per_image: 1,
+            ..params(2)
+        };
+        let v = train_vocabulary(imgs, KIND, &p, &mut go).unwrap();
+        assert_eq!(v.stats.descriptors_trained, 3);
+        assert_eq!(v.stats.descriptors_extracted, 4);
+        // Each word is in 2 of the 3 images (with the sample only, one word would be in 1).
+        for m in &v.marginals {
+            assert!((m - 2.0 / 3.0).abs() < 1e-12, "marginals {:?}", v.marginals);
+        }
     }
 
     #[test]
