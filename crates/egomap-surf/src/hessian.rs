@@ -96,30 +96,26 @@ impl HessianFilter {
     }
 }
 
-/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions, `step` table
-/// columns apart, starting at table index `base`.
+/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions (one table
+/// column apart), starting at table index `base`: four shifted slices, which the compiler
+/// vectorises.
+/// `first` overwrites `acc` (as adding to zeros would, without the zeroing pass).
 #[inline]
-fn add_box(acc: &mut [f32], d: &[u32], base: usize, step: usize, b: &BoxOff) {
+fn add_box(acc: &mut [f32], d: &[u32], base: usize, b: &BoxOff, first: bool) {
     let n = acc.len();
-    if step == 1 {
-        // Contiguous: four shifted slices, which the compiler vectorises.
-        let a = &d[base + b.o00..][..n];
-        let bb = &d[base + b.o01..][..n];
-        let c = &d[base + b.o10..][..n];
-        let e = &d[base + b.o11..][..n];
-        for ((((o, a), bb), c), e) in acc.iter_mut().zip(a).zip(bb).zip(c).zip(e) {
-            let s = e.wrapping_sub(*bb).wrapping_sub(*c).wrapping_add(*a);
-            *o += b.w * (s as i32 as f32);
-        }
+    let a = &d[base + b.o00..][..n];
+    let bb = &d[base + b.o01..][..n];
+    let c = &d[base + b.o10..][..n];
+    let e = &d[base + b.o11..][..n];
+    let sums = a.iter().zip(bb).zip(c).zip(e).map(|(((a, bb), c), e)| {
+        let s = e.wrapping_sub(*bb).wrapping_sub(*c).wrapping_add(*a);
+        b.w * (s as i32 as f32)
+    });
+    if first {
+        // `0 + v`, not `v`: a -0 sum becomes +0 as when adding to zeros (bit-identical layers).
+        acc.iter_mut().zip(sums).for_each(|(o, v)| *o = 0.0 + v);
     } else {
-        for (k, o) in acc.iter_mut().enumerate() {
-            let p = base + k * step;
-            let s = d[p + b.o11]
-                .wrapping_sub(d[p + b.o01])
-                .wrapping_sub(d[p + b.o10])
-                .wrapping_add(d[p + b.o00]);
-            *o += b.w * (s as i32 as f32);
-        }
+        acc.iter_mut().zip(sums).for_each(|(o, v)| *o += v);
     }
 }
 
@@ -170,9 +166,15 @@ impl Layer {
             .par_chunks_mut(cols * ROWS_PER_TASK)
             .enumerate()
             .for_each(|(chunk, out)| {
-                let mut dxx = vec![0.0f32; samples_j];
-                let mut dyy = vec![0.0f32; samples_j];
-                let mut dxy = vec![0.0f32; samples_j];
+                // Octaves above the first sample every `step` columns. Gathering strided
+                // table entries costs about three times the vectorised contiguous pass, so the
+                // filters are evaluated at every column from the first sample to the last and
+                // every `step`-th kept: the same sums in the same order, about half the
+                // instructions of a strided gather for steps 2 and 4.
+                let full = (samples_j - 1) * step + 1;
+                let mut dxx = vec![0.0f32; full];
+                let mut dyy = vec![0.0f32; full];
+                let mut dxy = vec![0.0f32; full];
                 for (k, row) in out.chunks_mut(cols).enumerate() {
                     let r = chunk * ROWS_PER_TASK + k;
                     let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
@@ -184,18 +186,17 @@ impl Layer {
                         (&mut dyy, &filter.dyy[..]),
                         (&mut dxy, &filter.dxy[..]),
                     ] {
-                        acc.fill(0.0);
-                        for b in boxes {
-                            add_box(acc, d, base, step, b);
+                        for (k, b) in boxes.iter().enumerate() {
+                            add_box(acc, d, base, b, k == 0);
                         }
                     }
                     let n = samples_j.min(cols - margin);
-                    for (((o, xx), yy), xy) in row[margin..margin + n]
-                        .iter_mut()
-                        .zip(&dxx)
-                        .zip(&dyy)
-                        .zip(&dxy)
-                    {
+                    let picked = dxx
+                        .iter()
+                        .step_by(step)
+                        .zip(dyy.iter().step_by(step))
+                        .zip(dxy.iter().step_by(step));
+                    for (o, ((xx, yy), xy)) in row[margin..margin + n].iter_mut().zip(picked) {
                         *o = xx * yy - DXY_WEIGHT * xy * xy;
                     }
                 }
