@@ -476,3 +476,98 @@ fn same_place_views_share_many_more_words_than_different_places() {
     );
     assert!(s > 2.0 * d, "same {s:.3} vs different {d:.3}");
 }
+
+/// Per-frame ground truth of a synthetic video: `(station, view)` of every visit frame, from
+/// the generator's views CSV (`frame,time,kind,station,view`); transition frames are `None`.
+fn synthetic_views(path: &Path) -> Vec<Option<(String, String)>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            assert_eq!(f.len(), 5, "views CSV line {line:?}");
+            (f[2] == "visit").then(|| (f[3].to_string(), f[4].to_string()))
+        })
+        .collect()
+}
+
+/// On the generator's easy world (real photos as station panoramas, head motion, codec): frames
+/// of one station's view, seconds or minutes apart, share many more words than frames of two
+/// different stations, and a station's frames pooled over its views still share more. This is
+/// what the map's likelihood stands on.
+#[test]
+fn synthetic_frames_of_one_station_share_many_more_words_than_of_two() {
+    let world = egomap_synth::World::preset("easy-5", 1).unwrap();
+    let params = egomap_synth::RenderParams {
+        width: 320,
+        height: 180,
+        minutes: 2.0,
+        data_dir: Some(data_dir()),
+        ..Default::default()
+    };
+    let video = egomap_synth::cached_video(&world, &params).unwrap();
+    let truth = synthetic_views(&video.views);
+    let qparams = QuantiseParams {
+        features: FeatureParams::default().with_max_features(Some(80)),
+        ..Default::default()
+    };
+    let reader = ReaderParams {
+        stride: Stride::EveryNth(25),
+        ..Default::default()
+    };
+    let params = QuantiseParams { reader, ..qparams };
+    let (obs, outcome) = collect(&video.video, &params);
+    outcome.unwrap();
+    assert_eq!(obs.len() as u64, video.frames.div_ceil(25));
+    // Visit frames at least 3 s apart, so "same view" is not just "next frame".
+    let visits: Vec<(&FrameObservation, &(String, String))> = obs
+        .iter()
+        .filter_map(|o| truth[o.frame_index as usize].as_ref().map(|t| (o, t)))
+        .collect();
+    let (mut same_view, mut other_view, mut different) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, (a, ta)) in visits.iter().enumerate() {
+        for (b, tb) in &visits[i + 1..] {
+            if b.frame_index - a.frame_index < 75 {
+                continue;
+            }
+            let j = jaccard(&a.words, &b.words);
+            match (ta.0 == tb.0, ta.1 == tb.1) {
+                (true, true) => same_view.push(j),
+                (true, false) => other_view.push(j),
+                (false, _) => different.push(j),
+            }
+        }
+    }
+    for (name, v) in [
+        ("same view", &same_view),
+        ("other view", &other_view),
+        ("different", &different),
+    ] {
+        assert!(v.len() >= 20, "only {} {name} pairs", v.len());
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (s, o, d) = (mean(&same_view), mean(&other_view), mean(&different));
+    eprintln!(
+        "synthetic easy-5, mean Jaccard: same station and view {s:.3} ({} pairs), same station \
+         other view {o:.3} ({} pairs), different stations {d:.3} ({} pairs); ratio {:.2}",
+        same_view.len(),
+        other_view.len(),
+        different.len(),
+        s / d
+    );
+    // A station's views are different parts of its panorama: the same view shares most
+    // words (measured 0.458 against 0.196, ratio 2.3); pooled over its views the station still
+    // shares more than two stations do (measured 0.288 against 0.196, ratio 1.5). Other views
+    // alone share little more than another station (0.207): telling them apart is the view
+    // graph's job, not the bag of words'.
+    let station = mean(&[same_view.clone(), other_view.clone()].concat());
+    eprintln!(
+        "same station, any view: {station:.3}; ratio {:.2}",
+        station / d
+    );
+    assert!(s > 2.0 * d, "same view {s:.3} vs different stations {d:.3}");
+    assert!(
+        station > 1.25 * d,
+        "same station {station:.3} vs different {d:.3}"
+    );
+}
