@@ -44,6 +44,7 @@ mod presets;
 mod render;
 mod rng;
 mod source;
+mod texture;
 mod world;
 
 pub use egomap_opencv::writer::Codec;

@@ -273,15 +273,17 @@ pub fn cache_root() -> PathBuf {
 }
 
 /// Renders video `params.video` of `world` into the cache unless it is already there, and
-/// returns its files. The cache key covers the world, the parameters and this crate's
-/// version, so a change to any of them renders afresh. For tests of other stages.
+/// returns its files. The cache key covers the world, the parameters, this crate's version
+/// and the renderer's version, so a change to any of them renders afresh. For tests of
+/// other stages.
 pub fn cached_video(world: &World, params: &RenderParams) -> Result<VideoReport> {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let text = format!(
-        "{}|{:?}|{}",
+        "{}|{:?}|{}|render{}",
         world.to_json(),
         params,
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        crate::render::RENDER_VERSION
     );
     for b in text.bytes() {
         h ^= b as u64;

@@ -1,7 +1,8 @@
-//! Rendering: panoramas and corridor tiles built once from the photos, then per frame a
-//! warp of the panorama (visits) or a ray-cast corridor (walks), motion blur by averaging
-//! sub-frame poses, lighting, vignetting, sensor noise and occluding hands. Our own
-//! bilinear sampler, parallel over rows with rayon: deterministic and fast.
+//! Rendering: panoramas and corridor tiles built once from the photos (with mip pyramids),
+//! then per frame a warp of the panorama (visits) or a ray-cast corridor (walks), motion
+//! blur by averaging sub-frame poses, lighting, vignetting, sensor noise and occluding
+//! hands. Our own integer sampler ([`crate::texture`]), rows stepped incrementally, rows
+//! in parallel with rayon: deterministic and fast.
 use std::path::PathBuf;
 use std::sync::LazyLock;
 
@@ -10,8 +11,17 @@ use rayon::prelude::*;
 use crate::image::{default_data_dir, Image, PhotoCache};
 use crate::plan::{Gaze, Light, Plan, Pose, WalkPose};
 use crate::rng::{key, mix, Rng};
+use crate::texture::{
+    average8, blend, fast_log2, reciprocal, round8_lanes, scale, LaneGrid, Lanes, Texture,
+    MAX_SUMMED,
+};
 use crate::world::World;
 use crate::{Error, Result};
+
+/// Version of the renderer's output: bumped whenever the same plan and parameters would
+/// give different pixels, so that cached videos ([`crate::cached_video`]) are rendered
+/// afresh. 2: integer sampler with mip levels, walks blurred along per-pixel motion.
+pub(crate) const RENDER_VERSION: u32 = 2;
 
 /// How to render: output size and rate, duration, which video, nuisances, codec.
 #[derive(Clone, Debug, PartialEq)]
@@ -158,15 +168,20 @@ impl Geometry {
 }
 
 /// Everything built from the photos for one world at one output size: the station
-/// panoramas and the corridor tiles. Shared by all videos of the world.
+/// panoramas and the corridor tiles, each with its mip pyramid. Shared by all videos of
+/// the world.
 #[derive(Debug)]
 pub struct Assets {
     geometry: Geometry,
-    panoramas: Vec<Image>,
+    panoramas: Vec<Texture>,
     /// Wall, floor and ceiling versions of each corridor tile.
-    tiles: [Vec<Image>; 3],
+    tiles: [Vec<Texture>; 3],
     tile_px: usize,
 }
+
+/// Mip levels kept per texture: enough for the end wall of the longest corridor (38 m
+/// seen from 2.7 m is 14× smaller: 4 levels) with room to spare.
+const MIP_LEVELS: usize = 7;
 
 impl Assets {
     /// Decodes the photos the world uses and composes panoramas and tiles at the scale
@@ -179,7 +194,8 @@ impl Assets {
         let ph = geometry.pano_scale.round().max(8.0) as usize;
         let mut panoramas = Vec::with_capacity(world.stations.len());
         for st in &world.stations {
-            panoramas.push(build_panorama(st, ph, &mut photos)?);
+            let pano = build_panorama(st, ph, &mut photos)?;
+            panoramas.push(Texture::new(&pano, MIP_LEVELS));
         }
         // Tile resolution: nearest wall points are about VIEW_DISTANCE_M / 1.5 away at the
         // image corners; resolve them at about one texel per pixel.
@@ -201,9 +217,9 @@ impl Assets {
             let mut ceiling = tile.clone();
             ceiling.tone([1.0, 1.0, 1.0], 0.65);
             tile.tone(tint, 0.0);
-            walls.push(tile);
-            floors.push(floor);
-            ceilings.push(ceiling);
+            walls.push(Texture::new(&tile, MIP_LEVELS));
+            floors.push(Texture::new(&floor, MIP_LEVELS));
+            ceilings.push(Texture::new(&ceiling, MIP_LEVELS));
         }
         Ok(Assets {
             geometry,
@@ -213,9 +229,9 @@ impl Assets {
         })
     }
 
-    /// The composed panorama of station `i` (for looking at).
-    pub fn panorama(&self, i: usize) -> Option<&Image> {
-        self.panoramas.get(i)
+    /// The composed panorama of station `i` at full resolution (a copy, for looking at).
+    pub fn panorama(&self, i: usize) -> Option<Image> {
+        self.panoramas.get(i).map(Texture::to_image)
     }
 
     /// Output size these assets were built for.
@@ -223,14 +239,14 @@ impl Assets {
         (self.geometry.w as u32, self.geometry.h as u32)
     }
 
-    /// Approximate memory held, bytes.
+    /// Approximate memory held, bytes (panoramas and tiles with their mip levels).
     pub fn bytes(&self) -> usize {
-        self.panoramas.iter().map(|p| p.data.len()).sum::<usize>()
+        self.panoramas.iter().map(Texture::bytes).sum::<usize>()
             + self
                 .tiles
                 .iter()
                 .flatten()
-                .map(|t| t.data.len())
+                .map(Texture::bytes)
                 .sum::<usize>()
     }
 }
@@ -295,69 +311,101 @@ fn build_panorama(st: &crate::world::Station, ph: usize, photos: &mut PhotoCache
     Ok(pano)
 }
 
-/// Bilinear sample of `img` at continuous pixel coordinates (pixel centres at i + 0.5),
-/// clamped to the edge.
+/// 16.16 fixed point of a texture coordinate. `as` saturates, so coordinates far outside
+/// any texture stay far outside (and are clamped by the sampler), never wrap.
 #[inline(always)]
-fn bilinear(img: &Image, x: f32, y: f32) -> [f32; 3] {
-    let w = img.width;
-    let h = img.height;
-    let x = (x - 0.5).clamp(0.0, w as f32 - 1.001);
-    let y = (y - 0.5).clamp(0.0, h as f32 - 1.001);
-    let x0 = x as usize;
-    let y0 = y as usize;
-    let fx = x - x0 as f32;
-    let fy = y - y0 as f32;
-    let i00 = (y0 * w + x0) * 3;
-    let i01 = i00 + w * 3;
-    // Two slice checks instead of twelve index checks.
-    let top = &img.data[i00..i00 + 6];
-    let bot = &img.data[i01..i01 + 6];
-    let mut out = [0.0f32; 3];
-    for c in 0..3 {
-        let t = top[c] as f32 + (top[c + 3] as f32 - top[c] as f32) * fx;
-        let b = bot[c] as f32 + (bot[c + 3] as f32 - bot[c] as f32) * fx;
-        out[c] = t + (b - t) * fy;
-    }
-    out
+fn fx(v: f32) -> i64 {
+    (v * 65536.0) as i64
 }
 
-/// A pose prepared for per-pixel sampling.
+/// Level of detail in 1/256 levels for a footprint of `area` texels² per output pixel:
+/// the level whose texels are as large as the footprint (√area texels across).
+#[inline(always)]
+fn lod_of_area(area: f32) -> i32 {
+    (0.5 * fast_log2(area) * 256.0) as i32
+}
+
+/// Added to the level of detail of corridor faces, in 1/256 levels. Isotropic mip-mapping
+/// picks one level per pixel; on a receding wall the footprint is long along the corridor
+/// and short across it, and their geometric mean (√area) blurs across a little and aliases
+/// along a little. A quarter level leans towards blur: shimmering texture would give the
+/// motion stage spurious tracks.
+const WALL_LOD_BIAS: i32 = 64;
+
+/// Levels of detail below this (1/8 level, 1/256 units) are sampled from level 0 alone: a
+/// visit's lean-in zoom of under a percent minifies by far less than a level.
+const LOD_EPS: i32 = 32;
+
+/// A pose prepared for sampling rows of the output image.
 enum Prepared<'a> {
     Look(Affine<'a>),
     Walk(Box<WalkCtx<'a>>),
 }
 
-/// Output pixel (relative to the image centre) to panorama pixel.
+/// Output pixel (relative to the image centre) to panorama pixel: a rotation and scale
+/// (roll and zoom) plus the gaze point.
 #[derive(Clone, Copy)]
 struct Affine<'a> {
-    pano: &'a Image,
+    pano: &'a Texture,
     ox: f32,
     oy: f32,
     a: f32,
     b: f32,
+    /// Panorama texels per output pixel, squared (the footprint area at zoom 1).
+    area: f32,
 }
 
 impl<'a> Affine<'a> {
-    fn new(pano: &'a Image, g: &Gaze, geo: &Geometry) -> Self {
-        let s = (geo.s0 / g.zoom) as f32;
+    fn new(pano: &'a Texture, g: &Gaze, geo: &Geometry) -> Self {
+        let s = geo.s0 / g.zoom;
         Affine {
             pano,
             ox: (g.x * geo.pano_scale) as f32,
             oy: (g.y * geo.pano_scale) as f32,
-            a: g.roll.cos() as f32 * s,
-            b: g.roll.sin() as f32 * s,
+            a: (g.roll.cos() * s) as f32,
+            b: (g.roll.sin() * s) as f32,
+            area: (s * s) as f32,
         }
     }
+
+    /// Sample at output pixel offset (px, py) from the centre, `lod` as [`Texture::sample`].
     #[inline(always)]
-    fn sample(&self, px: f32, py: f32) -> [f32; 3] {
-        bilinear(
-            self.pano,
-            self.ox + self.a * px - self.b * py,
-            self.oy + self.b * px + self.a * py,
+    fn sample(&self, px: f32, py: f32, lod: i32) -> Lanes {
+        self.pano.sample(
+            fx(self.ox + self.a * px - self.b * py),
+            fx(self.oy + self.b * px + self.a * py),
+            lod,
         )
+    }
+
+    /// Adds one row of samples to `acc`: `py` is the row's offset from the image centre,
+    /// `px0` the first pixel's. The panorama position moves by a constant step per pixel,
+    /// so the row is stepped in fixed point (no per-pixel float work).
+    fn add_row(&self, px0: f64, py: f64, acc: &mut [Lanes]) {
+        let (ox, oy, a, b) = (self.ox as f64, self.oy as f64, self.a as f64, self.b as f64);
+        let x0 = ((ox + a * px0 - b * py) * 65536.0).round() as i64;
+        let y0 = ((oy + b * px0 + a * py) * 65536.0).round() as i64;
+        let (dx, dy) = ((a * 65536.0).round() as i64, (b * 65536.0).round() as i64);
+        let lod = lod_of_area(self.area);
+        if lod <= LOD_EPS {
+            // Visits: the panorama is never minified (s0 ≤ 1), so level 0 only.
+            let level = self.pano.level(0);
+            for (i, s) in acc.iter_mut().enumerate() {
+                let i = i as i64;
+                *s += level.bilinear(x0 + i * dx, y0 + i * dy);
+            }
+        } else {
+            for (i, s) in acc.iter_mut().enumerate() {
+                let i = i as i64;
+                *s += self.pano.sample(x0 + i * dx, y0 + i * dy, lod);
+            }
+        }
     }
 }
 
+/// One sub-frame pose of a walk down a corridor, prepared for ray casting: the corridor is
+/// a box (side walls at x = ±half_w, floor and ceiling at y = ±half_h, end wall at end_z)
+/// and each pixel's ray hits one of its faces.
 struct WalkCtx<'a> {
     rot: [[f32; 3]; 3],
     pos: [f32; 3],
@@ -370,66 +418,66 @@ struct WalkCtx<'a> {
     /// to ±these pixels.
     img_half: (f32, f32),
     depart: Affine<'a>,
-    depart_alpha: f32,
+    /// Opacity of the departed view in 1/256 (0: gone).
+    depart_alpha: u64,
     arrive: Affine<'a>,
-    tiles: &'a [Vec<Image>; 3],
+    tiles: &'a [Vec<Texture>; 3],
     tile_px: f32,
     corridor_key: u64,
     reversed: bool,
+    /// Footprint factors: texels² per (m² · pixel²) of a pixel ray on a face, for the
+    /// walls (tile height 2·half_h), floor and ceiling (tile width 2·half_w) and end wall.
+    area_wall: f32,
+    area_floor: f32,
+    area_end: f32,
 }
 
 impl WalkCtx<'_> {
+    /// Tile sample on face set `set` (0 walls, 1 floor, 2 ceiling), face `wall`, at
+    /// distance `s` along the corridor and `r` across the face.
     #[inline(always)]
-    fn tile(&self, set: usize, wall: u64, s: f32, r: f32, tile_len: f32) -> [f32; 3] {
+    fn tile(&self, set: usize, wall: u64, s: f32, r: f32, tile_len: f32, lod: i32) -> Lanes {
         // s >= 0 (the walk runs from z = 0 to the end wall), so truncation is the floor.
-        let q = s / tile_len;
+        let q = s.max(0.0) / tile_len;
         let k = q as u64;
         let set_tiles = &self.tiles[set];
         let hash =
             mix(self.corridor_key ^ wall.wrapping_mul(0x9E37) ^ k.wrapping_mul(0x1_0000_0001));
         let id = (((hash >> 32) * set_tiles.len() as u64) >> 32) as usize;
         let u = (q - k as f32) * self.tile_px;
-        let v = (r / (2.0 * if set == 0 { self.half_h } else { self.half_w })) * self.tile_px;
-        bilinear(&set_tiles[id], u, v)
+        let v = (r / tile_len) * self.tile_px;
+        match set_tiles.get(id) {
+            Some(t) => t.sample(fx(u), fx(v), lod),
+            None => 0,
+        }
     }
 
+    /// The colour (8.8 lanes) seen along the camera ray `d` (not normalised; its forward
+    /// component is about 1), and the ray parameter of the surface seen (the point is
+    /// `pos + t · d`).
     #[inline(always)]
-    fn sample(&self, px: f32, py: f32) -> [f32; 3] {
-        let (u, v) = (px * self.inv_f, py * self.inv_f);
-        let m = &self.rot;
-        let d = [
-            m[0][0] * u + m[0][1] * v + m[0][2],
-            m[1][0] * u + m[1][1] * v + m[1][2],
-            m[2][0] * u + m[2][1] * v + m[2][2],
-        ];
+    fn sample(&self, d: [f32; 3]) -> (Lanes, f32) {
         let c = self.pos;
-        let inf = f32::INFINITY;
-        let tx = if d[0] > 0.0 {
-            (self.half_w - c[0]) / d[0]
-        } else if d[0] < 0.0 {
-            (-self.half_w - c[0]) / d[0]
-        } else {
-            inf
-        };
-        let ty = if d[1] > 0.0 {
-            (self.half_h - c[1]) / d[1]
-        } else if d[1] < 0.0 {
-            (-self.half_h - c[1]) / d[1]
-        } else {
-            inf
-        };
+        // Branch-free face distances: copysign picks the face the ray heads for; a ray
+        // parallel to a face gives +inf (the numerator has the sign of the zero).
+        let tx = (self.half_w.copysign(d[0]) - c[0]) / d[0];
+        let ty = (self.half_h.copysign(d[1]) - c[1]) / d[1];
         let tz = if d[2] > 0.0 {
             (self.end_z - c[2]) / d[2]
         } else {
-            inf
+            f32::INFINITY
         };
         let t = tx.min(ty).min(tz);
-        let mut col = if tz <= tx && tz <= ty {
+        // The footprint of a pixel on a face with normal n is t² / (f² |d·n|) m² (the
+        // pixel's solid angle spread over the oblique face); inv_f² is folded into area_*.
+        let col = if tz <= tx && tz <= ty {
             let x = c[0] + tz * d[0];
             let y = c[1] + tz * d[1];
+            let lod = lod_of_area(tz * tz * self.area_end / d[2]);
             self.arrive.sample(
                 x / self.half_w * self.img_half.0,
                 y / self.half_h * self.img_half.1,
+                lod,
             )
         } else {
             let z = c[2] + t * d[2];
@@ -438,37 +486,126 @@ impl WalkCtx<'_> {
                 let y = c[1] + tx * d[1];
                 let left = d[0] < 0.0;
                 let wall = if left != self.reversed { 0 } else { 1 };
-                self.tile(0, wall, s, y + self.half_h, 2.0 * self.half_h)
+                let lod = lod_of_area(tx * tx * self.area_wall / d[0].abs()) + WALL_LOD_BIAS;
+                self.tile(0, wall, s, y + self.half_h, 2.0 * self.half_h, lod)
             } else {
                 let x = c[0] + ty * d[0];
                 let (set, wall) = if d[1] > 0.0 { (1, 2) } else { (2, 3) };
                 let x = if self.reversed { -x } else { x };
-                self.tile(set, wall, s, x + self.half_w, 2.0 * self.half_w)
+                let lod = lod_of_area(ty * ty * self.area_floor / d[1].abs()) + WALL_LOD_BIAS;
+                self.tile(set, wall, s, x + self.half_w, 2.0 * self.half_w, lod)
             }
         };
         // Light falls off a little down the corridor (beyond where views are seen from).
-        let atten = 1.0 / (1.0 + 0.025 * (t - self.view_d).max(0.0));
-        for ch in col.iter_mut() {
-            *ch *= atten;
-        }
-        if self.depart_alpha > 0.0 && d[2] > 0.0 {
+        let atten = 256.0 / (1.0 + 0.025 * (t - self.view_d).max(0.0));
+        let mut col = scale(col, atten as u64);
+        let mut seen = t;
+        if self.depart_alpha > 0 && d[2] > 0.0 {
             let tp = (self.view_d - c[2]) / d[2];
             if tp > 0.0 {
                 let x = c[0] + tp * d[0];
                 let y = c[1] + tp * d[1];
                 if x.abs() <= self.half_w && y.abs() <= self.half_h {
+                    // Seen from in front of its plane: never minified.
                     let dep = self.depart.sample(
                         x / self.half_w * self.img_half.0,
                         y / self.half_h * self.img_half.1,
+                        0,
                     );
-                    let a = self.depart_alpha;
-                    for (ch, d) in col.iter_mut().zip(dep) {
-                        *ch = *ch * (1.0 - a) + d * a;
+                    col = blend(col, dep, self.depart_alpha);
+                    if self.depart_alpha >= 128 {
+                        seen = tp;
                     }
                 }
             }
         }
-        col
+        (col, seen)
+    }
+
+    /// The ray direction of the row at `py` (offset from the image centre) for the pixel
+    /// at `px0`, and its step per pixel: R · (px/f, py/f, 1) is linear along the row.
+    fn row_rays(&self, px0: f64, py: f64) -> ([f32; 3], [f32; 3]) {
+        let m = &self.rot;
+        let (u0, v) = (px0 as f32 * self.inv_f, py as f32 * self.inv_f);
+        let row = [0, 1, 2].map(|i| m[i][0] * u0 + m[i][1] * v + m[i][2]);
+        let step = [0, 1, 2].map(|i| m[i][0] * self.inv_f);
+        (row, step)
+    }
+
+    /// Adds one row of samples to `acc` (offsets from the image centre as
+    /// [`Affine::add_row`]).
+    fn add_row(&self, px0: f64, py: f64, acc: &mut [Lanes]) {
+        let (row, step) = self.row_rays(px0, py);
+        for (i, s) in acc.iter_mut().enumerate() {
+            let k = i as f32;
+            let d = [
+                row[0] + k * step[0],
+                row[1] + k * step[1],
+                row[2] + k * step[2],
+            ];
+            *s += self.sample(d).0;
+        }
+    }
+
+    /// Renders one row at this (mid-shutter) pose into `sharp` (8-bit lanes) and, for each
+    /// pixel, the image motion of the surface point it sees between the shutter's opening
+    /// and closing poses (`open`, `close`) into `motion` (pixels, x and y).
+    fn cast_row(
+        &self,
+        px0: f64,
+        py: f64,
+        open: &Camera3,
+        close: &Camera3,
+        sharp: &mut [Lanes],
+        motion: &mut [[f32; 2]],
+    ) {
+        let (row, step) = self.row_rays(px0, py);
+        let c = self.pos;
+        for (i, (s, m)) in sharp.iter_mut().zip(motion.iter_mut()).enumerate() {
+            let k = i as f32;
+            let d = [
+                row[0] + k * step[0],
+                row[1] + k * step[1],
+                row[2] + k * step[2],
+            ];
+            let (col, t) = self.sample(d);
+            *s = round8_lanes(col);
+            let p = [c[0] + t * d[0], c[1] + t * d[1], c[2] + t * d[2]];
+            *m = match (open.project(p), close.project(p)) {
+                (Some(a), Some(b)) => [b[0] - a[0], b[1] - a[1]],
+                _ => [0.0; 2],
+            };
+        }
+    }
+}
+
+/// A camera pose for projecting points: world to camera is Rᵀ · (X − c).
+struct Camera3 {
+    rt: [[f32; 3]; 3],
+    c: [f32; 3],
+    f: f32,
+}
+
+impl Camera3 {
+    fn of(w: &WalkPose, f: f64) -> Camera3 {
+        let r = rotation(w.rot[0], w.rot[1], w.rot[2]);
+        Camera3 {
+            rt: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[j][i])),
+            c: w.pos.map(|x| x as f32),
+            f: f as f32,
+        }
+    }
+
+    /// Image position of world point `p` relative to the image centre, pixels; None
+    /// behind the camera.
+    #[inline(always)]
+    fn project(&self, p: [f32; 3]) -> Option<[f32; 2]> {
+        let v = [p[0] - self.c[0], p[1] - self.c[1], p[2] - self.c[2]];
+        let q = self.rt.map(|r| r[0] * v[0] + r[1] * v[1] + r[2] * v[2]);
+        (q[2] > 1e-3).then(|| {
+            let s = self.f / q[2];
+            [q[0] * s, q[1] * s]
+        })
     }
 }
 
@@ -503,17 +640,22 @@ impl<'a> Prepared<'a> {
         }
     }
 
-    #[inline(always)]
-    fn sample(&self, px: f32, py: f32) -> [f32; 3] {
+    fn add_row(&self, px0: f64, py: f64, acc: &mut [Lanes]) {
         match self {
-            Prepared::Look(a) => a.sample(px, py),
-            Prepared::Walk(w) => w.sample(px, py),
+            Prepared::Look(a) => a.add_row(px0, py, acc),
+            Prepared::Walk(w) => w.add_row(px0, py, acc),
         }
     }
 }
 
 fn walk_ctx<'a>(w: &WalkPose, assets: &'a Assets, world: &World) -> WalkCtx<'a> {
     let geo = &assets.geometry;
+    let inv_f2 = 1.0 / (geo.f * geo.f);
+    let tile_px = assets.tile_px as f64;
+    let arrive = Affine::new(&assets.panoramas[w.arrive.0], &w.arrive.1, geo);
+    // End-wall texels per metre: ±half_w metres are ±w/2 output pixels at the view
+    // distance, each √area panorama texels.
+    let end_density = (geo.w as f64 / 2.0) / geo.half_w;
     WalkCtx {
         rot: rotation(w.rot[0], w.rot[1], w.rot[2]),
         pos: w.pos.map(|x| x as f32),
@@ -524,8 +666,9 @@ fn walk_ctx<'a>(w: &WalkPose, assets: &'a Assets, world: &World) -> WalkCtx<'a> 
         end_z: (w.distance + VIEW_DISTANCE_M) as f32,
         img_half: (geo.w as f32 / 2.0, geo.h as f32 / 2.0),
         depart: Affine::new(&assets.panoramas[w.depart.0], &w.depart.1, geo),
-        depart_alpha: w.depart_alpha as f32,
-        arrive: Affine::new(&assets.panoramas[w.arrive.0], &w.arrive.1, geo),
+        depart_alpha: (w.depart_alpha.clamp(0.0, 1.0) * 256.0).round() as u64,
+        area_end: (inv_f2 * end_density * end_density * arrive.area as f64) as f32,
+        arrive,
         tiles: &assets.tiles,
         tile_px: assets.tile_px as f32,
         corridor_key: key(
@@ -535,6 +678,8 @@ fn walk_ctx<'a>(w: &WalkPose, assets: &'a Assets, world: &World) -> WalkCtx<'a> 
             w.corridor.1 as u64,
         ),
         reversed: w.reversed,
+        area_wall: (inv_f2 * (tile_px / (2.0 * geo.half_h)).powi(2)) as f32,
+        area_floor: (inv_f2 * (tile_px / (2.0 * geo.half_w)).powi(2)) as f32,
     }
 }
 
@@ -563,6 +708,9 @@ fn image_motion(plan: &Plan, world: &World, geo: &Geometry, frame: u64, dt: f64)
         _ => 0.0,
     }
 }
+
+/// Most sub-frame samples per frame (fast pans): one per 2 px of motion up to this.
+const MAX_BLUR_SAMPLES: usize = 10;
 
 /// 64 Ki standard-normal values in 1/64 units: sensor noise is read from it at random
 /// offsets per row and frame (a per-pixel generator would cost more than the warp).
@@ -598,6 +746,10 @@ fn tone_lut(light: &Light) -> [[u8; 256]; 3] {
     lut
 }
 
+/// Rows rendered per rayon task: enough to amortise scheduling, few enough that two cores
+/// share a 360-row frame evenly.
+const ROWS_PER_TASK: usize = 8;
+
 /// Renders frame `frame` of `plan`.
 pub(crate) fn render_frame(
     plan: &Plan,
@@ -613,23 +765,49 @@ pub(crate) fn render_frame(
     let samples = if params.motion_blur && exposure_dt > 0.0 {
         let motion = image_motion(plan, world, geo, frame, exposure_dt);
         // One sample per 2 px of motion: finer steps cost more than they show.
-        ((motion / 2.0).ceil() as usize).clamp(1, 10)
+        ((motion / 2.0).ceil() as usize).clamp(1, MAX_BLUR_SAMPLES.min(MAX_SUMMED))
     } else {
         1
     };
-    let poses: Vec<Prepared<'_>> = (0..samples)
-        .map(|k| {
-            let dt = if samples == 1 {
-                0.0
-            } else {
-                exposure_dt * (k as f64 / (samples - 1) as f64 - 0.5)
-            };
-            Prepared::new(&plan.pose(world, frame, dt), assets, world)
-        })
-        .collect();
+    let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
+    let px0 = 0.5 - cx as f64;
+    // Walks: one ray cast per pixel at mid-shutter, then blur along each pixel's own
+    // motion (see `WalkBlur`). Visits: average whole sub-frame warps (cheap per sample).
+    let walk_blur = match plan.pose(world, frame, 0.0) {
+        Pose::Walk(mid) if samples > 1 => {
+            let open = plan.pose(world, frame, -exposure_dt / 2.0);
+            let close = plan.pose(world, frame, exposure_dt / 2.0);
+            match (open, close) {
+                (Pose::Walk(a), Pose::Walk(b)) => Some(WalkBlur::render(
+                    &walk_ctx(&mid, assets, world),
+                    &Camera3::of(&a, geo.f),
+                    &Camera3::of(&b, geo.f),
+                    w,
+                    h,
+                    px0,
+                )),
+                _ => None,
+            }
+        }
+        _ => None,
+    };
+    let poses: Vec<Prepared<'_>> = if walk_blur.is_some() {
+        Vec::new()
+    } else {
+        (0..samples)
+            .map(|k| {
+                let dt = if samples == 1 {
+                    0.0
+                } else {
+                    exposure_dt * (k as f64 / (samples - 1) as f64 - 0.5)
+                };
+                Prepared::new(&plan.pose(world, frame, dt), assets, world)
+            })
+            .collect()
+    };
+    let recip = reciprocal(samples);
     let light = plan.light(frame);
     let lut = tone_lut(&light);
-    let inv_samples = 1.0 / samples as f32;
     let hands: Vec<_> = if params.hands {
         plan.hands(frame)
     } else {
@@ -639,7 +817,6 @@ pub(crate) fn render_frame(
     let noise_gain = (params.noise * light.exposure.powf(-0.35).clamp(0.5, 3.0)) as f32;
     let vig = params.vignetting as f32;
     let r2_norm = 1.0 / ((w * w + h * h) as f32 / 4.0);
-    let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
     let noise = &*NOISE;
     // Per frame: noise amplitude per channel and coded value, in noise-table units.
     let mut amp = [[0.0f32; 256]; 3];
@@ -648,101 +825,185 @@ pub(crate) fn render_frame(
             amp[c][v] = noise_gain * (2.25 + 0.02 * lut[c][v] as f32).sqrt() / 64.0;
         }
     }
-    let single_look = match poses.as_slice() {
-        [Prepared::Look(a)] => Some(*a),
-        _ => None,
-    };
+    // Vignetting's horizontal term, the same on every row.
+    let vig_x: Vec<f32> = (0..w)
+        .map(|x| {
+            let px = x as f32 + 0.5 - cx;
+            vig * px * px * r2_norm
+        })
+        .collect();
     let mut bgr = vec![0u8; w * h * 3];
     let mut grey = vec![0u8; w * h];
-    bgr.par_chunks_mut(w * 3)
-        .zip(grey.par_chunks_mut(w))
+    bgr.par_chunks_mut(w * 3 * ROWS_PER_TASK)
+        .zip(grey.par_chunks_mut(w * ROWS_PER_TASK))
         .enumerate()
-        .for_each(|(y, (row, grow))| {
-            let py = y as f32 + 0.5 - cy;
-            let noff =
-                (mix(noise_key ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ ((y as u64) << 40))
-                    & 0xffff) as usize;
-            // Sampling first (the tight loop), then tone, noise and luma.
-            let mut cols = vec![[0.0f32; 3]; w];
-            match single_look {
-                Some(a) => {
-                    for (x, col) in cols.iter_mut().enumerate() {
-                        *col = a.sample(x as f32 + 0.5 - cx, py);
-                    }
-                }
-                None => {
-                    for (x, col) in cols.iter_mut().enumerate() {
-                        let px = x as f32 + 0.5 - cx;
-                        let mut acc = [0.0f32; 3];
-                        for p in &poses {
-                            let s = p.sample(px, py);
-                            acc[0] += s[0];
-                            acc[1] += s[1];
-                            acc[2] += s[2];
-                        }
-                        *col = acc.map(|v| v * inv_samples);
-                    }
-                }
-            }
-            for (hand, presence) in &hands {
-                for (x, col) in cols.iter_mut().enumerate() {
-                    hand_over(
-                        col,
-                        hand,
-                        *presence as f32,
-                        x as f32 + 0.5,
-                        y as f32 + 0.5,
-                        w as f32,
-                        h as f32,
-                    );
-                }
-            }
-            let py2 = py * py;
-            for (x, ((col, out), g)) in cols
-                .iter()
-                .zip(row.chunks_exact_mut(3))
-                .zip(grow.iter_mut())
+        .for_each(|(chunk, (rows, grows))| {
+            // One accumulation row per task, reused for its rows.
+            let mut acc = vec![0 as Lanes; w];
+            let mut cols = vec![[0u8; 3]; w];
+            for (r, (row, grow)) in rows
+                .chunks_exact_mut(w * 3)
+                .zip(grows.chunks_exact_mut(w))
                 .enumerate()
             {
-                let px = x as f32 + 0.5 - cx;
-                let v = 1.0 - vig * (px * px + py2) * r2_norm;
-                let mut sum = 0u32;
-                for c in 0..3 {
-                    // `as u8` saturates: +0.5 then truncation rounds and clamps in one step.
-                    let idx = (col[c] + 0.5) as u8 as usize;
-                    let toned = lut[c][idx] as f32 * v;
-                    let n = noise[(noff + x * 3 + c) & 0xffff] as f32 * amp[c][idx];
-                    let o = (toned + n + 0.5) as u8;
-                    out[c] = o;
-                    sum += LUMA[c] * o as u32;
+                let y = chunk * ROWS_PER_TASK + r;
+                let py = y as f32 + 0.5 - cy;
+                let noff = (mix(noise_key
+                    ^ frame.wrapping_mul(0x2545_F491_4F6C_DD1D)
+                    ^ ((y as u64) << 40))
+                    & 0xffff) as usize;
+                // Sampling first (the tight loops, one pose at a time), then the average,
+                // hands, tone, noise and luma in one pass.
+                match &walk_blur {
+                    Some(blur) => blur.gather_row(y, &mut cols),
+                    None => {
+                        acc.fill(0);
+                        for p in &poses {
+                            p.add_row(px0, py as f64, &mut acc);
+                        }
+                        for (col, &a) in cols.iter_mut().zip(acc.iter()) {
+                            *col = average8(a, recip);
+                        }
+                    }
                 }
-                // ITU-R BT.601 luma, as OpenCV's BGR2GRAY.
-                *g = ((sum + 128) >> 8) as u8;
+                for (hand, presence) in &hands {
+                    hand_over_row(&mut cols, hand, *presence as f32, y as f32 + 0.5, w, h);
+                }
+                let v_y = 1.0 - vig * py * py * r2_norm;
+                for (x, ((col, out), g)) in cols
+                    .iter()
+                    .zip(row.chunks_exact_mut(3))
+                    .zip(grow.iter_mut())
+                    .enumerate()
+                {
+                    let v = v_y - vig_x[x];
+                    let mut sum = 0u32;
+                    for c in 0..3 {
+                        let idx = col[c] as usize;
+                        let toned = lut[c][idx] as f32 * v;
+                        let n = noise[(noff + x * 3 + c) & 0xffff] as f32 * amp[c][idx];
+                        // `as u8` saturates: +0.5 then truncation rounds and clamps in one step.
+                        let o = (toned + n + 0.5) as u8;
+                        out[c] = o;
+                        sum += LUMA[c] * o as u32;
+                    }
+                    // ITU-R BT.601 luma, as OpenCV's BGR2GRAY.
+                    *g = ((sum + 128) >> 8) as u8;
+                }
             }
         });
     Pixels { bgr, grey }
 }
 
+/// Motion blur of a walking frame: the frame rendered sharp at mid-shutter, and each
+/// pixel's image motion over the shutter interval (from projecting the surface point it
+/// sees into the opening and closing poses). Each output pixel then averages taps of the
+/// sharp frame along its own motion, one tap per 2 px of motion as for visits: the same
+/// blur as averaging whole sub-frame ray casts (up to the usual gather approximation of
+/// using the motion at the pixel itself), at the cost of one ray cast instead of several,
+/// and with sharp pixels near the focus of expansion costing a single tap.
+struct WalkBlur {
+    w: usize,
+    h: usize,
+    sharp: Vec<Lanes>,
+    motion: Vec<[f32; 2]>,
+    recips: [u64; MAX_BLUR_SAMPLES + 1],
+}
+
+impl WalkBlur {
+    fn render(
+        mid: &WalkCtx<'_>,
+        open: &Camera3,
+        close: &Camera3,
+        w: usize,
+        h: usize,
+        px0: f64,
+    ) -> WalkBlur {
+        let mut sharp = vec![0 as Lanes; w * h];
+        let mut motion = vec![[0.0f32; 2]; w * h];
+        let cy = h as f64 / 2.0;
+        sharp
+            .par_chunks_mut(w)
+            .zip(motion.par_chunks_mut(w))
+            .enumerate()
+            .with_min_len(ROWS_PER_TASK)
+            .for_each(|(y, (srow, mrow))| {
+                mid.cast_row(px0, y as f64 + 0.5 - cy, open, close, srow, mrow);
+            });
+        WalkBlur {
+            w,
+            h,
+            sharp,
+            motion,
+            recips: std::array::from_fn(reciprocal),
+        }
+    }
+
+    /// The blurred row `y`, 8 bits per channel.
+    fn gather_row(&self, y: usize, cols: &mut [[u8; 3]]) {
+        let grid = LaneGrid {
+            w: self.w,
+            h: self.h,
+            data: &self.sharp,
+        };
+        let row = y * self.w;
+        for (x, col) in cols.iter_mut().enumerate() {
+            let [mx, my] = self.motion.get(row + x).copied().unwrap_or([0.0; 2]);
+            let n = (((mx * mx + my * my).sqrt() / 2.0).ceil() as usize).clamp(1, MAX_BLUR_SAMPLES);
+            if n == 1 {
+                let s = self.sharp.get(row + x).copied().unwrap_or(0);
+                *col = average8(s << 8, self.recips[1]);
+                continue;
+            }
+            // Taps from −m/2 to +m/2 around the pixel centre, 16.16 fixed point.
+            let (cxf, cyf) = ((x as i64) << 16 | 0x8000, (y as i64) << 16 | 0x8000);
+            let (sx, sy) = (mx / (n - 1) as f32, my / (n - 1) as f32);
+            let mut acc: Lanes = 0;
+            for k in 0..n {
+                let u = k as f32 - 0.5 * (n - 1) as f32;
+                acc += grid.bilinear(cxf + fx(u * sx), cyf + fx(u * sy));
+            }
+            *col = average8(acc, self.recips[n]);
+        }
+    }
+}
+
 /// BT.601 luma weights of B, G, R in 1/256.
 const LUMA: [u32; 3] = [29, 150, 77];
 
-/// A hand rising into the bottom of the frame: a soft, shaded ellipse of skin colour.
-#[inline]
-fn hand_over(
-    col: &mut [f32; 3],
+/// Draws a hand over row `y` (pixel centre) of `cols`: only the columns the hand's
+/// ellipse covers are touched.
+fn hand_over_row(
+    cols: &mut [[u8; 3]],
     hand: &crate::plan::Hand,
     presence: f32,
-    x: f32,
     y: f32,
-    w: f32,
-    h: f32,
+    w: usize,
+    h: usize,
 ) {
-    let size = hand.size as f32 * h;
+    let (wf, hf) = (w as f32, h as f32);
+    let size = hand.size as f32 * hf;
     let (ax, ay) = (0.42 * size, 0.62 * size);
-    let hx = hand.x as f32 * w;
-    let hy = h + ay * (1.0 - 1.4 * presence);
-    let dx = (x - hx) / ax;
+    let hx = hand.x as f32 * wf;
+    let hy = hf + ay * (1.0 - 1.4 * presence);
     let dy = (y - hy) / ay;
+    if dy.abs() >= 1.0 {
+        return;
+    }
+    let half = ax * (1.0 - dy * dy).sqrt();
+    let x0 = ((hx - half - 0.5).floor().max(0.0) as usize).min(w);
+    let x1 = ((hx + half + 0.5).ceil().max(0.0) as usize).min(w);
+    for (x, px) in cols.iter_mut().enumerate().take(x1).skip(x0) {
+        let mut col = px.map(|v| v as f32);
+        hand_over(&mut col, hand, x as f32 + 0.5, dy, hx, ax);
+        *px = col.map(|v| (v + 0.5) as u8);
+    }
+}
+
+/// A hand rising into the bottom of the frame: a soft, shaded ellipse of skin colour.
+#[inline]
+fn hand_over(col: &mut [f32; 3], hand: &crate::plan::Hand, x: f32, dy: f32, hx: f32, ax: f32) {
+    let dx = (x - hx) / ax;
     let r2 = dx * dx + dy * dy;
     if r2 >= 1.0 {
         return;
