@@ -1,7 +1,10 @@
-//! Rendering speed: frames per second at 640×360 (issue #3 target: at least 100), for
-//! visit frames, walking frames and a mixed stretch, plus 1920×1080 mixed.
+//! Rendering speed (no encoding): frames per second at 640×360 (issue #3 target: at least
+//! 100) and 1920×1080, for visit frames, walking frames and a mixed stretch of hard-8 seed
+//! 1 (200 frames of each kind spread over a 10-minute video).
 //!
 //! `cargo bench -p egomap-synth --bench render` (needs the photos: tools/scripts/fetch-data.sh).
+//! Render + encode is measured by the CLI itself (it prints frames/s); see
+//! docs/synthetic-data.md.
 use std::hint::black_box;
 use std::sync::Arc;
 
@@ -34,16 +37,12 @@ fn bench_render(c: &mut Criterion) {
             Assets::load(&world, &params).expect("photos missing? run tools/scripts/fetch-data.sh"),
         );
         let src = FrameSource::with_assets(&world, &params, assets).expect("source");
-        let kinds: &[(&str, Option<SegmentKind>)] = if w == 640 {
-            &[
-                ("visit", Some(SegmentKind::Visit)),
-                ("walk", Some(SegmentKind::Transition)),
-                ("mixed", None),
-            ]
-        } else {
-            &[("mixed", None)]
-        };
-        for &(name, kind) in kinds {
+        let kinds: [(&str, Option<SegmentKind>); 3] = [
+            ("visit", Some(SegmentKind::Visit)),
+            ("walk", Some(SegmentKind::Transition)),
+            ("mixed", None),
+        ];
+        for (name, kind) in kinds {
             let frames = frames_of(&src, kind, 200);
             let mut k = 0;
             group.bench_with_input(

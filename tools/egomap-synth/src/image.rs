@@ -172,7 +172,9 @@ impl Image {
                 let ti = (ty as usize * self.width + tx as usize) * 3;
                 for c in 0..3 {
                     let v = self.data[ti + c] as f32 * (1.0 - a) + src.data[si + c] as f32 * a;
-                    self.data[ti + c] = v.round().clamp(0.0, 255.0) as u8;
+                    // v is in 0..=255: +0.5 and the saturating cast round it exactly as
+                    // `round()` would, without a libm call per channel.
+                    self.data[ti + c] = (v + 0.5) as u8;
                 }
             }
         }

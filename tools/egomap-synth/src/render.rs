@@ -561,23 +561,46 @@ impl WalkCtx<'_> {
     ) {
         let (row, step) = self.row_rays(px0, py);
         let c = self.pos;
-        for (i, (s, m)) in sharp.iter_mut().zip(motion.iter_mut()).enumerate() {
+        let ray = |i: usize| {
             let k = i as f32;
-            let d = [
+            [
                 row[0] + k * step[0],
                 row[1] + k * step[1],
                 row[2] + k * step[2],
-            ];
-            let (col, t) = self.sample(d);
-            *s = round8_lanes(col);
+            ]
+        };
+        let flow = |d: [f32; 3], t: f32| {
             let p = [c[0] + t * d[0], c[1] + t * d[1], c[2] + t * d[2]];
-            *m = match (open.project(p), close.project(p)) {
+            match (open.project(p), close.project(p)) {
                 (Some(a), Some(b)) => [b[0] - a[0], b[1] - a[1]],
                 _ => [0.0; 2],
-            };
+            }
+        };
+        let last = sharp.len().saturating_sub(1);
+        for (i, (s, m)) in sharp.iter_mut().zip(motion.iter_mut()).enumerate() {
+            let d = ray(i);
+            let (col, t) = self.sample(d);
+            *s = round8_lanes(col);
+            // The motion field is continuous (faces meet at the corridor's edges) and
+            // smooth within a face: project every FLOW_STEP-th pixel, interpolate between.
+            if i % FLOW_STEP == 0 || i == last {
+                *m = flow(d, t);
+            }
+        }
+        for k in (0..last).step_by(FLOW_STEP) {
+            let end = (k + FLOW_STEP).min(last);
+            let (a, b) = (motion[k], motion[end]);
+            let span = (end - k) as f32;
+            for (j, m) in motion[k + 1..end].iter_mut().enumerate() {
+                let u = (j + 1) as f32 / span;
+                *m = [a[0] + (b[0] - a[0]) * u, a[1] + (b[1] - a[1]) * u];
+            }
         }
     }
 }
+
+/// Pixels between exact motion vectors along a row (see [`WalkCtx::cast_row`]).
+const FLOW_STEP: usize = 8;
 
 /// A camera pose for projecting points: world to camera is Rᵀ · (X − c).
 struct Camera3 {
