@@ -110,6 +110,7 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
     let params = args.params()?;
     let out = &args.out;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    eprintln!("{}", visit_summary(&world, &params, args.videos)?);
     if args.gt_only {
         world.save(out.join("world.json"))?;
         for k in 0..args.videos {
@@ -141,6 +142,45 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
         }
     };
     render_videos(&world, &params, args.videos, out, &mut progress)
+}
+
+/// One line on how often each station is visited over `videos` videos from
+/// `params.video` on (from the ground truth, no rendering): so that one can see at once
+/// whether the videos are long enough for every station to recur.
+pub fn visit_summary(world: &World, params: &RenderParams, videos: u32) -> Result<String> {
+    let mut counts = vec![0usize; world.stations.len()];
+    for k in 0..videos {
+        let p = RenderParams {
+            video: params.video + k,
+            ..params.clone()
+        };
+        for seg in ground_truth(world, &p)?.segments {
+            if let Some(i) = seg.label.as_deref().and_then(|l| world.station_index(l)) {
+                counts[i] += 1;
+            }
+        }
+    }
+    let list: Vec<String> = world
+        .stations
+        .iter()
+        .zip(&counts)
+        .map(|(s, n)| format!("{} {n}", s.name))
+        .collect();
+    let unseen = counts.iter().filter(|&&n| n == 0).count();
+    let mut line = format!(
+        "{} (seed {}): {} stations; visits over {videos} video(s) of {} min: {}",
+        world.name,
+        world.seed,
+        world.stations.len(),
+        params.minutes,
+        list.join(", ")
+    );
+    if unseen > 0 {
+        line.push_str(&format!(
+            "; {unseen} station(s) never visited: use more or longer videos"
+        ));
+    }
+    Ok(line)
 }
 
 fn write_snapshots(
