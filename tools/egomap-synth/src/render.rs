@@ -325,6 +325,12 @@ fn lod_of_area(area: f32) -> i32 {
     (0.5 * fast_log2(area) * 256.0) as i32
 }
 
+/// [`lod_of_area`] of `num / den` without the division (log2 of a ratio is a difference).
+#[inline(always)]
+fn lod_of_ratio(num: f32, den: f32) -> i32 {
+    (0.5 * (fast_log2(num) - fast_log2(den)) * 256.0) as i32
+}
+
 /// Added to the level of detail of corridor faces, in 1/256 levels. Isotropic mip-mapping
 /// picks one level per pixel; on a receding wall the footprint is long along the corridor
 /// and short across it, and their geometric mean (√area) blurs across a little and aliases
@@ -430,22 +436,26 @@ struct WalkCtx<'a> {
     area_wall: f32,
     area_floor: f32,
     area_end: f32,
+    /// 1 / tile side, metres: walls are 2·half_h tall, floor and ceiling 2·half_w wide.
+    inv_wall: f32,
+    inv_floor: f32,
 }
 
 impl WalkCtx<'_> {
     /// Tile sample on face set `set` (0 walls, 1 floor, 2 ceiling), face `wall`, at
     /// distance `s` along the corridor and `r` across the face.
     #[inline(always)]
-    fn tile(&self, set: usize, wall: u64, s: f32, r: f32, tile_len: f32, lod: i32) -> Lanes {
+    /// `inv_len` is 1 / the tile's side in metres (a multiply per pixel, not a divide).
+    fn tile(&self, set: usize, wall: u64, s: f32, r: f32, inv_len: f32, lod: i32) -> Lanes {
         // s >= 0 (the walk runs from z = 0 to the end wall), so truncation is the floor.
-        let q = s.max(0.0) / tile_len;
+        let q = s.max(0.0) * inv_len;
         let k = q as u64;
         let set_tiles = &self.tiles[set];
         let hash =
             mix(self.corridor_key ^ wall.wrapping_mul(0x9E37) ^ k.wrapping_mul(0x1_0000_0001));
         let id = (((hash >> 32) * set_tiles.len() as u64) >> 32) as usize;
         let u = (q - k as f32) * self.tile_px;
-        let v = (r / tile_len) * self.tile_px;
+        let v = r * inv_len * self.tile_px;
         match set_tiles.get(id) {
             Some(t) => t.sample(fx(u), fx(v), lod),
             None => 0,
@@ -473,7 +483,7 @@ impl WalkCtx<'_> {
         let col = if tz <= tx && tz <= ty {
             let x = c[0] + tz * d[0];
             let y = c[1] + tz * d[1];
-            let lod = lod_of_area(tz * tz * self.area_end / d[2]);
+            let lod = lod_of_ratio(tz * tz * self.area_end, d[2]);
             self.arrive.sample(
                 x / self.half_w * self.img_half.0,
                 y / self.half_h * self.img_half.1,
@@ -486,14 +496,14 @@ impl WalkCtx<'_> {
                 let y = c[1] + tx * d[1];
                 let left = d[0] < 0.0;
                 let wall = if left != self.reversed { 0 } else { 1 };
-                let lod = lod_of_area(tx * tx * self.area_wall / d[0].abs()) + WALL_LOD_BIAS;
-                self.tile(0, wall, s, y + self.half_h, 2.0 * self.half_h, lod)
+                let lod = lod_of_ratio(tx * tx * self.area_wall, d[0].abs()) + WALL_LOD_BIAS;
+                self.tile(0, wall, s, y + self.half_h, self.inv_wall, lod)
             } else {
                 let x = c[0] + ty * d[0];
                 let (set, wall) = if d[1] > 0.0 { (1, 2) } else { (2, 3) };
                 let x = if self.reversed { -x } else { x };
-                let lod = lod_of_area(ty * ty * self.area_floor / d[1].abs()) + WALL_LOD_BIAS;
-                self.tile(set, wall, s, x + self.half_w, 2.0 * self.half_w, lod)
+                let lod = lod_of_ratio(ty * ty * self.area_floor, d[1].abs()) + WALL_LOD_BIAS;
+                self.tile(set, wall, s, x + self.half_w, self.inv_floor, lod)
             }
         };
         // Light falls off a little down the corridor (beyond where views are seen from).
@@ -703,6 +713,8 @@ fn walk_ctx<'a>(w: &WalkPose, assets: &'a Assets, world: &World) -> WalkCtx<'a> 
         reversed: w.reversed,
         area_wall: (inv_f2 * (tile_px / (2.0 * geo.half_h)).powi(2)) as f32,
         area_floor: (inv_f2 * (tile_px / (2.0 * geo.half_w)).powi(2)) as f32,
+        inv_wall: (0.5 / geo.half_h) as f32,
+        inv_floor: (0.5 / geo.half_w) as f32,
     }
 }
 
