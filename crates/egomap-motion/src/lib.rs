@@ -8,6 +8,9 @@
 //! minimum-duration clean-up (visits ≥ 10 s, transitions ≥ 3 s, [`cleanup`]). Every
 //! parameter is in [`MotionParams`] with its source.
 //!
+//! Segments are released online, as soon as they can no longer change, with a bounded lag
+//! ([`online`], [`MotionSegmenter::take_segments`]); the batch result is the same.
+//!
 //! Segments go to and from the annotation CSV ([`annotation`]), so ground truth can
 //! replace this stage ("manual segmentation"). [`plot`] draws β* and β̂ for tuning,
 //! [`metrics`] scores a segmentation against ground truth.
@@ -26,9 +29,12 @@
 //!         timestamp: i as f64 / 25.0,
 //!     })?;
 //!     println!("{} β*={:.4} β̂={:.4} {:?}", out.frame_index, out.beta_star, out.beta_hat, out.raw_label);
+//!     for s in seg.take_segments() {
+//!         println!("final: {:?} {}..={}", s.kind, s.start_frame, s.end_frame);
+//!     }
 //! }
 //! let summary = seg.finish();
-//! println!("{} segments, {} fallback frames", summary.segments.len(), summary.fallback_frames);
+//! println!("{} more segments, {} fallback frames", summary.segments.len(), summary.fallback_frames);
 //! # Ok::<(), egomap_motion::Error>(())
 //! ```
 #![deny(missing_docs)]
@@ -38,6 +44,7 @@ pub mod annotation;
 pub mod cleanup;
 mod error;
 pub mod metrics;
+pub mod online;
 mod params;
 pub mod plot;
 mod segmenter;

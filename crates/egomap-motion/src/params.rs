@@ -78,6 +78,12 @@ pub struct MotionParams {
     /// Causal (paper) or zero-phase segment boundaries. Default [`Boundaries::ZeroPhase`]
     /// (measured in docs/motion.md).
     pub boundaries: Boundaries,
+    /// The zero-phase filter's backward pass looks this far ahead: the weight it leaves on
+    /// frames further ahead is at most this. Default 10⁻³, i.e. 344 frames (13.8 s) at
+    /// 25 fps with s = 0.99 per pass s² (0.9801³⁴⁴ < 10⁻³); a shift of β̂ of at most
+    /// 10⁻³ · 0.05 (the gate), far under the threshold's margin. Beyond the paper: it bounds
+    /// the online lag ([`crate::online`]) and memory.
+    pub zero_phase_tail: f64,
 }
 
 impl Default for MotionParams {
@@ -98,6 +104,7 @@ impl Default for MotionParams {
             min_transition_seconds: 3.0,
             cleanup_order: CleanupOrder::TransitionsFirst,
             boundaries: Boundaries::ZeroPhase,
+            zero_phase_tail: 1e-3,
         }
     }
 }
@@ -145,6 +152,9 @@ impl MotionParams {
         let ok = |v: f64| v >= 0.0 && v.is_finite();
         if !ok(self.min_visit_seconds) || !ok(self.min_transition_seconds) {
             return bad("minimum durations must be finite and >= 0");
+        }
+        if !(self.zero_phase_tail > 0.0 && self.zero_phase_tail < 1.0) {
+            return bad("zero_phase_tail must be in (0, 1)");
         }
         Ok(())
     }

@@ -1,7 +1,8 @@
-//! The streaming segmenter: grey frames in, one [`MotionFrame`] per frame out, segments at
-//! the end.
+//! The streaming segmenter: grey frames in, one [`MotionFrame`] per frame out, segments
+//! released online with a bounded lag ([`crate::online`]) and the rest at the end.
 
 use crate::cleanup::{clean_up, runs, smoothing_at};
+use crate::online::{backward_pass, label, segment_filter, OnlineSegments};
 use crate::params::{Boundaries, MotionParams};
 use crate::zoom::{fit_beta, CellPoint};
 use crate::{Error, Result};
@@ -51,8 +52,12 @@ pub fn processing_size(width: u32, height: u32, process_width: u32) -> (u32, u32
 /// - A buffer that does not match its size, or a frame index not after the previous one: an
 ///   error, and the segmenter state is unchanged.
 ///
-/// Memory: 16 bytes per processed frame are kept for the segments at
-/// [`finish`](Self::finish) (about 5.8 MB for four hours at 25 fps).
+/// Segments: [`take_segments`](Self::take_segments) returns the segments that have become
+/// final (they can no longer change), at most [`lag_frames`](Self::lag_frames) processed
+/// frames after their last frame; [`finish`](Self::finish) returns the rest. Together they
+/// equal [`segments_from_betas`] on the pushed β*. Memory is bounded by that lag (the filter's
+/// look-ahead window), not by the video's length, as long as segments are taken; if they are
+/// never taken, `finish` returns them all (a few dozen bytes per segment).
 #[derive(Debug)]
 pub struct MotionSegmenter {
     params: MotionParams,
@@ -66,8 +71,8 @@ pub struct MotionSegmenter {
     fallback_frames: u64,
     size_changes: u64,
     rejected_frames: u64,
-    indices: Vec<u64>,
-    betas: Vec<f64>,
+    frames: u64,
+    segments: OnlineSegments,
 }
 
 impl MotionSegmenter {
@@ -87,6 +92,7 @@ impl MotionSegmenter {
             1.0
         };
         let tracker = GridTracker::new(params.lk.clone())?;
+        let segments = OnlineSegments::new(&params, fps);
         Ok(MotionSegmenter {
             params,
             fps,
@@ -99,14 +105,19 @@ impl MotionSegmenter {
             fallback_frames: 0,
             size_changes: 0,
             rejected_frames: 0,
-            indices: Vec::new(),
-            betas: Vec::new(),
+            frames: 0,
+            segments,
         })
     }
 
     /// The parameters in use.
     pub fn params(&self) -> &MotionParams {
         &self.params
+    }
+
+    /// The processed frame rate the segmenter was made for.
+    pub fn fps(&self) -> f64 {
+        self.fps
     }
 
     /// The per-frame smoothing factor at this frame rate.
@@ -116,7 +127,21 @@ impl MotionSegmenter {
 
     /// Frames pushed so far.
     pub fn frames(&self) -> u64 {
-        self.indices.len() as u64
+        self.frames
+    }
+
+    /// The longest a segment waits, in processed frames after its last frame, before
+    /// [`take_segments`](Self::take_segments) returns it: the segment filter's look-ahead
+    /// plus the two minimum durations (669 frames, 26.8 s, at 25 fps with the defaults; see
+    /// [`crate::online`]).
+    pub fn lag_frames(&self) -> u64 {
+        self.segments.lag_frames()
+    }
+
+    /// Segments that have become final since the last call, in time order. Their
+    /// concatenation with what [`finish`](Self::finish) returns is the batch result.
+    pub fn take_segments(&mut self) -> Vec<Segment> {
+        std::iter::from_fn(|| self.segments.pop()).collect()
     }
 
     /// Frames so far whose β* fell back.
@@ -194,9 +219,9 @@ impl MotionSegmenter {
             self.rejected_frames += 1;
         }
         self.beta_hat = self.s * self.beta_hat + (1.0 - self.s) * gated;
-        let raw_label = self.label(self.beta_hat);
-        self.indices.push(frame.frame_index);
-        self.betas.push(beta_star);
+        let raw_label = label(self.beta_hat, self.params.threshold);
+        self.frames += 1;
+        self.segments.push(frame.frame_index, beta_star);
         Ok(MotionFrame {
             frame_index: frame.frame_index,
             timestamp: frame.timestamp,
@@ -205,14 +230,6 @@ impl MotionSegmenter {
             tracked_cells: tracked.min(usize::from(u16::MAX)) as u16,
             raw_label,
         })
-    }
-
-    fn label(&self, beta_hat: f64) -> SegmentKind {
-        if beta_hat > self.params.threshold {
-            SegmentKind::Transition
-        } else {
-            SegmentKind::Visit
-        }
     }
 
     /// β* for a frame pair, or `None` when it cannot be fitted (too few cells, degenerate or
@@ -240,14 +257,15 @@ impl MotionSegmenter {
         fit_beta(&cells, self.params.focal_length, self.params.fit).filter(|b| *b > 0.0)
     }
 
-    /// Ends the stream: labels for the segments (causal or zero-phase, see
-    /// [`Boundaries`]), the minimum-duration clean-up, and segments that cover every frame
-    /// from the first pushed index to the last (a segment ends where the next begins, so
-    /// frames skipped by a stride belong to the segment before them). No frames: no
-    /// segments. One frame: one visit.
+    /// Ends the stream: the segments not yet taken with
+    /// [`take_segments`](Self::take_segments) (all of them if none were taken): labels from
+    /// the causal or zero-phase curve (see [`Boundaries`]), the minimum-duration clean-up, and
+    /// segments that cover every frame from the first pushed index to the last (a segment
+    /// ends where the next begins, so frames skipped by a stride belong to the segment before
+    /// them). No frames: no segments. One frame: one visit.
     pub fn finish(self) -> MotionSummary {
         MotionSummary {
-            segments: segments_from_betas(&self.indices, &self.betas, self.fps, &self.params),
+            segments: self.segments.finish(),
             fallback_frames: self.fallback_frames,
         }
     }
@@ -267,17 +285,20 @@ pub fn smooth_causal(betas: &[f64], s: f64) -> Vec<f64> {
 }
 
 /// Zero-phase smoothing of `betas` ([`Boundaries::ZeroPhase`]): the causal filter, then the
-/// same filter run backwards over its output (like `filtfilt`), the backward pass started
-/// from the forward pass's last value. The lag of the forward pass is cancelled by the
-/// backward one.
-pub fn smooth_zero_phase(betas: &[f64], s: f64) -> Vec<f64> {
-    let mut out = smooth_causal(betas, s);
-    let mut back = out.last().copied().unwrap_or(1.0);
-    for v in out.iter_mut().rev() {
-        back = s * back + (1.0 - s) * *v;
-        *v = back;
-    }
-    out
+/// same filter run backwards over its output (like `filtfilt`), so the lag of the forward
+/// pass is cancelled by the backward one. The backward pass at frame t starts from the
+/// forward value at t + `lookahead` (or the last frame, if sooner) and runs back to t: a
+/// finite look-ahead, so the same curve can be computed online
+/// ([`crate::online::lookahead_frames`] chooses it so the truncated weight is negligible).
+pub fn smooth_zero_phase(betas: &[f64], s: f64, lookahead: usize) -> Vec<f64> {
+    let fwd = smooth_causal(betas, s);
+    let n = fwd.len();
+    (0..n)
+        .map(|t| {
+            let m = (t + lookahead).min(n - 1);
+            backward_pass(s, fwd[t..=m].iter().rev().copied())
+        })
+        .collect()
 }
 
 /// β* as it enters the smoothing: 1 when further than `max_zoom_step` from 1.
@@ -292,14 +313,11 @@ pub fn gate(beta_star: f64, params: &MotionParams) -> f64 {
 /// The curve that [`segments_from_betas`] thresholds: the causal β̂ or the zero-phase
 /// smoothing of `betas`, as `params.boundaries` says, at `fps`.
 pub fn segment_curve(betas: &[f64], fps: f64, params: &MotionParams) -> Vec<f64> {
-    let s = smoothing_at(params.smoothing, params.reference_fps, fps);
+    let (s, lookahead) = segment_filter(params, fps);
     let betas: Vec<f64> = betas.iter().map(|&b| gate(b, params)).collect();
-    let betas = &betas[..];
     match params.boundaries {
-        Boundaries::Causal => smooth_causal(betas, s),
-        // Each pass with half the time constant (s²), so that the two passes together
-        // smooth about as much as the paper's single pass.
-        Boundaries::ZeroPhase => smooth_zero_phase(betas, s * s),
+        Boundaries::Causal => smooth_causal(&betas, s),
+        Boundaries::ZeroPhase => smooth_zero_phase(&betas, s, lookahead),
     }
 }
 
@@ -317,13 +335,7 @@ pub fn segments_from_betas(
     let smoothed = segment_curve(&betas[..n], fps, params);
     let labels: Vec<SegmentKind> = smoothed
         .iter()
-        .map(|&b| {
-            if b > params.threshold {
-                SegmentKind::Transition
-            } else {
-                SegmentKind::Visit
-            }
-        })
+        .map(|&b| label(b, params.threshold))
         .collect();
     let cleaned = clean_up(
         runs(&labels),

@@ -16,22 +16,38 @@ fn run(
     h: u32,
     params: MotionParams,
 ) -> (Vec<MotionFrame>, egomap_format::MotionSummary) {
-    let mut seg = MotionSegmenter::new(params, 25.0).unwrap();
-    let out = frames
+    let mut seg = MotionSegmenter::new(params.clone(), 25.0).unwrap();
+    let mut online = Vec::new();
+    let out: Vec<MotionFrame> = frames
         .iter()
         .enumerate()
         .map(|(i, f)| {
-            seg.push(GreyFrame {
-                data: f,
-                width: w,
-                height: h,
-                frame_index: i as u64,
-                timestamp: i as f64 / 25.0,
-            })
-            .unwrap()
+            let m = seg
+                .push(GreyFrame {
+                    data: f,
+                    width: w,
+                    height: h,
+                    frame_index: i as u64,
+                    timestamp: i as f64 / 25.0,
+                })
+                .unwrap();
+            // Segments released online, while the frames stream.
+            online.extend(seg.take_segments());
+            m
         })
         .collect();
-    (out, seg.finish())
+    let mut summary = seg.finish();
+    online.append(&mut summary.segments);
+    // Online equals batch on the same β*.
+    let batch = egomap_motion::segments_from_betas(
+        &out.iter().map(|m| m.frame_index).collect::<Vec<_>>(),
+        &out.iter().map(|m| m.beta_star).collect::<Vec<_>>(),
+        25.0,
+        &params,
+    );
+    assert_eq!(online, batch);
+    summary.segments = online;
+    (out, summary)
 }
 
 fn betas(out: &[MotionFrame]) -> Vec<f64> {
