@@ -2,17 +2,20 @@
 //!
 //! - `motion_640x360`: the stage alone (downscale to 320 wide, corners, Lucas–Kanade, fit,
 //!   smoothing) on 640 × 360 grey frames already in memory. Target ≥ 300 frames/s.
-//! - `decode_and_motion_1080p`: decoding a 1920 × 1080 H.264 file with OpenCV (FFmpeg),
-//!   conversion to grey and the stage. Target ≥ 25 frames/s. The file is made once with
-//!   ffmpeg (zoompan over a real photo) under the target folder.
+//! - `decode_and_motion_1080p`: `video::segment_video` on a 1920 × 1080 H.264 file: decoding
+//!   with OpenCV (FFmpeg), grey and the downscale on the reader's thread, the stage on the
+//!   caller's (the two overlap on two cores). Target ≥ 25 frames/s. The file is made once
+//!   with ffmpeg (zoompan over a real photo) under `$CARGO_TARGET_DIR/bench-data` (or
+//!   `target/bench-data`).
 //!
 //! Run: `cargo bench -p egomap-motion --bench motion`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use egomap_motion::{GreyFrame, MotionParams, MotionSegmenter};
+use egomap_motion::{video, GreyFrame, MotionParams, MotionSegmenter};
+use egomap_opencv::reader::Stride;
 use opencv::core::{Mat, Point2f, Size};
 use opencv::prelude::*;
-use opencv::{imgcodecs, imgproc, videoio};
+use opencv::{imgcodecs, imgproc};
 use std::path::PathBuf;
 
 fn data_dir() -> PathBuf {
@@ -125,25 +128,13 @@ fn bench_decode(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("decode_and_motion_1080p", |b| {
         b.iter(|| {
-            let mut cap =
-                videoio::VideoCapture::from_file(path.to_str().unwrap(), videoio::CAP_ANY).unwrap();
-            let (mut bgr, mut grey) = (Mat::default(), Mat::default());
-            let mut seg = MotionSegmenter::new(MotionParams::default(), 25.0).unwrap();
-            let mut i = 0u64;
-            while cap.read(&mut bgr).unwrap() && !bgr.empty() {
-                imgproc::cvt_color_def(&bgr, &mut grey, imgproc::COLOR_BGR2GRAY).unwrap();
-                seg.push(GreyFrame {
-                    data: grey.data_bytes().unwrap(),
-                    width: 1920,
-                    height: 1080,
-                    frame_index: i,
-                    timestamp: 0.0,
-                })
-                .unwrap();
-                i += 1;
-            }
-            assert_eq!(i, n as u64);
-            seg.finish()
+            // The product path (`egomap segment`): decoding, grey and the downscale on the
+            // reader's thread, tracking on this one.
+            let run =
+                video::segment_video(&path, &MotionParams::default(), Stride::All, |_| Ok(()))
+                    .unwrap();
+            assert_eq!(run.frames, n as u64);
+            run.summary
         })
     });
     g.finish();

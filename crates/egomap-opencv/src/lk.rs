@@ -353,13 +353,43 @@ impl GridTracker {
         Ok(flow)
     }
 
-    /// Detects corners per cell in `frame`.
+    /// Detects corners per cell in `frame` from one corner-response image of the whole
+    /// frame: per cell, what OpenCV's `goodFeaturesToTrack` on the whole frame with that cell
+    /// as its mask gives. The Shi–Tomasi response (`cornerMinEigenVal`, block `block_size`,
+    /// Sobel 3) is kept where it exceeds `quality_level` × the cell's best response and is a
+    /// 3 × 3 local maximum (the image's one-pixel rim skipped); strongest first (ties: later
+    /// pixel first, as OpenCV's sort), each at least `min_distance` from those already taken
+    /// in the cell, at most `max_corners` per cell.
+    ///
+    /// The authors run `goodFeaturesToTrack` on each cropped cell image instead, which
+    /// treats the cell's edge as an image border (reflected): responses within the filter's
+    /// reach (4 px) of a cell edge differ, the rest are identical. Here the cell edges see
+    /// their real neighbours, and one response image replaces fifty small calls, each with
+    /// its own filters and allocations (what made detection the larger half of the stage's
+    /// time).
     fn detect(&self, frame: Mat, width: u32, height: u32) -> Result<Previous> {
         let p = &self.params;
+        let mut eig = Mat::default();
+        imgproc::corner_min_eigen_val(&frame, &mut eig, p.block_size, 3, core::BORDER_DEFAULT)?;
+        let mut peak = Mat::default();
+        imgproc::dilate(
+            &eig,
+            &mut peak,
+            &core::no_array(),
+            core::Point::new(-1, -1),
+            1,
+            core::BORDER_CONSTANT,
+            imgproc::morphology_default_border_value()?,
+        )?;
+        let eig_v = eig.data_typed::<f32>()?;
+        let peak_v = peak.data_typed::<f32>()?;
+        let w = width as usize;
         let mut points = Vector::<Point2f>::new();
         let mut point_cell = Vec::new();
         let mut corners_per_cell = vec![0u32; (p.grid_cols * p.grid_rows) as usize];
-        let mut cell_corners = Vector::<Point2f>::new();
+        let mut candidates: Vec<(f32, u32, u32)> = Vec::new();
+        let mut taken: Vec<(f32, f32)> = Vec::new();
+        let min_d2 = (p.min_distance * p.min_distance) as f32;
         for row in 0..p.grid_rows {
             for col in 0..p.grid_cols {
                 let rect = cell_rect(width, height, p.grid_cols, p.grid_rows, col, row);
@@ -367,25 +397,48 @@ impl GridTracker {
                 if rect.width < p.block_size || rect.height < p.block_size {
                     continue;
                 }
-                let roi = Mat::roi(&frame, rect)?;
-                cell_corners.clear();
-                imgproc::good_features_to_track(
-                    &roi,
-                    &mut cell_corners,
-                    p.max_corners,
-                    p.quality_level,
-                    p.min_distance,
-                    &core::no_array(),
-                    p.block_size,
-                    false,
-                    0.04,
-                )?;
+                let (x0, y0) = (rect.x as usize, rect.y as usize);
+                let (x1, y1) = (x0 + rect.width as usize, y0 + rect.height as usize);
+                let best = (y0..y1)
+                    .flat_map(|y| eig_v[y * w + x0..y * w + x1].iter())
+                    .fold(0f32, |m, &v| m.max(v));
+                let threshold = best * p.quality_level as f32;
+                candidates.clear();
+                // The image's one-pixel rim is skipped, as goodFeaturesToTrack does.
+                let (h, wi) = (height as usize, w);
+                for y in y0.max(1)..y1.min(h - 1) {
+                    for x in x0.max(1)..x1.min(wi - 1) {
+                        let v = eig_v[y * w + x];
+                        if v > threshold && v == peak_v[y * w + x] {
+                            candidates.push((v, x as u32, y as u32));
+                        }
+                    }
+                }
+                candidates.sort_unstable_by(|a, b| {
+                    b.0.total_cmp(&a.0)
+                        .then_with(|| (b.2, b.1).cmp(&(a.2, a.1)))
+                });
+                taken.clear();
+                for &(_, x, y) in &candidates {
+                    if taken.len() >= p.max_corners as usize {
+                        break;
+                    }
+                    let (fx, fy) = (x as f32, y as f32);
+                    let far = p.min_distance < 1.0
+                        || taken.iter().all(|&(tx, ty)| {
+                            let (dx, dy) = (fx - tx, fy - ty);
+                            dx * dx + dy * dy >= min_d2
+                        });
+                    if far {
+                        taken.push((fx, fy));
+                    }
+                }
                 let cell = row * p.grid_cols + col;
-                for c in cell_corners.iter() {
-                    points.push(Point2f::new(c.x + rect.x as f32, c.y + rect.y as f32));
+                for &(x, y) in &taken {
+                    points.push(Point2f::new(x, y));
                     point_cell.push(cell);
                 }
-                corners_per_cell[cell as usize] = cell_corners.len() as u32;
+                corners_per_cell[cell as usize] = taken.len() as u32;
             }
         }
         Ok(Previous {
@@ -396,6 +449,46 @@ impl GridTracker {
             point_cell,
             corners_per_cell,
         })
+    }
+
+    /// The reference for [`detect`](Self::detect): OpenCV's `goodFeaturesToTrack` on the
+    /// whole frame, once per cell with the cell as mask. Corners per cell, in pixels.
+    #[cfg(test)]
+    fn detect_masked(&self, frame: &Mat, width: u32, height: u32) -> Result<Vec<Vec<(f32, f32)>>> {
+        let p = &self.params;
+        let mut out = Vec::new();
+        let mut cell_corners = Vector::<Point2f>::new();
+        for row in 0..p.grid_rows {
+            for col in 0..p.grid_cols {
+                let rect = cell_rect(width, height, p.grid_cols, p.grid_rows, col, row);
+                if rect.width < p.block_size || rect.height < p.block_size {
+                    out.push(Vec::new());
+                    continue;
+                }
+                let mut mask = Mat::new_rows_cols_with_default(
+                    height as i32,
+                    width as i32,
+                    core::CV_8UC1,
+                    core::Scalar::all(0.0),
+                )?;
+                Mat::roi_mut(&mut mask, rect)?
+                    .set_to(&core::Scalar::all(255.0), &core::no_array())?;
+                cell_corners.clear();
+                imgproc::good_features_to_track(
+                    frame,
+                    &mut cell_corners,
+                    p.max_corners,
+                    p.quality_level,
+                    p.min_distance,
+                    &mask,
+                    p.block_size,
+                    false,
+                    0.04,
+                )?;
+                out.push(cell_corners.iter().map(|c| (c.x, c.y)).collect());
+            }
+        }
+        Ok(out)
     }
 
     /// Tracks the previous frame's corners into `next` and averages per cell.
@@ -589,6 +682,81 @@ mod tests {
             ..LkParams::default()
         })
         .is_err());
+    }
+
+    /// Real photos from the data folder, grey, shrunk to the processing size (320 wide).
+    fn photos() -> Vec<(Vec<u8>, u32, u32)> {
+        let dir = std::env::var_os("EGOMAP_DATA")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data")
+            });
+        let names = [
+            "photos/opencv/building.jpg",
+            "photos/opencv/home.jpg",
+            "photos/opencv/graf1.png",
+            "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg",
+        ];
+        names
+            .iter()
+            .map(|n| {
+                let p = dir.join(n);
+                let m = opencv::imgcodecs::imread(
+                    p.to_str().unwrap(),
+                    opencv::imgcodecs::IMREAD_GRAYSCALE,
+                )
+                .unwrap();
+                assert!(
+                    !m.empty(),
+                    "test data missing: {} (run tools/scripts/fetch-data.sh)",
+                    p.display()
+                );
+                let (w, h) = (m.cols() as u32, m.rows() as u32);
+                let h2 = (h * 320 + w / 2) / w;
+                let data = m.data_bytes().unwrap().to_vec();
+                (resize_grey(&data, w, h, 320, h2).unwrap(), 320, h2)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn whole_frame_detection_matches_good_features_to_track_with_cell_masks() {
+        for params in [
+            LkParams::default(),
+            LkParams {
+                max_corners: 8,
+                ..LkParams::default()
+            },
+            LkParams {
+                quality_level: 0.05,
+                min_distance: 3.0,
+                ..LkParams::default()
+            },
+        ] {
+            let t = GridTracker::new(params.clone()).unwrap();
+            let mut corners = 0usize;
+            for (data, w, h) in photos() {
+                let frame = wrap(&data, w, h).unwrap().try_clone().unwrap();
+                let reference = t.detect_masked(&frame, w, h).unwrap();
+                let fast = t.detect(frame, w, h).unwrap();
+                let mut k = 0usize;
+                for (cell, want) in reference.iter().enumerate() {
+                    let n = fast.corners_per_cell[cell] as usize;
+                    let got: Vec<(f32, f32)> = (k..k + n)
+                        .map(|i| {
+                            let q = fast.points.get(i).unwrap();
+                            assert_eq!(fast.point_cell[i], cell as u32);
+                            (q.x, q.y)
+                        })
+                        .collect();
+                    k += n;
+                    // Corner for corner, in order.
+                    assert_eq!(&got, want, "cell {cell}, {params:?}");
+                    corners += n;
+                }
+            }
+            assert!(corners > 200, "{corners}");
+        }
     }
 
     #[test]
