@@ -30,7 +30,10 @@ fn frames_640() -> Result<Vec<Vec<u8>>, Box<dyn std::error::Error>> {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
     let p = dir.join("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg");
-    let src = imgcodecs::imread(&p.to_string_lossy().into_owned(), imgcodecs::IMREAD_GRAYSCALE)?;
+    let src = imgcodecs::imread(
+        p.to_string_lossy().into_owned(),
+        imgcodecs::IMREAD_GRAYSCALE,
+    )?;
     if src.empty() {
         return Err(format!("cannot read {}", p.display()).into());
     }
