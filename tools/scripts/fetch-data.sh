@@ -51,7 +51,7 @@ OCV="pkg/opencv-doc/usr/share/doc/opencv-doc/examples/data"
 if [ -d "$OCV" ]; then ln -sfn "../$OCV" photos/opencv; fi
 ln -sfn ../pkg/lomiri-wallpapers-16.04/usr/share/backgrounds photos/lomiri-16.04
 ln -sfn ../pkg/lomiri-wallpapers-20.04/usr/share/backgrounds photos/lomiri-20.04
-VISP="$(find pkg/visp-images-data/usr/share -maxdepth 2 -type d -name 'visp-images*' | head -1)"
+VISP="$(find pkg/visp-images-data/usr/share/visp-images-data -maxdepth 1 -type d -name 'ViSP-images*' | head -1)"
 if [ -n "$VISP" ]; then ln -sfn "../$VISP" video/visp; fi
 
 if [ ! -f video/bikes.mp4 ]; then

@@ -5,7 +5,12 @@
 //!
 //! ```text
 //! cargo run --release -p egomap-motion --example evaluate -- [--retrack] [--sweep] DIR [DIR ...]
+//! cargo run --release -p egomap-motion --example evaluate -- --real SOURCE [SOURCE ...]
 //! ```
+//!
+//! `--real`: footage without walking (videos or image folders, no ground truth): per
+//! source, the segments and the peaks of the causal β̂ and of the segment curve against the
+//! threshold, for the default parameters and the paper's.
 //!
 //! Tracking is the slow part, so each video's β* is kept in a motion file beside it
 //! (`video_K.motion.egs`) and reused while it is newer than the video; `--retrack` redoes it
@@ -95,15 +100,58 @@ fn summary_row(name: &str, videos: &[Video], params: &MotionParams) -> String {
     )
 }
 
+/// Footage without walking: every frame should be visit.
+fn real_footage(sources: &[PathBuf]) -> Result<(), Box<dyn std::error::Error>> {
+    let d = MotionParams::default();
+    println!(
+        "| source | frames | fallbacks | max causal β̂ | max segment curve | transitions (default) | transitions (paper) |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for src in sources {
+        let mut frames = Vec::new();
+        let run = video::segment_video(src, &d, Stride::All, |f| {
+            frames.push(f.clone());
+            Ok(())
+        })?;
+        let betas: Vec<f64> = frames.iter().map(|f| f.beta_star).collect();
+        let idx: Vec<u64> = frames.iter().map(|f| f.frame_index).collect();
+        let fps = run.info.processed_fps;
+        let curve = egomap_motion::segment_curve(&betas, fps, &d);
+        let max = |v: &mut dyn Iterator<Item = f64>| v.fold(f64::NEG_INFINITY, f64::max);
+        let transitions = |p: &MotionParams| {
+            segments_from_betas(&idx, &betas, fps, p)
+                .iter()
+                .filter(|s| s.kind == egomap_format::SegmentKind::Transition)
+                .count()
+        };
+        println!(
+            "| {} | {} | {} | {:.4} | {:.4} | {} | {} |",
+            src.display(),
+            run.frames,
+            run.summary.fallback_frames,
+            max(&mut frames.iter().map(|f| f.beta_hat)),
+            max(&mut curve.iter().copied()),
+            transitions(&d),
+            transitions(&MotionParams::paper())
+        );
+    }
+    println!("\nthreshold {}", d.threshold);
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let (mut retrack, mut sweep) = (false, false);
+    let (mut retrack, mut sweep, mut real) = (false, false, false);
     let mut dirs: Vec<PathBuf> = Vec::new();
     for a in std::env::args().skip(1) {
         match a.as_str() {
             "--retrack" => retrack = true,
             "--sweep" => sweep = true,
+            "--real" => real = true,
             _ => dirs.push(PathBuf::from(a)),
         }
+    }
+    if real {
+        return real_footage(&dirs);
     }
     if dirs.is_empty() {
         return Err("usage: evaluate [--retrack] [--sweep] DIR [DIR ...]".into());
@@ -144,7 +192,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             MotionParams::paper(),
         ),
         (
-            "paper's smoothing and threshold (s 0.99, T 1.008)",
+            "default with the paper's s 0.99, T 1.008",
             MotionParams {
                 smoothing: 0.99,
                 threshold: 1.008,
@@ -194,7 +242,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("| config | videos | pooled F1 | mean F1 | min F1 | median boundary error (s) | boundaries |");
         println!("|---|---|---|---|---|---|---|");
         for smoothing in [0.98, 0.985, 0.99] {
-            for threshold in [1.004, 1.005, 1.006, 1.007, 1.008] {
+            for threshold in [1.005, 1.006, 1.007, 1.008, 1.009] {
                 let p = MotionParams {
                     smoothing,
                     threshold,

@@ -7,8 +7,8 @@
 //! 1. **Filter with a finite look-ahead.** The backward pass of the zero-phase filter at
 //!    frame t starts from the forward value at t + L (or the last frame, if sooner) and runs
 //!    back to t, so it needs only L frames of future. L is where the weight left on frames
-//!    further ahead, s^L, falls under [`MotionParams::zero_phase_tail`] (10⁻³: L = 344
-//!    frames, 13.8 s, at 25 fps with the default s). The batch path uses the same definition
+//!    further ahead, s^L, falls under [`MotionParams::zero_phase_tail`] (10⁻³: L = 229
+//!    frames, 9.2 s, at 25 fps with the default s = 0.985). The batch path uses the same definition
 //!    (see [`smooth_zero_phase`](crate::smooth_zero_phase)), so both compute the same numbers in the
 //!    same order. The causal filter (the paper's) needs no look-ahead (L = 0).
 //! 2. **Clean-up as a state machine.** With the default order (transitions first): a
@@ -23,8 +23,8 @@
 //! walks inside that visit, which must themselves end first (< 3 s). With the filter's
 //! look-ahead L, a segment ending at processed frame e is released at the latest when frame
 //! e + [`OnlineSegments::lag_frames`] has been pushed, where the lag is
-//! L + ⌈fps · min_visit⌉ + ⌈fps · min_transition⌉ frames: 669 frames, 26.8 s, at 25 fps with
-//! the defaults (visits at most L + 75 frames, 16.8 s, after they end).
+//! L + ⌈fps · min_visit⌉ + ⌈fps · min_transition⌉ frames: 554 frames, 22.2 s, at 25 fps with
+//! the defaults (visits at most L + 75 frames, 12.2 s, after they end).
 //!
 //! **Memory**: the look-ahead window (L + 1 values) and a constant-size state, whatever the
 //! video's length; released segments wait in a queue until taken.
@@ -538,6 +538,11 @@ mod tests {
         assert!(s2.powi(l as i32) <= 1e-3 && s2.powi(l as i32 - 1) > 1e-3);
         assert_eq!(l, 344);
         assert_eq!(lookahead_frames(0.0, 1e-3), 0);
+        // The lag stated in the docs: 229 + 250 + 75 frames at 25 fps with the defaults.
+        let o = OnlineSegments::new(&MotionParams::default(), 25.0);
+        assert_eq!((o.lookahead_frames(), o.lag_frames()), (229, 554));
+        let causal = OnlineSegments::new(&MotionParams::paper(), 25.0);
+        assert_eq!((causal.lookahead_frames(), causal.lag_frames()), (0, 325));
     }
 
     #[test]

@@ -52,8 +52,11 @@ pub struct MotionParams {
     /// brisk). Beyond the paper: on the synthetic videos, head turns give single-frame fits
     /// of β* ≈ 0.7–0.9 that pulled β̂ down to 0.95 for seconds and hid a 3.6 s walk.
     pub max_zoom_step: f64,
-    /// Smoothing factor s at [`reference_fps`](Self::reference_fps). Default 0.99 (paper §4,
-    /// authors' `--smooth 0.99`).
+    /// Smoothing factor s at [`reference_fps`](Self::reference_fps). Default 0.985 (time
+    /// constant 2.7 s at 25 fps); the paper's is 0.99 (§4, authors' `--smooth 0.99`, 4 s),
+    /// which [`paper`](Self::paper) keeps. Changed with [`threshold`](Self::threshold) after
+    /// a sweep on the synthetic videos (docs/motion.md, docs/results.md): with 0.99 a walk of
+    /// 3–4 s barely lifts the curve, and no threshold gave frame F1 ≥ 0.9 on every video.
     pub smoothing: f64,
     /// The frame rate at which `smoothing` and `threshold` are defined. Default 25 (SPEC §4:
     /// "s = 0.99 at 25 fps").
@@ -63,8 +66,10 @@ pub struct MotionParams {
     /// any frame rate (at 50 fps each frame pair sees half the zoom). Default true; it is
     /// the identity at 25 fps.
     pub rate_normalise: bool,
-    /// Transition when β̂ > threshold. Default 1.008 (paper §7, authors'
-    /// `--threshold 1.008`).
+    /// Transition when the segment curve (β̂, or its zero-phase version) exceeds this.
+    /// Default 1.007, chosen with [`smoothing`](Self::smoothing) 0.985 on the synthetic
+    /// videos (docs/results.md); the paper's is 1.008 (§7, authors' `--threshold 1.008`),
+    /// which [`paper`](Self::paper) keeps. Real footage without walking peaks at β̂ ≈ 1.002.
     pub threshold: f64,
     /// Visits shorter than this many seconds are removed. Default 10 (authors'
     /// `--min-visit-seconds 10`).
@@ -79,8 +84,8 @@ pub struct MotionParams {
     /// (measured in docs/motion.md).
     pub boundaries: Boundaries,
     /// The zero-phase filter's backward pass looks this far ahead: the weight it leaves on
-    /// frames further ahead is at most this. Default 10⁻³, i.e. 344 frames (13.8 s) at
-    /// 25 fps with s = 0.99 per pass s² (0.9801³⁴⁴ < 10⁻³); a shift of β̂ of at most
+    /// frames further ahead is at most this. Default 10⁻³, i.e. 229 frames (9.2 s) at
+    /// 25 fps with s = 0.985, per pass s² (0.970225²²⁹ < 10⁻³); a shift of β̂ of at most
     /// 10⁻³ · 0.05 (the gate), far under the threshold's margin. Beyond the paper: it bounds
     /// the online lag ([`crate::online`]) and memory.
     pub zero_phase_tail: f64,
@@ -96,10 +101,10 @@ impl Default for MotionParams {
             min_tracked_cells: 1,
             fallback_beta: 1.0,
             max_zoom_step: 0.05,
-            smoothing: 0.99,
+            smoothing: 0.985,
             reference_fps: 25.0,
             rate_normalise: true,
-            threshold: 1.008,
+            threshold: 1.007,
             min_visit_seconds: 10.0,
             min_transition_seconds: 3.0,
             cleanup_order: CleanupOrder::TransitionsFirst,
@@ -110,10 +115,12 @@ impl Default for MotionParams {
 }
 
 impl MotionParams {
-    /// The paper's method as published: causal boundaries, the authors' clean-up order and
-    /// no outlier gate on β*.
+    /// The paper's method as published: s = 0.99, threshold 1.008, causal boundaries, the
+    /// authors' clean-up order and no outlier gate on β*.
     pub fn paper() -> Self {
         MotionParams {
+            smoothing: 0.99,
+            threshold: 1.008,
             max_zoom_step: f64::INFINITY,
             cleanup_order: CleanupOrder::VisitsFirst,
             boundaries: Boundaries::Causal,

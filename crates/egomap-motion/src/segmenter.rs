@@ -132,7 +132,7 @@ impl MotionSegmenter {
 
     /// The longest a segment waits, in processed frames after its last frame, before
     /// [`take_segments`](Self::take_segments) returns it: the segment filter's look-ahead
-    /// plus the two minimum durations (669 frames, 26.8 s, at 25 fps with the defaults; see
+    /// plus the two minimum durations (554 frames, 22.2 s, at 25 fps with the defaults; see
     /// [`crate::online`]).
     pub fn lag_frames(&self) -> u64 {
         self.segments.lag_frames()
