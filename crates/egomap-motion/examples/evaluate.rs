@@ -4,7 +4,8 @@
 //! threshold values.
 //!
 //! ```text
-//! cargo run --release -p egomap-motion --example evaluate -- [--retrack] [--sweep] DIR [DIR ...]
+//! cargo run --release -p egomap-motion --example evaluate -- [--retrack] [--sweep]
+//!     [--max-corners N] DIR [DIR ...]
 //! cargo run --release -p egomap-motion --example evaluate -- --real SOURCE [SOURCE ...]
 //! ```
 //!
@@ -15,7 +16,8 @@
 //! Tracking is the slow part, so each video's β* is kept in a motion file beside it
 //! (`video_K.motion.egs`) and reused while it is newer than the video; `--retrack` redoes it
 //! (needed after changing the tracker). Only the segment rules differ between the configs, so
-//! the stored β* is re-segmented for each ([`segments_from_betas`]).
+//! the stored β* is re-segmented for each ([`segments_from_betas`]). `--max-corners N` tracks
+//! with N corners per cell instead of the default (its own motion files, `video_K.mcN.motion.egs`).
 
 use egomap_format::Segment;
 use egomap_motion::cleanup::CleanupOrder;
@@ -37,12 +39,23 @@ fn newer(a: &Path, b: &Path) -> bool {
     matches!((m(a), m(b)), (Some(x), Some(y)) if x >= y)
 }
 
-fn load(path: &Path, retrack: bool) -> Result<Video, Box<dyn std::error::Error>> {
+fn load(
+    path: &Path,
+    retrack: bool,
+    max_corners: Option<i32>,
+) -> Result<Video, Box<dyn std::error::Error>> {
     let truth = annotation::read_segments(&path.with_extension("gt.csv"))?;
-    let egs = path.with_extension("motion.egs");
+    let mut params = MotionParams::default();
+    let egs = match max_corners {
+        Some(m) => {
+            params.lk.max_corners = m;
+            path.with_extension(format!("mc{m}.motion.egs"))
+        }
+        None => path.with_extension("motion.egs"),
+    };
     if retrack || !newer(&egs, path) {
         let t0 = std::time::Instant::now();
-        let run = video::segment_video_to_file(path, &egs, &MotionParams::default(), Stride::All)?;
+        let run = video::segment_video_to_file(path, &egs, &params, Stride::All)?;
         eprintln!(
             "{}: tracked {} frames, {:.0} frames/s wall",
             path.display(),
@@ -141,9 +154,14 @@ fn real_footage(sources: &[PathBuf]) -> Result<(), Box<dyn std::error::Error>> {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut retrack, mut sweep, mut real) = (false, false, false);
+    let mut max_corners = None;
     let mut dirs: Vec<PathBuf> = Vec::new();
-    for a in std::env::args().skip(1) {
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
         match a.as_str() {
+            "--max-corners" => {
+                max_corners = Some(args.next().ok_or("--max-corners needs a value")?.parse()?)
+            }
             "--retrack" => retrack = true,
             "--sweep" => sweep = true,
             "--real" => real = true,
@@ -168,7 +186,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let videos: Vec<Video> = paths
         .iter()
-        .map(|p| load(p, retrack))
+        .map(|p| load(p, retrack, max_corners))
         .collect::<Result<_, _>>()?;
 
     let configs: Vec<(&str, MotionParams)> = vec![

@@ -3,7 +3,8 @@
 //! `--bench motion` is the reference on a quiet one).
 //!
 //! ```text
-//! cargo run --profile test -p egomap-motion --example throughput -- [--reps N] [VIDEO]
+//! cargo run --profile test -p egomap-motion --example throughput -- [--reps N]
+//!     [--max-corners M] [VIDEO]
 //! ```
 //! Without VIDEO: the stage alone on 100 frames of 640 × 360 (a zoom over a real photo, as in
 //! the bench), `N` times. With VIDEO: `video::segment_video` on it (decoding included).
@@ -62,9 +63,13 @@ fn frames_640() -> Result<Vec<Vec<u8>>, Box<dyn std::error::Error>> {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let (mut reps, mut input) = (10usize, None);
+    let mut params = MotionParams::default();
     while let Some(a) = args.next() {
         match a.as_str() {
             "--reps" => reps = args.next().ok_or("--reps needs a value")?.parse()?,
+            "--max-corners" => {
+                params.lk.max_corners = args.next().ok_or("--max-corners needs a value")?.parse()?
+            }
             _ => input = Some(PathBuf::from(a)),
         }
     }
@@ -73,7 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let frames = frames_640()?;
             let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
             for _ in 0..reps {
-                let mut seg = MotionSegmenter::new(MotionParams::default(), 25.0)?;
+                let mut seg = MotionSegmenter::new(params.clone(), 25.0)?;
                 for (i, f) in frames.iter().enumerate() {
                     seg.push(GreyFrame {
                         data: f,
@@ -95,9 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
             let mut n = 0u64;
             for _ in 0..reps {
-                n +=
-                    video::segment_video(&path, &MotionParams::default(), Stride::All, |_| Ok(()))?
-                        .frames;
+                n += video::segment_video(&path, &params, Stride::All, |_| Ok(()))?.frames;
             }
             (n as f64, t0.elapsed().as_secs_f64(), cpu_seconds() - c0)
         }
