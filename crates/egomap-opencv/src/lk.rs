@@ -30,7 +30,7 @@
 
 use crate::{Error, Result};
 use opencv::boxed_ref::BoxedRef;
-use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, ToInputArray, Vector};
+use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 use opencv::{imgproc, video};
 
@@ -266,9 +266,13 @@ pub fn resize_grey(
     Ok(out)
 }
 
-/// The earlier frame of the next pair: its pixels and its corners per cell.
+/// The earlier frame of the next pair: its pixels, its Lucas–Kanade pyramid and its corners
+/// per cell.
 struct Previous {
-    frame: Mat,
+    /// Built once per frame, with derivatives: used as the later frame of one pair and the
+    /// earlier of the next (`calcOpticalFlowPyrLK` given images builds both pyramids and the
+    /// earlier one's derivatives on every call).
+    pyramid: Vector<Mat>,
     width: u32,
     height: u32,
     /// Corner positions (full-frame pixels) and the cell each belongs to.
@@ -344,13 +348,35 @@ impl GridTracker {
                 });
             }
         }
+        let frame = next.try_clone()?;
+        let pyramid = self.pyramid(&frame)?;
         let flow = match &self.previous {
-            Some(prev) => Some(self.track(prev, &next)?),
+            Some(prev) => Some(self.track(prev, &pyramid)?),
             None => None,
         };
-        let frame = next.try_clone()?;
-        self.previous = Some(self.detect(frame, width, height)?);
+        let mut previous = self.detect(&frame, width, height)?;
+        previous.pyramid = pyramid;
+        self.previous = Some(previous);
         Ok(flow)
+    }
+
+    /// The Lucas–Kanade pyramid of `frame`, with derivatives, as `calcOpticalFlowPyrLK`
+    /// builds it internally (reflect-101 borders for the images, constant for the
+    /// derivatives).
+    fn pyramid(&self, frame: &Mat) -> Result<Vector<Mat>> {
+        let p = &self.params;
+        let mut pyramid = Vector::<Mat>::new();
+        video::build_optical_flow_pyramid(
+            frame,
+            &mut pyramid,
+            Size::new(p.win_size, p.win_size),
+            p.max_level,
+            true,
+            core::BORDER_REFLECT_101,
+            core::BORDER_CONSTANT,
+            true,
+        )?;
+        Ok(pyramid)
     }
 
     /// Detects corners per cell in `frame` from one corner-response image of the whole
@@ -367,10 +393,10 @@ impl GridTracker {
     /// their real neighbours, and one response image replaces fifty small calls, each with
     /// its own filters and allocations (what made detection the larger half of the stage's
     /// time).
-    fn detect(&self, frame: Mat, width: u32, height: u32) -> Result<Previous> {
+    fn detect(&self, frame: &Mat, width: u32, height: u32) -> Result<Previous> {
         let p = &self.params;
         let mut eig = Mat::default();
-        imgproc::corner_min_eigen_val(&frame, &mut eig, p.block_size, 3, core::BORDER_DEFAULT)?;
+        imgproc::corner_min_eigen_val(frame, &mut eig, p.block_size, 3, core::BORDER_DEFAULT)?;
         let mut peak = Mat::default();
         imgproc::dilate(
             &eig,
@@ -442,7 +468,7 @@ impl GridTracker {
             }
         }
         Ok(Previous {
-            frame,
+            pyramid: Vector::new(),
             width,
             height,
             points,
@@ -492,7 +518,7 @@ impl GridTracker {
     }
 
     /// Tracks the previous frame's corners into `next` and averages per cell.
-    fn track(&self, prev: &Previous, next: &impl ToInputArray) -> Result<GridFlow> {
+    fn track(&self, prev: &Previous, next: &Vector<Mat>) -> Result<GridFlow> {
         let p = &self.params;
         let n_cells = (p.grid_cols * p.grid_rows) as usize;
         let mut sum = vec![(0f64, 0f64, 0u32); n_cells];
@@ -501,7 +527,7 @@ impl GridTracker {
             let mut status = Vector::<u8>::new();
             let mut err = Vector::<f32>::new();
             video::calc_optical_flow_pyr_lk(
-                &prev.frame,
+                &prev.pyramid,
                 next,
                 &prev.points,
                 &mut next_points,
@@ -641,6 +667,80 @@ mod tests {
     }
 
     #[test]
+    fn prebuilt_pyramids_track_as_lk_on_the_images() {
+        let t = GridTracker::new(LkParams::default()).unwrap();
+        let p = &t.params;
+        for (data, w, h) in photos() {
+            // The later frame: the photo shifted by (1.5, −0.75) px with a slight zoom.
+            let a = wrap(&data, w, h).unwrap().try_clone().unwrap();
+            let m = imgproc::get_rotation_matrix_2d(
+                Point2f::new(w as f32 / 2.0, h as f32 / 2.0),
+                0.0,
+                1.01,
+            )
+            .unwrap();
+            let mut m = m;
+            *m.at_2d_mut::<f64>(0, 2).unwrap() += 1.5;
+            *m.at_2d_mut::<f64>(1, 2).unwrap() -= 0.75;
+            let mut b = Mat::default();
+            imgproc::warp_affine(
+                &a,
+                &mut b,
+                &m,
+                Size::new(w as i32, h as i32),
+                imgproc::INTER_LINEAR,
+                core::BORDER_REFLECT,
+                core::Scalar::default(),
+            )
+            .unwrap();
+            let mut prev = t.detect(&a, w, h).unwrap();
+            prev.pyramid = t.pyramid(&a).unwrap();
+            let flow = t.track(&prev, &t.pyramid(&b).unwrap()).unwrap();
+            // Reference: one call on the images, as before pyramids were kept.
+            let (mut next_points, mut status, mut err) = (
+                Vector::<Point2f>::new(),
+                Vector::<u8>::new(),
+                Vector::<f32>::new(),
+            );
+            video::calc_optical_flow_pyr_lk(
+                &a,
+                &b,
+                &prev.points,
+                &mut next_points,
+                &mut status,
+                &mut err,
+                Size::new(p.win_size, p.win_size),
+                p.max_level,
+                t.criteria,
+                0,
+                p.min_eig_threshold,
+            )
+            .unwrap();
+            let mut sum = vec![(0f64, 0f64, 0u32); flow.cells.len()];
+            for (i, &cell) in prev.point_cell.iter().enumerate() {
+                if status.get(i).unwrap() == 1 {
+                    let (q, r) = (prev.points.get(i).unwrap(), next_points.get(i).unwrap());
+                    let s = &mut sum[cell as usize];
+                    s.0 += f64::from(r.x - q.x);
+                    s.1 += f64::from(r.y - q.y);
+                    s.2 += 1;
+                }
+            }
+            for (c, s) in flow.cells.iter().zip(&sum) {
+                assert_eq!(c.tracked_points, s.2);
+                if s.2 > 0 {
+                    let (dx, dy) = (s.0 / f64::from(s.2), s.1 / f64::from(s.2));
+                    assert!(
+                        (f64::from(c.dx) - dx).abs() < 1e-4 && (f64::from(c.dy) - dy).abs() < 1e-4,
+                        "{c:?} vs ({dx}, {dy})"
+                    );
+                }
+            }
+            assert!(flow.tracked_cells() > 25);
+        }
+    }
+
+    #[test]
     fn blank_frames_track_nothing() {
         let (w, h) = (160u32, 90u32);
         let black = vec![0u8; (w * h) as usize];
@@ -738,7 +838,7 @@ mod tests {
             for (data, w, h) in photos() {
                 let frame = wrap(&data, w, h).unwrap().try_clone().unwrap();
                 let reference = t.detect_masked(&frame, w, h).unwrap();
-                let fast = t.detect(frame, w, h).unwrap();
+                let fast = t.detect(&frame, w, h).unwrap();
                 let mut k = 0usize;
                 for (cell, want) in reference.iter().enumerate() {
                     let n = fast.corners_per_cell[cell] as usize;
