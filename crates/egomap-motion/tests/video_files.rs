@@ -71,3 +71,51 @@ fn motion_file_round_trips() {
         .windows(2)
         .all(|w| w[1].start_frame == w[0].end_frame + 1));
 }
+
+#[test]
+fn an_empty_folder_is_an_error_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("no-frames-here");
+    std::fs::create_dir(&frames).unwrap();
+    let out = dir.path().join("m.egs");
+    let e = video::segment_video_to_file(&frames, &out, &MotionParams::default(), Stride::All)
+        .unwrap_err();
+    assert!(e.to_string().contains("no-frames-here"), "{e}");
+    assert!(!out.exists());
+}
+
+/// ViSP's hand-held image sequences (Debian `visp-images-data`): a camera moved by hand
+/// around objects on a table, nobody walking. No transition, with margin.
+#[test]
+fn visp_hand_held_sequences_have_no_transition() {
+    let visp = common::data_dir().join("video/visp");
+    assert!(
+        visp.join("mire-2").is_dir(),
+        "{} missing: run tools/scripts/fetch-data.sh",
+        visp.display()
+    );
+    for seq in ["mire-2", "cube", "mbt/cube", "ellipse-1"] {
+        for params in [MotionParams::default(), MotionParams::paper()] {
+            let mut frames = Vec::new();
+            let run = video::segment_video(&visp.join(seq), &params, Stride::All, |f| {
+                frames.push(f.clone());
+                Ok(())
+            })
+            .unwrap();
+            assert!(run.frames >= 50, "{seq}: {} frames", run.frames);
+            assert!(
+                run.summary
+                    .segments
+                    .iter()
+                    .all(|s| s.kind == egomap_format::SegmentKind::Visit),
+                "{seq}: {:?}",
+                run.summary.segments
+            );
+            let betas: Vec<f64> = frames.iter().map(|f| f.beta_star).collect();
+            let curve = egomap_motion::segment_curve(&betas, run.info.processed_fps, &params);
+            let peak = curve.iter().copied().fold(f64::MIN, f64::max);
+            // Measured peaks: 1.000–1.003 (docs/results.md); the threshold is 1.007.
+            assert!(peak < params.threshold - 0.003, "{seq}: peak {peak}");
+        }
+    }
+}
