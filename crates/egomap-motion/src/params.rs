@@ -27,8 +27,9 @@ pub enum Boundaries {
 /// given per field; `stamas02/EgoMap` is the authors' public code.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MotionParams {
-    /// Corner detection and Lucas–Kanade tracking (grid 10 × 5, maxCorners 100, quality
-    /// 0.3, min distance 7, window 15 × 15, 2 pyramid levels: authors' code).
+    /// Corner detection and Lucas–Kanade tracking (grid 10 × 5, quality 0.3, min distance 7,
+    /// window 15 × 15, 2 pyramid levels: authors' code; at most 5 corners per cell instead of
+    /// their 100, for speed, see [`LkParams::max_corners`]).
     pub lk: LkParams,
     /// Frames are downscaled to this width (keeping the aspect ratio; never upscaled) before
     /// tracking. Default 320: speed (SPEC §4 "downscaled for speed"; the authors resize to
@@ -116,9 +117,13 @@ impl Default for MotionParams {
 
 impl MotionParams {
     /// The paper's method as published: s = 0.99, threshold 1.008, causal boundaries, the
-    /// authors' clean-up order and no outlier gate on β*.
+    /// authors' clean-up order, no outlier gate on β*, and the authors' 100 corners per cell.
     pub fn paper() -> Self {
         MotionParams {
+            lk: LkParams {
+                max_corners: 100,
+                ..LkParams::default()
+            },
             smoothing: 0.99,
             threshold: 1.008,
             max_zoom_step: f64::INFINITY,

@@ -2,13 +2,14 @@
 //! (SPEC §4, paper §4).
 //!
 //! The frame is split into a `cols × rows` grid (10 × 5 by default). In every cell of the
-//! earlier frame, Shi–Tomasi corners are detected with OpenCV's `goodFeaturesToTrack`
-//! (quality relative to the best corner *of that cell*, as in the authors' code, which runs it
-//! on each cell image). All corners are then tracked into the later frame with one call of
-//! pyramidal Lucas–Kanade (`calcOpticalFlowPyrLK`) on the whole frame, so a point may leave
-//! its cell without being lost (the authors track inside cropped cell images, which loses
-//! every point that crosses a cell border). A cell's displacement is the mean of the
-//! displacements of its corners that tracked.
+//! earlier frame, Shi–Tomasi corners are selected as OpenCV's `goodFeaturesToTrack` would with
+//! the cell as its mask (quality relative to the best corner *of that cell*, as in the
+//! authors' code, which runs it on each cell image), from one corner-response image of the
+//! whole frame. All corners are then tracked into the later frame with one call of pyramidal
+//! Lucas–Kanade (`calcOpticalFlowPyrLK`) on the whole frame, each frame's pyramid built once,
+//! so a point may leave its cell without being lost (the authors track inside cropped cell
+//! images, which loses every point that crosses a cell border). A cell's displacement is the
+//! mean of the displacements of its corners that tracked.
 //!
 //! Cells cover the whole image: cell `c` spans columns `c·W/cols .. (c+1)·W/cols` (integer
 //! division), and likewise for rows. (The authors' splitter uses the image *height* for the
@@ -43,7 +44,12 @@ pub struct LkParams {
     pub grid_cols: u32,
     /// Grid rows. Default 5 (paper §4; authors' `GRID_RESOLUTION_Y = 5`).
     pub grid_rows: u32,
-    /// `goodFeaturesToTrack` maxCorners, per cell. Default 100 (authors' code).
+    /// `goodFeaturesToTrack` maxCorners, per cell (the strongest are kept). Default 5; the
+    /// authors' code uses 100, which hardly ever binds (at 320 wide with min distance 7 a
+    /// textured cell yields 10–20 corners). Measured (docs/motion.md): 5 per cell cuts the
+    /// stage's CPU time by a third (Lucas–Kanade's cost is per corner), with the same frame
+    /// F1 on the eight synthetic videos (every video within ±0.006) and the same β* on the
+    /// warped-photo tests.
     pub max_corners: i32,
     /// `goodFeaturesToTrack` qualityLevel, relative to the cell's best corner. Default 0.3
     /// (authors' code).
@@ -82,7 +88,7 @@ impl Default for LkParams {
         LkParams {
             grid_cols: 10,
             grid_rows: 5,
-            max_corners: 100,
+            max_corners: 5,
             quality_level: 0.3,
             min_distance: 7.0,
             block_size: 7,
@@ -824,7 +830,7 @@ mod tests {
         for params in [
             LkParams::default(),
             LkParams {
-                max_corners: 8,
+                max_corners: 100,
                 ..LkParams::default()
             },
             LkParams {
