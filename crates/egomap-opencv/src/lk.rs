@@ -2,13 +2,14 @@
 //! (SPEC §4, paper §4).
 //!
 //! The frame is split into a `cols × rows` grid (10 × 5 by default). In every cell of the
-//! earlier frame, Shi–Tomasi corners are detected with OpenCV's `goodFeaturesToTrack`
-//! (quality relative to the best corner *of that cell*, as in the authors' code, which runs it
-//! on each cell image). All corners are then tracked into the later frame with one call of
-//! pyramidal Lucas–Kanade (`calcOpticalFlowPyrLK`) on the whole frame, so a point may leave
-//! its cell without being lost (the authors track inside cropped cell images, which loses
-//! every point that crosses a cell border). A cell's displacement is the mean of the
-//! displacements of its corners that tracked.
+//! earlier frame, Shi–Tomasi corners are selected as OpenCV's `goodFeaturesToTrack` would with
+//! the cell as its mask (quality relative to the best corner *of that cell*, as in the
+//! authors' code, which runs it on each cell image), from one corner-response image of the
+//! whole frame. All corners are then tracked into the later frame with one call of pyramidal
+//! Lucas–Kanade (`calcOpticalFlowPyrLK`) on the whole frame, each frame's pyramid built once,
+//! so a point may leave its cell without being lost (the authors track inside cropped cell
+//! images, which loses every point that crosses a cell border). A cell's displacement is the
+//! mean of the displacements of its corners that tracked.
 //!
 //! Cells cover the whole image: cell `c` spans columns `c·W/cols .. (c+1)·W/cols` (integer
 //! division), and likewise for rows. (The authors' splitter uses the image *height* for the
@@ -30,7 +31,7 @@
 
 use crate::{Error, Result};
 use opencv::boxed_ref::BoxedRef;
-use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, ToInputArray, Vector};
+use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 use opencv::{imgproc, video};
 
@@ -43,7 +44,12 @@ pub struct LkParams {
     pub grid_cols: u32,
     /// Grid rows. Default 5 (paper §4; authors' `GRID_RESOLUTION_Y = 5`).
     pub grid_rows: u32,
-    /// `goodFeaturesToTrack` maxCorners, per cell. Default 100 (authors' code).
+    /// `goodFeaturesToTrack` maxCorners, per cell (the strongest are kept). Default 5; the
+    /// authors' code uses 100, which hardly ever binds (at 320 wide with min distance 7 a
+    /// textured cell yields 10–20 corners). Measured (docs/motion.md): 5 per cell cuts the
+    /// stage's CPU time by a third (Lucas–Kanade's cost is per corner), with the same frame
+    /// F1 on the eight synthetic videos (every video within ±0.006) and the same β* on the
+    /// warped-photo tests.
     pub max_corners: i32,
     /// `goodFeaturesToTrack` qualityLevel, relative to the cell's best corner. Default 0.3
     /// (authors' code).
@@ -82,7 +88,7 @@ impl Default for LkParams {
         LkParams {
             grid_cols: 10,
             grid_rows: 5,
-            max_corners: 100,
+            max_corners: 5,
             quality_level: 0.3,
             min_distance: 7.0,
             block_size: 7,
@@ -266,9 +272,13 @@ pub fn resize_grey(
     Ok(out)
 }
 
-/// The earlier frame of the next pair: its pixels and its corners per cell.
+/// The earlier frame of the next pair: its pixels, its Lucas–Kanade pyramid and its corners
+/// per cell.
 struct Previous {
-    frame: Mat,
+    /// Built once per frame, with derivatives: used as the later frame of one pair and the
+    /// earlier of the next (`calcOpticalFlowPyrLK` given images builds both pyramids and the
+    /// earlier one's derivatives on every call).
+    pyramid: Vector<Mat>,
     width: u32,
     height: u32,
     /// Corner positions (full-frame pixels) and the cell each belongs to.
@@ -344,22 +354,74 @@ impl GridTracker {
                 });
             }
         }
+        let frame = next.try_clone()?;
+        let pyramid = self.pyramid(&frame)?;
         let flow = match &self.previous {
-            Some(prev) => Some(self.track(prev, &next)?),
+            Some(prev) => Some(self.track(prev, &pyramid)?),
             None => None,
         };
-        let frame = next.try_clone()?;
-        self.previous = Some(self.detect(frame, width, height)?);
+        let mut previous = self.detect(&frame, width, height)?;
+        previous.pyramid = pyramid;
+        self.previous = Some(previous);
         Ok(flow)
     }
 
-    /// Detects corners per cell in `frame`.
-    fn detect(&self, frame: Mat, width: u32, height: u32) -> Result<Previous> {
+    /// The Lucas–Kanade pyramid of `frame`, with derivatives, as `calcOpticalFlowPyrLK`
+    /// builds it internally (reflect-101 borders for the images, constant for the
+    /// derivatives).
+    fn pyramid(&self, frame: &Mat) -> Result<Vector<Mat>> {
         let p = &self.params;
+        let mut pyramid = Vector::<Mat>::new();
+        video::build_optical_flow_pyramid(
+            frame,
+            &mut pyramid,
+            Size::new(p.win_size, p.win_size),
+            p.max_level,
+            true,
+            core::BORDER_REFLECT_101,
+            core::BORDER_CONSTANT,
+            true,
+        )?;
+        Ok(pyramid)
+    }
+
+    /// Detects corners per cell in `frame` from one corner-response image of the whole
+    /// frame: per cell, what OpenCV's `goodFeaturesToTrack` on the whole frame with that cell
+    /// as its mask gives. The Shi–Tomasi response (`cornerMinEigenVal`, block `block_size`,
+    /// Sobel 3) is kept where it exceeds `quality_level` × the cell's best response and is a
+    /// 3 × 3 local maximum (the image's one-pixel rim skipped); strongest first (ties: later
+    /// pixel first, as OpenCV's sort), each at least `min_distance` from those already taken
+    /// in the cell, at most `max_corners` per cell.
+    ///
+    /// The authors run `goodFeaturesToTrack` on each cropped cell image instead, which
+    /// treats the cell's edge as an image border (reflected): responses within the filter's
+    /// reach (4 px) of a cell edge differ, the rest are identical. Here the cell edges see
+    /// their real neighbours, and one response image replaces fifty small calls, each with
+    /// its own filters and allocations (what made detection the larger half of the stage's
+    /// time).
+    fn detect(&self, frame: &Mat, width: u32, height: u32) -> Result<Previous> {
+        let p = &self.params;
+        let mut eig = Mat::default();
+        imgproc::corner_min_eigen_val(frame, &mut eig, p.block_size, 3, core::BORDER_DEFAULT)?;
+        let mut peak = Mat::default();
+        imgproc::dilate(
+            &eig,
+            &mut peak,
+            &core::no_array(),
+            core::Point::new(-1, -1),
+            1,
+            core::BORDER_CONSTANT,
+            imgproc::morphology_default_border_value()?,
+        )?;
+        let eig_v = eig.data_typed::<f32>()?;
+        let peak_v = peak.data_typed::<f32>()?;
+        let w = width as usize;
         let mut points = Vector::<Point2f>::new();
         let mut point_cell = Vec::new();
         let mut corners_per_cell = vec![0u32; (p.grid_cols * p.grid_rows) as usize];
-        let mut cell_corners = Vector::<Point2f>::new();
+        let mut candidates: Vec<(f32, u32, u32)> = Vec::new();
+        let mut taken: Vec<(f32, f32)> = Vec::new();
+        let min_d2 = (p.min_distance * p.min_distance) as f32;
         for row in 0..p.grid_rows {
             for col in 0..p.grid_cols {
                 let rect = cell_rect(width, height, p.grid_cols, p.grid_rows, col, row);
@@ -367,29 +429,52 @@ impl GridTracker {
                 if rect.width < p.block_size || rect.height < p.block_size {
                     continue;
                 }
-                let roi = Mat::roi(&frame, rect)?;
-                cell_corners.clear();
-                imgproc::good_features_to_track(
-                    &roi,
-                    &mut cell_corners,
-                    p.max_corners,
-                    p.quality_level,
-                    p.min_distance,
-                    &core::no_array(),
-                    p.block_size,
-                    false,
-                    0.04,
-                )?;
+                let (x0, y0) = (rect.x as usize, rect.y as usize);
+                let (x1, y1) = (x0 + rect.width as usize, y0 + rect.height as usize);
+                let best = (y0..y1)
+                    .flat_map(|y| eig_v[y * w + x0..y * w + x1].iter())
+                    .fold(0f32, |m, &v| m.max(v));
+                let threshold = best * p.quality_level as f32;
+                candidates.clear();
+                // The image's one-pixel rim is skipped, as goodFeaturesToTrack does.
+                let (h, wi) = (height as usize, w);
+                for y in y0.max(1)..y1.min(h - 1) {
+                    for x in x0.max(1)..x1.min(wi - 1) {
+                        let v = eig_v[y * w + x];
+                        if v > threshold && v == peak_v[y * w + x] {
+                            candidates.push((v, x as u32, y as u32));
+                        }
+                    }
+                }
+                candidates.sort_unstable_by(|a, b| {
+                    b.0.total_cmp(&a.0)
+                        .then_with(|| (b.2, b.1).cmp(&(a.2, a.1)))
+                });
+                taken.clear();
+                for &(_, x, y) in &candidates {
+                    if taken.len() >= p.max_corners as usize {
+                        break;
+                    }
+                    let (fx, fy) = (x as f32, y as f32);
+                    let far = p.min_distance < 1.0
+                        || taken.iter().all(|&(tx, ty)| {
+                            let (dx, dy) = (fx - tx, fy - ty);
+                            dx * dx + dy * dy >= min_d2
+                        });
+                    if far {
+                        taken.push((fx, fy));
+                    }
+                }
                 let cell = row * p.grid_cols + col;
-                for c in cell_corners.iter() {
-                    points.push(Point2f::new(c.x + rect.x as f32, c.y + rect.y as f32));
+                for &(x, y) in &taken {
+                    points.push(Point2f::new(x, y));
                     point_cell.push(cell);
                 }
-                corners_per_cell[cell as usize] = cell_corners.len() as u32;
+                corners_per_cell[cell as usize] = taken.len() as u32;
             }
         }
         Ok(Previous {
-            frame,
+            pyramid: Vector::new(),
             width,
             height,
             points,
@@ -398,8 +483,48 @@ impl GridTracker {
         })
     }
 
+    /// The reference for [`detect`](Self::detect): OpenCV's `goodFeaturesToTrack` on the
+    /// whole frame, once per cell with the cell as mask. Corners per cell, in pixels.
+    #[cfg(test)]
+    fn detect_masked(&self, frame: &Mat, width: u32, height: u32) -> Result<Vec<Vec<(f32, f32)>>> {
+        let p = &self.params;
+        let mut out = Vec::new();
+        let mut cell_corners = Vector::<Point2f>::new();
+        for row in 0..p.grid_rows {
+            for col in 0..p.grid_cols {
+                let rect = cell_rect(width, height, p.grid_cols, p.grid_rows, col, row);
+                if rect.width < p.block_size || rect.height < p.block_size {
+                    out.push(Vec::new());
+                    continue;
+                }
+                let mut mask = Mat::new_rows_cols_with_default(
+                    height as i32,
+                    width as i32,
+                    core::CV_8UC1,
+                    core::Scalar::all(0.0),
+                )?;
+                Mat::roi_mut(&mut mask, rect)?
+                    .set_to(&core::Scalar::all(255.0), &core::no_array())?;
+                cell_corners.clear();
+                imgproc::good_features_to_track(
+                    frame,
+                    &mut cell_corners,
+                    p.max_corners,
+                    p.quality_level,
+                    p.min_distance,
+                    &mask,
+                    p.block_size,
+                    false,
+                    0.04,
+                )?;
+                out.push(cell_corners.iter().map(|c| (c.x, c.y)).collect());
+            }
+        }
+        Ok(out)
+    }
+
     /// Tracks the previous frame's corners into `next` and averages per cell.
-    fn track(&self, prev: &Previous, next: &impl ToInputArray) -> Result<GridFlow> {
+    fn track(&self, prev: &Previous, next: &Vector<Mat>) -> Result<GridFlow> {
         let p = &self.params;
         let n_cells = (p.grid_cols * p.grid_rows) as usize;
         let mut sum = vec![(0f64, 0f64, 0u32); n_cells];
@@ -408,7 +533,7 @@ impl GridTracker {
             let mut status = Vector::<u8>::new();
             let mut err = Vector::<f32>::new();
             video::calc_optical_flow_pyr_lk(
-                &prev.frame,
+                &prev.pyramid,
                 next,
                 &prev.points,
                 &mut next_points,
@@ -548,6 +673,80 @@ mod tests {
     }
 
     #[test]
+    fn prebuilt_pyramids_track_as_lk_on_the_images() {
+        let t = GridTracker::new(LkParams::default()).unwrap();
+        let p = &t.params;
+        for (data, w, h) in photos() {
+            // The later frame: the photo shifted by (1.5, −0.75) px with a slight zoom.
+            let a = wrap(&data, w, h).unwrap().try_clone().unwrap();
+            let m = imgproc::get_rotation_matrix_2d(
+                Point2f::new(w as f32 / 2.0, h as f32 / 2.0),
+                0.0,
+                1.01,
+            )
+            .unwrap();
+            let mut m = m;
+            *m.at_2d_mut::<f64>(0, 2).unwrap() += 1.5;
+            *m.at_2d_mut::<f64>(1, 2).unwrap() -= 0.75;
+            let mut b = Mat::default();
+            imgproc::warp_affine(
+                &a,
+                &mut b,
+                &m,
+                Size::new(w as i32, h as i32),
+                imgproc::INTER_LINEAR,
+                core::BORDER_REFLECT,
+                core::Scalar::default(),
+            )
+            .unwrap();
+            let mut prev = t.detect(&a, w, h).unwrap();
+            prev.pyramid = t.pyramid(&a).unwrap();
+            let flow = t.track(&prev, &t.pyramid(&b).unwrap()).unwrap();
+            // Reference: one call on the images, as before pyramids were kept.
+            let (mut next_points, mut status, mut err) = (
+                Vector::<Point2f>::new(),
+                Vector::<u8>::new(),
+                Vector::<f32>::new(),
+            );
+            video::calc_optical_flow_pyr_lk(
+                &a,
+                &b,
+                &prev.points,
+                &mut next_points,
+                &mut status,
+                &mut err,
+                Size::new(p.win_size, p.win_size),
+                p.max_level,
+                t.criteria,
+                0,
+                p.min_eig_threshold,
+            )
+            .unwrap();
+            let mut sum = vec![(0f64, 0f64, 0u32); flow.cells.len()];
+            for (i, &cell) in prev.point_cell.iter().enumerate() {
+                if status.get(i).unwrap() == 1 {
+                    let (q, r) = (prev.points.get(i).unwrap(), next_points.get(i).unwrap());
+                    let s = &mut sum[cell as usize];
+                    s.0 += f64::from(r.x - q.x);
+                    s.1 += f64::from(r.y - q.y);
+                    s.2 += 1;
+                }
+            }
+            for (c, s) in flow.cells.iter().zip(&sum) {
+                assert_eq!(c.tracked_points, s.2);
+                if s.2 > 0 {
+                    let (dx, dy) = (s.0 / f64::from(s.2), s.1 / f64::from(s.2));
+                    assert!(
+                        (f64::from(c.dx) - dx).abs() < 1e-4 && (f64::from(c.dy) - dy).abs() < 1e-4,
+                        "{c:?} vs ({dx}, {dy})"
+                    );
+                }
+            }
+            assert!(flow.tracked_cells() > 25);
+        }
+    }
+
+    #[test]
     fn blank_frames_track_nothing() {
         let (w, h) = (160u32, 90u32);
         let black = vec![0u8; (w * h) as usize];
@@ -589,6 +788,81 @@ mod tests {
             ..LkParams::default()
         })
         .is_err());
+    }
+
+    /// Real photos from the data folder, grey, shrunk to the processing size (320 wide).
+    fn photos() -> Vec<(Vec<u8>, u32, u32)> {
+        let dir = std::env::var_os("EGOMAP_DATA")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data")
+            });
+        let names = [
+            "photos/opencv/building.jpg",
+            "photos/opencv/home.jpg",
+            "photos/opencv/graf1.png",
+            "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg",
+        ];
+        names
+            .iter()
+            .map(|n| {
+                let p = dir.join(n);
+                let m = opencv::imgcodecs::imread(
+                    p.to_str().unwrap(),
+                    opencv::imgcodecs::IMREAD_GRAYSCALE,
+                )
+                .unwrap();
+                assert!(
+                    !m.empty(),
+                    "test data missing: {} (run tools/scripts/fetch-data.sh)",
+                    p.display()
+                );
+                let (w, h) = (m.cols() as u32, m.rows() as u32);
+                let h2 = (h * 320 + w / 2) / w;
+                let data = m.data_bytes().unwrap().to_vec();
+                (resize_grey(&data, w, h, 320, h2).unwrap(), 320, h2)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn whole_frame_detection_matches_good_features_to_track_with_cell_masks() {
+        for params in [
+            LkParams::default(),
+            LkParams {
+                max_corners: 100,
+                ..LkParams::default()
+            },
+            LkParams {
+                quality_level: 0.05,
+                min_distance: 3.0,
+                ..LkParams::default()
+            },
+        ] {
+            let t = GridTracker::new(params.clone()).unwrap();
+            let mut corners = 0usize;
+            for (data, w, h) in photos() {
+                let frame = wrap(&data, w, h).unwrap().try_clone().unwrap();
+                let reference = t.detect_masked(&frame, w, h).unwrap();
+                let fast = t.detect(&frame, w, h).unwrap();
+                let mut k = 0usize;
+                for (cell, want) in reference.iter().enumerate() {
+                    let n = fast.corners_per_cell[cell] as usize;
+                    let got: Vec<(f32, f32)> = (k..k + n)
+                        .map(|i| {
+                            let q = fast.points.get(i).unwrap();
+                            assert_eq!(fast.point_cell[i], cell as u32);
+                            (q.x, q.y)
+                        })
+                        .collect();
+                    k += n;
+                    // Corner for corner, in order.
+                    assert_eq!(&got, want, "cell {cell}, {params:?}");
+                    corners += n;
+                }
+            }
+            assert!(corners > 200, "{corners}");
+        }
     }
 
     #[test]
