@@ -58,5 +58,6 @@ pub use map::{
 pub use params::{MapParams, NewStationThreshold, WeightStorage};
 pub use persist::{MapSummary, StationSummary, ViewSummary};
 pub use stream::{
-    run_stream, Event, FrameCsvWriter, FrameRow, StreamSummary, VisitCsvWriter, VisitRow,
+    run_stream, Event, FrameCsvWriter, FrameRow, StreamPosition, StreamRunner, StreamSummary,
+    VisitCsvWriter, VisitRow,
 };

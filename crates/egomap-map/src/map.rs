@@ -608,6 +608,11 @@ impl Map {
         }
     }
 
+    /// The video in progress (as given to [`Map::begin_video`]), if any.
+    pub fn video(&self) -> Option<&str> {
+        self.data.video.as_deref()
+    }
+
     /// Start a new video: the next visit gets the flat station prior (eq 9) and no station
     /// transition is counted across the video boundary.
     pub fn begin_video(&mut self, video_id: &str) -> Result<()> {

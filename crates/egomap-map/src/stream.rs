@@ -101,15 +101,141 @@ fn check_segments(segments: &[Segment]) -> Result<()> {
     Ok(())
 }
 
-struct Runner<'a> {
-    map: &'a mut Map,
-    segments: &'a [Segment],
-    video_id: &'a str,
-    summary: StreamSummary,
-    open: Option<usize>,
+/// Where a video's mapping stands at its last segment boundary: everything before
+/// `next_segment` is final (visits decided and learnt, rows reported), nothing after it has
+/// touched the map. Saved with the map, it lets an interrupted video resume there.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StreamPosition {
+    /// The first segment not yet finished.
+    pub next_segment: usize,
+    /// Totals over the finished segments.
+    pub summary: StreamSummary,
 }
 
-impl Runner<'_> {
+/// The map over one video's frames and segments, fed incrementally: segments as the motion
+/// stage releases them, frames as they are quantised. [`run_stream`] is this fed all
+/// segments first, so the online and the batch paths make the same calls on the map in the
+/// same order and give identical results.
+///
+/// A frame may be pushed once the segment covering it has been pushed
+/// ([`covered_until`](Self::covered_until)); frames come in increasing order, segments sorted
+/// and non-overlapping. A visit is decided when the first frame after it arrives, or at
+/// [`finish`](Self::finish).
+#[derive(Debug)]
+pub struct StreamRunner<'a> {
+    map: &'a mut Map,
+    video_id: String,
+    segments: Vec<Segment>,
+    summary: StreamSummary,
+    /// Totals at the start of the open segment (what [`StreamPosition`] reports).
+    at_boundary: StreamSummary,
+    cursor: usize,
+    open: Option<usize>,
+    last: Option<u64>,
+    max_step: u64,
+}
+
+impl<'a> StreamRunner<'a> {
+    /// Start video `video_id` on `map` (flat station prior, eq 9).
+    pub fn new(map: &'a mut Map, video_id: &str) -> Result<Self> {
+        map.begin_video(video_id)?;
+        Ok(StreamRunner::at(map, video_id, StreamPosition::default()))
+    }
+
+    /// Continue video `video_id` from `position`, a boundary reported by
+    /// [`position`](Self::position) of an earlier runner over the same video and segments,
+    /// on the map as saved at that boundary. The segments before `position.next_segment`
+    /// must be pushed again (they are checked, not re-run); frames before the start of
+    /// that segment must not be pushed.
+    pub fn resume(map: &'a mut Map, video_id: &str, position: StreamPosition) -> Result<Self> {
+        if map.in_visit() {
+            return Err(Error::VisitState(
+                "cannot resume a video while a visit is in progress",
+            ));
+        }
+        if map.video() != Some(video_id) {
+            return Err(Error::SegmentMismatch(format!(
+                "the map was saved in video {:?}, not in {video_id:?}: cannot resume it there",
+                map.video().unwrap_or("(none)")
+            )));
+        }
+        Ok(StreamRunner::at(map, video_id, position))
+    }
+
+    fn at(map: &'a mut Map, video_id: &str, position: StreamPosition) -> Self {
+        StreamRunner {
+            map,
+            video_id: video_id.to_string(),
+            segments: Vec::new(),
+            summary: position.summary.clone(),
+            at_boundary: position.summary,
+            cursor: position.next_segment,
+            open: None,
+            last: None,
+            max_step: 1,
+        }
+    }
+
+    /// Add the next segment.
+    pub fn push_segment(&mut self, segment: Segment) -> Result<()> {
+        let i = self.segments.len();
+        if segment.start_frame > segment.end_frame {
+            return Err(Error::SegmentMismatch(format!(
+                "segment {i} starts at frame {} after its end {}",
+                segment.start_frame, segment.end_frame
+            )));
+        }
+        if let Some(prev) = self.segments.last() {
+            if segment.start_frame <= prev.end_frame {
+                return Err(Error::SegmentMismatch(format!(
+                    "segment {i} (frames {}–{}) overlaps or precedes segment {} (frames {}–{})",
+                    segment.start_frame,
+                    segment.end_frame,
+                    i - 1,
+                    prev.start_frame,
+                    prev.end_frame
+                )));
+            }
+        }
+        self.segments.push(segment);
+        Ok(())
+    }
+
+    /// Segments pushed so far.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments
+    }
+
+    /// The last frame covered by the segments pushed so far (None before the first).
+    pub fn covered_until(&self) -> Option<u64> {
+        self.segments.last().map(|s| s.end_frame)
+    }
+
+    /// The last boundary: every segment before it is final.
+    pub fn position(&self) -> StreamPosition {
+        StreamPosition {
+            next_segment: self.open.unwrap_or(self.cursor),
+            summary: self.at_boundary.clone(),
+        }
+    }
+
+    /// The first frame of the segment at [`position`](Self::position), once pushed.
+    pub fn boundary_frame(&self) -> Option<u64> {
+        self.segments
+            .get(self.position().next_segment)
+            .map(|s| s.start_frame)
+    }
+
+    /// Totals so far.
+    pub fn summary(&self) -> &StreamSummary {
+        &self.summary
+    }
+
+    /// The map being run.
+    pub fn map(&self) -> &Map {
+        self.map
+    }
+
     fn close(&mut self, sink: &mut dyn FnMut(Event)) -> Result<()> {
         let Some(i) = self.open.take() else {
             return Ok(());
@@ -126,7 +252,7 @@ impl Runner<'_> {
         let d = self.map.end_visit()?;
         let (start_time, end_time) = first_last.unwrap_or((0.0, 0.0));
         sink(Event::Visit(VisitRow {
-            video_id: self.video_id.to_string(),
+            video_id: self.video_id.clone(),
             visit: self.summary.visits,
             segment: i,
             start_frame: seg.start_frame,
@@ -144,71 +270,78 @@ impl Runner<'_> {
         Ok(())
     }
 
-    fn run<I, E>(&mut self, frames: I, sink: &mut dyn FnMut(Event)) -> Result<()>
-    where
-        I: IntoIterator<Item = std::result::Result<FrameObservation, E>>,
-        E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
-    {
-        check_segments(self.segments)?;
-        self.map.begin_video(self.video_id)?;
-        let mut cursor = 0;
-        let mut last: Option<u64> = None;
-        let mut max_step = 1;
-        for item in frames {
-            let f = item.map_err(|e| Error::Frames(e.into()))?;
-            if let Some(p) = last {
-                if f.frame_index <= p {
-                    return Err(Error::FramesOutOfOrder {
-                        frame_index: f.frame_index,
-                        previous: p,
-                    });
-                }
-                max_step = max_step.max(f.frame_index - p);
+    /// Process one frame: localise it if it lies in a visit, deciding the visit before it
+    /// first if this frame is past its end.
+    pub fn push_frame(&mut self, f: &FrameObservation, sink: &mut dyn FnMut(Event)) -> Result<()> {
+        if let Some(p) = self.last {
+            if f.frame_index <= p {
+                return Err(Error::FramesOutOfOrder {
+                    frame_index: f.frame_index,
+                    previous: p,
+                });
             }
-            last = Some(f.frame_index);
-            self.summary.frames += 1;
-            while cursor < self.segments.len() && self.segments[cursor].end_frame < f.frame_index {
-                if self.open == Some(cursor) {
-                    self.close(sink)?;
-                } else if self.segments[cursor].kind == SegmentKind::Visit {
-                    self.summary.empty_visits += 1;
-                }
-                cursor += 1;
-            }
-            if cursor == self.segments.len() || self.segments[cursor].start_frame > f.frame_index {
-                return Err(Error::SegmentMismatch(format!(
-                    "frame {} is not covered by any segment",
-                    f.frame_index
-                )));
-            }
-            let seg = &self.segments[cursor];
-            let loc = match seg.kind {
-                SegmentKind::Visit => {
-                    if self.open != Some(cursor) {
-                        self.map.begin_visit()?;
-                        self.open = Some(cursor);
-                    }
-                    self.summary.visit_frames += 1;
-                    Some(self.map.observe(&f)?)
-                }
-                SegmentKind::Transition => {
-                    self.open = Some(cursor);
-                    None
-                }
-            };
-            sink(Event::Frame(FrameRow {
-                video_id: self.video_id.to_string(),
-                frame_index: f.frame_index,
-                timestamp: f.timestamp,
-                segment: cursor,
-                kind: seg.kind,
-                localisation: loc,
-            }));
+            self.max_step = self.max_step.max(f.frame_index - p);
         }
-        self.close(sink)?;
-        let Some(last) = last else {
-            if self.segments.is_empty() {
-                return Ok(());
+        self.last = Some(f.frame_index);
+        while self.cursor < self.segments.len()
+            && self.segments[self.cursor].end_frame < f.frame_index
+        {
+            if self.open == Some(self.cursor) {
+                self.close(sink)?;
+            } else if self.segments[self.cursor].kind == SegmentKind::Visit {
+                self.summary.empty_visits += 1;
+            }
+            self.cursor += 1;
+        }
+        if self.cursor == self.segments.len()
+            || self.segments[self.cursor].start_frame > f.frame_index
+        {
+            return Err(Error::SegmentMismatch(format!(
+                "frame {} is not covered by any segment",
+                f.frame_index
+            )));
+        }
+        if self.open != Some(self.cursor) {
+            self.at_boundary = self.summary.clone();
+        }
+        self.summary.frames += 1;
+        let cursor = self.cursor;
+        let kind = self.segments[cursor].kind;
+        let loc = match kind {
+            SegmentKind::Visit => {
+                if self.open != Some(cursor) {
+                    self.map.begin_visit()?;
+                    self.open = Some(cursor);
+                }
+                self.summary.visit_frames += 1;
+                Some(self.map.observe(f)?)
+            }
+            SegmentKind::Transition => {
+                self.open = Some(cursor);
+                None
+            }
+        };
+        sink(Event::Frame(FrameRow {
+            video_id: self.video_id.clone(),
+            frame_index: f.frame_index,
+            timestamp: f.timestamp,
+            segment: cursor,
+            kind,
+            localisation: loc,
+        }));
+        Ok(())
+    }
+
+    /// End the video: decide the visit in progress and check that the segments after the
+    /// last frame are only what a processing stride skipped.
+    pub fn finish(mut self, sink: &mut dyn FnMut(Event)) -> Result<StreamSummary> {
+        if let Err(e) = self.close(sink) {
+            self.map.abort_visit();
+            return Err(e);
+        }
+        let Some(last) = self.last else {
+            if self.segments.len() <= self.cursor {
+                return Ok(self.summary);
             }
             return Err(Error::SegmentMismatch(
                 "the frame stream is empty but segments were given".into(),
@@ -216,8 +349,8 @@ impl Runner<'_> {
         };
         // Segments after the last frame: within one processing stride they are frames the
         // stride skipped; further out they belong to another (longer) video.
-        for (i, s) in self.segments.iter().enumerate().skip(cursor + 1) {
-            if s.start_frame > last + max_step {
+        for (i, s) in self.segments.iter().enumerate().skip(self.cursor + 1) {
+            if s.start_frame > last + self.max_step {
                 return Err(Error::SegmentMismatch(format!(
                     "segment {i} (frames {}–{}) lies beyond the last frame {last}",
                     s.start_frame, s.end_frame
@@ -227,7 +360,15 @@ impl Runner<'_> {
                 self.summary.empty_visits += 1;
             }
         }
-        Ok(())
+        Ok(self.summary)
+    }
+
+    /// Stop without finishing: the visit in progress is discarded, the map stays at the
+    /// last boundary, which is returned.
+    pub fn abort(self) -> StreamPosition {
+        let pos = self.position();
+        self.map.abort_visit();
+        pos
     }
 }
 
@@ -248,17 +389,22 @@ where
     I: IntoIterator<Item = std::result::Result<FrameObservation, E>>,
     E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
 {
-    let mut r = Runner {
-        map,
-        segments,
-        video_id,
-        summary: StreamSummary::default(),
-        open: None,
-    };
-    match r.run(frames, sink) {
-        Ok(()) => Ok(r.summary),
+    check_segments(segments)?;
+    let mut r = StreamRunner::new(map, video_id)?;
+    let res = (|| {
+        for s in segments {
+            r.push_segment(s.clone())?;
+        }
+        for item in frames {
+            let f = item.map_err(|e| Error::Frames(e.into()))?;
+            r.push_frame(&f, sink)?;
+        }
+        Ok(())
+    })();
+    match res {
+        Ok(()) => r.finish(sink),
         Err(e) => {
-            r.map.abort_visit();
+            r.abort();
             Err(e)
         }
     }

@@ -103,3 +103,117 @@ fn everything_sent_between_stages_is_send() {
     send::<egomap_map::VisitDecision>();
     send::<egomap_map::Error>();
 }
+
+/// Everything `run_stream` reports, and the map's bytes after it.
+fn events_of(
+    map: &mut Map,
+    feed: impl FnOnce(&mut Map, &mut dyn FnMut(Event)),
+) -> (Vec<Event>, Vec<u8>) {
+    let mut events = Vec::new();
+    feed(map, &mut |e| events.push(e));
+    (events, map.to_bytes().unwrap())
+}
+
+#[test]
+fn the_incremental_runner_fed_online_equals_the_batch_run() {
+    use crate::behaviour::{params, world};
+    use crate::gen::{plan, video};
+    use egomap_map::StreamRunner;
+    let w = world();
+    let sched: Vec<_> = [0, 1, 0, 2, 1, 3, 2, 0]
+        .iter()
+        .map(|&s| plan(s, &[0, 1, 2], 40))
+        .collect();
+    let v = video(&w, 5, &sched, 15, 12);
+    let fresh = || Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
+
+    let mut batch = fresh();
+    let (want, want_bytes) = events_of(&mut batch, |m, sink| {
+        run_stream(
+            m,
+            v.frames
+                .iter()
+                .cloned()
+                .map(Ok::<_, std::convert::Infallible>),
+            &v.segments,
+            "v",
+            sink,
+        )
+        .unwrap();
+    });
+    assert!(want.iter().any(|e| matches!(e, Event::Visit(_))));
+
+    // Online: each segment released only when the frames reach its end (the latest a
+    // bounded-lag segmenter could release it), frames pushed as soon as they are covered.
+    let mut online = fresh();
+    let (got, got_bytes) = events_of(&mut online, |m, sink| {
+        let mut r = StreamRunner::new(m, "v").unwrap();
+        let mut segs = v.segments.iter();
+        let mut pending = std::collections::VecDeque::new();
+        for f in &v.frames {
+            pending.push_back(f.clone());
+            while r.covered_until().is_none_or(|c| c < f.frame_index) {
+                match segs.next() {
+                    Some(s) => r.push_segment(s.clone()).unwrap(),
+                    None => break,
+                }
+            }
+            while let Some(p) = pending.front() {
+                if r.covered_until().is_some_and(|c| p.frame_index <= c) {
+                    r.push_frame(p, sink).unwrap();
+                    pending.pop_front();
+                } else {
+                    break;
+                }
+            }
+        }
+        for s in segs {
+            r.push_segment(s.clone()).unwrap();
+        }
+        for p in pending {
+            r.push_frame(&p, sink).unwrap();
+        }
+        r.finish(sink).unwrap();
+    });
+    assert_eq!(got, want);
+    assert_eq!(got_bytes, want_bytes);
+
+    // Interrupted half-way, saved at the last boundary, resumed: the same again.
+    let mut first = fresh();
+    let cut = v.frames.len() / 2;
+    let mut pos = None;
+    let (mut events, saved) = events_of(&mut first, |m, sink| {
+        let mut r = StreamRunner::new(m, "v").unwrap();
+        for s in &v.segments {
+            r.push_segment(s.clone()).unwrap();
+        }
+        for f in &v.frames[..cut] {
+            r.push_frame(f, sink).unwrap();
+        }
+        pos = Some(r.abort());
+    });
+    let pos = pos.unwrap();
+    assert!(pos.next_segment > 0 && pos.summary.visits > 0, "{pos:?}");
+    // What the discarded segment reported is dropped, as the driver does.
+    let next = pos.next_segment;
+    events.retain(|e| match e {
+        Event::Frame(r) => r.segment < next,
+        Event::Visit(r) => r.segment < next,
+        _ => true,
+    });
+    let mut resumed = Map::from_bytes(&saved).unwrap();
+    let start = v.segments[next].start_frame;
+    let (rest, resumed_bytes) = events_of(&mut resumed, |m, sink| {
+        let mut r = StreamRunner::resume(m, "v", pos.clone()).unwrap();
+        for s in &v.segments {
+            r.push_segment(s.clone()).unwrap();
+        }
+        for f in v.frames.iter().filter(|f| f.frame_index >= start) {
+            r.push_frame(f, sink).unwrap();
+        }
+        r.finish(sink).unwrap();
+    });
+    events.extend(rest);
+    assert_eq!(events, want);
+    assert_eq!(resumed_bytes, want_bytes);
+}
