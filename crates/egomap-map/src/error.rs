@@ -84,6 +84,9 @@ pub enum Error {
     /// Writing CSV output failed.
     #[error("cannot write CSV output")]
     Csv(#[from] csv::Error),
+    /// An earlier CSV output to continue is not of the expected shape.
+    #[error("cannot continue the earlier CSV: {0}")]
+    CsvShape(String),
     /// Reading the frame stream failed (the reader's error is kept as the source).
     #[error("cannot read the frame stream")]
     Frames(#[source] Box<dyn std::error::Error + Send + Sync + 'static>),

@@ -470,6 +470,29 @@ impl<W: Write> FrameCsvWriter<W> {
         Ok(())
     }
 
+    /// Copy the data rows of an earlier CSV of the same kind (its header is checked and
+    /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
+    /// interrupted one. Returns the rows copied.
+    pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
+        let mut r = csv::Reader::from_reader(earlier);
+        let header = r.headers()?.clone();
+        if header.len() != 9 {
+            return Err(Error::CsvShape(format!(
+                "it has {} columns, not 9",
+                header.len()
+            )));
+        }
+        let mut n = 0;
+        for rec in r.records() {
+            if n == max_rows {
+                break;
+            }
+            self.w.write_record(&rec?)?;
+            n += 1;
+        }
+        Ok(n)
+    }
+
     /// Flush and return the writer.
     pub fn finish(self) -> Result<W> {
         self.w
@@ -523,6 +546,29 @@ impl<W: Write> VisitCsvWriter<W> {
             row.label.clone().unwrap_or_default(),
         ])?;
         Ok(())
+    }
+
+    /// Copy the data rows of an earlier CSV of the same kind (its header is checked and
+    /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
+    /// interrupted one. Returns the rows copied.
+    pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
+        let mut r = csv::Reader::from_reader(earlier);
+        let header = r.headers()?.clone();
+        if header.len() != 12 {
+            return Err(Error::CsvShape(format!(
+                "it has {} columns, not 12",
+                header.len()
+            )));
+        }
+        let mut n = 0;
+        for rec in r.records() {
+            if n == max_rows {
+                break;
+            }
+            self.w.write_record(&rec?)?;
+            n += 1;
+        }
+        Ok(n)
     }
 
     /// Flush and return the writer.

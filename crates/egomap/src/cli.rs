@@ -59,6 +59,10 @@ enum Command {
     Demo(crate::cmd_demo::DemoCmd),
     /// Render synthetic first-person video with exact ground truth from real photos.
     Synth(egomap_synth::cli::SynthArgs),
+    /// Soak test: hours of in-memory synthetic video through the pipeline (flat memory, no
+    /// lost frames).
+    #[command(hide = true)]
+    Soak(crate::soak::SoakCmd),
     /// Show an intermediate file's header and a summary of its contents.
     Inspect {
         /// Any egomap intermediate file.
@@ -87,8 +91,16 @@ pub fn run() -> Result<ExitCode> {
         }
         Command::Quantise(cmd) => crate::cmd_quantise::run(&cmd)?,
         Command::Segment(cmd) => crate::cmd_segment::run(&cmd)?,
+        Command::Soak(cmd) => crate::soak::run(&cmd)?,
         Command::Run(cmd) => {
             let s = crate::pipeline::run(&cmd)?;
+            if cmd.log_json {
+                return Ok(if s.interrupted {
+                    ExitCode::from(130)
+                } else {
+                    ExitCode::SUCCESS
+                });
+            }
             println!(
                 "{} frames ({:.1} min of video) in {:.1} s; {} visits, {} stations; outputs in {}",
                 s.frames,
@@ -103,6 +115,9 @@ pub fn run() -> Result<ExitCode> {
                     "AMI {a:.3} against {} true stations",
                     s.true_stations.unwrap_or(0)
                 );
+            }
+            if s.interrupted {
+                return Ok(ExitCode::from(130));
             }
         }
         Command::Demo(cmd) => crate::cmd_demo::run(&cmd)?,

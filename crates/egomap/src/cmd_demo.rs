@@ -32,7 +32,8 @@ pub struct DemoCmd {
     pub quiet: bool,
 }
 
-fn data_dir() -> PathBuf {
+/// The data folder: `$EGOMAP_DATA`, else `data`.
+pub fn data_dir() -> PathBuf {
     std::env::var_os("EGOMAP_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("data"))
@@ -104,6 +105,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         keep_intermediates: false,
         resume: false,
         quiet: cmd.quiet,
+        log_json: false,
         model: MapArgs {
             threshold_kind: ThresholdKind::MeanField,
             threshold: 0.05,

@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use egomap_format::{FileKind, FrameObservation, SourceInfo, StreamReader};
-use egomap_map::{Event, FrameCsvWriter, Map, VisitCsvWriter};
+use egomap_map::{Event, Map};
 
 use crate::atomic::AtomicFile;
 use crate::files;
 use crate::mapargs::MapArgs;
+use crate::outputs::CsvSink;
 use crate::progress::Progress;
 
 /// Flags of `egomap map`.
@@ -121,43 +122,30 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         .localisation
         .clone()
         .unwrap_or_else(|| sibling(&cmd.output, ".frames.csv"));
-    let mut visits_csv = VisitCsvWriter::new(AtomicFile::create(&visits_path)?)?;
-    let mut frames_csv = FrameCsvWriter::new(AtomicFile::create(&frames_path)?)?;
+    let mut csv = CsvSink::create(&visits_path, &frames_path, None)?;
 
     let expected = source
         .frame_count
         .map(|n| (n as f64 * source.processed_fps / source.fps.max(1e-9)).round() as u64);
     let progress = Progress::new("map", expected, cmd.quiet);
-    let mut sink_err: Option<anyhow::Error> = None;
     let mut sink = |e: Event| {
-        let res = match &e {
-            Event::Frame(row) => {
-                progress.inc(1);
-                frames_csv.write(row)
-            }
-            Event::Visit(row) => {
-                progress.set_message(format!(
-                    "{} visits, {} stations",
-                    row.visit + 1,
-                    row.station + 1
-                ));
-                visits_csv.write(row)
-            }
-            _ => Ok(()),
-        };
-        if let Err(err) = res {
-            sink_err.get_or_insert(err.into());
+        match &e {
+            Event::Frame(_) => progress.inc(1),
+            Event::Visit(row) => progress.set_message(format!(
+                "{} visits, {} stations",
+                row.visit + 1,
+                row.station + 1
+            )),
+            _ => {}
         }
+        csv.event(&e);
     };
     let summary =
         egomap_map::run_stream(&mut map, reader.by_ref(), &segments, &video_id, &mut sink)
             .with_context(|| format!("mapping {}", cmd.frames.display()))?;
     progress.finish();
-    if let Some(e) = sink_err {
-        return Err(e.context("writing the CSV outputs"));
-    }
-    visits_csv.finish()?.commit()?;
-    frames_csv.finish()?.commit()?;
+    csv.end_video();
+    csv.commit().context("writing the CSV outputs")?;
     files::save_map(&cmd.output, &map)?;
     if let Some(j) = &cmd.json {
         let mut f = AtomicFile::create(j)?;

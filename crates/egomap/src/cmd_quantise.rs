@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use egomap_format::{FileKind, FrameObservation, StreamWriter};
-use egomap_opencv::reader::{ReaderParams, Resize, Stride};
+use egomap_opencv::reader::{ReaderParams, Stride};
 use egomap_quantise::{QuantiseParams, QuantiseRun};
 
 use crate::files;
@@ -54,17 +54,12 @@ pub fn quantise_params(
     counts: bool,
 ) -> QuantiseParams {
     let reader = ReaderParams {
-        resize: if max_side > 0 {
-            Resize::MaxSide(max_side)
-        } else {
-            Resize::Native
-        },
         stride: if rate > 0.0 {
             Stride::TargetFps(rate)
         } else {
             Stride::All
         },
-        ..ReaderParams::default()
+        ..files::decode_params(max_side)
     };
     let mut p = QuantiseParams {
         counts,
@@ -82,7 +77,7 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     crate::interrupt::install();
     let vocab = files::load_vocab(&cmd.vocab)?;
     let run = QuantiseRun::open(&cmd.video, &vocab, &cmd.params())?;
-    let info = run.source_info();
+    let info = files::source_info(run.info());
     let mut writer = StreamWriter::<FrameObservation>::create(
         &cmd.output,
         FileKind::Frames,

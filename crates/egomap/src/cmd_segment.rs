@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use egomap_format::{FileKind, MotionFrame, StreamWriter};
 use egomap_motion::MotionParams;
-use egomap_opencv::reader::{FrameReader, ReaderParams, Resize, Stride};
+use egomap_opencv::reader::FrameReader;
 
 use crate::progress::Progress;
 
@@ -28,6 +28,11 @@ pub struct SegmentCmd {
     /// Ground-truth annotation CSV to shade on the plot.
     #[arg(long)]
     pub gt: Option<PathBuf>,
+    /// Decode frames with the long side capped at this many pixels (as `egomap run` and
+    /// `egomap quantise` do, so the files agree); the segmenter then shrinks them to its
+    /// processing width.
+    #[arg(long, default_value_t = 640)]
+    pub max_side: u32,
     /// Transition threshold on β̂ (paper: 1.008).
     #[arg(long)]
     pub threshold: Option<f64>,
@@ -43,23 +48,9 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         params.threshold = t;
     }
     params.validate()?;
-    let reader = FrameReader::open(
-        &cmd.video,
-        &ReaderParams {
-            resize: Resize::MaxSide(params.process_width),
-            stride: Stride::All,
-            ..ReaderParams::default()
-        },
-    )?;
+    let reader = FrameReader::open(&cmd.video, &crate::files::decode_params(cmd.max_side))?;
     let info = reader.info().clone();
-    let source = egomap_format::SourceInfo {
-        source: info.path.display().to_string(),
-        width: info.width,
-        height: info.height,
-        fps: info.fps,
-        frame_count: info.frame_count,
-        processed_fps: info.processed_fps,
-    };
+    let source = crate::files::source_info(&info);
     let mut writer = StreamWriter::<MotionFrame>::create(
         &cmd.output,
         FileKind::Motion,

@@ -95,3 +95,32 @@ pub fn load_segments(path: &Path) -> Result<Vec<Segment>> {
     }
     Ok(s.segments)
 }
+
+/// How every command decodes a video: all frames, the long side capped at `max_side`
+/// pixels (0: native size). `egomap run`, `quantise` and `segment` decode alike, so their
+/// intermediates agree.
+pub fn decode_params(max_side: u32) -> egomap_opencv::reader::ReaderParams {
+    use egomap_opencv::reader::{ReaderParams, Resize, Stride};
+    ReaderParams {
+        resize: if max_side > 0 {
+            Resize::MaxSide(max_side)
+        } else {
+            Resize::Native
+        },
+        stride: Stride::All,
+        ..ReaderParams::default()
+    }
+}
+
+/// The preamble of a per-frame intermediate: the source as the reader yields it (output
+/// size, the rate of the frames it hands on).
+pub fn source_info(info: &egomap_opencv::reader::VideoInfo) -> SourceInfo {
+    SourceInfo {
+        source: info.path.display().to_string(),
+        width: info.out_width,
+        height: info.out_height,
+        fps: info.fps,
+        frame_count: info.frame_count,
+        processed_fps: info.processed_fps,
+    }
+}

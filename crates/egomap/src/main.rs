@@ -10,13 +10,20 @@ mod cmd_quantise;
 mod cmd_segment;
 mod cmd_sweep;
 mod cmd_vocab;
+mod faults;
 mod figures;
 mod files;
 mod inspect;
 mod interrupt;
 mod mapargs;
+mod outputs;
 mod pipeline;
 mod progress;
+mod report;
+mod soak;
+mod stages;
+#[cfg(test)]
+mod tests;
 
 use std::process::ExitCode;
 

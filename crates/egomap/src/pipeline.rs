@@ -1,37 +1,35 @@
 //! `egomap run`: the whole pipeline over one or more videos, stages connected by bounded
-//! channels.
+//! channels ([`crate::stages`]), the map consuming observations and segments as the video
+//! streams. Several videos continue one map.
 //!
-//! Per video: one decoder thread (the OpenCV adapter's reader); the main thread fans frames
-//! out to the motion stage (every frame) and to the quantisation stage (frames at the
-//! bag-of-words rate), each on its own thread behind a bounded channel, so a slow stage
-//! applies backpressure to the decoder instead of growing a queue. Both stages stream their
-//! records to intermediate files as they go (memory stays flat whatever the video length).
-//! When the video's segmentation is final, the map stage streams the observations back and
-//! localises and learns visit by visit. Several videos continue one map.
-//!
-//! The map runs after a video's motion stage because the minimum-duration clean-up of the
-//! segmentation (visits ≥ 10 s, transitions ≥ 3 s) needs the future; see
-//! `docs/architecture.md`.
+//! Checkpoints: at the end of every video, and whenever a run stops (Ctrl-C or an error in
+//! a stage), the CSVs, the map and `run-state.json` are saved together, in that order; the
+//! state file is the commit point and records how many CSV rows belong to the checkpoint.
+//! A stopped video is saved at its last visit boundary (the visit in progress is dropped),
+//! and `--resume` continues it from there: decoding and motion run again from the start of
+//! the video (the segmentation needs the whole past), the observations before the boundary
+//! come back from the interrupted run's frames file, and the map picks up at the boundary,
+//! giving the same result as an uninterrupted run.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
-use crossbeam_channel::bounded;
-use egomap_format::{
-    FileKind, FrameObservation, MotionFrame, MotionSummary, Segment, SourceInfo, StreamReader,
-    StreamWriter, Vocabulary,
-};
-use egomap_map::{Event, FrameCsvWriter, Map, VisitCsvWriter};
+use egomap_format::{FileKind, MotionFrame, MotionSummary, Segment, SourceInfo};
+use egomap_map::Map;
 use egomap_motion::MotionParams;
-use egomap_opencv::reader::{FrameReader, GrayFrame, ReaderParams, Resize, Selector, Stride};
+use egomap_opencv::reader::FrameReader;
 use egomap_quantise::Quantiser;
+use serde_json::json;
 
 use crate::atomic::AtomicFile;
+use crate::faults::Faults;
 use crate::files;
 use crate::mapargs::MapArgs;
-use crate::progress::Progress;
+use crate::outputs::{CsvRows, CsvSink};
+use crate::report::{Counters, LogMode, Reporter};
+use crate::stages::{Outcome, Resume, VideoJob};
 
 /// Flags of `egomap run`.
 #[derive(Debug, Args)]
@@ -63,14 +61,30 @@ pub struct RunCmd {
     /// Keep every stage's intermediate file in OUTPUT/intermediates.
     #[arg(long)]
     pub keep_intermediates: bool,
-    /// Continue an interrupted run in OUTPUT: videos already done are skipped.
+    /// Continue an interrupted or failed run in OUTPUT: from the last visit boundary.
     #[arg(long)]
     pub resume: bool,
-    /// No progress bars.
+    /// No progress bars (warnings still go to stderr).
     #[arg(short, long)]
     pub quiet: bool,
+    /// Print progress and results as JSON objects, one per line, on stdout (for scripts).
+    #[arg(long, conflicts_with = "quiet")]
+    pub log_json: bool,
     #[command(flatten)]
     pub model: MapArgs,
+}
+
+impl RunCmd {
+    /// The reporting mode these flags ask for.
+    pub fn log_mode(&self) -> LogMode {
+        if self.log_json {
+            LogMode::Json
+        } else if self.quiet {
+            LogMode::Quiet
+        } else {
+            LogMode::Human
+        }
+    }
 }
 
 /// What one run produced, for the demo's summary.
@@ -78,6 +92,8 @@ pub struct RunCmd {
 pub struct RunSummary {
     /// Frames decoded over all videos.
     pub frames: u64,
+    /// Frames quantised (bag-of-words observations) over all videos.
+    pub observations: u64,
     /// Video seconds processed.
     pub video_seconds: f64,
     /// Wall seconds taken.
@@ -92,18 +108,75 @@ pub struct RunSummary {
     pub true_stations: Option<usize>,
     /// Output folder.
     pub output: PathBuf,
+    /// True when the run stopped at a Ctrl-C (`--resume` continues it).
+    pub interrupted: bool,
 }
 
 const STATE_FILE: &str = "run-state.json";
 
-#[derive(serde::Serialize, serde::Deserialize, Default)]
+/// The checkpoint: which videos are done, how many CSV rows belong to them, and where a
+/// stopped video resumes.
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
 struct RunState {
     done: Vec<String>,
+    #[serde(default)]
+    rows: CsvRows,
+    #[serde(default)]
+    partial: Option<Partial>,
+}
+
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct Partial {
+    video: String,
+    resume: Resume,
+}
+
+/// The output files of a run.
+struct Outputs {
+    dir: PathBuf,
+    inter: PathBuf,
+    map: PathBuf,
+    state: PathBuf,
+    visits: PathBuf,
+    frames: PathBuf,
+}
+
+impl Outputs {
+    fn new(dir: &Path) -> Self {
+        Outputs {
+            dir: dir.to_path_buf(),
+            inter: dir.join("intermediates"),
+            map: dir.join("map.egm"),
+            state: dir.join(STATE_FILE),
+            visits: dir.join("visits.csv"),
+            frames: dir.join("localisation.csv"),
+        }
+    }
+
+    /// Save CSVs, map and state, in that order (the state is the commit point), and start
+    /// the CSVs afresh from the saved rows.
+    fn checkpoint(&self, sink: CsvSink, map: &Map, state: &mut RunState) -> Result<CsvSink> {
+        state.rows = sink.rows();
+        sink.commit()?;
+        files::save_map(&self.map, map)?;
+        crate::atomic::write_file(&self.state, &serde_json::to_vec_pretty(state)?)?;
+        CsvSink::create(&self.visits, &self.frames, Some(state.rows))
+    }
 }
 
 /// Run `egomap run`.
 pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
     crate::interrupt::install();
+    let reporter = Arc::new(Reporter::new(cmd.log_mode()));
+    let res = run_with(cmd, &Faults::default(), &reporter);
+    if let Err(e) = &res {
+        reporter.event("error", json!({ "message": format!("{e:#}") }));
+    }
+    res
+}
+
+/// Run `egomap run` with a fault plan (empty outside the tests), reporting to `reporter`.
+pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Result<RunSummary> {
     let t0 = std::time::Instant::now();
     if !cmd.gt.is_empty() && cmd.gt.len() != cmd.videos.len() {
         bail!(
@@ -112,383 +185,280 @@ pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
             cmd.gt.len()
         );
     }
-    std::fs::create_dir_all(&cmd.output)
-        .with_context(|| format!("creating {}", cmd.output.display()))?;
-    let inter = cmd.output.join("intermediates");
-    std::fs::create_dir_all(&inter).with_context(|| format!("creating {}", inter.display()))?;
+    let out = Outputs::new(&cmd.output);
+    for d in [&out.dir, &out.inter] {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
     let vocab = files::load_vocab(&cmd.vocab)?;
-    let map_path = cmd.output.join("map.egm");
-    let state_path = cmd.output.join(STATE_FILE);
-    let mut state: RunState = if cmd.resume && state_path.exists() {
-        serde_json::from_slice(&std::fs::read(&state_path)?)
-            .with_context(|| format!("reading {}", state_path.display()))?
+    let mut state: RunState = if cmd.resume && out.state.exists() {
+        serde_json::from_slice(
+            &std::fs::read(&out.state)
+                .with_context(|| format!("reading {}", out.state.display()))?,
+        )
+        .with_context(|| format!("{}: not a run state", out.state.display()))?
     } else {
+        if out.state.exists() {
+            reporter.info(&format!(
+                "{} holds an earlier run: starting afresh (--resume continues it instead)",
+                out.dir.display()
+            ));
+        }
         RunState::default()
     };
-    let mut map = if cmd.resume && map_path.exists() {
-        eprintln!("egomap: resuming from {}", map_path.display());
-        files::load_map(&map_path)?
+    let resuming = cmd.resume && out.state.exists();
+    let mut map = if resuming && out.map.exists() {
+        reporter.info(&format!("resuming from {}", out.map.display()));
+        files::load_map(&out.map)?
     } else if let Some(p) = &cmd.map {
         files::load_map(p)?
     } else {
         Map::new(&vocab, cmd.model.params()?)?
     };
     map.check_vocabulary(vocab.k as usize, egomap_map::vocabulary_fingerprint(&vocab))?;
-
-    // Per-visit and per-frame CSVs accumulate over videos; on resume they are re-read and
-    // rewritten, so the final files cover every video.
-    let visits_path = cmd.output.join("visits.csv");
-    let frames_path = cmd.output.join("localisation.csv");
-    let old_visits = if cmd.resume && visits_path.exists() {
-        std::fs::read_to_string(&visits_path).ok()
-    } else {
-        None
-    };
-    let old_frames = if cmd.resume && frames_path.exists() {
-        std::fs::read_to_string(&frames_path).ok()
-    } else {
-        None
-    };
-    let mut visits_csv = VisitCsvWriter::new(AtomicFile::create(&visits_path)?)?;
-    let mut frames_csv = FrameCsvWriter::new(AtomicFile::create(&frames_path)?)?;
-    let mut extra_visits = String::new();
-    let mut extra_frames = String::new();
-    if let Some(s) = old_visits {
-        extra_visits = s.lines().skip(1).map(|l| format!("{l}\n")).collect();
-    }
-    if let Some(s) = old_frames {
-        extra_frames = s.lines().skip(1).map(|l| format!("{l}\n")).collect();
+    let mut sink = Some(CsvSink::create(
+        &out.visits,
+        &out.frames,
+        resuming.then_some(state.rows),
+    )?);
+    if let Some(s) = sink.as_mut() {
+        s.set_faults(faults.clone());
     }
 
+    let qparams = crate::cmd_quantise::quantise_params(cmd.rate, cmd.max_side, 0, false);
+    let quantiser = Quantiser::new(&vocab, &qparams)?;
+    let motion_params = MotionParams::default();
     let mut summary = RunSummary {
         output: cmd.output.clone(),
         ..RunSummary::default()
     };
-    let motion_params = MotionParams::default();
     for (vi, video) in cmd.videos.iter().enumerate() {
         let name = crate::cmd_map::video_name(&video.display().to_string());
         if state.done.contains(&name) {
-            eprintln!("egomap: {name} already done (resume), skipping");
+            reporter.info(&format!("{name} already done (resume), skipping"));
             continue;
         }
         if crate::interrupt::requested() {
+            summary.interrupted = true;
             break;
         }
-        let frames_file = inter.join(format!("{name}.egq"));
-        let motion_file = inter.join(format!("{name}.egs"));
-        let stages = run_stages(
-            video,
-            &vocab,
-            cmd,
-            &motion_params,
-            &frames_file,
-            &motion_file,
-        )
-        .with_context(|| format!("processing {}", video.display()))?;
-        summary.frames += stages.frames;
-        summary.video_seconds += stages.seconds;
-        let segments: Vec<Segment> = if cmd.manual_segmentation {
-            egomap_eval::read_annotation(&cmd.gt[vi])?
+        let resume = state
+            .partial
+            .as_ref()
+            .filter(|p| p.video == name)
+            .map(|p| p.resume.clone());
+        if let Some(r) = &resume {
+            reporter.info(&format!(
+                "{name}: resuming at frame {} (segment {}, {} visits done)",
+                r.start_frame, r.position.next_segment, r.position.summary.visits
+            ));
+        }
+        let manual: Option<Vec<Segment>> = if cmd.manual_segmentation {
+            Some(egomap_eval::read_annotation(&cmd.gt[vi])?)
         } else {
-            stages.motion.segments.clone()
+            None
         };
-        // The β̂ plot, with ground truth shaded when known.
-        let truth = cmd
-            .gt
-            .get(vi)
-            .map(egomap_eval::read_annotation)
-            .transpose()?;
-        let (_, _, mframes, _, _): (_, SourceInfo, Vec<MotionFrame>, _, MotionSummary) =
-            egomap_format::read_stream(&motion_file, FileKind::Motion)?;
-        crate::cmd_segment::draw_plot(
-            &cmd.output.join(format!("{name}.beta")),
-            &mframes,
-            &stages.motion.segments,
-            truth.as_deref(),
-            &motion_params,
-            stages.fps,
-            &name,
-        )?;
-        drop(mframes);
-        if stages.interrupted {
-            eprintln!("egomap: interrupted in {name}: the map keeps the videos before it; run again with --resume");
-            break;
-        }
-        // The map stage: stream the observations back.
-        let reader = StreamReader::<FrameObservation>::open(&frames_file, FileKind::Frames)?;
-        let progress = Progress::new("map", Some(stages.observations), cmd.quiet);
-        let mut sink_err: Option<anyhow::Error> = None;
-        let mut sink = |e: Event| {
-            let res = match &e {
-                Event::Frame(row) => {
-                    progress.inc(1);
-                    frames_csv.write(row)
+        let reader = FrameReader::open(video, &files::decode_params(cmd.max_side))
+            .with_context(|| format!("opening {}", video.display()))?;
+        let info = reader.info().clone();
+        let frames_file = out.inter.join(format!("{name}.egq"));
+        let motion_file = out.inter.join(format!("{name}.egs"));
+        let job = VideoJob {
+            name: &name,
+            source: files::source_info(&info),
+            vocab: &vocab,
+            stride: qparams.reader.stride,
+            quantiser: &quantiser,
+            motion: &motion_params,
+            frames_file: &frames_file,
+            motion_file: &motion_file,
+            manual: manual.as_deref(),
+            resume,
+            faults,
+        };
+        let counters = Arc::new(Counters::default());
+        let expected_obs = info.frame_count.map(|n| {
+            (n as f64 * crate::stages::bow_fps(job.stride, info.fps) / info.fps).ceil() as u64
+        });
+        let watch = reporter.watch(&name, info.frame_count, expected_obs, Arc::clone(&counters));
+        let mut s = sink.take().context("internal: no CSV sink")?;
+        let run = crate::stages::run_video(job, reader, &mut map, &mut s, &counters, &reporter)
+            .with_context(|| format!("processing {}", video.display()));
+        watch.finish();
+        let run = run?;
+        summary.frames += run.frames;
+        summary.observations += run.observations;
+        summary.video_seconds += run.frames as f64 / info.fps.max(1e-9);
+        match run.outcome {
+            Outcome::Finished {
+                summary: s2,
+                motion,
+            } => {
+                summary.visits += s2.visits;
+                state.done.push(name.clone());
+                state.partial = None;
+                sink = Some(out.checkpoint(s, &map, &mut state)?);
+                if let Some(s) = sink.as_mut() {
+                    s.set_faults(faults.clone());
                 }
-                Event::Visit(row) => {
-                    progress.set_message(format!("{} visits", row.visit + 1));
-                    visits_csv.write(row)
-                }
-                _ => Ok(()),
-            };
-            if let Err(err) = res {
-                sink_err.get_or_insert(err.into());
+                let truth = cmd
+                    .gt
+                    .get(vi)
+                    .map(egomap_eval::read_annotation)
+                    .transpose()?;
+                draw_beta_plot(
+                    &out.dir,
+                    &name,
+                    &motion_file,
+                    &motion,
+                    truth.as_deref(),
+                    &motion_params,
+                    info.fps,
+                )?;
+                reporter.info(&format!(
+                    "{name}: {} frames, {} visits, map has {} stations",
+                    run.frames,
+                    s2.visits,
+                    map.num_stations()
+                ));
+                reporter.event(
+                    "video",
+                    json!({
+                        "video": name, "frames": run.frames, "observations": run.observations,
+                        "visits": s2.visits, "new_stations": s2.new_stations,
+                        "stations": map.num_stations(), "segments": motion.segments.len(),
+                        "fallback_frames": motion.fallback_frames,
+                    }),
+                );
             }
-        };
-        let s = egomap_map::run_stream(&mut map, reader, &segments, &name, &mut sink)
-            .with_context(|| format!("map stage on {name}"))?;
-        progress.finish();
-        if let Some(e) = sink_err {
-            return Err(e.context("writing CSV outputs"));
+            Outcome::Stopped {
+                resume: Some(r),
+                error,
+            } => {
+                let at = r.start_frame;
+                state.partial = Some(Partial {
+                    video: name.clone(),
+                    resume: r,
+                });
+                let saved = match out.checkpoint(s, &map, &mut state) {
+                    Ok(_) => format!(
+                        "the map and outputs are saved at the last visit boundary (frame {at} of \
+                         {name}); run again with --resume to continue"
+                    ),
+                    Err(ce) => {
+                        format!("the checkpoint could not be saved ({ce:#}); the last one stays")
+                    }
+                };
+                match error {
+                    Some(e) => {
+                        reporter.event("stage_error", json!({ "video": name, "stage": e.stage.to_string(), "message": format!("{:#}", e.cause) }));
+                        return Err(anyhow::Error::new(e)
+                            .context(format!("processing {}; {saved}", video.display())));
+                    }
+                    None => {
+                        reporter.warn(&format!("interrupted in {name}: {saved}"));
+                        reporter.event("interrupted", json!({ "video": name, "frame": at }));
+                        summary.interrupted = true;
+                        summary.stations = map.num_stations();
+                        summary.wall_seconds = t0.elapsed().as_secs_f64();
+                        report_summary(reporter, &summary);
+                        return Ok(summary);
+                    }
+                }
+            }
+            Outcome::Stopped {
+                resume: None,
+                error,
+            } => {
+                let e = error
+                    .map(anyhow::Error::new)
+                    .unwrap_or_else(|| anyhow::anyhow!("stopped"));
+                return Err(e.context(format!(
+                    "processing {}; its outputs are not saved (the last checkpoint stays)",
+                    video.display()
+                )));
+            }
         }
-        summary.visits += s.visits;
-        files::save_map(&map_path, &map)?;
-        state.done.push(name.clone());
-        crate::atomic::write_file(&state_path, &serde_json::to_vec_pretty(&state)?)?;
-        if !cmd.quiet {
-            eprintln!(
-                "egomap: {name}: {} frames, {} visits, map has {} stations",
-                stages.frames,
-                s.visits,
-                map.num_stations()
-            );
-        }
     }
-    // Finish the CSVs (rows of earlier, resumed runs first).
-    let v = visits_csv.finish()?;
-    let f = frames_csv.finish()?;
-    v.commit()?;
-    f.commit()?;
-    if !extra_visits.is_empty() {
-        prepend_rows(&visits_path, &extra_visits)?;
+    if let Some(s) = sink.take() {
+        s.commit()?;
     }
-    if !extra_frames.is_empty() {
-        prepend_rows(&frames_path, &extra_frames)?;
-    }
-    files::save_map(&map_path, &map)?;
-    let json = cmd.output.join("map.json");
-    let mut jf = AtomicFile::create(&json)?;
+    let mut jf = AtomicFile::create(&out.dir.join("map.json"))?;
     map.write_json(&mut jf)?;
     jf.commit()?;
     summary.stations = map.num_stations();
-    crate::figures::map_figures(&map, &cmd.output)?;
-
+    crate::figures::map_figures(&map, &out.dir)?;
     if !cmd.gt.is_empty() {
-        let predicted = egomap_eval::read_assignments(&visits_path)?;
-        let by_video = egomap_eval::group_by_video(predicted);
-        let mut matching: Option<egomap_eval::Matching> = None;
-        for (vi, video) in cmd.videos.iter().enumerate() {
-            let name = crate::cmd_map::video_name(&video.display().to_string());
-            let truth = egomap_eval::read_annotation(&cmd.gt[vi])?;
-            let pred = by_video.get(&name).cloned().unwrap_or_default();
-            match &mut matching {
-                None => matching = Some(egomap_eval::match_visits(&pred, &truth)?),
-                Some(m) => m.add_video(&pred, &truth)?,
-            }
-        }
-        if let Some(m) = matching {
-            let report = egomap_eval::evaluate_matching(m)?;
-            summary.ami = Some(report.ami());
-            summary.true_stations = Some(report.truth_station_count());
-            let text = format!("{report}\n{}\n", report.contingency_table(30));
-            crate::atomic::write_file(&cmd.output.join("eval.txt"), text.as_bytes())?;
-            let circle = egomap_eval::MatchingCircle::from_report(&report);
-            let opts = egomap_eval::FigureOptions::default();
-            circle.render(cmd.output.join("matching.png"), &opts)?;
-            crate::atomic::write_file(
-                &cmd.output.join("matching.svg"),
-                circle.to_svg(&opts)?.as_bytes(),
-            )?;
-        }
+        evaluate(cmd, &out.visits, &out.dir, &mut summary)?;
     }
     if !cmd.keep_intermediates {
-        let _ = std::fs::remove_dir_all(&inter);
+        let _ = std::fs::remove_dir_all(&out.inter);
     }
     summary.wall_seconds = t0.elapsed().as_secs_f64();
+    report_summary(reporter, &summary);
     Ok(summary)
 }
 
-fn prepend_rows(path: &Path, rows: &str) -> Result<()> {
-    let now = std::fs::read_to_string(path)?;
-    let mut lines = now.lines();
-    let header = lines.next().unwrap_or_default();
-    let mut out = format!("{header}\n{rows}");
-    for l in lines {
-        out.push_str(l);
-        out.push('\n');
-    }
-    crate::atomic::write_file(path, out.as_bytes())
+fn report_summary(reporter: &Reporter, s: &RunSummary) {
+    reporter.event(
+        "summary",
+        json!({
+            "frames": s.frames, "observations": s.observations,
+            "video_seconds": s.video_seconds, "wall_seconds": s.wall_seconds,
+            "real_time_multiple": s.video_seconds / s.wall_seconds.max(1e-9),
+            "visits": s.visits, "stations": s.stations, "ami": s.ami,
+            "true_stations": s.true_stations, "interrupted": s.interrupted,
+            "output": s.output.display().to_string(),
+        }),
+    );
 }
 
-struct StageOutput {
-    frames: u64,
-    observations: u64,
-    seconds: f64,
-    fps: f64,
-    motion: MotionSummary,
-    interrupted: bool,
-}
-
-/// Decode once; motion and quantisation concurrently; both stream to their files.
-fn run_stages(
-    video: &Path,
-    vocab: &Vocabulary,
-    cmd: &RunCmd,
-    motion_params: &MotionParams,
-    frames_file: &Path,
+/// The β̂ plot of a finished video, with ground truth shaded when known.
+fn draw_beta_plot(
+    dir: &Path,
+    name: &str,
     motion_file: &Path,
-) -> Result<StageOutput> {
-    let qparams = crate::cmd_quantise::quantise_params(cmd.rate, cmd.max_side, 0, false);
-    let quantiser = Quantiser::new(vocab, &qparams)?;
-    let reader = FrameReader::open(
-        video,
-        &ReaderParams {
-            resize: if cmd.max_side > 0 {
-                Resize::MaxSide(cmd.max_side)
-            } else {
-                Resize::Native
-            },
-            stride: Stride::All,
-            ..ReaderParams::default()
-        },
-    )?;
-    let info = reader.info().clone();
-    let source = SourceInfo {
-        source: info.path.display().to_string(),
-        width: info.out_width,
-        height: info.out_height,
-        fps: info.fps,
-        frame_count: info.frame_count,
-        processed_fps: info.fps,
-    };
-    let bow_source = SourceInfo {
-        processed_fps: if cmd.rate > 0.0 {
-            cmd.rate.min(info.fps)
-        } else {
-            info.fps
-        },
-        ..source.clone()
-    };
-    let mut motion_out = StreamWriter::<MotionFrame>::create(
-        motion_file,
-        FileKind::Motion,
-        egomap_format::producer!(),
-        egomap_format::Dims::default(),
-        &source,
-    )?;
-    let mut frames_out = StreamWriter::<FrameObservation>::create(
-        frames_file,
-        FileKind::Frames,
-        egomap_format::producer!(),
-        files::vocab_dims(vocab),
-        &bow_source,
-    )?;
-    let mut segmenter = egomap_motion::MotionSegmenter::new(motion_params.clone(), info.fps)?;
-    let progress = Progress::new("decode", info.frame_count, cmd.quiet);
+    motion: &MotionSummary,
+    truth: Option<&[Segment]>,
+    params: &MotionParams,
+    fps: f64,
+) -> Result<()> {
+    let (_, _, mframes, _, _): (_, SourceInfo, Vec<MotionFrame>, _, MotionSummary) =
+        egomap_format::read_stream(motion_file, FileKind::Motion)?;
+    crate::cmd_segment::draw_plot(
+        &dir.join(format!("{name}.beta")),
+        &mframes,
+        &motion.segments,
+        truth,
+        params,
+        fps,
+        name,
+    )
+}
 
-    // Bounded queues: a few frames of slack per stage.
-    let (motion_tx, motion_rx) = bounded::<Arc<GrayFrame>>(16);
-    let (quant_tx, quant_rx) = bounded::<Arc<GrayFrame>>(8);
-    let mut frames = 0u64;
-    let mut interrupted = false;
-    let mut decode_error: Option<anyhow::Error> = None;
-
-    let (motion_res, quant_res) = std::thread::scope(|s| {
-        let motion = s.spawn(|| -> Result<()> {
-            for f in motion_rx.iter() {
-                let out = segmenter.push(egomap_motion::GreyFrame {
-                    data: &f.data,
-                    width: f.width,
-                    height: f.height,
-                    frame_index: f.index,
-                    timestamp: f.timestamp,
-                })?;
-                motion_out.write(&out)?;
-            }
-            Ok(())
-        });
-        let quant = s.spawn(|| -> Result<u64> {
-            let mut n = 0u64;
-            for f in quant_rx.iter() {
-                let obs = quantiser.quantise_frame(&f)?;
-                frames_out.write(&obs)?;
-                n += 1;
-            }
-            Ok(n)
-        });
-        // The same frame choice as `egomap quantise --rate`, so intermediates agree.
-        let mut selector = Selector::new(qparams.reader.stride);
-        for item in reader {
-            if crate::interrupt::requested() {
-                interrupted = true;
-                break;
-            }
-            let f = match item {
-                Ok(f) => f,
-                Err(e) if e.is_recoverable() => {
-                    eprintln!("egomap: warning: {e}; frame skipped");
-                    continue;
-                }
-                Err(e) => {
-                    decode_error = Some(anyhow!(e).context("decoder"));
-                    break;
-                }
-            };
-            frames += 1;
-            progress.inc(1);
-            let f = Arc::new(f);
-            let take = selector.keep(f.index, f.timestamp);
-            // A send fails only when the stage has stopped on an error: stop feeding and
-            // let the join below report it.
-            if motion_tx.send(Arc::clone(&f)).is_err() {
-                break;
-            }
-            if take && quant_tx.send(f).is_err() {
-                break;
-            }
+/// AMI and the matching figure against the ground truth of every video.
+fn evaluate(cmd: &RunCmd, visits: &Path, dir: &Path, summary: &mut RunSummary) -> Result<()> {
+    let predicted = egomap_eval::read_assignments(visits)?;
+    let by_video = egomap_eval::group_by_video(predicted);
+    let mut matching: Option<egomap_eval::Matching> = None;
+    for (vi, video) in cmd.videos.iter().enumerate() {
+        let name = crate::cmd_map::video_name(&video.display().to_string());
+        let truth = egomap_eval::read_annotation(&cmd.gt[vi])?;
+        let pred = by_video.get(&name).cloned().unwrap_or_default();
+        match &mut matching {
+            None => matching = Some(egomap_eval::match_visits(&pred, &truth)?),
+            Some(m) => m.add_video(&pred, &truth)?,
         }
-        drop(motion_tx);
-        drop(quant_tx);
-        let m = motion
-            .join()
-            .map_err(|_| anyhow!("the motion stage panicked"))
-            .and_then(|r| r.context("motion stage"));
-        let q = quant
-            .join()
-            .map_err(|_| anyhow!("the quantisation stage panicked"))
-            .and_then(|r| r.context("quantisation stage"));
-        (m, q)
-    });
-    progress.finish();
-    let motion_summary = segmenter.finish();
-    let first_error = decode_error
-        .or(motion_res.err())
-        .or(quant_res.as_ref().err().map(|e| anyhow!("{e:#}")));
-    if let Some(e) = first_error {
-        let reason = format!("{e:#}");
-        motion_out.finish_stopped(&motion_summary, &reason)?;
-        frames_out.finish_stopped(&(), &reason)?;
-        return Err(e);
     }
-    let observations = quant_res.unwrap_or(0);
-    if interrupted {
-        motion_out.finish_stopped(&motion_summary, "interrupted by the user")?;
-        frames_out.finish_stopped(&(), "interrupted by the user")?;
-    } else {
-        if frames < 2 {
-            bail!(
-                "{}: {frames} frame(s): too short for motion segmentation",
-                video.display()
-            );
-        }
-        motion_out.finish(&motion_summary)?;
-        frames_out.finish(&())?;
+    if let Some(m) = matching {
+        let report = egomap_eval::evaluate_matching(m)?;
+        summary.ami = Some(report.ami());
+        summary.true_stations = Some(report.truth_station_count());
+        let text = format!("{report}\n{}\n", report.contingency_table(30));
+        crate::atomic::write_file(&dir.join("eval.txt"), text.as_bytes())?;
+        let circle = egomap_eval::MatchingCircle::from_report(&report);
+        let opts = egomap_eval::FigureOptions::default();
+        circle.render(dir.join("matching.png"), &opts)?;
+        crate::atomic::write_file(&dir.join("matching.svg"), circle.to_svg(&opts)?.as_bytes())?;
     }
-    Ok(StageOutput {
-        frames,
-        observations,
-        seconds: frames as f64 / info.fps.max(1e-9),
-        fps: info.fps,
-        motion: motion_summary,
-        interrupted,
-    })
+    Ok(())
 }

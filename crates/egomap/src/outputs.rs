@@ -1,0 +1,185 @@
+//! The per-visit and per-frame CSVs, written from the map's events by both `egomap map`
+//! and `egomap run`.
+//!
+//! Frame rows are held back until the segment they lie in is finished, so the files only
+//! ever hold whole segments: when a run stops in the middle of a visit, the visit is
+//! discarded from the map (it goes back to the last visit boundary) and from the CSVs alike,
+//! and `--resume` redoes it from its start.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use egomap_map::{Event, FrameCsvWriter, FrameRow, VisitCsvWriter, VisitRow};
+
+use crate::atomic::AtomicFile;
+use crate::faults::{Faults, Stage, StageError};
+
+/// Rows in the two CSVs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct CsvRows {
+    /// Rows of the per-visit CSV.
+    pub visits: u64,
+    /// Rows of the per-frame CSV.
+    pub frames: u64,
+}
+
+/// Writes `visits.csv` and `localisation.csv` atomically from map events.
+#[derive(Debug)]
+pub struct CsvSink {
+    visits: VisitCsvWriter<AtomicFile>,
+    frames: FrameCsvWriter<AtomicFile>,
+    paths: (PathBuf, PathBuf),
+    pending: Vec<FrameRow>,
+    rows: CsvRows,
+    error: Option<StageError>,
+    /// A row failed to write: the files are incomplete and must not be committed.
+    broken: bool,
+    faults: Faults,
+}
+
+impl CsvSink {
+    /// Start both files. With `earlier` = (visit rows, frame rows), the first that many
+    /// rows of the existing files at those paths come first (continuing a checkpoint whose
+    /// row counts are known; rows written after it are dropped).
+    pub fn create(visits: &Path, frames: &Path, earlier: Option<CsvRows>) -> Result<Self> {
+        let mut v = VisitCsvWriter::new(AtomicFile::create(visits)?)?;
+        let mut f = FrameCsvWriter::new(AtomicFile::create(frames)?)?;
+        let mut rows = CsvRows::default();
+        if let Some(want) = earlier {
+            let open = |p: &Path| {
+                std::fs::File::open(p)
+                    .map(std::io::BufReader::new)
+                    .with_context(|| format!("opening {} to continue it", p.display()))
+            };
+            if want.visits > 0 {
+                rows.visits = v
+                    .copy_rows_from(open(visits)?, want.visits)
+                    .with_context(|| format!("continuing {}", visits.display()))?;
+            }
+            if want.frames > 0 {
+                rows.frames = f
+                    .copy_rows_from(open(frames)?, want.frames)
+                    .with_context(|| format!("continuing {}", frames.display()))?;
+            }
+            if rows != want {
+                anyhow::bail!(
+                    "{} and {} hold fewer rows ({} and {}) than the checkpoint says ({} and {})",
+                    visits.display(),
+                    frames.display(),
+                    rows.visits,
+                    rows.frames,
+                    want.visits,
+                    want.frames
+                );
+            }
+        }
+        Ok(CsvSink {
+            visits: v,
+            frames: f,
+            paths: (visits.to_path_buf(), frames.to_path_buf()),
+            pending: Vec::new(),
+            rows,
+            error: None,
+            broken: false,
+            faults: Faults::default(),
+        })
+    }
+
+    /// Inject failures (tests).
+    pub fn set_faults(&mut self, faults: Faults) {
+        self.faults = faults;
+    }
+
+    fn keep_first(&mut self, e: StageError) {
+        self.broken = true;
+        self.error.get_or_insert(e);
+    }
+
+    fn write_frame(&mut self, row: &FrameRow) {
+        if let Err(e) = self.faults.check(Stage::Writer, self.rows.frames) {
+            return self.keep_first(e);
+        }
+        self.rows.frames += 1;
+        if let Err(e) = self.frames.write(row) {
+            let path = self.paths.1.display().to_string();
+            self.keep_first(StageError::new(
+                Stage::Writer,
+                anyhow::Error::new(e).context(path),
+            ));
+        }
+    }
+
+    fn write_visit(&mut self, row: &VisitRow) {
+        self.rows.visits += 1;
+        if let Err(e) = self.visits.write(row) {
+            let path = self.paths.0.display().to_string();
+            self.keep_first(StageError::new(
+                Stage::Writer,
+                anyhow::Error::new(e).context(path),
+            ));
+        }
+    }
+
+    /// Write the rows of segments before `segment`.
+    fn flush_before(&mut self, segment: usize) {
+        let keep = self.pending.iter().position(|r| r.segment >= segment);
+        let done: Vec<FrameRow> = match keep {
+            Some(i) => self.pending.drain(..i).collect(),
+            None => std::mem::take(&mut self.pending),
+        };
+        for r in &done {
+            self.write_frame(r);
+        }
+    }
+
+    /// Take one event from the map.
+    pub fn event(&mut self, e: &Event) {
+        match e {
+            Event::Frame(row) => {
+                self.flush_before(row.segment);
+                self.pending.push(row.clone());
+            }
+            Event::Visit(row) => self.write_visit(row),
+            _ => {}
+        }
+    }
+
+    /// The first write error so far, if any (then stop feeding events).
+    pub fn take_error(&mut self) -> Option<StageError> {
+        self.error.take()
+    }
+
+    /// The video ended: every row held back is final.
+    pub fn end_video(&mut self) {
+        self.flush_before(usize::MAX);
+    }
+
+    /// The video stopped at the boundary before `next_segment`: rows before it are final,
+    /// later ones are dropped (the map dropped them too).
+    pub fn stop_video(&mut self, next_segment: usize) {
+        self.flush_before(next_segment);
+        self.pending.clear();
+    }
+
+    /// Rows written so far (held-back rows not counted).
+    pub fn rows(&self) -> CsvRows {
+        self.rows
+    }
+
+    /// Flush, sync and rename both files into place.
+    pub fn commit(self) -> Result<()> {
+        if let Some(e) = self.error {
+            return Err(e.into());
+        }
+        if self.broken {
+            anyhow::bail!(
+                "{} and {} are incomplete after a write error: not saved",
+                self.paths.0.display(),
+                self.paths.1.display()
+            );
+        }
+        self.visits.finish()?.commit()?;
+        self.frames.finish()?.commit()?;
+        Ok(())
+    }
+}

@@ -1,0 +1,713 @@
+//! One video through the stage graph of `egomap run`:
+//!
+//! ```text
+//!  source ──► fan-out ──┬─(every frame)──► motion ──(segments, as released)──┐
+//!  (decoder   (this      │                  └─► motion file (.egs)            ├─► map ──► CSVs
+//!   thread)    thread)   └─(bag-of-words rate)─► quantiser ──(observations)──┘
+//!                                               └─► frames file (.egq)
+//! ```
+//!
+//! Every arrow is a bounded crossbeam channel, so a slow stage holds the others back
+//! instead of growing a queue. The map consumes observations and segments as they stream:
+//! an observation waits only until the segment covering it is released (the motion stage's
+//! bounded lag), then it is localised at once. The map makes the same calls in the same
+//! order as the batch path ([`egomap_map::run_stream`]), so results are identical.
+//!
+//! Stopping: a stage that fails returns its error and drops its channels; the stages
+//! upstream see a failed send, the stages downstream a channel closed without its end
+//! marker, and both stop quietly, so only the root cause is reported (naming its stage).
+//! An interrupt stops the fan-out at the next frame in the same way. In both cases the map
+//! discards the visit in progress and reports the last visit boundary, from which a later
+//! run resumes. Nothing waits on a stage that has stopped, so nothing can hang.
+
+use std::collections::VecDeque;
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::anyhow;
+use crossbeam_channel::{bounded, Receiver, Sender};
+use egomap_format::{
+    FileKind, FrameObservation, MotionFrame, MotionSummary, Segment, SourceInfo, StreamReader,
+    StreamWriter, Vocabulary,
+};
+use egomap_map::{Event, Map, StreamPosition, StreamRunner, StreamSummary};
+use egomap_motion::{MotionParams, MotionSegmenter};
+use egomap_opencv::reader::{GrayFrame, Selector, Stride};
+use egomap_quantise::Quantiser;
+
+use crate::faults::{Faults, Stage, StageError};
+use crate::outputs::CsvSink;
+use crate::report::{Counters, Reporter};
+
+/// Frames decoded ahead and handed between stages: a few of slack per stage (at 640 px
+/// grey, 16 frames are 3.7 MB).
+const MOTION_QUEUE: usize = 16;
+const QUANT_QUEUE: usize = 8;
+/// Messages to the map: observations are small, and the map never blocks on anything else.
+const MAP_QUEUE: usize = 64;
+
+/// Where an interrupted video resumes.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Resume {
+    /// The map's boundary in the video.
+    pub position: StreamPosition,
+    /// First frame of the segment at that boundary: frames before it are done.
+    pub start_frame: u64,
+}
+
+/// What to run on one video.
+#[derive(Debug)]
+pub struct VideoJob<'a> {
+    /// The video's name in the map and the CSVs.
+    pub name: &'a str,
+    /// The source, as the motion file's preamble describes it.
+    pub source: SourceInfo,
+    /// The vocabulary.
+    pub vocab: &'a Vocabulary,
+    /// Frames quantised: the same choice as `egomap quantise --rate`.
+    pub stride: Stride,
+    /// The quantiser.
+    pub quantiser: &'a Quantiser,
+    /// Motion parameters.
+    pub motion: &'a MotionParams,
+    /// Intermediate frames file (.egq).
+    pub frames_file: &'a Path,
+    /// Intermediate motion file (.egs).
+    pub motion_file: &'a Path,
+    /// Ground-truth segments (manual segmentation) instead of the motion stage's.
+    pub manual: Option<&'a [Segment]>,
+    /// Resume an interrupted run of this video.
+    pub resume: Option<Resume>,
+    /// Failure injection (tests only).
+    pub faults: &'a Faults,
+}
+
+/// How a video's run ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Every frame was processed.
+    Finished {
+        /// The map's totals for the video.
+        summary: StreamSummary,
+        /// The motion stage's segments and fallback count.
+        motion: MotionSummary,
+    },
+    /// Stopped (interrupt or error).
+    Stopped {
+        /// The boundary the map is at, where a later run resumes; None when the failure
+        /// came after the last boundary (the video's outputs are then not to be saved).
+        resume: Option<Resume>,
+        /// The error, when it was not an interrupt.
+        error: Option<StageError>,
+    },
+}
+
+/// What a video's run did.
+#[derive(Debug)]
+pub struct VideoRun {
+    /// Frames decoded.
+    pub frames: u64,
+    /// Frames quantised.
+    pub observations: u64,
+    /// How it ended.
+    pub outcome: Outcome,
+}
+
+enum FrameMsg {
+    Frame(Arc<GrayFrame>),
+    /// The source ended normally: finish.
+    End,
+}
+
+enum ToMap {
+    Segment(Segment),
+    Observation(FrameObservation),
+    MotionEnd,
+    QuantEnd,
+}
+
+/// How a producer stage ended.
+enum Flow<T> {
+    /// It saw the end marker and finished its output.
+    Done(T),
+    /// Its input closed without an end marker, or its consumer went away: stopped quietly.
+    Cut,
+}
+
+fn joined<T>(stage: Stage, r: std::thread::Result<Result<T, StageError>>) -> Result<T, StageError> {
+    r.unwrap_or_else(|p| {
+        let what = p
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "unknown".into());
+        Err(StageError::new(stage, anyhow!("panicked: {what}")))
+    })
+}
+
+/// Run one video. `frames` is the decoded source (a video reader, or an in-memory source);
+/// its recoverable errors are reported and skipped, a truncated stream ends the video with
+/// what was decoded. Errors of the setup (creating the output files) come back as `Err`;
+/// everything that happens once the stages run comes back in the [`Outcome`].
+pub fn run_video<I>(
+    job: VideoJob<'_>,
+    frames: I,
+    map: &mut Map,
+    sink: &mut CsvSink,
+    counters: &Arc<Counters>,
+    reporter: &Reporter,
+) -> anyhow::Result<VideoRun>
+where
+    I: Iterator<Item = Result<GrayFrame, egomap_opencv::Error>>,
+{
+    let motion_out = StreamWriter::<MotionFrame>::create(
+        job.motion_file,
+        FileKind::Motion,
+        egomap_format::producer!(),
+        egomap_format::Dims::default(),
+        &job.source,
+    )?;
+    let bow_source = SourceInfo {
+        processed_fps: bow_fps(job.stride, job.source.fps),
+        ..job.source.clone()
+    };
+    // On resume, the observations before the boundary come from the interrupted run's
+    // frames file (read before its replacement is created under the same name).
+    let start_frame = job.resume.as_ref().map_or(0, |r| r.start_frame);
+    let earlier = match &job.resume {
+        Some(_) => earlier_observations(job.frames_file, job.vocab, start_frame, reporter),
+        None => Vec::new(),
+    };
+    let mut frames_out = StreamWriter::<FrameObservation>::create(
+        job.frames_file,
+        FileKind::Frames,
+        egomap_format::producer!(),
+        crate::files::vocab_dims(job.vocab),
+        &bow_source,
+    )?;
+    let mut copied_through: Option<u64> = None;
+    for o in &earlier {
+        frames_out.write(o)?;
+        copied_through = Some(o.frame_index);
+    }
+    drop(earlier);
+    let segmenter = MotionSegmenter::new(job.motion.clone(), job.source.fps)?;
+
+    let (motion_tx, motion_rx) = bounded::<FrameMsg>(MOTION_QUEUE);
+    let (quant_tx, quant_rx) = bounded::<FrameMsg>(QUANT_QUEUE);
+    let (map_tx, map_rx) = bounded::<ToMap>(MAP_QUEUE);
+    let faults = job.faults;
+    let manual = job.manual;
+    let name = job.name;
+    let mut decoded = 0u64;
+    // Reborrowed for the map thread, so that `map` is usable again after the scope.
+    let map_mut: &mut Map = &mut *map;
+    let sink_mut: &mut CsvSink = &mut *sink;
+
+    let (decode_res, motion_res, quant_res, map_res) = std::thread::scope(|s| {
+        let motion = {
+            let map_tx = map_tx.clone();
+            s.spawn(move || {
+                motion_stage(
+                    segmenter, motion_out, motion_rx, map_tx, manual, counters, faults,
+                )
+            })
+        };
+        let quant = {
+            let map_tx = map_tx.clone();
+            let q = job.quantiser;
+            s.spawn(move || {
+                quant_stage(
+                    q,
+                    frames_out,
+                    quant_rx,
+                    map_tx,
+                    copied_through,
+                    start_frame,
+                    counters,
+                    faults,
+                )
+            })
+        };
+        drop(map_tx);
+        let resume = job.resume.clone();
+        let mapper = s.spawn(move || {
+            map_stage(
+                map_mut, sink_mut, map_rx, name, manual, resume, counters, faults,
+            )
+        });
+        let d = fan_out(
+            frames,
+            job.stride,
+            &motion_tx,
+            &quant_tx,
+            &mut decoded,
+            counters,
+            reporter,
+            faults,
+        );
+        drop(motion_tx);
+        drop(quant_tx);
+        let m = joined(Stage::Motion, motion.join());
+        let q = joined(Stage::Quantiser, quant.join());
+        let p = joined(Stage::Map, mapper.join());
+        (d, m, q, p)
+    });
+
+    // The root cause: the stages that merely saw it stop return no error.
+    let map_end = match map_res {
+        Ok(end) => end,
+        Err(e) => {
+            // The map thread panicked: its position is lost with it.
+            map.abort_visit();
+            MapEnd::Stopped {
+                resume: None,
+                error: Some(e),
+            }
+        }
+    };
+    let observations = match &quant_res {
+        Ok(Flow::Done(n)) => *n,
+        _ => counters
+            .quantised
+            .load(std::sync::atomic::Ordering::Relaxed),
+    };
+    let mut first_error: Option<StageError> = None;
+    let mut note = |e: Option<StageError>| {
+        if let Some(e) = e {
+            first_error.get_or_insert(e);
+        }
+    };
+    let interrupted = matches!(decode_res, Ok(FanOut::Interrupted));
+    note(decode_res.err());
+    let motion_summary = match motion_res {
+        Ok(Flow::Done(s)) => Some(s),
+        Ok(Flow::Cut) => None,
+        Err(e) => {
+            note(Some(e));
+            None
+        }
+    };
+    note(quant_res.err());
+    let outcome = match map_end {
+        MapEnd::Finished(summary) => match (first_error, motion_summary) {
+            (None, Some(motion)) => Outcome::Finished { summary, motion },
+            // Cannot happen (the map finishes only after both end markers), but if it did
+            // the video is not complete.
+            (e, _) => Outcome::Stopped {
+                resume: None,
+                error: Some(e.unwrap_or_else(|| {
+                    StageError::new(Stage::Motion, anyhow!("ended without its summary"))
+                })),
+            },
+        },
+        MapEnd::Stopped { resume, error } => {
+            note(error);
+            if first_error.is_none() && !interrupted {
+                first_error = Some(StageError::new(
+                    Stage::Decoder,
+                    anyhow!("the pipeline stopped without a cause (internal)"),
+                ));
+            }
+            Outcome::Stopped {
+                resume,
+                error: first_error,
+            }
+        }
+    };
+    Ok(VideoRun {
+        frames: decoded,
+        observations,
+        outcome,
+    })
+}
+
+/// The bag-of-words rate for `stride` at the source's `fps`.
+pub fn bow_fps(stride: Stride, fps: f64) -> f64 {
+    match stride {
+        Stride::TargetFps(r) => r.min(fps),
+        Stride::EveryNth(n) => fps / f64::from(n.max(1)),
+        _ => fps,
+    }
+}
+
+/// Observations of an interrupted run's frames file before `start_frame`. A missing or
+/// damaged file just means those frames are quantised again.
+fn earlier_observations(
+    path: &Path,
+    vocab: &Vocabulary,
+    start_frame: u64,
+    reporter: &Reporter,
+) -> Vec<FrameObservation> {
+    let mut out = Vec::new();
+    if start_frame == 0 || !path.exists() {
+        return out;
+    }
+    let res = (|| -> egomap_format::Result<()> {
+        let mut r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
+        r.expect_dims(&crate::files::vocab_dims(vocab))?;
+        while let Some(o) = r.next_record()? {
+            if o.frame_index >= start_frame {
+                break;
+            }
+            out.push(o);
+        }
+        Ok(())
+    })();
+    if let Err(e) = res {
+        reporter.warn(&format!(
+            "{}: {e}; frames after the last one read are quantised again",
+            path.display()
+        ));
+    }
+    out
+}
+
+enum FanOut {
+    Ended,
+    Interrupted,
+    Cut,
+}
+
+/// The decoder side: pull frames from the source and hand them on. Runs on the calling
+/// thread (the source decodes on its own).
+#[allow(clippy::too_many_arguments)]
+fn fan_out<I>(
+    frames: I,
+    stride: Stride,
+    motion_tx: &Sender<FrameMsg>,
+    quant_tx: &Sender<FrameMsg>,
+    decoded: &mut u64,
+    counters: &Counters,
+    reporter: &Reporter,
+    faults: &Faults,
+) -> Result<FanOut, StageError>
+where
+    I: Iterator<Item = Result<GrayFrame, egomap_opencv::Error>>,
+{
+    // The same frame choice as `egomap quantise --rate`, so intermediates agree.
+    let mut selector = Selector::new(stride);
+    for item in frames {
+        if crate::interrupt::requested() || faults.interrupt(*decoded) {
+            return Ok(FanOut::Interrupted);
+        }
+        faults.check(Stage::Decoder, *decoded)?;
+        let f = match item {
+            Ok(f) => f,
+            Err(e) if e.is_recoverable() => {
+                reporter.warn(&format!("{e}; frame skipped"));
+                continue;
+            }
+            Err(e @ egomap_opencv::Error::DecoderFailed { .. }) => {
+                // A truncated or damaged file: what decoded is kept and the video ends
+                // there, as if it were shorter.
+                reporter.warn(&format!("{e}; the video ends at the last decoded frame"));
+                break;
+            }
+            Err(e) => return Err(StageError::new(Stage::Decoder, e)),
+        };
+        *decoded += 1;
+        Counters::bump(&counters.decoded);
+        let take = selector.keep(f.index, f.timestamp);
+        let f = Arc::new(f);
+        // A send fails only when that stage has stopped: stop feeding; it reports why.
+        if motion_tx.send(FrameMsg::Frame(Arc::clone(&f))).is_err() {
+            return Ok(FanOut::Cut);
+        }
+        if take && quant_tx.send(FrameMsg::Frame(f)).is_err() {
+            return Ok(FanOut::Cut);
+        }
+    }
+    if *decoded < 2 {
+        return Err(StageError::new(
+            Stage::Decoder,
+            anyhow!("{} frame(s): too short for motion segmentation", decoded),
+        ));
+    }
+    // Either send failing means that stage stopped; it reports why.
+    if motion_tx.send(FrameMsg::End).is_err() || quant_tx.send(FrameMsg::End).is_err() {
+        return Ok(FanOut::Cut);
+    }
+    Ok(FanOut::Ended)
+}
+
+fn motion_stage(
+    mut segmenter: MotionSegmenter,
+    mut out: StreamWriter<MotionFrame>,
+    rx: Receiver<FrameMsg>,
+    map_tx: Sender<ToMap>,
+    manual: Option<&[Segment]>,
+    counters: &Counters,
+    faults: &Faults,
+) -> Result<Flow<MotionSummary>, StageError> {
+    let mut n = 0u64;
+    let res = (|| -> Result<bool, StageError> {
+        loop {
+            match rx.recv() {
+                Ok(FrameMsg::Frame(f)) => {
+                    faults.check(Stage::Motion, n)?;
+                    let m = segmenter
+                        .push(egomap_motion::GreyFrame {
+                            data: &f.data,
+                            width: f.width,
+                            height: f.height,
+                            frame_index: f.index,
+                            timestamp: f.timestamp,
+                        })
+                        .map_err(|e| StageError::new(Stage::Motion, e))?;
+                    out.write(&m)
+                        .map_err(|e| StageError::new(Stage::Writer, e))?;
+                    n += 1;
+                    Counters::bump(&counters.motion);
+                }
+                Ok(FrameMsg::End) => return Ok(true),
+                Err(_) => return Ok(false),
+            }
+        }
+    })();
+    let completed = match res {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = out.finish_stopped(&segmenter.finish(), &e.to_string());
+            return Err(e);
+        }
+    };
+    let summary = segmenter.finish();
+    if !completed {
+        let _ = out.finish_stopped(&summary, "stopped before the end of the video");
+        return Ok(Flow::Cut);
+    }
+    out.finish(&summary)
+        .map_err(|e| StageError::new(Stage::Writer, e))?;
+    if manual.is_none() {
+        for s in &summary.segments {
+            Counters::bump(&counters.segments);
+            if map_tx.send(ToMap::Segment(s.clone())).is_err() {
+                return Ok(Flow::Cut);
+            }
+        }
+    }
+    if map_tx.send(ToMap::MotionEnd).is_err() {
+        return Ok(Flow::Cut);
+    }
+    Ok(Flow::Done(summary))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn quant_stage(
+    quantiser: &Quantiser,
+    mut out: StreamWriter<FrameObservation>,
+    rx: Receiver<FrameMsg>,
+    map_tx: Sender<ToMap>,
+    copied_through: Option<u64>,
+    map_from: u64,
+    counters: &Counters,
+    faults: &Faults,
+) -> Result<Flow<u64>, StageError> {
+    let mut n = 0u64;
+    let res = (|| -> Result<bool, StageError> {
+        loop {
+            match rx.recv() {
+                Ok(FrameMsg::Frame(f)) => {
+                    // Already in the frames file from the interrupted run.
+                    if copied_through.is_some_and(|c| f.index <= c) {
+                        continue;
+                    }
+                    faults.check(Stage::Quantiser, n)?;
+                    let obs = quantiser
+                        .quantise_frame(&f)
+                        .map_err(|e| StageError::new(Stage::Quantiser, e))?;
+                    out.write(&obs)
+                        .map_err(|e| StageError::new(Stage::Writer, e))?;
+                    n += 1;
+                    Counters::bump(&counters.quantised);
+                    if obs.frame_index >= map_from && map_tx.send(ToMap::Observation(obs)).is_err()
+                    {
+                        return Ok(false);
+                    }
+                }
+                Ok(FrameMsg::End) => return Ok(true),
+                Err(_) => return Ok(false),
+            }
+        }
+    })();
+    match res {
+        Err(e) => {
+            let _ = out.finish_stopped(&(), &e.to_string());
+            Err(e)
+        }
+        Ok(false) => {
+            let _ = out.finish_stopped(&(), "stopped before the end of the video");
+            Ok(Flow::Cut)
+        }
+        Ok(true) => {
+            out.finish(&())
+                .map_err(|e| StageError::new(Stage::Writer, e))?;
+            if map_tx.send(ToMap::QuantEnd).is_err() {
+                return Ok(Flow::Cut);
+            }
+            Ok(Flow::Done(n))
+        }
+    }
+}
+
+enum MapEnd {
+    Finished(StreamSummary),
+    Stopped {
+        resume: Option<Resume>,
+        error: Option<StageError>,
+    },
+}
+
+#[allow(clippy::too_many_arguments)]
+fn map_stage(
+    map: &mut Map,
+    sink: &mut CsvSink,
+    rx: Receiver<ToMap>,
+    name: &str,
+    manual: Option<&[Segment]>,
+    resume: Option<Resume>,
+    counters: &Counters,
+    faults: &Faults,
+) -> Result<MapEnd, StageError> {
+    let map_err = |e: egomap_map::Error| StageError::new(Stage::Map, e);
+    let mut runner = match &resume {
+        Some(r) => StreamRunner::resume(map, name, r.position.clone()),
+        None => StreamRunner::new(map, name),
+    }
+    .map_err(map_err)?;
+    let mut n = 0u64;
+    let mut pending: VecDeque<FrameObservation> = VecDeque::new();
+    let (mut motion_done, mut quant_done) = (false, false);
+    let update_counts = |m: &Map| {
+        let st = m.num_stations();
+        let views: usize = (0..st as u32).filter_map(|i| m.num_views(i).ok()).sum();
+        counters
+            .stations
+            .store(st as u64, std::sync::atomic::Ordering::Relaxed);
+        counters
+            .views
+            .store(views as u64, std::sync::atomic::Ordering::Relaxed);
+    };
+    update_counts(runner.map());
+    let push_segment = |runner: &mut StreamRunner<'_>, s: Segment| -> Result<(), StageError> {
+        runner.push_segment(s).map_err(map_err)?;
+        // A resumed video must segment as it did before the interruption.
+        if let Some(r) = &resume {
+            if runner.segments().len() == r.position.next_segment + 1 {
+                let got = runner.segments()[r.position.next_segment].start_frame;
+                if got != r.start_frame {
+                    return Err(StageError::new(
+                        Stage::Map,
+                        anyhow!(
+                            "cannot resume: segment {} now starts at frame {got}, not {} as \
+                             in the interrupted run (the video or the parameters changed)",
+                            r.position.next_segment,
+                            r.start_frame
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    };
+    let mut drain = |runner: &mut StreamRunner<'_>,
+                     pending: &mut VecDeque<FrameObservation>,
+                     all: bool|
+     -> Result<(), StageError> {
+        while let Some(o) = pending.front() {
+            if !all && !runner.covered_until().is_some_and(|c| o.frame_index <= c) {
+                break;
+            }
+            faults.check(Stage::Map, n)?;
+            let visits = runner.summary().visits;
+            runner
+                .push_frame(o, &mut |e: Event| sink.event(&e))
+                .map_err(map_err)?;
+            if let Some(e) = sink.take_error() {
+                return Err(e);
+            }
+            pending.pop_front();
+            n += 1;
+            Counters::bump(&counters.mapped);
+            if runner.summary().visits != visits {
+                counters.visits.store(
+                    runner.summary().visits as u64,
+                    std::sync::atomic::Ordering::Relaxed,
+                );
+                update_counts(runner.map());
+            }
+        }
+        Ok(())
+    };
+    let res = (|| -> Result<bool, StageError> {
+        if let Some(gt) = manual {
+            for s in gt {
+                push_segment(&mut runner, s.clone())?;
+            }
+        }
+        while !(motion_done && quant_done) {
+            let Ok(msg) = rx.recv() else {
+                return Ok(false);
+            };
+            match msg {
+                ToMap::Segment(s) => {
+                    push_segment(&mut runner, s)?;
+                    drain(&mut runner, &mut pending, false)?;
+                }
+                ToMap::Observation(o) => {
+                    pending.push_back(o);
+                    drain(&mut runner, &mut pending, false)?;
+                }
+                ToMap::MotionEnd => motion_done = true,
+                ToMap::QuantEnd => quant_done = true,
+            }
+        }
+        // Every segment is in: what is left is beyond them, an error the runner names.
+        drain(&mut runner, &mut pending, true)?;
+        Ok(true)
+    })();
+    let stop = |runner: StreamRunner<'_>, sink: &mut CsvSink, error: Option<StageError>| {
+        let start_frame = runner
+            .boundary_frame()
+            .or_else(|| runner.covered_until().map(|c| c + 1))
+            .unwrap_or(0);
+        let position = runner.abort();
+        sink.stop_video(position.next_segment);
+        MapEnd::Stopped {
+            resume: Some(Resume {
+                position,
+                start_frame,
+            }),
+            error,
+        }
+    };
+    match res {
+        Ok(true) => {
+            let res = runner.finish(&mut |e: Event| sink.event(&e));
+            // Past the last boundary: a failure here leaves no position to resume from.
+            if let Some(e) = sink.take_error() {
+                return Ok(MapEnd::Stopped {
+                    resume: None,
+                    error: Some(e),
+                });
+            }
+            match res {
+                Ok(summary) => {
+                    sink.end_video();
+                    counters
+                        .visits
+                        .store(summary.visits as u64, std::sync::atomic::Ordering::Relaxed);
+                    update_counts(map);
+                    Ok(MapEnd::Finished(summary))
+                }
+                Err(e) => Ok(MapEnd::Stopped {
+                    resume: None,
+                    error: Some(map_err(e)),
+                }),
+            }
+        }
+        Ok(false) => Ok(stop(runner, sink, None)),
+        Err(e) => Ok(stop(runner, sink, Some(e))),
+    }
+}

@@ -1,0 +1,469 @@
+//! Tests of the driver in process: intermediates of `egomap run` equal the stages run one by
+//! one, failures injected into every stage stop the run cleanly (no hang) naming the stage,
+//! an interrupted or failed run resumes to the same result as an uninterrupted one, a
+//! truncated video and a corrupt image are reported and skipped, and the JSON log.
+//!
+//! Fixtures: a small vocabulary trained on the real photos of `data/photos/opencv`, and a
+//! short synthetic first-person video rendered by `egomap-synth` with short visits (both
+//! cached under the workspace's `target/`).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::Duration;
+
+use egomap_format::{FileKind, FrameObservation, MotionFrame, MotionSummary, SourceInfo};
+
+use crate::faults::{Faults, Stage};
+use crate::mapargs::{MapArgs, ThresholdKind};
+use crate::pipeline::{run_with, RunCmd, RunSummary};
+use crate::report::{LogMode, Reporter};
+
+struct Fixture {
+    vocab: PathBuf,
+    video: PathBuf,
+    gt: PathBuf,
+    frames: u64,
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/egomap-driver-tests")
+}
+
+fn data() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data")
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let root = root();
+        std::fs::create_dir_all(&root).unwrap();
+        let vocab = root.join("vocab-surf128-k64.egv");
+        if !vocab.exists() {
+            crate::cmd_vocab::run(&crate::cmd_vocab::TrainCmd {
+                folders: vec![data().join("photos/opencv")],
+                output: vocab.clone(),
+                k: 64,
+                descriptor: crate::cmd_vocab::Descriptor::Surf128,
+                per_image: 300,
+                max_side: 640,
+                max_images: 24,
+                hessian_threshold: None,
+                max_iter: Some(8),
+                seed: 42,
+                quiet: true,
+            })
+            .unwrap();
+        }
+        let mut world = egomap_synth::World::preset("easy-3", 2).unwrap();
+        // Short visits, so that a short video has several visits and transitions.
+        world.behaviour.dwell_min_s = 11.0;
+        world.behaviour.dwell_max_s = 16.0;
+        let params = egomap_synth::RenderParams {
+            width: 320,
+            height: 180,
+            minutes: 1.5,
+            data_dir: Some(data()),
+            ..egomap_synth::RenderParams::default()
+        };
+        let v = egomap_synth::cached_video(&world, &params).unwrap();
+        Fixture {
+            vocab,
+            video: v.video,
+            gt: v.annotation,
+            frames: v.frames,
+        }
+    })
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = root().join("out").join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn model() -> MapArgs {
+    MapArgs {
+        threshold_kind: ThresholdKind::MeanField,
+        threshold: 0.05,
+        p_detect: None,
+        p_reject: None,
+        one_view: false,
+        f32_weights: false,
+    }
+}
+
+fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
+    RunCmd {
+        videos,
+        vocab: fixture().vocab.clone(),
+        output: output.to_path_buf(),
+        map: None,
+        gt: vec![],
+        manual_segmentation: false,
+        rate: 5.0,
+        max_side: 640,
+        keep_intermediates: true,
+        resume: false,
+        quiet: true,
+        log_json: false,
+        model: model(),
+    }
+}
+
+fn quiet() -> Arc<Reporter> {
+    Arc::new(Reporter::new(LogMode::Quiet))
+}
+
+/// Run with a deadline: a hang fails the test instead of blocking the suite.
+fn run_deadline(c: RunCmd, faults: Faults) -> anyhow::Result<RunSummary> {
+    let (tx, rx) = crossbeam_channel::bounded(1);
+    std::thread::spawn(move || {
+        let r = run_with(&c, &faults, &quiet());
+        let _ = tx.send(r);
+    });
+    rx.recv_timeout(Duration::from_secs(900))
+        .expect("the pipeline hung (no result within 15 minutes)")
+}
+
+fn bytes(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn frames_file(p: &Path) -> (SourceInfo, Vec<FrameObservation>) {
+    let (_, s, r, _, ()) = egomap_format::read_stream(p, FileKind::Frames).unwrap();
+    (s, r)
+}
+
+fn motion_file(p: &Path) -> (SourceInfo, Vec<MotionFrame>, MotionSummary) {
+    let (_, s, r, _, m) = egomap_format::read_stream(p, FileKind::Motion).unwrap();
+    (s, r, m)
+}
+
+/// The uninterrupted run every other test compares with (run once).
+fn reference() -> &'static PathBuf {
+    static R: OnceLock<PathBuf> = OnceLock::new();
+    R.get_or_init(|| {
+        let f = fixture();
+        let out = out_dir("reference");
+        let s = run_deadline(cmd(vec![f.video.clone()], &out), Faults::default()).unwrap();
+        assert_eq!(s.frames, f.frames);
+        assert!(
+            s.visits >= 3,
+            "the fixture should have several visits: {s:?}"
+        );
+        out
+    })
+}
+
+fn assert_same_outputs(a: &Path, b: &Path) {
+    for f in ["visits.csv", "localisation.csv", "map.egm"] {
+        assert!(
+            bytes(&a.join(f)) == bytes(&b.join(f)),
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+    let name = crate::cmd_map::video_name(&fixture().video.display().to_string());
+    let ia = a.join("intermediates");
+    let ib = b.join("intermediates");
+    assert_eq!(
+        frames_file(&ia.join(format!("{name}.egq"))),
+        frames_file(&ib.join(format!("{name}.egq")))
+    );
+    assert_eq!(
+        motion_file(&ia.join(format!("{name}.egs"))),
+        motion_file(&ib.join(format!("{name}.egs")))
+    );
+}
+
+#[test]
+fn intermediates_of_run_equal_the_stages_one_by_one() {
+    use clap::Parser;
+    let f = fixture();
+    let run_out = reference();
+    let out = out_dir("one-by-one");
+    let name = crate::cmd_map::video_name(&f.video.display().to_string());
+    let egq = out.join(format!("{name}.egq"));
+    let egs = out.join(format!("{name}.egs"));
+    let map = out.join("map.egm");
+    let s = |p: &Path| p.display().to_string();
+    #[derive(Parser)]
+    struct T {
+        #[command(subcommand)]
+        c: Sub,
+    }
+    #[derive(clap::Subcommand)]
+    enum Sub {
+        Quantise(crate::cmd_quantise::QuantiseCmd),
+        Segment(crate::cmd_segment::SegmentCmd),
+        Map(crate::cmd_map::MapCmd),
+    }
+    let parse = |args: &[String]| T::try_parse_from(args).unwrap().c;
+    let q = parse(&[
+        "t".into(),
+        "quantise".into(),
+        s(&f.video),
+        "--vocab".into(),
+        s(&f.vocab),
+        "-o".into(),
+        s(&egq),
+        "-q".into(),
+    ]);
+    let g = parse(&[
+        "t".into(),
+        "segment".into(),
+        s(&f.video),
+        "-o".into(),
+        s(&egs),
+        "-q".into(),
+    ]);
+    let m = parse(&[
+        "t".into(),
+        "map".into(),
+        "--frames".into(),
+        s(&egq),
+        "--segments".into(),
+        s(&egs),
+        "--vocab".into(),
+        s(&f.vocab),
+        "-o".into(),
+        s(&map),
+        "--threshold-kind".into(),
+        "mean-field".into(),
+        "--threshold".into(),
+        "0.05".into(),
+        "-q".into(),
+    ]);
+    for c in [q, g, m] {
+        match c {
+            Sub::Quantise(c) => crate::cmd_quantise::run(&c).unwrap(),
+            Sub::Segment(c) => crate::cmd_segment::run(&c).unwrap(),
+            Sub::Map(c) => crate::cmd_map::run(&c).unwrap(),
+        }
+    }
+    let inter = run_out.join("intermediates");
+    // Byte for byte: every producer is deterministic.
+    assert!(
+        bytes(&inter.join(format!("{name}.egq"))) == bytes(&egq),
+        "frames files differ"
+    );
+    assert!(
+        bytes(&inter.join(format!("{name}.egs"))) == bytes(&egs),
+        "motion files differ"
+    );
+    // The online map (fed as the video streams) equals the batch `egomap map`.
+    assert!(
+        bytes(&run_out.join("map.egm")) == bytes(&map),
+        "maps differ"
+    );
+    assert_eq!(
+        bytes(&run_out.join("visits.csv")),
+        bytes(&out.join("map.visits.csv"))
+    );
+    assert_eq!(
+        bytes(&run_out.join("localisation.csv")),
+        bytes(&out.join("map.frames.csv"))
+    );
+}
+
+#[test]
+fn a_failure_in_any_stage_stops_the_run_naming_the_stage() {
+    let f = fixture();
+    // Items: decoder and motion count frames, quantiser and map observations, the writer
+    // localisation rows. The map's first observations wait for the first segment.
+    for (stage, item, panic) in [
+        (Stage::Decoder, 40, false),
+        (Stage::Motion, 60, false),
+        (Stage::Motion, 61, true),
+        (Stage::Quantiser, 7, false),
+        (Stage::Map, 20, false),
+        (Stage::Writer, 30, false),
+    ] {
+        let out = out_dir(&format!("fault-{stage}-{panic}"));
+        let faults = Faults {
+            fail: Some((stage, item)),
+            panic,
+            interrupt_at: None,
+        };
+        let err = run_deadline(cmd(vec![f.video.clone()], &out), faults)
+            .expect_err("an injected failure must fail the run");
+        let msg = format!("{err:#}");
+        assert!(
+            msg.contains(&format!("{stage} stage failed")),
+            "{stage}: the message does not name the stage: {msg}"
+        );
+        let cause = if panic {
+            "panicked"
+        } else {
+            "injected failure"
+        };
+        assert!(msg.contains(cause), "{stage}: no cause in {msg}");
+        assert!(msg.contains(&f.video.display().to_string()), "{msg}");
+        // No half file is left under a final name, and the partial intermediates say why.
+        if matches!(stage, Stage::Map | Stage::Writer) {
+            // These fail after the frame stages finished: their files are complete.
+            continue;
+        }
+        for entry in std::fs::read_dir(out.join("intermediates")).unwrap() {
+            let p = entry.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            assert!(!name.starts_with('.'), "temporary file left: {name}");
+            let mut r = egomap_format::StreamReader::<serde::de::IgnoredAny>::open_any(&p).unwrap();
+            let t = r.skip_to_end().unwrap();
+            assert!(
+                matches!(t.status, egomap_format::EndStatus::Stopped { .. }),
+                "{name} of a failed run is not marked stopped"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_run_stopped_by_a_failure_resumes_to_the_uninterrupted_result() {
+    let f = fixture();
+    let reference = reference();
+    let out = out_dir("resume-after-failure");
+    // Mid-video: the map fails at observation 200 (of about 450), after some visits.
+    let err = run_deadline(
+        cmd(vec![f.video.clone()], &out),
+        Faults::fail(Stage::Map, 200),
+    )
+    .unwrap_err();
+    assert!(format!("{err:#}").contains("--resume"), "{err:#}");
+    let state: serde_json::Value =
+        serde_json::from_slice(&bytes(&out.join("run-state.json"))).unwrap();
+    let at = state["partial"]["resume"]["start_frame"].as_u64().unwrap();
+    assert!(at > 0, "the boundary should be inside the video: {state}");
+    let mut c = cmd(vec![f.video.clone()], &out);
+    c.resume = true;
+    let s = run_deadline(c, Faults::default()).unwrap();
+    assert!(!s.interrupted);
+    assert_same_outputs(reference, &out);
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_uninterrupted_result() {
+    let f = fixture();
+    let reference = reference();
+    let out = out_dir("resume-after-interrupt");
+    let faults = Faults {
+        interrupt_at: Some(f.frames * 2 / 3),
+        ..Faults::default()
+    };
+    let s = run_deadline(cmd(vec![f.video.clone()], &out), faults).unwrap();
+    assert!(s.interrupted);
+    assert!(out.join("run-state.json").exists() && out.join("map.egm").exists());
+    let mut c = cmd(vec![f.video.clone()], &out);
+    c.resume = true;
+    let s = run_deadline(c, Faults::default()).unwrap();
+    assert!(!s.interrupted);
+    assert_same_outputs(reference, &out);
+}
+
+/// The fixture's first `n` frames as grey images.
+fn first_frames(n: usize) -> Vec<egomap_opencv::reader::GrayFrame> {
+    egomap_opencv::reader::FrameReader::open(
+        &fixture().video,
+        &egomap_opencv::reader::ReaderParams::default(),
+    )
+    .unwrap()
+    .take(n)
+    .map(|f| f.unwrap())
+    .collect()
+}
+
+#[test]
+fn a_truncated_video_is_reported_and_processed_up_to_the_damage() {
+    use egomap_opencv::writer::{Codec, VideoWriter};
+    let out = out_dir("truncated");
+    // Motion-JPEG in AVI: the frames come first and the index last, as a camera that lost
+    // power mid-recording would leave them.
+    let full = out.join("full.avi");
+    let frames = first_frames(400);
+    let (w, h) = (frames[0].width, frames[0].height);
+    let mut wr = VideoWriter::create(&full, Codec::Mjpeg, w, h, 25.0).unwrap();
+    for f in &frames {
+        let bgr: Vec<u8> = f.data.iter().flat_map(|&g| [g, g, g]).collect();
+        wr.write_bgr(&bgr).unwrap();
+    }
+    wr.finish().unwrap();
+    let all = bytes(&full);
+    let cut = out.join("cut.avi");
+    std::fs::write(&cut, &all[..all.len() * 6 / 10]).unwrap();
+    let s = run_deadline(cmd(vec![cut], &out), Faults::default()).unwrap();
+    assert!(s.frames > 100 && s.frames < 400, "{s:?}");
+    assert!(s.observations > 0);
+}
+
+#[test]
+fn a_corrupt_image_in_a_sequence_is_skipped() {
+    let out = out_dir("corrupt-image");
+    let seq = out.join("seq");
+    std::fs::create_dir_all(&seq).unwrap();
+    let mut n = 0;
+    for frame in first_frames(300) {
+        let mut file = std::fs::File::create(seq.join(format!("f{:04}.pgm", frame.index))).unwrap();
+        write!(file, "P5\n{} {}\n255\n", frame.width, frame.height).unwrap();
+        file.write_all(&frame.data).unwrap();
+        n += 1;
+    }
+    std::fs::write(seq.join("f0150.pgm"), b"P5\nthis is not an image").unwrap();
+    let s = run_deadline(cmd(vec![seq], &out), Faults::default()).unwrap();
+    assert_eq!(s.frames, n - 1);
+}
+
+#[test]
+fn the_json_log_has_progress_per_stage_and_a_summary() {
+    #[derive(Clone, Default)]
+    struct Buf(Arc<Mutex<Vec<u8>>>);
+    impl Write for Buf {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let f = fixture();
+    let out = out_dir("json-log");
+    let buf = Buf::default();
+    let reporter = Arc::new(Reporter::to_writer(LogMode::Json, Box::new(buf.clone())));
+    let mut c = cmd(vec![f.video.clone()], &out);
+    c.log_json = true;
+    c.quiet = false;
+    c.gt = vec![f.gt.clone()];
+    run_with(&c, &Faults::default(), &reporter).unwrap();
+    let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+    let events: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
+        .collect();
+    let kinds: Vec<&str> = events
+        .iter()
+        .map(|e| e["event"].as_str().unwrap())
+        .collect();
+    assert!(
+        kinds.contains(&"progress") && kinds.contains(&"video"),
+        "{kinds:?}"
+    );
+    assert_eq!(kinds.last(), Some(&"summary"));
+    let last_progress = events
+        .iter()
+        .rev()
+        .find(|e| e["event"] == "progress")
+        .unwrap();
+    assert_eq!(last_progress["final"], true);
+    assert_eq!(last_progress["decode"]["done"].as_u64(), Some(f.frames));
+    assert_eq!(last_progress["motion"]["done"].as_u64(), Some(f.frames));
+    let q = last_progress["quantise"]["done"].as_u64().unwrap();
+    assert_eq!(last_progress["map"]["done"].as_u64(), Some(q));
+    let summary = events.last().unwrap();
+    assert_eq!(summary["frames"].as_u64(), Some(f.frames));
+    assert!(summary["ami"].as_f64().is_some());
+    assert!(summary["stations"].as_u64().unwrap() >= 1);
+}
