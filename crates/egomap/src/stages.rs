@@ -441,6 +441,20 @@ fn motion_stage(
     faults: &Faults,
 ) -> Result<Flow<MotionSummary>, StageError> {
     let mut n = 0u64;
+    // Every segment released, for the motion file's summary (a few dozen bytes each).
+    let mut released: Vec<Segment> = Vec::new();
+    // Segments go to the map as soon as the segmenter releases them (its bounded lag);
+    // with manual segmentation the map has the ground truth already.
+    let release = |segs: Vec<Segment>, released: &mut Vec<Segment>| -> bool {
+        for s in segs {
+            Counters::bump(&counters.segments);
+            if manual.is_none() && map_tx.send(ToMap::Segment(s.clone())).is_err() {
+                return false;
+            }
+            released.push(s);
+        }
+        true
+    };
     let res = (|| -> Result<bool, StageError> {
         loop {
             match rx.recv() {
@@ -459,38 +473,49 @@ fn motion_stage(
                         .map_err(|e| StageError::new(Stage::Writer, e))?;
                     n += 1;
                     Counters::bump(&counters.motion);
+                    if !release(segmenter.take_segments(), &mut released) {
+                        return Ok(false);
+                    }
                 }
                 Ok(FrameMsg::End) => return Ok(true),
                 Err(_) => return Ok(false),
             }
         }
     })();
-    let completed = match res {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = out.finish_stopped(&segmenter.finish(), &e.to_string());
-            return Err(e);
+    let whole = |segmenter: MotionSegmenter, mut released: Vec<Segment>| {
+        let rest = segmenter.finish();
+        released.extend(rest.segments);
+        MotionSummary {
+            segments: released,
+            fallback_frames: rest.fallback_frames,
         }
     };
-    let summary = segmenter.finish();
-    if !completed {
-        let _ = out.finish_stopped(&summary, "stopped before the end of the video");
-        return Ok(Flow::Cut);
-    }
-    out.finish(&summary)
-        .map_err(|e| StageError::new(Stage::Writer, e))?;
-    if manual.is_none() {
-        for s in &summary.segments {
-            Counters::bump(&counters.segments);
-            if map_tx.send(ToMap::Segment(s.clone())).is_err() {
+    match res {
+        Err(e) => {
+            let _ = out.finish_stopped(&whole(segmenter, released), &e.to_string());
+            Err(e)
+        }
+        Ok(false) => {
+            let _ = out.finish_stopped(
+                &whole(segmenter, released),
+                "stopped before the end of the video",
+            );
+            Ok(Flow::Cut)
+        }
+        Ok(true) => {
+            let done = released.len();
+            let summary = whole(segmenter, released);
+            out.finish(&summary)
+                .map_err(|e| StageError::new(Stage::Writer, e))?;
+            let mut ignore = Vec::new();
+            if !release(summary.segments[done..].to_vec(), &mut ignore)
+                || map_tx.send(ToMap::MotionEnd).is_err()
+            {
                 return Ok(Flow::Cut);
             }
+            Ok(Flow::Done(summary))
         }
     }
-    if map_tx.send(ToMap::MotionEnd).is_err() {
-        return Ok(Flow::Cut);
-    }
-    Ok(Flow::Done(summary))
 }
 
 #[allow(clippy::too_many_arguments)]

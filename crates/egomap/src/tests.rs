@@ -356,7 +356,12 @@ fn an_interrupted_run_resumes_to_the_uninterrupted_result() {
     };
     let s = run_deadline(cmd(vec![f.video.clone()], &out), faults).unwrap();
     assert!(s.interrupted);
-    assert!(out.join("run-state.json").exists() && out.join("map.egm").exists());
+    assert!(out.join("map.egm").exists());
+    // The segments stream with a bounded lag, so the boundary lies inside the video.
+    let state: serde_json::Value =
+        serde_json::from_slice(&bytes(&out.join("run-state.json"))).unwrap();
+    let at = state["partial"]["resume"]["start_frame"].as_u64().unwrap();
+    assert!(at > 0, "the boundary should be inside the video: {state}");
     let mut c = cmd(vec![f.video.clone()], &out);
     c.resume = true;
     let s = run_deadline(c, Faults::default()).unwrap();
