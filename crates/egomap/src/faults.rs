@@ -69,6 +69,11 @@ pub struct Faults;
 
 #[cfg(not(test))]
 impl Faults {
+    /// No faults.
+    pub fn none() -> Self {
+        Faults
+    }
+
     /// Always fine outside the tests.
     #[inline(always)]
     pub fn check(&self, _stage: Stage, _item: u64) -> Result<(), StageError> {
@@ -97,6 +102,11 @@ pub struct Faults {
 
 #[cfg(test)]
 impl Faults {
+    /// No faults.
+    pub fn none() -> Self {
+        Faults::default()
+    }
+
     /// A failure of `stage` at `item`.
     pub fn fail(stage: Stage, item: u64) -> Self {
         Faults {

@@ -81,7 +81,7 @@ impl CsvSink {
             rows,
             error: None,
             broken: false,
-            faults: Faults::default(),
+            faults: Faults::none(),
         })
     }
 

@@ -168,7 +168,7 @@ impl Outputs {
 pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
     crate::interrupt::install();
     let reporter = Arc::new(Reporter::new(cmd.log_mode()));
-    let res = run_with(cmd, &Faults::default(), &reporter);
+    let res = run_with(cmd, &Faults::none(), &reporter);
     if let Err(e) = &res {
         reporter.event("error", json!({ "message": format!("{e:#}") }));
     }
@@ -281,7 +281,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         });
         let watch = reporter.watch(&name, info.frame_count, expected_obs, Arc::clone(&counters));
         let mut s = sink.take().context("internal: no CSV sink")?;
-        let run = crate::stages::run_video(job, reader, &mut map, &mut s, &counters, &reporter)
+        let run = crate::stages::run_video(job, reader, &mut map, &mut s, &counters, reporter)
             .with_context(|| format!("processing {}", video.display()));
         watch.finish();
         let run = run?;

@@ -129,7 +129,7 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
     let mut sink = CsvSink::create(&visits_csv, &frames_csv, None)?;
     let frames_file = cmd.output.join(format!("{name}.egq"));
     let motion_file = cmd.output.join(format!("{name}.egs"));
-    let faults = Faults::default();
+    let faults = Faults::none();
     let job = VideoJob {
         name: &name,
         source: info,

@@ -641,7 +641,7 @@ fn map_stage(
                      all: bool|
      -> Result<(), StageError> {
         while let Some(o) = pending.front() {
-            if !all && !runner.covered_until().is_some_and(|c| o.frame_index <= c) {
+            if !all && runner.covered_until().is_none_or(|c| o.frame_index > c) {
                 break;
             }
             faults.check(Stage::Map, n)?;
