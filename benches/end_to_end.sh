@@ -13,6 +13,11 @@
 # run `egomap demo` once to make it), OUT (default target/bench-e2e), SECONDS_OF_VIDEO
 # (default 60), SIZES, WORLD (default easy-5). Videos are rendered once and kept in OUT.
 # Results are appended to OUT/results.tsv.
+#
+# UPSCALE=1 makes the larger sizes by upscaling the 640x360 render with ffmpeg (lanczos,
+# libx264 CRF 18) instead of rendering them: minutes instead of an hour on a busy machine.
+# The decoder still decodes real 1280x720 / 1920x1080 H.264, but smoother content than a
+# native render; quote native renders (the default) as the headline.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TARGET=${CARGO_TARGET_DIR:-target}
@@ -35,6 +40,21 @@ for size in $SIZES; do
     w=${size%x*}
     h=${size#*x}
     vdir="$OUT/video-$WORLD-$size-${SECONDS_OF_VIDEO}s"
+    if [ ! -f "$vdir/done" ] && [ "${UPSCALE:-0}" = 1 ] && [ "$size" != 640x360 ]; then
+        src="$OUT/video-$WORLD-640x360-${SECONDS_OF_VIDEO}s"
+        if [ ! -f "$src/done" ]; then
+            "$EGOMAP" synth --world "$WORLD" --seed 1 --videos 1 --minutes "$minutes" \
+                --codec h264 -o "$src" >&2
+            touch "$src/done"
+        fi
+        vdir="$OUT/video-$WORLD-$size-${SECONDS_OF_VIDEO}s-upscaled"
+        mkdir -p "$vdir"
+        if [ ! -f "$vdir/done" ]; then
+            ffmpeg -loglevel error -y -i "$src/video_0.mp4" -vf "scale=$w:$h:flags=lanczos" \
+                -c:v libx264 -crf 18 -pix_fmt yuv420p "$vdir/video_0.mp4"
+            touch "$vdir/done"
+        fi
+    fi
     if [ ! -f "$vdir/done" ]; then
         "$EGOMAP" synth --world "$WORLD" --seed 1 --videos 1 --minutes "$minutes" \
             --width "$w" --height "$h" --codec h264 -o "$vdir" >&2

@@ -18,8 +18,9 @@ pub struct DemoCmd {
     /// Seed of the world.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Minutes of video.
-    #[arg(long, default_value_t = 4.0)]
+    /// Minutes of video (2: short enough for the "under a minute warm" target of issue #9
+    /// on two cores; longer videos give more visits).
+    #[arg(long, default_value_t = 2.0)]
     pub minutes: f64,
     /// Output folder.
     #[arg(short, long, default_value = "demo-output")]
