@@ -472,3 +472,40 @@ fn the_json_log_has_progress_per_stage_and_a_summary() {
     assert!(summary["ami"].as_f64().is_some());
     assert!(summary["stations"].as_u64().unwrap() >= 1);
 }
+
+#[test]
+fn several_videos_continue_one_map() {
+    let f = fixture();
+    let out = out_dir("two-videos");
+    // The same footage under a second name: a second "morning" in the same places.
+    let again = out.join("again.mp4");
+    std::fs::copy(&f.video, &again).unwrap();
+    let s = run_deadline(
+        cmd(vec![f.video.clone(), again.clone()], &out),
+        Faults::default(),
+    )
+    .unwrap();
+    assert_eq!(s.frames, 2 * f.frames);
+    let rows = std::fs::read_to_string(out.join("localisation.csv")).unwrap();
+    assert_eq!(rows.lines().count() as u64, 1 + s.observations);
+    let visits = std::fs::read_to_string(out.join("visits.csv")).unwrap();
+    let first = crate::cmd_map::video_name(&f.video.display().to_string());
+    let n = |v: &str| {
+        visits
+            .lines()
+            .filter(|l| l.starts_with(&format!("{v},")))
+            .count()
+    };
+    assert!(n(&first) >= 3 && n("again") == n(&first), "{visits}");
+    // The second morning revisits the first morning's stations rather than doubling them.
+    let one = files_map(&reference().join("map.egm")).num_stations();
+    let both = files_map(&out.join("map.egm")).num_stations();
+    assert!(
+        both < 2 * one,
+        "{one} stations after one video, {both} after two"
+    );
+}
+
+fn files_map(p: &Path) -> egomap_map::Map {
+    crate::files::load_map(p).unwrap()
+}
