@@ -215,7 +215,11 @@ impl<'a> StreamRunner<'a> {
     pub fn position(&self) -> StreamPosition {
         StreamPosition {
             next_segment: self.open.unwrap_or(self.cursor),
-            summary: self.at_boundary.clone(),
+            summary: if self.open.is_some() {
+                self.at_boundary.clone()
+            } else {
+                self.summary.clone()
+            },
         }
     }
 
@@ -270,6 +274,24 @@ impl<'a> StreamRunner<'a> {
         Ok(())
     }
 
+    /// No frame before `frame_index` is still to come: finish the segments that end before
+    /// it, so that a visit is decided as soon as its last frame is in, without waiting for
+    /// the segment after it to be released. [`push_frame`](Self::push_frame) does the same
+    /// for its frame, so calling this early changes when, not what, the map computes.
+    pub fn frames_reached(&mut self, frame_index: u64, sink: &mut dyn FnMut(Event)) -> Result<()> {
+        while self.cursor < self.segments.len()
+            && self.segments[self.cursor].end_frame < frame_index
+        {
+            if self.open == Some(self.cursor) {
+                self.close(sink)?;
+            } else if self.segments[self.cursor].kind == SegmentKind::Visit {
+                self.summary.empty_visits += 1;
+            }
+            self.cursor += 1;
+        }
+        Ok(())
+    }
+
     /// Process one frame: localise it if it lies in a visit, deciding the visit before it
     /// first if this frame is past its end.
     pub fn push_frame(&mut self, f: &FrameObservation, sink: &mut dyn FnMut(Event)) -> Result<()> {
@@ -283,16 +305,7 @@ impl<'a> StreamRunner<'a> {
             self.max_step = self.max_step.max(f.frame_index - p);
         }
         self.last = Some(f.frame_index);
-        while self.cursor < self.segments.len()
-            && self.segments[self.cursor].end_frame < f.frame_index
-        {
-            if self.open == Some(self.cursor) {
-                self.close(sink)?;
-            } else if self.segments[self.cursor].kind == SegmentKind::Visit {
-                self.summary.empty_visits += 1;
-            }
-            self.cursor += 1;
-        }
+        self.frames_reached(f.frame_index, sink)?;
         if self.cursor == self.segments.len()
             || self.segments[self.cursor].start_frame > f.frame_index
         {

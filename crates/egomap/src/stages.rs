@@ -171,13 +171,7 @@ where
         processed_fps: bow_fps(job.stride, job.source.fps),
         ..job.source.clone()
     };
-    // On resume, the observations before the boundary come from the interrupted run's
-    // frames file (read before its replacement is created under the same name).
     let start_frame = job.resume.as_ref().map_or(0, |r| r.start_frame);
-    let earlier = match &job.resume {
-        Some(_) => earlier_observations(job.frames_file, job.vocab, start_frame, reporter),
-        None => Vec::new(),
-    };
     let mut frames_out = StreamWriter::<FrameObservation>::create(
         job.frames_file,
         FileKind::Frames,
@@ -185,12 +179,19 @@ where
         crate::files::vocab_dims(job.vocab),
         &bow_source,
     )?;
-    let mut copied_through: Option<u64> = None;
-    for o in &earlier {
-        frames_out.write(o)?;
-        copied_through = Some(o.frame_index);
-    }
-    drop(earlier);
+    // On resume, the observations before the boundary come from the interrupted run's
+    // frames file, streamed record by record (the new file goes to a temporary name until
+    // it is finished, so the old one is still there to read).
+    let copied_through = match &job.resume {
+        Some(_) => copy_earlier(
+            job.frames_file,
+            job.vocab,
+            start_frame,
+            &mut frames_out,
+            reporter,
+        ),
+        None => None,
+    };
     let segmenter = MotionSegmenter::new(job.motion.clone(), job.source.fps)?;
 
     let (motion_tx, motion_rx) = bounded::<FrameMsg>(MOTION_QUEUE);
@@ -331,17 +332,19 @@ pub fn bow_fps(stride: Stride, fps: f64) -> f64 {
     }
 }
 
-/// Observations of an interrupted run's frames file before `start_frame`. A missing or
-/// damaged file just means those frames are quantised again.
-fn earlier_observations(
+/// Copy the observations before `start_frame` from an interrupted run's frames file into
+/// `out`; returns the frame index of the last one copied. A missing or damaged file just
+/// means the frames after the last record read are quantised again.
+fn copy_earlier(
     path: &Path,
     vocab: &Vocabulary,
     start_frame: u64,
+    out: &mut StreamWriter<FrameObservation>,
     reporter: &Reporter,
-) -> Vec<FrameObservation> {
-    let mut out = Vec::new();
+) -> Option<u64> {
+    let mut last = None;
     if start_frame == 0 || !path.exists() {
-        return out;
+        return last;
     }
     let res = (|| -> egomap_format::Result<()> {
         let mut r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
@@ -350,7 +353,8 @@ fn earlier_observations(
             if o.frame_index >= start_frame {
                 break;
             }
-            out.push(o);
+            out.write(&o)?;
+            last = Some(o.frame_index);
         }
         Ok(())
     })();
@@ -360,7 +364,7 @@ fn earlier_observations(
             path.display()
         ));
     }
-    out
+    last
 }
 
 enum FanOut {
@@ -655,6 +659,24 @@ fn map_stage(
             pending.pop_front();
             n += 1;
             Counters::bump(&counters.mapped);
+            if runner.summary().visits != visits {
+                counters.visits.store(
+                    runner.summary().visits as u64,
+                    std::sync::atomic::Ordering::Relaxed,
+                );
+                update_counts(runner.map());
+            }
+        }
+        // The next observation is past the segments it could not be placed in yet: the
+        // visit before it is complete and is decided now, not when the next segment comes.
+        if let Some(o) = pending.front() {
+            let visits = runner.summary().visits;
+            runner
+                .frames_reached(o.frame_index, &mut |e: Event| sink.event(&e))
+                .map_err(map_err)?;
+            if let Some(e) = sink.take_error() {
+                return Err(e);
+            }
             if runner.summary().visits != visits {
                 counters.visits.store(
                     runner.summary().visits as u64,
