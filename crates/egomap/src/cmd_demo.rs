@@ -18,8 +18,9 @@ pub struct DemoCmd {
     /// Seed of the world.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Minutes of video.
-    #[arg(long, default_value_t = 4.0)]
+    /// Minutes of video (2: short enough for the "under a minute warm" target of issue #9
+    /// on two cores; longer videos give more visits).
+    #[arg(long, default_value_t = 2.0)]
     pub minutes: f64,
     /// Output folder.
     #[arg(short, long, default_value = "demo-output")]
@@ -32,7 +33,8 @@ pub struct DemoCmd {
     pub quiet: bool,
 }
 
-fn data_dir() -> PathBuf {
+/// The data folder: `$EGOMAP_DATA`, else `data`.
+pub fn data_dir() -> PathBuf {
     std::env::var_os("EGOMAP_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("data"))
@@ -104,6 +106,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         keep_intermediates: false,
         resume: false,
         quiet: cmd.quiet,
+        log_json: false,
         model: MapArgs {
             threshold_kind: ThresholdKind::MeanField,
             threshold: 0.05,
