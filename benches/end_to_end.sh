@@ -9,7 +9,7 @@
 #   SECONDS_OF_VIDEO=120 SIZES="640x360" benches/end_to_end.sh
 #
 # Environment: EGOMAP (binary, default target/release/egomap, built if missing),
-# VOCAB (default data/cache/demo-vocab-surf128-k1000.egv, as `egomap demo` caches it;
+# VOCAB (default data/cache/demo-vocab-surf128-isotropic-k1000.egv, as `egomap demo` caches it;
 # run `egomap demo` once to make it), OUT (default target/bench-e2e), SECONDS_OF_VIDEO
 # (default 60), SIZES, WORLD (default easy-5). Videos are rendered once and kept in OUT.
 # Results are appended to OUT/results.tsv.
@@ -22,7 +22,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 TARGET=${CARGO_TARGET_DIR:-target}
 EGOMAP=${EGOMAP:-$TARGET/release/egomap}
-VOCAB=${VOCAB:-data/cache/demo-vocab-surf128-k1000.egv}
+VOCAB=${VOCAB:-data/cache/demo-vocab-surf128-isotropic-k1000.egv}
 OUT=${OUT:-target/bench-e2e}
 SECONDS_OF_VIDEO=${SECONDS_OF_VIDEO:-60}
 SIZES=${SIZES:-640x360 1280x720 1920x1080}

@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 TARGET=${CARGO_TARGET_DIR:-target}
 EGOMAP=${EGOMAP:-$TARGET/release/egomap}
-VOCAB=${VOCAB:-data/cache/demo-vocab-surf128-k1000.egv}
+VOCAB=${VOCAB:-data/cache/demo-vocab-surf128-isotropic-k1000.egv}
 OUT=${OUT:-target/bench-soak}
 MINUTES=${MINUTES:-60}
 if [ ! -x "$EGOMAP" ]; then cargo build --release -p egomap; fi

@@ -37,7 +37,7 @@ fi
 egomap="$bin/egomap"
 synth="$bin/egomap-synth"
 
-vocab="${VOCAB:-$root/data/cache/demo-vocab-surf128-k1000.egv}"
+vocab="${VOCAB:-$root/data/cache/demo-vocab-surf128-isotropic-k1000.egv}"
 if [ ! -f "$vocab" ]; then
     echo "reproduce-results: building the demo vocabulary first ($vocab)" >&2
     "$egomap" demo --minutes 0.5 -q -o "$out/demo-for-vocab"

@@ -59,6 +59,18 @@ impl NewStationThreshold {
     /// The authors' value −6900 nats per frame at 11,000 words, as nats per vocabulary word.
     pub const AUTHORS_PER_VOCABULARY_WORD: f64 = -6900.0 / 11000.0;
 
+    /// The mean-field margin of the default threshold, nats per present word. From the sweeps
+    /// of `docs/results.md`: on the synthetic worlds the true station count lies between margins
+    /// 0.05 and 0.1 (hard worlds near 0.05, easy ones near 0.1); below 0.02 everything merges
+    /// into one station and above 0.2 every visit is new. 0.05 errs towards merging visually
+    /// similar stations rather than splitting one.
+    pub const DEFAULT_MEAN_FIELD_MARGIN: f64 = 0.05;
+
+    /// The default new-station threshold: `MeanField` at [`Self::DEFAULT_MEAN_FIELD_MARGIN`].
+    pub const DEFAULT: NewStationThreshold = NewStationThreshold::MeanField {
+        margin: Self::DEFAULT_MEAN_FIELD_MARGIN,
+    };
+
     /// The single number a sweep varies.
     pub fn value(&self) -> f64 {
         match *self {
@@ -99,9 +111,11 @@ pub struct MapParams {
     /// code (`detector_true_negative_rate=0.68`). FAB-MAP's false-positive rate ≈ 0 means a
     /// value close to 1.
     pub p_reject: f64,
-    /// The new-station hypothesis (eq 18). Default `ExpectedPrior { offset: 0 }`: the paper's
-    /// form with T read as §6.4 defines it (see `docs/model.md` for why the authors' −6900 does
-    /// not transfer to our likelihood).
+    /// The new-station hypothesis (eq 18). Default `MeanField { margin: 0.05 }`
+    /// ([`NewStationThreshold::DEFAULT`]): chosen by the sweeps of `docs/results.md` on the
+    /// synthetic worlds, where the paper's constant form (`ExpectedPrior`, T as §6.4 defines it)
+    /// never reached the true station count and scored AMI ≤ 0.5, and the authors' −6900 does not
+    /// transfer to our likelihood (`docs/model.md`, "The scale problem").
     pub new_station: NewStationThreshold,
     /// Prior count of every view and station transition. Default 5 (paper §6.5).
     pub transition_prior_count: f64,
@@ -121,7 +135,7 @@ impl Default for MapParams {
         MapParams {
             p_detect: 0.68,
             p_reject: 0.68,
-            new_station: NewStationThreshold::ExpectedPrior { offset: 0.0 },
+            new_station: NewStationThreshold::DEFAULT,
             transition_prior_count: 5.0,
             min_view_updates: 3,
             one_view_per_station: false,

@@ -53,8 +53,10 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     let cache = data.join("cache");
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
 
-    // 1. The vocabulary, cached by its size.
-    let vocab_path = cache.join(format!("demo-vocab-surf128-k{}.egv", cmd.k));
+    // 1. The vocabulary, cached by its size and by the SURF orientation it was trained with
+    // (`isotropic` since session 2; a vocabulary file does not record the orientation method,
+    // and one trained with OpenCV's Haar angles matches today's descriptors less well).
+    let vocab_path = cache.join(format!("demo-vocab-surf128-isotropic-k{}.egv", cmd.k));
     if !vocab_path.exists() {
         eprintln!(
             "demo: training a {}-word SURF vocabulary on the real photos (once)",
@@ -109,7 +111,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         log_json: false,
         model: MapArgs {
             threshold_kind: ThresholdKind::MeanField,
-            threshold: 0.05,
+            threshold: None,
             p_detect: None,
             p_reject: None,
             one_view: false,

@@ -23,12 +23,13 @@ pub enum ThresholdKind {
 #[derive(Clone, Debug, Args)]
 pub struct MapArgs {
     /// Form of the new-station threshold T_new_station (paper eq 18).
-    #[arg(long, value_enum, default_value_t = ThresholdKind::ExpectedPrior)]
+    #[arg(long, value_enum, default_value_t = ThresholdKind::MeanField)]
     pub threshold_kind: ThresholdKind,
     /// The threshold's number (see --threshold-kind); the main free parameter: it sets how
-    /// many stations the map gets.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub threshold: f64,
+    /// many stations the map gets. Default by kind: mean-field 0.05 (docs/results.md),
+    /// expected-prior 0, per-frame -6900 and per-word -0.627 (the authors'), relative 0.
+    #[arg(long, allow_negative_numbers = true)]
+    pub threshold: Option<f64>,
     /// Detector true-positive rate P(z=1|e=1) (authors' code: 0.68).
     #[arg(long)]
     pub p_detect: Option<f64>,
@@ -46,7 +47,12 @@ pub struct MapArgs {
 impl MapArgs {
     /// The threshold these flags describe.
     pub fn threshold(&self) -> NewStationThreshold {
-        let v = self.threshold;
+        let v = self.threshold.unwrap_or(match self.threshold_kind {
+            ThresholdKind::MeanField => NewStationThreshold::DEFAULT_MEAN_FIELD_MARGIN,
+            ThresholdKind::PerFrame => -6900.0,
+            ThresholdKind::PerWord => NewStationThreshold::AUTHORS_PER_VOCABULARY_WORD,
+            ThresholdKind::ExpectedPrior | ThresholdKind::Relative => 0.0,
+        });
         match self.threshold_kind {
             ThresholdKind::ExpectedPrior => NewStationThreshold::ExpectedPrior { offset: v },
             ThresholdKind::PerFrame => NewStationThreshold::LogPerFrame(v),

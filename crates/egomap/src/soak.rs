@@ -4,7 +4,7 @@
 //! and frames quantised = localised = rows in `localisation.csv`.
 //!
 //! ```sh
-//! egomap soak --vocab data/cache/demo-vocab-surf128-k1000.egv --minutes 60 -o /tmp/soak
+//! egomap soak --vocab data/cache/demo-vocab-surf128-isotropic-k1000.egv --minutes 60 -o /tmp/soak
 //! ```
 
 use std::path::PathBuf;

@@ -87,7 +87,7 @@ fn out_dir(name: &str) -> PathBuf {
 fn model() -> MapArgs {
     MapArgs {
         threshold_kind: ThresholdKind::MeanField,
-        threshold: 0.05,
+        threshold: Some(0.05),
         p_detect: None,
         p_reject: None,
         one_view: false,
