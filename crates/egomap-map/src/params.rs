@@ -61,9 +61,9 @@ impl NewStationThreshold {
 
     /// The mean-field margin of the default threshold, nats per present word. From the sweeps
     /// of `docs/results.md`: on the synthetic worlds the true station count lies between margins
-    /// 0.05 and 0.1 (hard worlds near 0.05, easy ones near 0.1); below 0.02 everything merges
-    /// into one station and above 0.2 every visit is new. 0.05 errs towards merging visually
-    /// similar stations rather than splitting one.
+    /// 0.055 (hard-8) and 0.06–0.11 (easy-5); below 0.02 everything merges into one station and
+    /// above 0.15 most visits are new. 0.05 errs towards merging visually similar stations
+    /// rather than splitting one.
     pub const DEFAULT_MEAN_FIELD_MARGIN: f64 = 0.05;
 
     /// The default new-station threshold: `MeanField` at [`Self::DEFAULT_MEAN_FIELD_MARGIN`].
@@ -114,8 +114,9 @@ pub struct MapParams {
     /// The new-station hypothesis (eq 18). Default `MeanField { margin: 0.05 }`
     /// ([`NewStationThreshold::DEFAULT`]): chosen by the sweeps of `docs/results.md` on the
     /// synthetic worlds, where the paper's constant form (`ExpectedPrior`, T as §6.4 defines it)
-    /// never reached the true station count and scored AMI ≤ 0.5, and the authors' −6900 does not
-    /// transfer to our likelihood (`docs/model.md`, "The scale problem").
+    /// scored AMI ≤ 0.43 (the mean-field form 0.67–0.80 at the true station count), and the
+    /// authors' −6900 does not transfer to our likelihood (`docs/model.md`, "The scale
+    /// problem").
     pub new_station: NewStationThreshold,
     /// Prior count of every view and station transition. Default 5 (paper §6.5).
     pub transition_prior_count: f64,
