@@ -11,7 +11,7 @@
 # Environment: SIZE (default 320x180), VOCAB (default: the demo's cached k = 1000 vocabulary,
 # built by `egomap demo` if missing), JOBS (sweep threads, default 2), KINDS (new-station
 # threshold kinds to sweep, default "mean-field expected-prior"), SWEEP_ARGS (extra flags for
-# `egomap sweep`).
+# `egomap sweep`; default for mean-field: --values 0:0.15:31).
 set -euo pipefail
 
 root="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -20,7 +20,8 @@ shift || true
 worlds=("$@")
 if [ ${#worlds[@]} -eq 0 ]; then
     # world/seed/videos/minutes: 3 to 15 stations, easy and hard, two seeds of hard-8.
-    worlds=(hard-8/1/3/10 easy-5/1/3/6 hard-15/1/3/10 hard-3/1/3/6 hard-8/2/3/6)
+    # hard-15 needs five 30-minute mornings for every station to be visited several times.
+    worlds=(hard-8/1/3/10 easy-5/1/3/6 hard-15/1/5/30 hard-3/1/3/6 hard-8/2/3/6)
 fi
 size="${SIZE:-320x180}"
 width="${size%x*}"
@@ -64,10 +65,13 @@ for spec in "${worlds[@]}"; do
     done
     for kind in ${KINDS:-mean-field expected-prior}; do
         [ -f "$dir/sweep-$kind/sweep.csv" ] && continue
+        # The mean-field margins that matter lie in 0.02-0.15 (docs/results.md): a fine grid.
+        extra="${SWEEP_ARGS:-}"
+        if [ -z "$extra" ] && [ "$kind" = mean-field ]; then extra="--values 0:0.15:31"; fi
         # shellcheck disable=SC2086
         "$egomap" sweep --frames "${frames[@]}" --gt "${gts[@]}" --segments "${segs[@]}" \
             --vocab "$vocab" --segmentation both --threshold-kind "$kind" --jobs "$jobs" -q \
-            -o "$dir/sweep-$kind" ${SWEEP_ARGS:-}
+            -o "$dir/sweep-$kind" $extra
     done
 done
 echo "reproduce-results: done; sweeps in $out/*/sweep-*" >&2
