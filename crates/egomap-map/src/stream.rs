@@ -487,23 +487,7 @@ impl<W: Write> FrameCsvWriter<W> {
     /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
     /// interrupted one. Returns the rows copied.
     pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
-        let mut r = csv::Reader::from_reader(earlier);
-        let header = r.headers()?.clone();
-        if header.len() != 9 {
-            return Err(Error::CsvShape(format!(
-                "it has {} columns, not 9",
-                header.len()
-            )));
-        }
-        let mut n = 0;
-        for rec in r.records() {
-            if n == max_rows {
-                break;
-            }
-            self.w.write_record(&rec?)?;
-            n += 1;
-        }
-        Ok(n)
+        copy_csv_rows(&mut self.w, earlier, 9, max_rows)
     }
 
     /// Flush and return the writer.
@@ -512,6 +496,34 @@ impl<W: Write> FrameCsvWriter<W> {
             .into_inner()
             .map_err(|e| Error::Csv(csv::Error::from(e.into_error())))
     }
+}
+
+/// Copies at most `max_rows` data rows of an earlier CSV with `columns` columns (its header is
+/// checked and skipped) into `w`; returns the rows copied. Shared by the frame and visit CSV
+/// writers for resumed runs.
+fn copy_csv_rows<W: Write>(
+    w: &mut csv::Writer<W>,
+    earlier: impl std::io::Read,
+    columns: usize,
+    max_rows: u64,
+) -> Result<u64> {
+    let mut r = csv::Reader::from_reader(earlier);
+    let header = r.headers()?.clone();
+    if header.len() != columns {
+        return Err(Error::CsvShape(format!(
+            "it has {} columns, not {columns}",
+            header.len()
+        )));
+    }
+    let mut n = 0;
+    for rec in r.records() {
+        if n == max_rows {
+            break;
+        }
+        w.write_record(&rec?)?;
+        n += 1;
+    }
+    Ok(n)
 }
 
 /// Writes [`VisitRow`]s as CSV:
@@ -565,23 +577,7 @@ impl<W: Write> VisitCsvWriter<W> {
     /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
     /// interrupted one. Returns the rows copied.
     pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
-        let mut r = csv::Reader::from_reader(earlier);
-        let header = r.headers()?.clone();
-        if header.len() != 12 {
-            return Err(Error::CsvShape(format!(
-                "it has {} columns, not 12",
-                header.len()
-            )));
-        }
-        let mut n = 0;
-        for rec in r.records() {
-            if n == max_rows {
-                break;
-            }
-            self.w.write_record(&rec?)?;
-            n += 1;
-        }
-        Ok(n)
+        copy_csv_rows(&mut self.w, earlier, 12, max_rows)
     }
 
     /// Flush and return the writer.

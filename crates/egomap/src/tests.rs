@@ -334,15 +334,21 @@ fn a_run_stopped_by_a_failure_resumes_to_the_uninterrupted_result() {
     )
     .unwrap_err();
     assert!(format!("{err:#}").contains("--resume"), "{err:#}");
+    resume_inside_the_video_and_compare(&f.video, &out, reference);
+}
+
+/// The checkpoint in `out` must resume from a visit boundary inside the video; `--resume`
+/// then finishes the run with the outputs of the uninterrupted `reference`.
+fn resume_inside_the_video_and_compare(video: &Path, out: &Path, reference: &Path) {
     let state: serde_json::Value =
         serde_json::from_slice(&bytes(&out.join("run-state.json"))).unwrap();
     let at = state["partial"]["resume"]["start_frame"].as_u64().unwrap();
     assert!(at > 0, "the boundary should be inside the video: {state}");
-    let mut c = cmd(vec![f.video.clone()], &out);
+    let mut c = cmd(vec![video.to_path_buf()], out);
     c.resume = true;
     let s = run_deadline(c, Faults::default()).unwrap();
     assert!(!s.interrupted);
-    assert_same_outputs(reference, &out);
+    assert_same_outputs(reference, out);
 }
 
 #[test]
@@ -358,15 +364,7 @@ fn an_interrupted_run_resumes_to_the_uninterrupted_result() {
     assert!(s.interrupted);
     assert!(out.join("map.egm").exists());
     // The segments stream with a bounded lag, so the boundary lies inside the video.
-    let state: serde_json::Value =
-        serde_json::from_slice(&bytes(&out.join("run-state.json"))).unwrap();
-    let at = state["partial"]["resume"]["start_frame"].as_u64().unwrap();
-    assert!(at > 0, "the boundary should be inside the video: {state}");
-    let mut c = cmd(vec![f.video.clone()], &out);
-    c.resume = true;
-    let s = run_deadline(c, Faults::default()).unwrap();
-    assert!(!s.interrupted);
-    assert_same_outputs(reference, &out);
+    resume_inside_the_video_and_compare(&f.video, &out, reference);
 }
 
 /// The fixture's first `n` frames as grey images.
