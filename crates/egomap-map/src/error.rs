@@ -63,6 +63,9 @@ pub enum Error {
     /// An API call that needs a visit in progress (or none) came at the wrong time.
     #[error("{0}")]
     VisitState(&'static str),
+    /// The detector rates cannot be estimated from these frames (`calibrate`).
+    #[error("detector calibration: {0}")]
+    Calibration(String),
     /// A visit ended without a single observed frame.
     #[error("the visit has no frames: nothing to localise or learn")]
     EmptyVisit,

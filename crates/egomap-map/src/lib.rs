@@ -41,6 +41,7 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
+pub mod calibrate;
 mod counts;
 mod error;
 pub mod kernel;
@@ -49,6 +50,7 @@ mod params;
 mod persist;
 mod stream;
 
+pub use calibrate::{estimate_detector, CalibrationParams, DetectorEstimate, WindowHistogram};
 pub use error::{Error, Result};
 pub use kernel::{dense_log_likelihood, Detector, LikelihoodTable};
 pub use map::{

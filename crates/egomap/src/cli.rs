@@ -49,6 +49,8 @@ enum Command {
     Segment(crate::cmd_segment::SegmentCmd),
     /// Learn (or continue) a map from quantised frames and segments.
     Map(crate::cmd_map::MapCmd),
+    /// Estimate the detector model's rates from quantised frames (no ground truth needed).
+    Calibrate(crate::cmd_calibrate::CalibrateCmd),
     /// Evaluate visit assignments against ground truth (AMI and companions).
     Eval(crate::cmd_eval::EvalCmd),
     /// The paper's Fig. 3 experiment: AMI against station count over a parameter sweep.
@@ -133,6 +135,7 @@ pub fn run() -> Result<ExitCode> {
         }
         Command::Map(cmd) => crate::cmd_map::run(&cmd)?,
         Command::Eval(cmd) => crate::cmd_eval::run(&cmd)?,
+        Command::Calibrate(cmd) => crate::cmd_calibrate::run(&cmd)?,
         Command::Sweep(cmd) => crate::cmd_sweep::run(&cmd)?,
         Command::Vocab(VocabCommand::Info { file }) => crate::inspect::inspect(&file)?,
     }

@@ -3,6 +3,7 @@
 
 mod atomic;
 mod cli;
+mod cmd_calibrate;
 mod cmd_demo;
 mod cmd_eval;
 mod cmd_map;

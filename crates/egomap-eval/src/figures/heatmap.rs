@@ -161,7 +161,11 @@ impl Draw for Heatmap {
             .label_style(("sans-serif", font * 0.75))
             .axis_desc_style(("sans-serif", font))
             .draw()?;
-        let show_text = nx * ny <= 400;
+        // Cell text is sized to fit its cell (a 21 x 7 sweep grid at 1200 px leaves ~40 px
+        // per cell); it breaks at the space ("0.81 (8)" -> "0.81" over "(8)") when two lines
+        // read larger than one, and is left out when even that is too small to read.
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let (cell_w, cell_h) = (pw as f64 / nx as f64, ph as f64 / ny as f64);
         for yi in 0..ny {
             for xi in 0..nx {
                 let v = self.values[yi * nx + xi];
@@ -175,22 +179,24 @@ impl Draw for Heatmap {
                     [(xi as f64, yi as f64), (xi as f64 + 1.0, yi as f64 + 1.0)],
                     c.filled(),
                 )))?;
-                if show_text {
-                    let text = match &self.cell_text {
-                        Some(tx) => tx[yi * nx + xi].clone(),
-                        None if v.is_finite() => format!("{v:.2}"),
-                        None => "–".into(),
-                    };
-                    // Dark text on the bright end of the map (and on grey), white on the dark end.
-                    let colour = if !v.is_finite() || t > 0.6 {
-                        BLACK
-                    } else {
-                        WHITE
-                    };
+                let text = match &self.cell_text {
+                    Some(tx) => tx[yi * nx + xi].clone(),
+                    None if v.is_finite() => format!("{v:.2}"),
+                    None => "–".into(),
+                };
+                let Some((size, lines)) = fit_cell_text(&text, cell_w, cell_h, font * 0.7) else {
+                    continue;
+                };
+                // Dark text on the bright end of the map (and on grey), white on the dark end.
+                let colour = if !v.is_finite() || t > 0.6 { BLACK } else { WHITE };
+                let n = lines.len() as f64;
+                for (k, line) in lines.into_iter().enumerate() {
+                    // Lines centred as a block, `size * 1.15` px apart, in cell units.
+                    let dy = (k as f64 - (n - 1.0) / 2.0) * size * 1.15 / cell_h;
                     chart.draw_series(std::iter::once(Text::new(
-                        text,
-                        (xi as f64 + 0.5, yi as f64 + 0.5),
-                        ("sans-serif", font * 0.7)
+                        line,
+                        (xi as f64 + 0.5, yi as f64 + 0.5 - dy),
+                        ("sans-serif", size)
                             .into_font()
                             .color(&colour)
                             .pos(Pos::new(HPos::Center, VPos::Center)),
@@ -239,6 +245,30 @@ impl Draw for Heatmap {
         ))?;
         Ok(())
     }
+}
+
+/// Smallest text size (px) drawn in a cell; smaller text is left out.
+const MIN_CELL_TEXT: f64 = 7.0;
+/// Average advance of a glyph of DejaVu Sans in digits and brackets, in units of the font
+/// size (digits are 0.636 em; a margin for the bracket and space).
+const GLYPH_WIDTH: f64 = 0.62;
+
+/// Font size and lines for `text` in a cell of `w` x `h` px, at most `max` px: one line if
+/// two lines (split at the first space) give larger text, else one line; `None` when the
+/// larger is under `MIN_CELL_TEXT` (the cell is too small for readable text).
+fn fit_cell_text(text: &str, w: f64, h: f64, max: f64) -> Option<(f64, Vec<String>)> {
+    let fit = |lines: &[&str]| {
+        let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0).max(1);
+        let by_width = 0.9 * w / (GLYPH_WIDTH * longest as f64);
+        let by_height = 0.85 * h / (1.15 * lines.len() as f64);
+        by_width.min(by_height).min(max)
+    };
+    let one = (fit(&[text]), vec![text.to_string()]);
+    let best = match text.split_once(' ') {
+        Some((a, b)) if fit(&[a, b]) > one.0 => (fit(&[a, b]), vec![a.into(), b.into()]),
+        _ => one,
+    };
+    (best.0 >= MIN_CELL_TEXT).then_some(best)
 }
 
 /// Round tick values (1, 2 or 5 × 10^k apart) inside [lo, hi], about `n` of them.
@@ -312,6 +342,29 @@ mod tests {
         assert_eq!(nice_ticks(3.0, 3.0, 5), [3.0]);
         assert_eq!(trim_float(12.0), "12");
         assert_eq!(trim_float(-0.0), "0");
+    }
+
+    #[test]
+    fn cell_text_fits_or_breaks_or_is_left_out() {
+        // Wide cell: one line at the requested size.
+        let (size, lines) = fit_cell_text("0.81 (8)", 200.0, 60.0, 14.0).unwrap();
+        assert_eq!((size, lines.len()), (14.0, 1));
+        // A 21-column sweep grid at 1200 px: ~40 px wide, so "0.81 (8)" (8 glyphs) would be
+        // 7.3 px on one line; two lines of at most 4 glyphs read twice as large.
+        let (size, lines) = fit_cell_text("0.81 (8)", 40.0, 100.0, 14.0).unwrap();
+        assert_eq!(lines, ["0.81", "(8)"]);
+        assert!(size * GLYPH_WIDTH * 4.0 <= 40.0 && size >= MIN_CELL_TEXT, "{size}");
+        // Every layout fits its cell.
+        for (w, h) in [(30.0, 30.0), (55.0, 20.0), (80.0, 12.0)] {
+            if let Some((size, lines)) = fit_cell_text("0.123 (24)", w, h, 20.0) {
+                let longest = lines.iter().map(|l| l.len()).max().unwrap() as f64;
+                assert!(size * GLYPH_WIDTH * longest <= w, "{w}x{h}: {size} {lines:?}");
+                assert!(size * 1.15 * lines.len() as f64 <= h, "{w}x{h}: {size} {lines:?}");
+            }
+        }
+        // Too small for anything readable, or no space to break at.
+        assert!(fit_cell_text("0.81 (8)", 10.0, 10.0, 14.0).is_none());
+        assert!(fit_cell_text("0.8123456", 30.0, 100.0, 14.0).is_none());
     }
 
     #[test]
