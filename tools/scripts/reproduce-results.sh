@@ -10,8 +10,9 @@
 #
 # Environment: SIZE (default 320x180), VOCAB (default: the demo's cached k = 1000 vocabulary,
 # built by `egomap demo` if missing), JOBS (sweep threads, default 2), KINDS (new-station
-# threshold kinds to sweep, default "mean-field expected-prior"), SWEEP_ARGS (extra flags for
-# `egomap sweep`; default for mean-field: --values 0:0.15:31).
+# threshold kinds to sweep, default "mean-field expected-prior"; "none" renders and quantises
+# only), SWEEP_ARGS (extra flags for
+# `egomap sweep`; default: the sweep's own ranges, for mean-field margins 0 to 0.25 by 0.005).
 set -euo pipefail
 
 root="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -64,10 +65,9 @@ for spec in "${worlds[@]}"; do
         frames+=("$v.egq") gts+=("$v.gt.csv") segs+=("$v.egs")
     done
     for kind in ${KINDS:-mean-field expected-prior}; do
+        [ "$kind" = none ] && continue
         [ -f "$dir/sweep-$kind/sweep.csv" ] && continue
-        # The mean-field margins that matter lie in 0.02-0.15 (docs/results.md): a fine grid.
         extra="${SWEEP_ARGS:-}"
-        if [ -z "$extra" ] && [ "$kind" = mean-field ]; then extra="--values 0:0.15:31"; fi
         # shellcheck disable=SC2086
         "$egomap" sweep --frames "${frames[@]}" --gt "${gts[@]}" --segments "${segs[@]}" \
             --vocab "$vocab" --segmentation both --threshold-kind "$kind" --jobs "$jobs" -q \

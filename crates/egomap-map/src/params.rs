@@ -59,12 +59,13 @@ impl NewStationThreshold {
     /// The authors' value −6900 nats per frame at 11,000 words, as nats per vocabulary word.
     pub const AUTHORS_PER_VOCABULARY_WORD: f64 = -6900.0 / 11000.0;
 
-    /// The mean-field margin of the default threshold, nats per present word. From the sweeps
-    /// of `docs/results.md`: on the synthetic worlds the true station count lies between margins
-    /// 0.055 (hard-8) and 0.06–0.11 (easy-5); below 0.02 everything merges into one station and
-    /// above 0.15 most visits are new. 0.05 errs towards merging visually similar stations
-    /// rather than splitting one.
-    pub const DEFAULT_MEAN_FIELD_MARGIN: f64 = 0.05;
+    /// The mean-field margin of the default threshold, nats per present word, for the default
+    /// detector rates ([`MapParams::DEFAULT_P_DETECT`], [`MapParams::DEFAULT_P_REJECT`]; the
+    /// margin's scale moves with them). From the grid sweeps of `docs/results.md` on hard-8
+    /// and easy-5 (seed 1): the true station count lies at margins 0.065–0.08 (hard-8) and
+    /// 0.08–0.19 (easy-5); 0.08 is the one value in both. Below it look-alike stations merge,
+    /// above it the hard world's stations split.
+    pub const DEFAULT_MEAN_FIELD_MARGIN: f64 = 0.08;
 
     /// The default new-station threshold: `MeanField` at [`Self::DEFAULT_MEAN_FIELD_MARGIN`].
     pub const DEFAULT: NewStationThreshold = NewStationThreshold::MeanField {
@@ -104,17 +105,18 @@ impl NewStationThreshold {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapParams {
-    /// Detector true-positive rate P(z_d = 1 | e_d = 1), in (0, 1). Default 0.68: the authors'
-    /// code (`map_it.py`: `detector_true_positive_rate=0.68`). FAB-MAP used 0.39.
+    /// Detector true-positive rate P(z_d = 1 | e_d = 1), in (0, 1). Default
+    /// [`MapParams::DEFAULT_P_DETECT`] = 0.45, chosen by the grid sweeps of `docs/results.md`
+    /// (the authors' code used 0.68, [`MapParams::AUTHORS_DETECTOR_RATE`]; FAB-MAP 0.39).
     pub p_detect: f64,
-    /// Detector true-negative rate P(z_d = 0 | e_d = 0), in (0, 1). Default 0.68: the authors'
-    /// code (`detector_true_negative_rate=0.68`). FAB-MAP's false-positive rate ≈ 0 means a
-    /// value close to 1.
+    /// Detector true-negative rate P(z_d = 0 | e_d = 0), in (0, 1). Default
+    /// [`MapParams::DEFAULT_P_REJECT`] = 0.9 (the authors' code: 0.68; FAB-MAP's
+    /// false-positive rate ≈ 0 means a value close to 1).
     pub p_reject: f64,
-    /// The new-station hypothesis (eq 18). Default `MeanField { margin: 0.05 }`
+    /// The new-station hypothesis (eq 18). Default `MeanField { margin: 0.08 }`
     /// ([`NewStationThreshold::DEFAULT`]): chosen by the sweeps of `docs/results.md` on the
     /// synthetic worlds, where the paper's constant form (`ExpectedPrior`, T as §6.4 defines it)
-    /// scored AMI ≤ 0.43 (the mean-field form 0.67–0.80 at the true station count), and the
+    /// scored AMI ≤ 0.43 (the mean-field form 0.89–1.00 at the true station count), and the
     /// authors' −6900 does not transfer to our likelihood (`docs/model.md`, "The scale
     /// problem").
     pub new_station: NewStationThreshold,
@@ -131,11 +133,28 @@ pub struct MapParams {
     pub top_k: usize,
 }
 
+impl MapParams {
+    /// Default [`MapParams::p_detect`]. The detector rates move the map as much as the
+    /// threshold does: on the synthetic worlds (`docs/results.md`, grid over p_detect 0.3–0.9,
+    /// p_reject 0.68–0.95 and the margin) the authors' 0.68 / 0.68 reached AMI 0.67 on hard-8
+    /// and 0.80 on easy-5 at the true station count, 0.45 / 0.9 reaches 0.89 and 1.00 with
+    /// one margin for both. `egomap calibrate` fits the rates to a video by EM (about 0.65 /
+    /// 0.95 there): the best p_detect lies below the fitted one because the naive-Bayes
+    /// likelihood counts correlated words (one textured patch gives many) as independent
+    /// evidence, and a lower p_detect tempers each word's weight.
+    pub const DEFAULT_P_DETECT: f64 = 0.45;
+    /// Default [`MapParams::p_reject`] (see [`MapParams::DEFAULT_P_DETECT`]).
+    pub const DEFAULT_P_REJECT: f64 = 0.9;
+    /// The authors' code's value for both rates (`map_it.py`:
+    /// `detector_true_positive_rate=0.68, detector_true_negative_rate=0.68`).
+    pub const AUTHORS_DETECTOR_RATE: f64 = 0.68;
+}
+
 impl Default for MapParams {
     fn default() -> Self {
         MapParams {
-            p_detect: 0.68,
-            p_reject: 0.68,
+            p_detect: Self::DEFAULT_P_DETECT,
+            p_reject: Self::DEFAULT_P_REJECT,
             new_station: NewStationThreshold::DEFAULT,
             transition_prior_count: 5.0,
             min_view_updates: 3,

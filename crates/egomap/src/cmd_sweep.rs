@@ -331,12 +331,18 @@ fn frame_stats(videos: &[Video], vocab: &Vocabulary, base: &MapParams) -> Result
     })
 }
 
-/// The default values of `param`. Margin thresholds take [`DEFAULT_MARGINS`] directly;
-/// constant thresholds (a log T per frame) are placed where those margins would put the
-/// average frame: log T = (mean prior-view log-likelihood) + margin × (mean words per frame).
+/// The default values of `param`. The mean-field margin takes 0 to 0.25 in steps of 0.005:
+/// on the synthetic worlds one station to every visit new, with the true count's window
+/// 0.015 wide on a hard world (docs/results.md). The relative margin takes
+/// [`DEFAULT_MARGINS`] directly; constant thresholds (a log T per frame) are placed where
+/// those margins would put the average frame: log T = (mean prior-view log-likelihood) +
+/// margin × (mean words per frame).
 fn default_values(param: SweepParam, kind: ThresholdKind, stats: &FrameStats) -> Vec<f64> {
     let tidy = |v: f64| (v * 1e6).round() / 1e6;
     match param {
+        SweepParam::Threshold if kind == ThresholdKind::MeanField => {
+            (0..=50).map(|i| tidy(0.005 * i as f64)).collect()
+        }
         SweepParam::Threshold => DEFAULT_MARGINS
             .iter()
             .map(|&m| {
@@ -1133,7 +1139,9 @@ mod tests {
             d: 1000,
         };
         let m = default_values(SweepParam::Threshold, ThresholdKind::MeanField, &s);
-        assert_eq!(m, DEFAULT_MARGINS);
+        assert_eq!((m.len(), m[0], m[16], m[50]), (51, 0.0, 0.08, 0.25));
+        let r = default_values(SweepParam::Threshold, ThresholdKind::Relative, &s);
+        assert_eq!(r, DEFAULT_MARGINS);
         let e = default_values(SweepParam::Threshold, ThresholdKind::ExpectedPrior, &s);
         // Margin 0 puts log T at the prior view's mean: offset = -600 - (-610).
         assert_eq!(e[3], 10.0);

@@ -26,14 +26,15 @@ pub struct MapArgs {
     #[arg(long, value_enum, default_value_t = ThresholdKind::MeanField)]
     pub threshold_kind: ThresholdKind,
     /// The threshold's number (see --threshold-kind); the main free parameter: it sets how
-    /// many stations the map gets. Default by kind: mean-field 0.05 (docs/results.md),
+    /// many stations the map gets. Default by kind: mean-field 0.08 (docs/results.md),
     /// expected-prior 0, per-frame -6900 and per-word -0.627 (the authors'), relative 0.
     #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
-    /// Detector true-positive rate P(z=1|e=1) (authors' code: 0.68).
+    /// Detector true-positive rate P(z=1|e=1) [default: 0.45, docs/results.md; the authors'
+    /// code used 0.68; `egomap calibrate` fits it to your frames].
     #[arg(long)]
     pub p_detect: Option<f64>,
-    /// Detector true-negative rate P(z=0|e=0) (authors' code: 0.68).
+    /// Detector true-negative rate P(z=0|e=0) [default: 0.9; the authors' code used 0.68].
     #[arg(long)]
     pub p_reject: Option<f64>,
     /// Ablation (paper §7.4): at most one view per station.

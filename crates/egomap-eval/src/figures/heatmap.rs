@@ -145,7 +145,32 @@ impl Draw for Heatmap {
             .x_label_area_size((font * 3.0) as u32)
             .y_label_area_size((font * 5.0) as u32)
             .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)?;
-        let xt = self.x_ticks.clone();
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let (cell_w, cell_h) = (pw as f64 / nx as f64, ph as f64 / ny as f64);
+        // Label every cell when the labels fit side by side, else every `stride`-th (a
+        // 41-value sweep at 1200 px has 22 px per cell for labels like "0.105").
+        let label_px = self
+            .x_ticks
+            .iter()
+            .map(|t| t.chars().count())
+            .max()
+            .unwrap_or(1) as f64
+            * GLYPH_WIDTH
+            * font
+            * 0.75;
+        let stride = ((label_px * 1.3) / cell_w).ceil().max(1.0) as usize;
+        let xt: Vec<String> = self
+            .x_ticks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                if i % stride == 0 {
+                    t.clone()
+                } else {
+                    String::new()
+                }
+            })
+            .collect();
         let yt = self.y_ticks.clone();
         let fx = move |v: &f64| tick(&xt, *v);
         let fy = move |v: &f64| tick(&yt, *v);
@@ -164,8 +189,6 @@ impl Draw for Heatmap {
         // Cell text is sized to fit its cell (a 21 x 7 sweep grid at 1200 px leaves ~40 px
         // per cell); it breaks at the space ("0.81 (8)" -> "0.81" over "(8)") when two lines
         // read larger than one, and is left out when even that is too small to read.
-        let (pw, ph) = chart.plotting_area().dim_in_pixel();
-        let (cell_w, cell_h) = (pw as f64 / nx as f64, ph as f64 / ny as f64);
         for yi in 0..ny {
             for xi in 0..nx {
                 let v = self.values[yi * nx + xi];
@@ -188,7 +211,11 @@ impl Draw for Heatmap {
                     continue;
                 };
                 // Dark text on the bright end of the map (and on grey), white on the dark end.
-                let colour = if !v.is_finite() || t > 0.6 { BLACK } else { WHITE };
+                let colour = if !v.is_finite() || t > 0.6 {
+                    BLACK
+                } else {
+                    WHITE
+                };
                 let n = lines.len() as f64;
                 for (k, line) in lines.into_iter().enumerate() {
                     // Lines centred as a block, `size * 1.15` px apart, in cell units.
@@ -258,7 +285,12 @@ const GLYPH_WIDTH: f64 = 0.62;
 /// larger is under `MIN_CELL_TEXT` (the cell is too small for readable text).
 fn fit_cell_text(text: &str, w: f64, h: f64, max: f64) -> Option<(f64, Vec<String>)> {
     let fit = |lines: &[&str]| {
-        let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0).max(1);
+        let longest = lines
+            .iter()
+            .map(|l| l.chars().count())
+            .max()
+            .unwrap_or(0)
+            .max(1);
         let by_width = 0.9 * w / (GLYPH_WIDTH * longest as f64);
         let by_height = 0.85 * h / (1.15 * lines.len() as f64);
         by_width.min(by_height).min(max)
@@ -353,13 +385,22 @@ mod tests {
         // 7.3 px on one line; two lines of at most 4 glyphs read twice as large.
         let (size, lines) = fit_cell_text("0.81 (8)", 40.0, 100.0, 14.0).unwrap();
         assert_eq!(lines, ["0.81", "(8)"]);
-        assert!(size * GLYPH_WIDTH * 4.0 <= 40.0 && size >= MIN_CELL_TEXT, "{size}");
+        assert!(
+            size * GLYPH_WIDTH * 4.0 <= 40.0 && size >= MIN_CELL_TEXT,
+            "{size}"
+        );
         // Every layout fits its cell.
         for (w, h) in [(30.0, 30.0), (55.0, 20.0), (80.0, 12.0)] {
             if let Some((size, lines)) = fit_cell_text("0.123 (24)", w, h, 20.0) {
                 let longest = lines.iter().map(|l| l.len()).max().unwrap() as f64;
-                assert!(size * GLYPH_WIDTH * longest <= w, "{w}x{h}: {size} {lines:?}");
-                assert!(size * 1.15 * lines.len() as f64 <= h, "{w}x{h}: {size} {lines:?}");
+                assert!(
+                    size * GLYPH_WIDTH * longest <= w,
+                    "{w}x{h}: {size} {lines:?}"
+                );
+                assert!(
+                    size * 1.15 * lines.len() as f64 <= h,
+                    "{w}x{h}: {size} {lines:?}"
+                );
             }
         }
         // Too small for anything readable, or no space to break at.
