@@ -3,11 +3,12 @@
 
     tools/scripts/summarise-sweeps.py data/results/*/sweep-mean-field [--true N ...]
 
-For every sweep folder (its `sweep.csv`; the world's true station count is read from the
-`world.json` beside the folder): per method and segmentation, the best AMI over the sweep (with
-its station count and parameter value), and the best AMI among runs that learned exactly the
-true number of stations ("at true count"), and at true count +-1 when no run hit it exactly.
-Standard library only.
+For every sweep folder (its `sweep.csv`; the true station count is the number of stations the
+ground-truth files `video_*.gt.csv` beside the folder visit): per method and segmentation, the
+AMI at the default parameter (`--default`, default 0.08, the map's default mean-field margin;
+k-means at k = the true count; the one-view ablation has no comparable default), the best AMI
+among runs that learned exactly the true number of stations ("at true count") with the range of
+values that learned it, and the best AMI over the sweep. Standard library only.
 """
 import csv
 import json
@@ -16,6 +17,15 @@ from pathlib import Path
 
 
 def true_stations(sweep_dir: Path) -> int:
+    stations = set()
+    for gt in sorted(sweep_dir.parent.glob("video_*.gt.csv")):
+        with open(gt, newline="") as f:
+            lines = [l for l in f if not l.lstrip().startswith("#")]
+        for r in csv.DictReader(lines):
+            if r["kind"].strip().lower() == "visit":
+                stations.add(r["station"].strip())
+    if stations:
+        return len(stations)
     world = json.loads((sweep_dir.parent / "world.json").read_text())
     return len(world["stations"])
 
@@ -46,9 +56,14 @@ def fmt(r, show_param=True):
 
 
 def main(argv):
+    default = 0.08
+    if "--default" in argv:
+        i = argv.index("--default")
+        default = float(argv[i + 1])
+        argv = argv[:i] + argv[i + 2:]
     dirs = [Path(a) for a in argv if not a.startswith("--")]
-    print("| world | segmentation | method | best AMI (stations, value) | AMI at true count | "
-          "AMI at true count ±1 |")
+    print(f"| world (true stations) | segmentation | method | at default ({default:g}; k-means k = true) | "
+          "best at true count (values that give it) | best overall |")
     print("|---|---|---|---|---|---|")
     for d in dirs:
         n = true_stations(d)
@@ -59,10 +74,20 @@ def main(argv):
                 rs = [r for r in all_rows if r["method"] == method and r["segmentation"] == seg]
                 if not rs:
                     continue
-                at = best(rs, lambda r: int(r["stations"]) == n)
-                near = best(rs, lambda r: abs(int(r["stations"]) - n) <= 1)
-                print(f"| {d.parent.name} ({n}) | {seg} | {method} | {fmt(best(rs))} | "
-                      f"{fmt(at)} | {fmt(near)} |")
+                if method == "kmeans":
+                    dflt = best(rs, lambda r: int(float(r["value"])) == n)
+                elif method == "full":
+                    dflt = best(rs, lambda r: abs(float(r["value"]) - default) < 1e-9)
+                else:
+                    dflt = None
+                at_rows = [r for r in rs if int(r["stations"]) == n]
+                at = best(at_rows)
+                span = ""
+                if at_rows and method != "kmeans":
+                    vals = sorted(float(r["value"]) for r in at_rows)
+                    span = f" [{vals[0]:g}–{vals[-1]:g}]" if len(vals) > 1 else f" [{vals[0]:g}]"
+                print(f"| {d.parent.name} ({n}) | {seg} | {method} | {fmt(dflt, False)} | "
+                      f"{fmt(at)}{span} | {fmt(best(rs))} |")
     return 0
 
 

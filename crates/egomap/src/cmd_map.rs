@@ -43,6 +43,10 @@ pub struct MapCmd {
     /// Also write the map as JSON for people.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also draw the learned map (paper Fig. 1a) as `map.png`, `map.svg` and `map.dot` in
+    /// this folder (created).
+    #[arg(long)]
+    pub figures: Option<PathBuf>,
     /// Name of this video in the map's visit history [default: the frames' source name].
     #[arg(long)]
     pub video_id: Option<String>,
@@ -151,6 +155,10 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         let mut f = AtomicFile::create(j)?;
         map.write_json(&mut f)?;
         f.commit()?;
+    }
+    if let Some(dir) = &cmd.figures {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        crate::figures::map_figures(&map, dir)?;
     }
     println!(
         "{video_id}: {} frames, {} visits ({} new stations); map now has {} stations",
