@@ -20,9 +20,11 @@ out="${1:-$root/data/results}"
 shift || true
 worlds=("$@")
 if [ ${#worlds[@]} -eq 0 ]; then
-    # world/seed/videos/minutes: 3 to 15 stations, easy and hard, two seeds of hard-8.
-    # hard-15 needs five 30-minute mornings for every station to be visited several times.
-    worlds=(hard-8/1/3/10 easy-5/1/3/6 hard-15/1/5/30 hard-3/1/3/6 hard-8/2/3/6)
+    # world/seed/videos/minutes: 3 to 15 stations, easy and hard, three seeds of hard-8 (seed 2
+    # leaves one station unvisited in 3 x 6 min; seed 3 visits all in 3 x 10). hard-15 needs
+    # four 15-minute mornings for every station to be visited (`egomap-synth --gt-only` shows
+    # the visit counts of a plan before rendering it).
+    worlds=(hard-8/1/3/10 easy-5/1/3/6 hard-3/1/3/6 hard-8/2/3/6 hard-8/3/3/10 hard-15/1/4/15)
 fi
 size="${SIZE:-320x180}"
 width="${size%x*}"
