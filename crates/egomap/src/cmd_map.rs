@@ -89,7 +89,12 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             );
             m
         }
-        (None, Some(v)) => Map::new(v, cmd.model.params()?)?,
+        (None, Some(v)) => {
+            if let Some(w) = files::dense_vocabulary_warning(v) {
+                eprintln!("egomap: warning: {w}");
+            }
+            Map::new(v, cmd.model.params()?)?
+        }
         (None, None) => bail!("starting a new map needs --vocab"),
     };
     if let Some(v) = &vocab {

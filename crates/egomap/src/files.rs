@@ -25,6 +25,31 @@ pub fn load_vocab(path: &Path) -> Result<Vocabulary> {
     Ok(v)
 }
 
+/// Mean training marginal above which the default mean-field margin cannot work: see
+/// [`dense_vocabulary_warning`].
+const DENSE_MARGINAL: f64 = 0.5;
+
+/// A warning when the vocabulary's words occur in most training images (a small k): then
+/// P(e = 1 | z) hardly moves from the marginal, every learned view looks like the map's mean
+/// field, and the mean-field margin (tuned at k = 1,000, mean marginal ≈ 0.2) is larger than
+/// what a known station can win by, so even a video seen before makes new stations
+/// (measured: k = 64, mean marginal 0.86, the same 90 s video twice gives 6 stations for 3
+/// at margins 0.02–0.08; docs/model.md).
+pub fn dense_vocabulary_warning(v: &Vocabulary) -> Option<String> {
+    let n = v.marginals.len().max(1) as f64;
+    let mean = v.marginals.iter().sum::<f64>() / n;
+    (mean > DENSE_MARGINAL).then(|| {
+        format!(
+            "the vocabulary's words occur in {:.0} % of training images on average (k = {}): \
+             learned views can hardly differ from the mean field, so the mean-field margin's \
+             default (tuned at k = 1000, about 20 %) will over-split; use a larger vocabulary \
+             or sweep --threshold downwards",
+            100.0 * mean,
+            v.k
+        )
+    })
+}
+
 /// Dimensions of a vocabulary, as files quantised with it declare them.
 pub fn vocab_dims(v: &Vocabulary) -> Dims {
     Dims {
@@ -122,5 +147,26 @@ pub fn source_info(info: &egomap_opencv::reader::VideoInfo) -> SourceInfo {
         fps: info.fps,
         frame_count: info.frame_count,
         processed_fps: info.processed_fps,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dense_vocabularies_are_warned_about() {
+        let vocab = |marginals: Vec<f64>| Vocabulary {
+            kind: egomap_format::DescriptorKind::PAPER,
+            dim: 128,
+            k: marginals.len() as u32,
+            centroids: vec![0.0; 128 * marginals.len()],
+            marginals,
+            seed: 0,
+            stats: Default::default(),
+        };
+        let w = dense_vocabulary_warning(&vocab(vec![0.86; 64])).unwrap();
+        assert!(w.contains("86 %") && w.contains("k = 64"), "{w}");
+        assert!(dense_vocabulary_warning(&vocab(vec![0.2; 1000])).is_none());
     }
 }

@@ -212,6 +212,9 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     } else if let Some(p) = &cmd.map {
         files::load_map(p)?
     } else {
+        if let Some(w) = files::dense_vocabulary_warning(&vocab) {
+            reporter.warn(&w);
+        }
         Map::new(&vocab, cmd.model.params()?)?
     };
     map.check_vocabulary(vocab.k as usize, egomap_map::vocabulary_fingerprint(&vocab))?;
