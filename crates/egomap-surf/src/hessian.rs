@@ -12,15 +12,19 @@ use crate::params::{HAAR_SIZE0, HAAR_SIZE_INC};
 use crate::{KeyPoint, SurfParams};
 
 /// Rows of a response layer computed per parallel task: big enough to amortise the task,
-/// small enough to balance five octave-0 layers over two cores.
+/// small enough to balance the octave-0 layers over two cores.
 const ROWS_PER_TASK: usize = 16;
+
+/// Filter positions evaluated together by the row kernel: one AVX2 register of `f32` (two
+/// SSE2 ones).
+const LANES: usize = 8;
 
 /// Relative weight of the mixed derivative in the determinant, `(|L_xy|_F |D_xx|_F /
 /// |L_xx|_F |D_xy|_F)² = 0.9²` (Bay et al. 2008, eq. 4; OpenCV uses the same 0.81).
 const DXY_WEIGHT: f32 = 0.81;
 
-/// One axis-aligned box of a filter, as offsets of its four corners in the integral table
-/// from the filter's top-left corner, and its weight (sign / lobe area).
+/// One axis-aligned box of a filter, as offsets of its four corners in a table from the
+/// entry of the filter's top-left corner, and its weight (sign / lobe area).
 #[derive(Debug, Clone, Copy)]
 struct BoxOff {
     o00: usize,
@@ -31,14 +35,34 @@ struct BoxOff {
 }
 
 impl BoxOff {
-    fn new(stride: usize, x0: usize, y0: usize, x1: usize, y1: usize, w: f32) -> Self {
+    /// `at(x, y)`: offset of table column `x`, row `y` from the filter's corner.
+    fn new(
+        at: &impl Fn(usize, usize) -> usize,
+        x0: usize,
+        y0: usize,
+        x1: usize,
+        y1: usize,
+        w: f32,
+    ) -> Self {
         Self {
-            o00: y0 * stride + x0,
-            o01: y0 * stride + x1,
-            o10: y1 * stride + x0,
-            o11: y1 * stride + x1,
+            o00: at(x0, y0),
+            o01: at(x1, y0),
+            o10: at(x0, y1),
+            o11: at(x1, y1),
             w,
         }
+    }
+
+    /// `w` times the box sum for the filter corner at table index `p`. The wrapping sum is
+    /// exact (see [`Integral`]); every path below computes a response from these values in
+    /// the same order, so stored and directly evaluated responses are bit-identical.
+    #[inline(always)]
+    fn value(&self, d: &[u32], p: usize) -> f32 {
+        let s = d[p + self.o11]
+            .wrapping_sub(d[p + self.o01])
+            .wrapping_sub(d[p + self.o10])
+            .wrapping_add(d[p + self.o00]);
+        self.w * (s as i32 as f32)
     }
 }
 
@@ -59,63 +83,189 @@ fn scaled(k: usize, size: usize) -> usize {
 }
 
 impl HessianFilter {
-    fn new(size: usize, stride: usize) -> Self {
+    /// The filter of side `size` in a table where `at(x, y)` is the offset of column `x`,
+    /// row `y` from the filter's top-left corner.
+    fn new(size: usize, at: impl Fn(usize, usize) -> usize) -> Self {
         let r = |k| scaled(k, size);
         let lobe = (r(3) * (r(7) - r(2))) as f32;
         let quad = ((r(4) - r(1)) * (r(4) - r(1))) as f32;
+        let at = &at;
         Self {
             dxx: [
-                BoxOff::new(stride, 0, r(2), size, r(7), 1.0 / lobe),
-                BoxOff::new(stride, r(3), r(2), r(6), r(7), -3.0 / lobe),
+                BoxOff::new(at, 0, r(2), size, r(7), 1.0 / lobe),
+                BoxOff::new(at, r(3), r(2), r(6), r(7), -3.0 / lobe),
             ],
             dyy: [
-                BoxOff::new(stride, r(2), 0, r(7), size, 1.0 / lobe),
-                BoxOff::new(stride, r(2), r(3), r(7), r(6), -3.0 / lobe),
+                BoxOff::new(at, r(2), 0, r(7), size, 1.0 / lobe),
+                BoxOff::new(at, r(2), r(3), r(7), r(6), -3.0 / lobe),
             ],
             dxy: [
-                BoxOff::new(stride, r(1), r(1), r(4), r(4), 1.0 / quad),
-                BoxOff::new(stride, r(5), r(1), r(8), r(4), -1.0 / quad),
-                BoxOff::new(stride, r(1), r(5), r(4), r(8), -1.0 / quad),
-                BoxOff::new(stride, r(5), r(5), r(8), r(8), 1.0 / quad),
+                BoxOff::new(at, r(1), r(1), r(4), r(4), 1.0 / quad),
+                BoxOff::new(at, r(5), r(1), r(8), r(4), -1.0 / quad),
+                BoxOff::new(at, r(1), r(5), r(4), r(8), -1.0 / quad),
+                BoxOff::new(at, r(5), r(5), r(8), r(8), 1.0 / quad),
             ],
         }
     }
 
-    /// `(Dxx, Dyy, Dxy)` with the filter's top-left corner at table index `p`.
+    /// `(Dxx, Dyy, Dxy)` with the filter's top-left corner at table index `p`: the boxes
+    /// added in order to 0, as the row kernel does.
     #[inline]
     fn eval(&self, d: &[u32], p: usize) -> (f32, f32, f32) {
-        let one = |b: &BoxOff| {
-            let s = d[p + b.o11]
-                .wrapping_sub(d[p + b.o01])
-                .wrapping_sub(d[p + b.o10])
-                .wrapping_add(d[p + b.o00]);
-            b.w * (s as i32 as f32)
-        };
-        let sum = |bs: &[BoxOff]| bs.iter().map(one).sum::<f32>();
+        let sum = |bs: &[BoxOff]| bs.iter().fold(0.0f32, |acc, b| acc + b.value(d, p));
         (sum(&self.dxx), sum(&self.dyy), sum(&self.dxy))
+    }
+
+    /// The approximated Hessian determinant at table index `p`.
+    #[inline]
+    fn det(&self, d: &[u32], p: usize) -> f32 {
+        let (xx, yy, xy) = self.eval(d, p);
+        determinant(xx, yy, xy)
     }
 }
 
-/// Adds `b.w` times the box sums of `acc.len()` consecutive filter positions (one table
-/// column apart), starting at table index `base`: four shifted slices, which the compiler
-/// vectorises.
-/// `first` overwrites `acc` (as adding to zeros would, without the zeroing pass).
-#[inline]
-fn add_box(acc: &mut [f32], d: &[u32], base: usize, b: &BoxOff, first: bool) {
-    let n = acc.len();
-    let a = &d[base + b.o00..][..n];
-    let bb = &d[base + b.o01..][..n];
-    let c = &d[base + b.o10..][..n];
-    let e = &d[base + b.o11..][..n];
-    let sums = a.iter().zip(bb).zip(c).zip(e).map(|(((a, bb), c), e)| {
-        let s = e.wrapping_sub(*bb).wrapping_sub(*c).wrapping_add(*a);
-        b.w * (s as i32 as f32)
-    });
-    if first {
-        // `0 + v`, not `v`: a -0 sum becomes +0 as when adding to zeros (bit-identical layers).
-        acc.iter_mut().zip(sums).for_each(|(o, v)| *o = 0.0 + v);
-    } else {
-        acc.iter_mut().zip(sums).for_each(|(o, v)| *o += v);
+#[inline(always)]
+fn determinant(xx: f32, yy: f32, xy: f32) -> f32 {
+    xx * yy - DXY_WEIGHT * xy * xy
+}
+
+/// Sums of weighted boxes over `L` consecutive filter positions starting at position `j`
+/// of each corner's run (`runs[k]`: the four corners of box `k`, `n` entries each).
+#[inline(always)]
+fn box_sums<const L: usize, const B: usize>(runs: &[([&[u32]; 4], f32); B], j: usize) -> [f32; L] {
+    let mut acc = [0.0f32; L];
+    for (c, w) in runs {
+        let [a, b, cc, e] = c.map(|s| &s[j..j + L]);
+        for l in 0..L {
+            let s = e[l]
+                .wrapping_sub(b[l])
+                .wrapping_sub(cc[l])
+                .wrapping_add(a[l]);
+            // The same operations in the same order as `BoxOff::value` and `eval`.
+            acc[l] += w * (s as i32 as f32);
+        }
+    }
+    acc
+}
+
+/// Determinants of `out.len()` consecutive filter positions, one table column apart,
+/// the first filter's corner at table index `base`. Fused: all eight boxes of a block of
+/// positions are summed in registers, with no intermediate rows in memory.
+#[inline(always)]
+fn det_row_impl(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
+    let n = out.len();
+    let runs = |b: &BoxOff| {
+        let run = |o: usize| &d[base + o..][..n];
+        ([run(b.o00), run(b.o01), run(b.o10), run(b.o11)], b.w)
+    };
+    let (xx, yy, xy) = (
+        f.dxx.map(|b| runs(&b)),
+        f.dyy.map(|b| runs(&b)),
+        f.dxy.map(|b| runs(&b)),
+    );
+    let mut j = 0;
+    while j + LANES <= n {
+        let (sxx, syy, sxy) = (
+            box_sums::<LANES, 2>(&xx, j),
+            box_sums::<LANES, 2>(&yy, j),
+            box_sums::<LANES, 4>(&xy, j),
+        );
+        for (l, o) in out[j..j + LANES].iter_mut().enumerate() {
+            *o = determinant(sxx[l], syy[l], sxy[l]);
+        }
+        j += LANES;
+    }
+    for (k, o) in out.iter_mut().enumerate().skip(j) {
+        let ([sxx], [syy], [sxy]) = (
+            box_sums::<1, 2>(&xx, k),
+            box_sums::<1, 2>(&yy, k),
+            box_sums::<1, 4>(&xy, k),
+        );
+        *o = determinant(sxx, syy, sxy);
+    }
+}
+
+/// [`det_row_impl`] compiled for AVX2 (eight lanes per instruction instead of four). Only
+/// the instruction set differs: no FMA contraction, the same roundings, bit-identical.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn det_row_avx2(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
+    det_row_impl(d, base, f, out);
+}
+
+/// The portable build of [`det_row_impl`] (SSE2 on x86_64).
+fn det_row_portable(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
+    det_row_impl(d, base, f, out);
+}
+
+/// Row kernel, dispatched at run time so that the build needs no `-C target-cpu`.
+fn det_row(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32], simd: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if simd && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 support was checked on the line above.
+        unsafe { det_row_avx2(d, base, f, out) };
+        return;
+    }
+    let _ = simd;
+    det_row_portable(d, base, f, out);
+}
+
+/// The integral table with each row's columns regrouped by their remainder modulo `step`
+/// (all columns `p, p + step, p + 2 step, ...` together). An octave with sampling step
+/// `step` reads every box corner at columns `j * step + x` for consecutive samples `j`:
+/// strided in the table, consecutive here, so the row kernel reads contiguous runs in every
+/// octave. Costs one copy of the table per octave above the first, instead of evaluating
+/// the filters at all columns and keeping every `step`-th (`step` times the work) or
+/// gathering strided entries (about three times the instructions of contiguous loads).
+#[derive(Debug)]
+struct Columns<'a> {
+    data: std::borrow::Cow<'a, [u32]>,
+    step: usize,
+    /// Entries per table row (`step * phase_len`).
+    row_len: usize,
+    /// Entries per remainder class in a row.
+    phase_len: usize,
+}
+
+impl<'a> Columns<'a> {
+    fn new(ii: &'a Integral, step: usize) -> Self {
+        if step == 1 {
+            return Self {
+                data: std::borrow::Cow::Borrowed(&ii.data),
+                step,
+                row_len: ii.stride,
+                phase_len: ii.stride,
+            };
+        }
+        let phase_len = ii.stride.div_ceil(step);
+        let row_len = step * phase_len;
+        let mut data = vec![0u32; row_len * (ii.height + 1)];
+        for (src, dst) in ii
+            .data
+            .chunks_exact(ii.stride)
+            .zip(data.chunks_exact_mut(row_len))
+        {
+            for (p, out) in dst.chunks_exact_mut(phase_len).enumerate() {
+                for (o, v) in out.iter_mut().zip(src[p..].iter().step_by(step)) {
+                    *o = *v;
+                }
+            }
+        }
+        Self {
+            data: std::borrow::Cow::Owned(data),
+            step,
+            row_len,
+            phase_len,
+        }
+    }
+
+    /// Offset of table column `x`, row `y` from column 0, row 0, when consecutive samples
+    /// (`step` table columns apart) are consecutive entries.
+    fn at(&self, x: usize, y: usize) -> usize {
+        y * self.row_len + (x % self.step) * self.phase_len + x / self.step
     }
 }
 
@@ -125,25 +275,45 @@ fn add_box(acc: &mut [f32], d: &[u32], base: usize, b: &BoxOff, first: bool) {
 /// `((r - margin) * step, (c - margin) * step)`, `margin = (size / 2) / step`, so that every
 /// layer of an octave is aligned on the same image positions (OpenCV's layout). Samples
 /// whose filter leaves the image are 0.
+///
+/// The first and last layer of each octave only serve as the neighbours of candidate
+/// maxima in the layers next to them: they are not stored (`det` empty) but evaluated at
+/// those few positions ([`Layer::at`]), which saves two fifths of the filter evaluations.
 #[derive(Debug)]
 pub(crate) struct Layer {
     pub(crate) size: usize,
     pub(crate) step: usize,
     pub(crate) rows: usize,
     pub(crate) cols: usize,
+    /// Filter positions per column and per row whose filter fits inside the image.
+    samples_i: usize,
+    samples_j: usize,
+    /// The filter in the integral table, for direct evaluation.
+    filter: HessianFilter,
     pub(crate) det: Vec<f32>,
 }
 
 impl Layer {
     fn new(ii: &Integral, size: usize, step: usize) -> Self {
-        let rows = ii.height / step;
-        let cols = ii.width / step;
+        let fits = size <= ii.height && size <= ii.width;
+        let st = ii.stride;
         Self {
             size,
             step,
-            rows,
-            cols,
-            det: vec![0.0; rows * cols],
+            rows: ii.height / step,
+            cols: ii.width / step,
+            samples_i: if fits {
+                1 + (ii.height - size) / step
+            } else {
+                0
+            },
+            samples_j: if fits {
+                1 + (ii.width - size) / step
+            } else {
+                0
+            },
+            filter: HessianFilter::new(size, |x, y| y * st + x),
+            det: Vec::new(),
         }
     }
 
@@ -151,61 +321,73 @@ impl Layer {
         (self.size / 2) / self.step
     }
 
-    /// Fills `det` (in parallel over row blocks).
-    fn compute(&mut self, ii: &Integral) {
-        if self.size > ii.height || self.size > ii.width || self.cols == 0 {
+    /// The filter position `(i, j)` of sample `(r, c)`, if its filter fits in the image.
+    #[inline]
+    fn position(&self, r: usize, c: usize) -> Option<(usize, usize)> {
+        let m = self.margin();
+        let i = r
+            .checked_sub(m)
+            .filter(|&i| i < self.samples_i && r < self.rows)?;
+        let j = c
+            .checked_sub(m)
+            .filter(|&j| j < self.samples_j && c < self.cols)?;
+        Some((i, j))
+    }
+
+    /// Sample `(r, c)`: stored, or evaluated directly (bit-identical) if the layer is not
+    /// stored.
+    #[inline]
+    fn at(&self, ii: &Integral, r: usize, c: usize) -> f32 {
+        if !self.det.is_empty() {
+            return self.det[r * self.cols + c];
+        }
+        match self.position(r, c) {
+            Some((i, j)) => self.filter.det(&ii.data, (i * ii.stride + j) * self.step),
+            None => 0.0,
+        }
+    }
+
+    /// Computes and stores every sample (in parallel over row blocks); `simd` allows the
+    /// AVX2 kernel (tests compare it with the portable one).
+    fn compute(&mut self, table: &Columns<'_>, simd: bool) {
+        self.det = vec![0.0; self.rows * self.cols];
+        if self.samples_i == 0 || self.cols == 0 {
             return;
         }
-        let (size, step, cols) = (self.size, self.step, self.cols);
-        let samples_i = 1 + (ii.height - size) / step;
-        let samples_j = 1 + (ii.width - size) / step;
-        let margin = self.margin();
-        let filter = HessianFilter::new(size, ii.stride);
-        let d = &ii.data;
+        let (step, cols, margin) = (self.step, self.cols, self.margin());
+        debug_assert_eq!(table.step, step);
+        let filter = HessianFilter::new(self.size, |x, y| table.at(x, y));
+        let n = self.samples_j.min(cols - margin);
+        let samples_i = self.samples_i;
+        let d = &table.data[..];
         self.det
             .par_chunks_mut(cols * ROWS_PER_TASK)
             .enumerate()
             .for_each(|(chunk, out)| {
-                // Octaves above the first sample every `step` columns. Gathering strided
-                // table entries costs about three times the vectorised contiguous pass, so the
-                // filters are evaluated at every column from the first sample to the last and
-                // every `step`-th kept: the same sums in the same order, about half the
-                // instructions of a strided gather for steps 2 and 4.
-                let full = (samples_j - 1) * step + 1;
-                let mut dxx = vec![0.0f32; full];
-                let mut dyy = vec![0.0f32; full];
-                let mut dxy = vec![0.0f32; full];
                 for (k, row) in out.chunks_mut(cols).enumerate() {
                     let r = chunk * ROWS_PER_TASK + k;
                     let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
                         continue;
                     };
-                    let base = i * step * ii.stride;
-                    for (acc, boxes) in [
-                        (&mut dxx, &filter.dxx[..]),
-                        (&mut dyy, &filter.dyy[..]),
-                        (&mut dxy, &filter.dxy[..]),
-                    ] {
-                        for (k, b) in boxes.iter().enumerate() {
-                            add_box(acc, d, base, b, k == 0);
-                        }
-                    }
-                    let n = samples_j.min(cols - margin);
-                    let picked = dxx
-                        .iter()
-                        .step_by(step)
-                        .zip(dyy.iter().step_by(step))
-                        .zip(dxy.iter().step_by(step));
-                    for (o, ((xx, yy), xy)) in row[margin..margin + n].iter_mut().zip(picked) {
-                        *o = xx * yy - DXY_WEIGHT * xy * xy;
-                    }
+                    det_row(
+                        d,
+                        i * step * table.row_len,
+                        &filter,
+                        &mut row[margin..margin + n],
+                        simd,
+                    );
                 }
             });
     }
 }
 
-/// All `(n_octave_layers + 2) * n_octaves` response layers.
+/// All `(n_octave_layers + 2) * n_octaves` response layers, the middle ones of each octave
+/// stored (see [`Layer`]).
 pub(crate) fn build_layers(ii: &Integral, p: &SurfParams) -> Vec<Layer> {
+    build_layers_with(ii, p, true)
+}
+
+fn build_layers_with(ii: &Integral, p: &SurfParams, simd: bool) -> Vec<Layer> {
     let per_octave = p.n_octave_layers + 2;
     let mut layers: Vec<Layer> = (0..p.n_octaves)
         .flat_map(|o| {
@@ -213,7 +395,15 @@ pub(crate) fn build_layers(ii: &Integral, p: &SurfParams) -> Vec<Layer> {
         })
         .map(|(size, step)| Layer::new(ii, size, step))
         .collect();
-    layers.par_iter_mut().for_each(|l| l.compute(ii));
+    layers
+        .par_chunks_mut(per_octave)
+        .enumerate()
+        .for_each(|(o, octave)| {
+            let table = Columns::new(ii, 1 << o);
+            octave[1..per_octave - 1]
+                .par_iter_mut()
+                .for_each(|l| l.compute(&table, simd));
+        });
     layers
 }
 
@@ -303,6 +493,10 @@ fn maxima_in_row(
     let (size, step) = (layer.size, layer.step);
     let mut out = Vec::new();
     let row = &layer.det[r * cols..(r + 1) * cols];
+    // Neighbour layers in the order they are checked: stored ones first, so that most
+    // candidates are rejected before any direct evaluation of an unstored layer.
+    let mut order = [(0usize, below), (2, above)];
+    order.sort_by_key(|(_, l)| l.det.is_empty());
     for (c, &v) in row
         .iter()
         .enumerate()
@@ -312,18 +506,21 @@ fn maxima_in_row(
         if v <= threshold {
             continue;
         }
+        // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
         let mut n = [[0.0f32; 9]; 3];
-        for (s, l) in [below, layer, above].into_iter().enumerate() {
-            for dy in 0..3 {
-                let base = (r + dy - 1) * cols + c - 1;
-                n[s][dy * 3..dy * 3 + 3].copy_from_slice(&l.det[base..base + 3]);
+        let mut is_max = true;
+        for (s, l) in [(1, layer)].into_iter().chain(order) {
+            for (k, x) in n[s].iter_mut().enumerate() {
+                *x = l.at(ii, r + k / 3 - 1, c + k % 3 - 1);
+            }
+            is_max = n[s]
+                .iter()
+                .enumerate()
+                .all(|(k, &x)| (s == 1 && k == 4) || v > x);
+            if !is_max {
+                break;
             }
         }
-        let is_max = n
-            .iter()
-            .flatten()
-            .enumerate()
-            .all(|(k, &x)| k == 13 || v > x);
         if !is_max {
             continue;
         }
@@ -336,7 +533,7 @@ fn maxima_in_row(
         let (ti, tj) = (step * (r - m), step * (c - m));
         let half = (size - 1) as f64 * 0.5;
         let ds = (size - below.size) as f64;
-        let (xx, yy, _) = HessianFilter::new(size, ii.stride).eval(&ii.data, ti * ii.stride + tj);
+        let (xx, yy, _) = layer.filter.eval(&ii.data, ti * ii.stride + tj);
         let trace = xx + yy;
         out.push(KeyPoint {
             x: (tj as f64 + half + off[0] * step as f64) as f32,
@@ -389,25 +586,34 @@ mod tests {
         dx * dy - 0.81 * dxy * dxy
     }
 
+    /// A textured test image, wide enough for several octaves and for row tails that are
+    /// not a multiple of the kernel's lanes.
+    fn textured(w: usize, h: usize) -> Vec<u8> {
+        (0..w * h)
+            .map(|i| ((i * 7919 + (i / w) * 31) % 256) as u8)
+            .collect()
+    }
+
     #[test]
     fn layers_match_direct_box_filters() {
-        let (w, h) = (97, 80);
-        let px: Vec<u8> = (0..w * h)
-            .map(|i| ((i * 7919 + (i / w) * 31) % 256) as u8)
-            .collect();
+        let (w, h) = (203, 150);
+        let px = textured(w, h);
         let img = GrayImage::new(&px, w, h, w).unwrap();
         let ii = Integral::new(&img);
         let p = SurfParams {
-            n_octaves: 3,
+            n_octaves: 4,
             ..Default::default()
         };
         let layers = build_layers(&ii, &p);
-        assert_eq!(layers.len(), 15);
-        for l in &layers {
+        assert_eq!(layers.len(), 20);
+        let mut checked = 0;
+        for (k, l) in layers.iter().enumerate() {
+            // Only the middle layers of each octave are stored.
+            assert_eq!(l.det.is_empty(), k % 5 == 0 || k % 5 == 4, "layer {k}");
             let m = l.margin();
             for r in 0..l.rows {
                 for c in 0..l.cols {
-                    let got = l.det[r * l.cols + c];
+                    let got = l.at(&ii, r, c);
                     let (ti, tj) = (
                         (r as isize - m as isize) * l.step as isize,
                         (c as isize - m as isize) * l.step as isize,
@@ -423,12 +629,46 @@ mod tests {
                             "size {} ({r},{c}): {got} vs {want}",
                             l.size
                         );
+                        checked += 1;
                     } else {
                         assert_eq!(got, 0.0, "size {} ({r},{c}) outside", l.size);
                     }
                 }
             }
         }
+        // Octave 3 (step 8) has filters that fit, so the regrouped tables are exercised.
+        assert!(layers[16..].iter().any(|l| l.samples_i > 0) && checked > 50_000);
+    }
+
+    /// Stored responses (row kernel, regrouped tables, AVX2 if the CPU has it), the
+    /// portable kernel and direct evaluation agree to the bit: the maxima search mixes
+    /// stored and directly evaluated layers, and keypoints must not depend on the CPU.
+    #[test]
+    fn stored_portable_and_direct_responses_are_bit_identical() {
+        let (w, h) = (203, 150);
+        let px = textured(w, h);
+        let img = GrayImage::new(&px, w, h, w).unwrap();
+        let ii = Integral::new(&img);
+        let p = SurfParams::default();
+        let fast = build_layers_with(&ii, &p, true);
+        let portable = build_layers_with(&ii, &p, false);
+        let mut nonzero = 0;
+        for (a, b) in fast.iter().zip(&portable) {
+            assert_eq!(a.det.len(), b.det.len());
+            for (k, (x, y)) in a.det.iter().zip(&b.det).enumerate() {
+                assert_eq!(x.to_bits(), y.to_bits(), "size {} sample {k}", a.size);
+            }
+            // Direct evaluation of the same layer, as for an unstored one.
+            let direct = Layer::new(&ii, a.size, a.step);
+            for r in 0..a.rows.min(a.det.len()) {
+                for c in 0..a.cols {
+                    let (x, y) = (a.at(&ii, r, c), direct.at(&ii, r, c));
+                    assert_eq!(x.to_bits(), y.to_bits(), "size {} ({r},{c})", a.size);
+                    nonzero += usize::from(x != 0.0);
+                }
+            }
+        }
+        assert!(nonzero > 10_000, "{nonzero}");
     }
 
     #[test]
