@@ -38,6 +38,8 @@ pub(crate) const UPRIGHT_ANGLE: f32 = 270.0;
 const ISO_SUB: i32 = 2;
 /// Isotropic orientation: sample disc radius in lattice steps (`6s`, as `ORI_RADIUS`).
 const ISO_RADIUS: i32 = ORI_RADIUS * ISO_SUB;
+/// Isotropic orientation: samples per side of the disc's bounding square.
+const ISO_DIAM: usize = 2 * ISO_RADIUS as usize + 1;
 /// Isotropic orientation: side of one of the 3x3 gradient cells in lattice steps (`1.5s`, so
 /// the 3x3 cells span `4.5s`, about the Haar wavelet's `4s`), so that every cell corner lies
 /// on the lattice and one table interpolation per lattice point serves all samples.
@@ -52,7 +54,7 @@ const SCHARR: [f32; 3] = [3.0, 10.0, 3.0];
 
 /// `atan2(y, x)` in degrees `[0, 360)`, max error about 0.01° (OpenCV's `fastAtan2`
 /// polynomial): only used to pick a 1° histogram bin.
-#[inline]
+#[inline(always)]
 fn fast_atan2_deg(y: f32, x: f32) -> f32 {
     const P1: f32 = 0.999_787_9 * 57.295_78;
     const P3: f32 = -0.325_808_4 * 57.295_78;
@@ -63,18 +65,17 @@ fn fast_atan2_deg(y: f32, x: f32) -> f32 {
         let c2 = c * c;
         (((P7 * c2 + P5) * c2 + P3) * c2 + P1) * c
     };
-    let mut a = if ax >= ay {
-        poly(ay / (ax + f32::MIN_POSITIVE))
-    } else {
-        90.0 - poly(ax / (ay + f32::MIN_POSITIVE))
-    };
-    if x < 0.0 {
-        a = 180.0 - a;
-    }
+    // Selects rather than branches (the same values), so that a row of samples vectorises.
+    let steep = ax < ay;
+    let (num, den) = if steep { (ax, ay) } else { (ay, ax) };
+    let p = poly(num / (den + f32::MIN_POSITIVE));
+    let a = if steep { 90.0 - p } else { p };
+    let a = if x < 0.0 { 180.0 - a } else { a };
     if y < 0.0 {
-        a = 360.0 - a;
+        360.0 - a
+    } else {
+        a
     }
-    a
 }
 
 /// `getGaussianKernel(n, sigma)`: normalised samples at `i - (n - 1) / 2`.
@@ -89,6 +90,7 @@ fn gaussian(n: usize, sigma: f32) -> Vec<f32> {
 
 /// The direction of the largest vector sum over a 60° window of the 1° histogram `bins`,
 /// the window slid in steps of `inc` degrees, in image axes (y down) `[0, 360)`.
+#[inline(always)]
 fn dominant(bins: &[[f32; 2]; 360], inc: usize) -> f32 {
     // Window at `i` takes angles whose rounded value is within 29° either way (OpenCV:
     // `d < 30 || d > 330`): a circular running sum over the histogram.
@@ -128,9 +130,10 @@ fn dominant(bins: &[[f32; 2]; 360], inc: usize) -> f32 {
 pub(crate) struct Describer {
     /// Orientation sample offsets (in units of `s`) and their Gaussian weights.
     ori: Vec<(i32, i32, f32)>,
-    /// Isotropic orientation samples: lattice offsets of each sample's window (top-left
-    /// cell corner, in lattice steps from the lattice origin) and Gaussian weights.
-    iso: Vec<(usize, usize, f32)>,
+    /// Isotropic orientation samples, one entry per row `v` of the disc (the row of each
+    /// sample window's top-left cell corner, in lattice steps from the lattice origin): the
+    /// first and last column `u` in the disc, and the Gaussian weight of every column.
+    iso_rows: [(usize, usize, [f32; ISO_DIAM]); ISO_DIAM],
     /// Descriptor weights, `PATCH x PATCH`.
     weights: Vec<f32>,
 }
@@ -153,25 +156,55 @@ impl Describer {
         // Same Gaussian (sigma 2.5s) on the finer grid; normalisation does not matter for the
         // argmax.
         let sigma = ORI_SIGMA * ISO_SUB as f32;
-        let mut iso = Vec::new();
-        for j in -ISO_RADIUS..=ISO_RADIUS {
-            for i in -ISO_RADIUS..=ISO_RADIUS {
-                if i * i + j * j <= ISO_RADIUS * ISO_RADIUS {
-                    let g = (-((i * i + j * j) as f32) / (2.0 * sigma * sigma)).exp();
-                    iso.push(((i + ISO_RADIUS) as usize, (j + ISO_RADIUS) as usize, g));
-                }
-            }
-        }
+        let iso_rows = std::array::from_fn(|v| {
+            let j = v as i32 - ISO_RADIUS;
+            let inside = |i: i32| i * i + j * j <= ISO_RADIUS * ISO_RADIUS;
+            let first = (-ISO_RADIUS..=ISO_RADIUS).find(|&i| inside(i)).unwrap_or(0);
+            let g = std::array::from_fn(|u| {
+                let i = u as i32 - ISO_RADIUS;
+                (-((i * i + j * j) as f32) / (2.0 * sigma * sigma)).exp()
+            });
+            (
+                (first + ISO_RADIUS) as usize,
+                (ISO_RADIUS - first) as usize,
+                g,
+            )
+        });
         let gd = gaussian(PATCH, DESC_SIGMA);
         let weights = (0..PATCH * PATCH)
             .map(|k| gd[k / PATCH] * gd[k % PATCH])
             .collect();
-        Self { ori, iso, weights }
+        Self {
+            ori,
+            iso_rows,
+            weights,
+        }
     }
 
     /// Dominant orientation in degrees `[0, 360)`, OpenCV's convention (image axes, y down),
     /// or `None` when the keypoint is too large for the image or no sample fits inside it.
     pub(crate) fn orientation(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 support was checked on the line above.
+            return unsafe { self.orientation_avx2(ii, kp, m) };
+        }
+        self.orientation_impl(ii, kp, m)
+    }
+
+    /// [`Self::orientation_impl`] compiled for AVX2: wider registers for the lattice and the
+    /// samples, the same operations (no FMA contraction), so the same angles.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn orientation_avx2(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
+        self.orientation_impl(ii, kp, m)
+    }
+
+    #[inline(always)]
+    fn orientation_impl(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
         match m {
             Orientation::Haar => self.orientation_haar(ii, kp),
             Orientation::Isotropic => self.orientation_isotropic(ii, kp),
@@ -181,6 +214,7 @@ impl Describer {
     /// [`Orientation::Isotropic`]: Scharr gradients of 1.5s box means on a lattice `s / 2`
     /// apart, the same 6s disc, 2.5s Gaussian and 60° window as SURF, the window slid in 1°
     /// steps (not 5°).
+    #[inline(always)]
     fn orientation_isotropic(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
         let s = kp.size * 1.2 / 9.0;
         let (w, h) = (ii.width as f32, ii.height as f32);
@@ -207,10 +241,8 @@ impl Describer {
         let table = ii.lattice(&xs, &ys);
         // Box sums of one cell (ISO_CELL lattice steps) with its top-left corner at (u, v).
         // (f64 table values: they are large, their differences small.)
-        // Row-major, flat: each sample reads one fixed-size window of it, so every index
-        // below is a constant that the compiler checks once.
-        let mut boxes = [0.0f32; ISO_BOXES * ISO_BOXES];
-        for (v, row) in boxes.chunks_exact_mut(ISO_BOXES).enumerate() {
+        let mut boxes = [[0.0f32; ISO_BOXES]; ISO_BOXES];
+        for (v, row) in boxes.iter_mut().enumerate() {
             let (t0, t1) = (&table[v], &table[v + ISO_CELL]);
             for (u, b) in row.iter_mut().enumerate() {
                 *b = (t1[u + ISO_CELL] - t1[u] - t0[u + ISO_CELL] + t0[u]) as f32;
@@ -219,37 +251,56 @@ impl Describer {
         let mut bins = [[0.0f32; 2]; 360];
         let mut any = false;
         const C: usize = ISO_CELL;
-        const NB: usize = ISO_BOXES;
-        const WINDOW: usize = 2 * C * NB + 2 * C + 1;
-        for &(u, v, g) in &self.iso {
-            if u < first_x || v < first_y || u + 3 * C > last_x || v + 3 * C > last_y {
+        let rows = |v: usize| &boxes[v];
+        // One disc row at a time: the gradients of all its columns are computed together
+        // (contiguous, vectorised; columns outside the disc or the image are computed and
+        // not used), then binned in column order, the order of a sample-by-sample loop, so
+        // the sums are the same.
+        for (v, &(u_first, u_last, ref g)) in self.iso_rows.iter().enumerate() {
+            if v < first_y || v + 3 * C > last_y {
                 continue;
             }
-            let w = &boxes[v * NB + u..][..WINDOW];
-            let (mut vx, mut vy) = (0.0f32, 0.0f32);
+            // Usable columns: the window's left edge at or after `first_x`, its right edge
+            // (3 cells on) at or before `last_x`.
+            let Some(u_max) = last_x.checked_sub(3 * C) else {
+                continue;
+            };
+            let (u0, u1) = (u_first.max(first_x), u_last.min(u_max));
+            if u0 > u1 {
+                continue;
+            }
+            let (mut vx, mut vy) = ([0.0f32; ISO_DIAM], [0.0f32; ISO_DIAM]);
+            let (top, bottom) = (rows(v), rows(v + 2 * C));
             for (k, wk) in SCHARR.iter().enumerate() {
                 // Right column minus left, top row minus bottom (the Haar wavelet's signs).
-                vx += wk * (w[k * C * NB + 2 * C] - w[k * C * NB]);
-                vy += wk * (w[k * C] - w[2 * C * NB + k * C]);
+                let r = rows(v + k * C);
+                for u in 0..ISO_DIAM {
+                    vx[u] += wk * (r[u + 2 * C] - r[u]);
+                    vy[u] += wk * (top[u + k * C] - bottom[u + k * C]);
+                }
             }
-            let (vx, vy) = (vx * g, vy * g);
-            if vx == 0.0 && vy == 0.0 {
-                any = true;
-                continue;
+            let mut bin = [0usize; ISO_DIAM];
+            for u in 0..ISO_DIAM {
+                (vx[u], vy[u]) = (vx[u] * g[u], vy[u] * g[u]);
+                // Nearest whole degree (the angle is >= 0), 360 wrapping to 0.
+                let b = (fast_atan2_deg(vy[u], vx[u]) + 0.5) as i32;
+                bin[u] = (if b >= 360 { b - 360 } else { b }) as usize;
             }
-            // Nearest whole degree (the angle is >= 0), 360 wrapping to 0.
-            let mut b = (fast_atan2_deg(vy, vx) + 0.5) as usize;
-            if b >= 360 {
-                b -= 360;
-            }
-            bins[b][0] += vx;
-            bins[b][1] += vy;
             any = true;
+            for u in u0..=u1 {
+                if vx[u] == 0.0 && vy[u] == 0.0 {
+                    continue;
+                }
+                let b = &mut bins[bin[u]];
+                b[0] += vx[u];
+                b[1] += vy[u];
+            }
         }
         any.then(|| dominant(&bins, 1))
     }
 
     /// [`Orientation::Haar`]: OpenCV's wavelets and grid (at sub-pixel positions).
+    #[inline(always)]
     fn orientation_haar(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
         let s = kp.size * 1.2 / 9.0;
         // Even wavelet side, so the pattern is symmetric about its centre.
@@ -289,6 +340,26 @@ impl Describer {
     /// Writes the unit-length descriptor of `kp` (oriented by `kp.angle`) into `out`
     /// (64 or 128 values).
     pub(crate) fn describe(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 support was checked on the line above.
+            return unsafe { self.describe_avx2(ii, kp, out) };
+        }
+        self.describe_impl(ii, kp, out)
+    }
+
+    /// [`Self::describe_impl`] compiled for AVX2 (same operations, same values).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn describe_avx2(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
+        self.describe_impl(ii, kp, out)
+    }
+
+    #[inline(always)]
+    fn describe_impl(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
         let s = kp.size * 1.2 / 9.0;
         let (sin, cos) = kp.angle.to_radians().sin_cos();
         let (w, h) = (ii.width as f32, ii.height as f32);

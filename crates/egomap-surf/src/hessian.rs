@@ -492,64 +492,78 @@ fn maxima_in_row(
     let cols = layer.cols;
     let (size, step) = (layer.size, layer.step);
     let mut out = Vec::new();
-    let row = &layer.det[r * cols..(r + 1) * cols];
+    let rows = |dr: usize| &layer.det[(r + dr - 1) * cols..(r + dr) * cols];
+    let (up, mid, down) = (rows(0), rows(1), rows(2));
     // Neighbour layers in the order they are checked: stored ones first, so that most
     // candidates are rejected before any direct evaluation of an unstored layer.
     let mut order = [(0usize, below), (2, above)];
     order.sort_by_key(|(_, l)| l.det.is_empty());
-    for (c, &v) in row
-        .iter()
-        .enumerate()
-        .take(cols.saturating_sub(margin))
-        .skip(margin)
-    {
-        if v <= threshold {
+    let end = cols.saturating_sub(margin);
+    const BLOCK: usize = 16;
+    for start in (margin..end).step_by(BLOCK) {
+        // Most samples are below the threshold: one branch-free (vectorised) test per block.
+        let block = &mid[start..(start + BLOCK).min(end)];
+        if !block.iter().fold(false, |any, &v| any | (v > threshold)) {
             continue;
         }
-        // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
-        let mut n = [[0.0f32; 9]; 3];
-        let mut is_max = true;
-        for (s, l) in [(1, layer)].into_iter().chain(order) {
-            for (k, x) in n[s].iter_mut().enumerate() {
-                *x = l.at(ii, r + k / 3 - 1, c + k % 3 - 1);
+        for (c, &v) in block.iter().enumerate().map(|(k, v)| (start + k, v)) {
+            if v <= threshold {
+                continue;
             }
-            is_max = n[s]
+            let own = [&up[c - 1..c + 2], &mid[c - 1..c + 2], &down[c - 1..c + 2]];
+            let own_max = own
                 .iter()
+                .flat_map(|s| s.iter())
                 .enumerate()
-                .all(|(k, &x)| (s == 1 && k == 4) || v > x);
-            if !is_max {
-                break;
+                .all(|(k, &x)| k == 4 || v > x);
+            if !own_max {
+                continue;
             }
+            // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
+            let mut n = [[0.0f32; 9]; 3];
+            for (dst, src) in n[1].chunks_exact_mut(3).zip(own) {
+                dst.copy_from_slice(src);
+            }
+            let mut is_max = true;
+            for (s, l) in order {
+                for (k, x) in n[s].iter_mut().enumerate() {
+                    *x = l.at(ii, r + k / 3 - 1, c + k % 3 - 1);
+                }
+                is_max = n[s].iter().all(|&x| v > x);
+                if !is_max {
+                    break;
+                }
+            }
+            if !is_max {
+                continue;
+            }
+            let Some(off) = interpolate(&n) else {
+                continue;
+            };
+            // Top-left corner of the filter in the table, and the filter centre in pixel-centre
+            // coordinates (pixel k spans [k - 0.5, k + 0.5]).
+            let m = size / 2 / step;
+            let (ti, tj) = (step * (r - m), step * (c - m));
+            let half = (size - 1) as f64 * 0.5;
+            let ds = (size - below.size) as f64;
+            let (xx, yy, _) = layer.filter.eval(&ii.data, ti * ii.stride + tj);
+            let trace = xx + yy;
+            out.push(KeyPoint {
+                x: (tj as f64 + half + off[0] * step as f64) as f32,
+                y: (ti as f64 + half + off[1] * step as f64) as f32,
+                size: (size as f64 + off[2] * ds).round() as f32,
+                angle: -1.0,
+                response: v,
+                octave: octave as i32,
+                laplacian: if trace > 0.0 {
+                    1
+                } else if trace < 0.0 {
+                    -1
+                } else {
+                    0
+                },
+            });
         }
-        if !is_max {
-            continue;
-        }
-        let Some(off) = interpolate(&n) else {
-            continue;
-        };
-        // Top-left corner of the filter in the table, and the filter centre in pixel-centre
-        // coordinates (pixel k spans [k - 0.5, k + 0.5]).
-        let m = size / 2 / step;
-        let (ti, tj) = (step * (r - m), step * (c - m));
-        let half = (size - 1) as f64 * 0.5;
-        let ds = (size - below.size) as f64;
-        let (xx, yy, _) = layer.filter.eval(&ii.data, ti * ii.stride + tj);
-        let trace = xx + yy;
-        out.push(KeyPoint {
-            x: (tj as f64 + half + off[0] * step as f64) as f32,
-            y: (ti as f64 + half + off[1] * step as f64) as f32,
-            size: (size as f64 + off[2] * ds).round() as f32,
-            angle: -1.0,
-            response: v,
-            octave: octave as i32,
-            laplacian: if trace > 0.0 {
-                1
-            } else if trace < 0.0 {
-                -1
-            } else {
-                0
-            },
-        });
     }
     out
 }

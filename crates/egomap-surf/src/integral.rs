@@ -20,6 +20,13 @@ fn row_pair(d: &[u32], st: usize, iy: usize, fy: f64, xs: [(usize, f64); 2], bas
     v[0] + fy * (v[1] - v[0])
 }
 
+/// Table entry `r[i]` relative to `base`, as `f64` (exact: relative entries are box sums
+/// of the image, below 2³¹).
+#[inline(always)]
+fn rel(r: &[u32], i: usize, base: u32) -> f64 {
+    f64::from(r[i].wrapping_sub(base) as i32)
+}
+
 /// Integral image with one extra leading row and column of zeros, as OpenCV's `integral`:
 /// `at(x, y)` is the sum of pixels `[0, x) x [0, y)`.
 ///
@@ -117,7 +124,7 @@ impl Integral {
     /// exact integral of the piecewise-constant image), relative to entry `base`. The same
     /// value as `box_mean` times the area, in a third of the instructions; `f64` keeps the
     /// differences of the large relative values exact to far below a grey level.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn box_sum_rel(&self, x0: f32, y0: f32, x1: f32, y1: f32, base: u32) -> f64 {
         // i32 conversions are single instructions (usize ones are not); the table is far
         // smaller than 2³¹ entries per side.
@@ -136,7 +143,7 @@ impl Integral {
 
     /// Entry of the table nearest `(x, y)` (clamped into it): a `base` for `box_sum_rel` near
     /// the values to be differenced, so that the relative values stay small.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn entry_near(&self, x: f32, y: f32) -> u32 {
         let ix = (x.max(0.0) as usize).min(self.width);
         let iy = (y.max(0.0) as usize).min(self.height);
@@ -150,7 +157,7 @@ impl Integral {
     /// The table is interpolated bilinearly at the 3x3 corners and midpoints (exact area
     /// integrals, as [`Self::box_mean`]), relative to one entry so that the values stay
     /// small enough for `f32`: 36 reads instead of 64 for four separate box means.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn haar(&self, x0: f32, y0: f32, side: f32) -> (f32, f32) {
         let d = &self.data;
         let split = |v: f32, n: usize| {
@@ -187,7 +194,7 @@ impl Integral {
     /// image) at every point of the grid `xs x ys` (table coordinates, clamped into the
     /// table), relative to the first point's table entry: `out[row][col]` for `(xs[col],
     /// ys[row])`. One call serves all of a keypoint's overlapping orientation windows.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn lattice<const N: usize>(&self, xs: &[f32; N], ys: &[f32; N]) -> [[f64; N]; N] {
         let split = |v: f32, n: usize| {
             let v = v.clamp(0.0, n as f32);
@@ -198,17 +205,30 @@ impl Integral {
         let cy = ys.map(|y| split(y, self.height));
         let d = &self.data;
         let base = d[cy[0].0 * self.stride + cx[0].0];
-        let rel = |i: usize| f64::from(d[i].wrapping_sub(base) as i32);
+        // Separable: each table row is interpolated along x once (`xrow`), and each lattice
+        // row interpolates two of those along y. The lattice rows are increasing, so
+        // consecutive ones often share table rows (always when the step is below a pixel):
+        // fewer than half the x interpolations of a point-by-point evaluation, with the same
+        // operations per point, hence the same values.
+        let xrow = |iy: usize| -> [f64; N] {
+            let r = &d[iy * self.stride..][..self.stride];
+            cx.map(|(ix, fx)| {
+                let (a, b) = (rel(r, ix, base), rel(r, ix + 1, base));
+                a + fx * (b - a)
+            })
+        };
         let mut out = [[0.0f64; N]; N];
+        let (mut top, mut bottom) = ([0.0f64; N], [0.0f64; N]);
+        let mut top_row = None;
         for (row, &(iy, fy)) in out.iter_mut().zip(&cy) {
-            let r0 = iy * self.stride;
-            let r1 = r0 + self.stride;
-            for (v, &(ix, fx)) in row.iter_mut().zip(&cx) {
-                let (a, b) = (rel(r0 + ix), rel(r0 + ix + 1));
-                let (c, e) = (rel(r1 + ix), rel(r1 + ix + 1));
-                let top = a + fx * (b - a);
-                let bottom = c + fx * (e - c);
-                *v = top + fy * (bottom - top);
+            if top_row != Some(iy) {
+                let next = top_row.is_some() && top_row == iy.checked_sub(1);
+                top = if next { bottom } else { xrow(iy) };
+                bottom = xrow(iy + 1);
+                top_row = Some(iy);
+            }
+            for ((v, t), b) in row.iter_mut().zip(&top).zip(&bottom) {
+                *v = t + fy * (b - t);
             }
         }
         out
