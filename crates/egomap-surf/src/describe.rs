@@ -125,6 +125,179 @@ fn dominant(bins: &[[f32; 2]; 360], inc: usize) -> f32 {
     dir
 }
 
+/// Cells per side of the descriptor grid: 20 gradients need 21 cells.
+const CELLS: usize = PATCH + 1;
+
+/// The descriptor's grid of `CELLS x CELLS` cells of side `s` centred on the keypoint and
+/// rotated to its angle; each cell's value is the image's exact area mean over an
+/// axis-aligned box at the cell's rotated centre.
+#[derive(Debug, Clone, Copy)]
+struct CellGrid {
+    x: f32,
+    y: f32,
+    s: f32,
+    sin: f32,
+    cos: f32,
+    /// Box sides: the cell side, no larger than the image.
+    cw: f32,
+    ch: f32,
+    /// Largest box corner positions (boxes falling off the image are moved back inside,
+    /// which approximates OpenCV's replicated border).
+    x_max: f32,
+    y_max: f32,
+    /// Table entry near the keypoint, that table values are taken relative to.
+    base: u32,
+    inv_area: f64,
+}
+
+impl CellGrid {
+    fn new(ii: &Integral, kp: &KeyPoint) -> Self {
+        let s = kp.size * 1.2 / 9.0;
+        let (sin, cos) = kp.angle.to_radians().sin_cos();
+        let (w, h) = (ii.width as f32, ii.height as f32);
+        let (cw, ch) = (s.min(w), s.min(h));
+        Self {
+            x: kp.x,
+            y: kp.y,
+            s,
+            sin,
+            cos,
+            cw,
+            ch,
+            x_max: w - cw,
+            y_max: h - ch,
+            // Table values relative to the keypoint's entry stay small (see `box_sum_rel`).
+            base: ii.entry_near(kp.x + 0.5, kp.y + 0.5),
+            inv_area: 1.0 / f64::from(cw * ch),
+        }
+    }
+
+    /// Top-left corner of cell `(i, j)`'s box in table coordinates (pixel k spans
+    /// [k, k + 1)). Cell column j runs along the dominant direction.
+    #[inline(always)]
+    fn corner(&self, i: usize, j: usize) -> (f32, f32) {
+        let v = (i as f32 - 10.0) * self.s;
+        let u = (j as f32 - 10.0) * self.s;
+        let cx = self.x + u * self.cos - v * self.sin;
+        let cy = self.y + u * self.sin + v * self.cos;
+        let x0 = (cx + 0.5 - self.cw / 2.0).max(0.0).min(self.x_max);
+        let y0 = (cy + 0.5 - self.ch / 2.0).max(0.0).min(self.y_max);
+        (x0, y0)
+    }
+
+    /// The mean of cell `(i, j)`.
+    #[inline(always)]
+    fn cell(&self, ii: &Integral, i: usize, j: usize) -> f32 {
+        let (x0, y0) = self.corner(i, j);
+        let sum = ii.box_sum_rel(x0, y0, x0 + self.cw, y0 + self.ch, self.base);
+        (sum * self.inv_area) as f32
+    }
+
+    /// All cell means, one at a time (the portable path and the reference).
+    fn cells(&self, ii: &Integral, out: &mut [[f32; CELLS]; CELLS]) {
+        for (i, row) in out.iter_mut().enumerate() {
+            for (j, c) in row.iter_mut().enumerate() {
+                *c = self.cell(ii, i, j);
+            }
+        }
+    }
+
+    /// [`Self::cells`] four cells at a time with AVX2: the 16 table entries of each box
+    /// are gathered, and the interpolation is done in `f64` lanes. Every operation is the
+    /// scalar path's, in the same order (no FMA), so the values are bit-identical (tested).
+    /// The scattered table reads were most of the descriptor's cost.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn cells_avx2(&self, ii: &Integral, out: &mut [[f32; CELLS]; CELLS]) {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller guarantees AVX2; the gathers read inside the table (below).
+        // (One block: the intrinsics are unsafe functions before Rust 1.87, the MSRV is
+        // 1.85.)
+        #[allow(unused_unsafe)]
+        unsafe {
+            // Gather offsets are i32: fall back on tables too large for them (never for video
+            // frames).
+            if i32::try_from(ii.data.len()).is_err() {
+                return self.cells(ii, out);
+            }
+            let flat = out.as_flattened_mut();
+            let st = ii.stride as i32;
+            let ptr = ii.data.as_ptr() as *const i32;
+            let (s, ten) = (_mm_set1_ps(self.s), _mm_set1_ps(10.0));
+            let (sin, cos) = (_mm_set1_ps(self.sin), _mm_set1_ps(self.cos));
+            let (kx, ky) = (_mm_set1_ps(self.x), _mm_set1_ps(self.y));
+            let (half, zero) = (_mm_set1_ps(0.5), _mm_setzero_ps());
+            let (hw, hh) = (_mm_set1_ps(self.cw / 2.0), _mm_set1_ps(self.ch / 2.0));
+            let (xmax, ymax) = (_mm_set1_ps(self.x_max), _mm_set1_ps(self.y_max));
+            let (cw, ch) = (_mm_set1_ps(self.cw), _mm_set1_ps(self.ch));
+            let base = _mm_set1_epi32(self.base as i32);
+            let inv_area = _mm256_set1_pd(self.inv_area);
+            // `(v as i32).clamp(0, n - 1)` and `f64::from(v - i as f32)`, for v >= 0 (truncation
+            // is then `as i32`'s rounding).
+            let split = |v: __m128, n: usize| {
+                let i = _mm_cvttps_epi32(v);
+                let i = _mm_min_epi32(
+                    _mm_max_epi32(i, _mm_setzero_si128()),
+                    _mm_set1_epi32(n as i32 - 1),
+                );
+                (i, _mm256_cvtps_pd(_mm_sub_ps(v, _mm_cvtepi32_ps(i))))
+            };
+            // Table entries at `idx`, relative to `base`, as f64.
+            let at = |idx: __m128i| {
+                // Every index is `iy * stride + ix` with `iy <= height` and `ix <= width` (the
+                // splits clamp to `n - 1`, one more is added), inside the table of
+                // `(height + 1) * stride` entries.
+                let v = _mm_i32gather_epi32::<4>(ptr, idx);
+                _mm256_cvtepi32_pd(_mm_sub_epi32(v, base))
+            };
+            let one = _mm_set1_epi32(1);
+            let stv = _mm_set1_epi32(st);
+            let full = flat.len() / 4 * 4;
+            for q in (0..full).step_by(4) {
+                // Cells q..q + 4 of the row-major grid: (i, j) per lane.
+                let (mut is, mut js) = ([0.0f32; 4], [0.0f32; 4]);
+                for l in 0..4 {
+                    (is[l], js[l]) = (((q + l) / CELLS) as f32, ((q + l) % CELLS) as f32);
+                }
+                let (iv, jv) = (_mm_loadu_ps(is.as_ptr()), _mm_loadu_ps(js.as_ptr()));
+                let u = _mm_mul_ps(_mm_sub_ps(jv, ten), s);
+                let v = _mm_mul_ps(_mm_sub_ps(iv, ten), s);
+                let cx = _mm_sub_ps(_mm_add_ps(kx, _mm_mul_ps(u, cos)), _mm_mul_ps(v, sin));
+                let cy = _mm_add_ps(_mm_add_ps(ky, _mm_mul_ps(u, sin)), _mm_mul_ps(v, cos));
+                let x0 = _mm_min_ps(_mm_max_ps(_mm_sub_ps(_mm_add_ps(cx, half), hw), zero), xmax);
+                let y0 = _mm_min_ps(_mm_max_ps(_mm_sub_ps(_mm_add_ps(cy, half), hh), zero), ymax);
+                let (ix0, fx0) = split(x0, ii.width);
+                let (ix1, fx1) = split(_mm_add_ps(x0, cw), ii.width);
+                let (iy0, fy0) = split(y0, ii.height);
+                let (iy1, fy1) = split(_mm_add_ps(y0, ch), ii.height);
+                // As `row_pair`: x interpolation on rows iy and iy + 1, then y.
+                let row_pair = |iy: __m128i, fy: __m256d| {
+                    let r0 = _mm_mullo_epi32(iy, stv);
+                    let mut v = [_mm256_setzero_pd(); 2];
+                    for (k, r) in [r0, _mm_add_epi32(r0, stv)].into_iter().enumerate() {
+                        let (p0, p1) = (_mm_add_epi32(r, ix0), _mm_add_epi32(r, ix1));
+                        let (a0, b0) = (at(p0), at(_mm_add_epi32(p0, one)));
+                        let (a1, b1) = (at(p1), at(_mm_add_epi32(p1, one)));
+                        let left = _mm256_add_pd(a0, _mm256_mul_pd(fx0, _mm256_sub_pd(b0, a0)));
+                        let right = _mm256_add_pd(a1, _mm256_mul_pd(fx1, _mm256_sub_pd(b1, a1)));
+                        v[k] = _mm256_sub_pd(right, left);
+                    }
+                    _mm256_add_pd(v[0], _mm256_mul_pd(fy, _mm256_sub_pd(v[1], v[0])))
+                };
+                let sum = _mm256_sub_pd(row_pair(iy1, fy1), row_pair(iy0, fy0));
+                let mean = _mm256_cvtpd_ps(_mm256_mul_pd(sum, inv_area));
+                _mm_storeu_ps(flat[q..q + 4].as_mut_ptr(), mean);
+            }
+            for (q, c) in flat.iter_mut().enumerate().skip(full) {
+                *c = self.cell(ii, q / CELLS, q % CELLS);
+            }
+        }
+    }
+}
+
 /// Tables shared by all keypoints.
 #[derive(Debug)]
 pub(crate) struct Describer {
@@ -345,7 +518,7 @@ impl Describer {
             // SAFETY: AVX2 support was checked on the line above.
             return unsafe { self.describe_avx2(ii, kp, out) };
         }
-        self.describe_impl(ii, kp, out)
+        self.describe_impl(ii, kp, out, false)
     }
 
     /// [`Self::describe_impl`] compiled for AVX2 (same operations, same values).
@@ -355,37 +528,25 @@ impl Describer {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn describe_avx2(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
-        self.describe_impl(ii, kp, out)
+        self.describe_impl(ii, kp, out, true)
     }
 
+    /// `simd`: read the cells with the AVX2 gather kernel (only from [`Self::describe_avx2`]).
     #[inline(always)]
-    fn describe_impl(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
-        let s = kp.size * 1.2 / 9.0;
-        let (sin, cos) = kp.angle.to_radians().sin_cos();
-        let (w, h) = (ii.width as f32, ii.height as f32);
-        // Cells may be no larger than the image; a cell falling off the image is moved back
-        // inside, which approximates OpenCV's replicated border.
-        let cw = s.min(w);
-        let ch = s.min(h);
-        const N: usize = PATCH + 1;
-        let mut cells = [[0.0f32; N]; N];
-        // Table values relative to the keypoint's entry stay small (see `box_sum_rel`).
-        let base = ii.entry_near(kp.x + 0.5, kp.y + 0.5);
-        let inv_area = 1.0 / f64::from(cw * ch);
-        for (i, row) in cells.iter_mut().enumerate() {
-            let v = (i as f32 - 10.0) * s;
-            for (j, cell) in row.iter_mut().enumerate() {
-                let u = (j as f32 - 10.0) * s;
-                // Rotation by the keypoint angle (image axes): cell column j runs along the
-                // dominant direction.
-                let cx = kp.x + u * cos - v * sin;
-                let cy = kp.y + u * sin + v * cos;
-                // Pixel k is centred at k, i.e. spans [k, k + 1) in table coordinates.
-                let x0 = (cx + 0.5 - cw / 2.0).max(0.0).min(w - cw);
-                let y0 = (cy + 0.5 - ch / 2.0).max(0.0).min(h - ch);
-                let sum = ii.box_sum_rel(x0, y0, x0 + cw, y0 + ch, base);
-                *cell = (sum * inv_area) as f32;
-            }
+    fn describe_impl(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32], simd: bool) {
+        let grid = CellGrid::new(ii, kp);
+        let mut cells = [[0.0f32; CELLS]; CELLS];
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: `simd` is only set by `describe_avx2`, which requires AVX2.
+            unsafe { grid.cells_avx2(ii, &mut cells) };
+        } else {
+            grid.cells(ii, &mut cells);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = simd;
+            grid.cells(ii, &mut cells);
         }
         out.fill(0.0);
         let extended = out.len() == 128;
@@ -456,6 +617,51 @@ mod tests {
                 let diff = ((got - want + 540.0) % 360.0 - 180.0).abs();
                 assert!(diff < 0.02, "({y}, {x}): {got} vs {want}");
             }
+        }
+    }
+
+    /// The AVX2 cell kernel gives the portable path's values to the bit, for keypoints of
+    /// all sizes and angles, near the borders and inside, on image sizes whose rows are
+    /// not a multiple of the lanes.
+    #[test]
+    fn simd_cells_are_bit_identical() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let (w, h) = (157, 93);
+            let px: Vec<u8> = (0..w * h)
+                .map(|i| ((i * 7919 + (i / w) * 31) % 256) as u8)
+                .collect();
+            let img = GrayImage::new(&px, w, h, w).unwrap();
+            let ii = Integral::new(&img);
+            let mut n = 0;
+            for (k, size) in [9.0f32, 13.0, 20.0, 47.0, 120.0, 300.0]
+                .into_iter()
+                .enumerate()
+            {
+                for (x, y) in [(2.0f32, 3.0f32), (78.3, 46.6), (150.9, 90.2), (10.5, 80.0)] {
+                    for angle in [0.0f32, 33.3, 90.0, 211.7, 359.0] {
+                        let kp = KeyPoint {
+                            x,
+                            y,
+                            size,
+                            angle: angle + k as f32,
+                            response: 1.0,
+                            octave: 0,
+                            laplacian: 1,
+                        };
+                        let g = CellGrid::new(&ii, &kp);
+                        let (mut a, mut b) = ([[0.0f32; CELLS]; CELLS], [[0.0f32; CELLS]; CELLS]);
+                        g.cells(&ii, &mut a);
+                        // SAFETY: AVX2 support was checked above.
+                        unsafe { g.cells_avx2(&ii, &mut b) };
+                        for (p, q) in a.as_flattened().iter().zip(b.as_flattened()) {
+                            assert_eq!(p.to_bits(), q.to_bits(), "{kp:?}");
+                        }
+                        n += 1;
+                    }
+                }
+            }
+            assert_eq!(n, 120);
         }
     }
 

@@ -217,21 +217,19 @@ impl Integral {
                 a + fx * (b - a)
             })
         };
-        let mut out = [[0.0f64; N]; N];
         let (mut top, mut bottom) = ([0.0f64; N], [0.0f64; N]);
         let mut top_row = None;
-        for (row, &(iy, fy)) in out.iter_mut().zip(&cy) {
+        // Built in place (`from_fn`), not zeroed and then filled.
+        std::array::from_fn(|i| {
+            let (iy, fy) = cy[i];
             if top_row != Some(iy) {
                 let next = top_row.is_some() && top_row == iy.checked_sub(1);
                 top = if next { bottom } else { xrow(iy) };
                 bottom = xrow(iy + 1);
                 top_row = Some(iy);
             }
-            for ((v, t), b) in row.iter_mut().zip(&top).zip(&bottom) {
-                *v = t + fy * (b - t);
-            }
-        }
-        out
+            std::array::from_fn(|j| top[j] + fy * (bottom[j] - top[j]))
+        })
     }
 }
 

@@ -144,12 +144,12 @@ fn detect_on(ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
         return orient(ii, kps, p, d);
     };
     // Orient only as many of the strongest as needed to keep `n` (a few are dropped at the
-    // border), instead of all of them.
+    // border; another round covers any shortfall), instead of all of them.
     let mut kept = Vec::with_capacity(n.min(kps.len()));
     let mut rest = kps.as_slice();
     while kept.len() < n && !rest.is_empty() {
         let want = n - kept.len();
-        let take = (want + want / 8 + 16).min(rest.len());
+        let take = (want + want / 64 + 4).min(rest.len());
         kept.extend(orient(ii, rest[..take].to_vec(), p, d));
         rest = &rest[take..];
     }

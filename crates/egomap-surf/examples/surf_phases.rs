@@ -1,0 +1,59 @@
+//! Wall time of the pipeline's phases on one image, by difference of public calls:
+//! `detect` upright (Hessian layers and maxima), `detect` (+ orientation) and
+//! `detect_and_describe` (+ descriptor), medians of repeated runs.
+//!
+//! ```text
+//! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R] IMAGE
+//! ```
+//! Threads: `RAYON_NUM_THREADS`. Under callgrind (`--repeat 1`) the same calls give the
+//! instructions per phase.
+
+use std::time::Instant;
+
+use egomap_surf::{detect, detect_and_describe, GrayImage, SurfParams};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut p = SurfParams::default();
+    let mut repeat = 21usize;
+    let mut input = None;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),
+            "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse()?,
+            _ => input = Some(a),
+        }
+    }
+    let input = input.ok_or("usage: surf_phases [--max N] [--repeat R] IMAGE")?;
+    let img = image::open(&input)
+        .map_err(|e| format!("{input}: {e}"))?
+        .into_luma8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let gray = GrayImage::new(img.as_raw(), w, h, w)?;
+    let upright = SurfParams {
+        upright: true,
+        ..p.clone()
+    };
+    let median = |f: &dyn Fn() -> usize| -> (f64, usize) {
+        let mut n = 0;
+        let mut t: Vec<f64> = (0..repeat.max(1))
+            .map(|_| {
+                let s = Instant::now();
+                n = f();
+                s.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        (t[t.len() / 2], n)
+    };
+    let (hessian, n0) = median(&|| detect(&gray, &upright).map_or(0, |k| k.len()));
+    let (oriented, n1) = median(&|| detect(&gray, &p).map_or(0, |k| k.len()));
+    let (full, n2) = median(&|| detect_and_describe(&gray, &p).map_or(0, |f| f.len()));
+    println!(
+        "{w}x{h}: hessian+maxima {hessian:.2} ms ({n0} kp), +orientation {oriented:.2} ms ({n1}), \
+         +descriptor {full:.2} ms ({n2}); phases {hessian:.2} / {:.2} / {:.2} ms",
+        oriented - hessian,
+        full - oriented
+    );
+    Ok(())
+}
