@@ -362,7 +362,7 @@ impl Describer {
             // SAFETY: AVX2 support was checked on the line above.
             return unsafe { self.orientation_avx2(ii, kp, m) };
         }
-        self.orientation_impl(ii, kp, m)
+        self.orientation_impl(ii, kp, m, false)
     }
 
     /// [`Self::orientation_impl`] compiled for AVX2: wider registers for the lattice and the
@@ -373,14 +373,21 @@ impl Describer {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn orientation_avx2(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
-        self.orientation_impl(ii, kp, m)
+        self.orientation_impl(ii, kp, m, true)
     }
 
+    /// `simd`: use AVX2 gathers for the lattice (only from [`Self::orientation_avx2`]).
     #[inline(always)]
-    fn orientation_impl(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
+    fn orientation_impl(
+        &self,
+        ii: &Integral,
+        kp: &KeyPoint,
+        m: Orientation,
+        simd: bool,
+    ) -> Option<f32> {
         match m {
             Orientation::Haar => self.orientation_haar(ii, kp),
-            Orientation::Isotropic => self.orientation_isotropic(ii, kp),
+            Orientation::Isotropic => self.orientation_isotropic(ii, kp, simd),
         }
     }
 
@@ -388,7 +395,7 @@ impl Describer {
     /// apart, the same 6s disc, 2.5s Gaussian and 60° window as SURF, the window slid in 1°
     /// steps (not 5°).
     #[inline(always)]
-    fn orientation_isotropic(&self, ii: &Integral, kp: &KeyPoint) -> Option<f32> {
+    fn orientation_isotropic(&self, ii: &Integral, kp: &KeyPoint, simd: bool) -> Option<f32> {
         let s = kp.size * 1.2 / 9.0;
         let (w, h) = (ii.width as f32, ii.height as f32);
         // Same size bound as the Haar method, so both keep the same keypoints.
@@ -411,7 +418,8 @@ impl Describer {
         let first_y = ys.iter().position(|&v| v >= 0.0)?;
         let last_x = xs.iter().rposition(|&v| v <= w)?;
         let last_y = ys.iter().rposition(|&v| v <= h)?;
-        let table = ii.lattice(&xs, &ys);
+        let mut table = [[0.0f64; ISO_SPAN]; ISO_SPAN];
+        ii.lattice(&xs, &ys, simd, &mut table);
         // Box sums of one cell (ISO_CELL lattice steps) with its top-left corner at (u, v).
         // (f64 table values: they are large, their differences small.)
         let mut boxes = [[0.0f32; ISO_BOXES]; ISO_BOXES];

@@ -194,42 +194,128 @@ impl Integral {
     /// image) at every point of the grid `xs x ys` (table coordinates, clamped into the
     /// table), relative to the first point's table entry: `out[row][col]` for `(xs[col],
     /// ys[row])`. One call serves all of a keypoint's overlapping orientation windows.
+    /// `simd`: read the table rows with AVX2 gathers (same values); only where AVX2 is known
+    /// to be present.
     #[inline(always)]
-    pub(crate) fn lattice<const N: usize>(&self, xs: &[f32; N], ys: &[f32; N]) -> [[f64; N]; N] {
+    pub(crate) fn lattice<const N: usize>(
+        &self,
+        xs: &[f32; N],
+        ys: &[f32; N],
+        simd: bool,
+        out: &mut [[f64; N]; N],
+    ) {
         let split = |v: f32, n: usize| {
             let v = v.clamp(0.0, n as f32);
             let i = (v as usize).min(n - 1);
             (i, f64::from(v - i as f32))
         };
-        let cx = xs.map(|x| split(x, self.width));
+        let (mut ix, mut fx) = ([0usize; N], [0.0f64; N]);
+        for (k, &x) in xs.iter().enumerate() {
+            (ix[k], fx[k]) = split(x, self.width);
+        }
         let cy = ys.map(|y| split(y, self.height));
-        let d = &self.data;
-        let base = d[cy[0].0 * self.stride + cx[0].0];
+        let base = self.data[cy[0].0 * self.stride + ix[0]];
         // Separable: each table row is interpolated along x once (`xrow`), and each lattice
         // row interpolates two of those along y. The lattice rows are increasing, so
         // consecutive ones often share table rows (always when the step is below a pixel):
         // fewer than half the x interpolations of a point-by-point evaluation, with the same
         // operations per point, hence the same values.
-        let xrow = |iy: usize| -> [f64; N] {
-            let r = &d[iy * self.stride..][..self.stride];
-            cx.map(|(ix, fx)| {
-                let (a, b) = (rel(r, ix, base), rel(r, ix + 1, base));
-                a + fx * (b - a)
-            })
+        let xrow = |iy: usize, row: &mut [f64; N]| {
+            #[cfg(target_arch = "x86_64")]
+            if simd {
+                // SAFETY: `simd` is only set where AVX2 is present.
+                return unsafe { self.xrow_avx2(iy, &ix, &fx, base, row) };
+            }
+            let _ = simd;
+            self.xrow(iy, &ix, &fx, base, row);
         };
         let (mut top, mut bottom) = ([0.0f64; N], [0.0f64; N]);
         let mut top_row = None;
-        // Built in place (`from_fn`), not zeroed and then filled.
-        std::array::from_fn(|i| {
-            let (iy, fy) = cy[i];
+        for (row, &(iy, fy)) in out.iter_mut().zip(&cy) {
             if top_row != Some(iy) {
-                let next = top_row.is_some() && top_row == iy.checked_sub(1);
-                top = if next { bottom } else { xrow(iy) };
-                bottom = xrow(iy + 1);
+                if top_row.is_some() && top_row == iy.checked_sub(1) {
+                    top = bottom;
+                } else {
+                    xrow(iy, &mut top);
+                }
+                xrow(iy + 1, &mut bottom);
                 top_row = Some(iy);
             }
-            std::array::from_fn(|j| top[j] + fy * (bottom[j] - top[j]))
-        })
+            for ((v, t), b) in row.iter_mut().zip(&top).zip(&bottom) {
+                *v = t + fy * (b - t);
+            }
+        }
+    }
+
+    /// Table row `iy` interpolated at columns `ix + fx`, relative to `base`.
+    #[inline(always)]
+    fn xrow<const N: usize>(
+        &self,
+        iy: usize,
+        ix: &[usize; N],
+        fx: &[f64; N],
+        base: u32,
+        out: &mut [f64; N],
+    ) {
+        let r = &self.data[iy * self.stride..][..self.stride];
+        for ((o, &i), &f) in out.iter_mut().zip(ix).zip(fx) {
+            let (a, b) = (rel(r, i, base), rel(r, i + 1, base));
+            *o = a + f * (b - a);
+        }
+    }
+
+    /// [`Self::xrow`] four columns at a time with AVX2 gathers, the same operations.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2; `iy <= height` and every `ix < width` (as the lattice's
+    /// splits guarantee).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn xrow_avx2<const N: usize>(
+        &self,
+        iy: usize,
+        ix: &[usize; N],
+        fx: &[f64; N],
+        base: u32,
+        out: &mut [f64; N],
+    ) {
+        use std::arch::x86_64::*;
+        let r = &self.data[iy * self.stride..][..self.stride];
+        let full = if i32::try_from(self.stride).is_ok() {
+            N / 4 * 4
+        } else {
+            0
+        };
+        // SAFETY: AVX2 is present (the caller); the gathers read `r[ix[k]]` and
+        // `r[ix[k] + 1]`, inside the row since `ix[k] < width < stride`.
+        // (One block: the intrinsics are unsafe functions before Rust 1.87, the MSRV is
+        // 1.85.)
+        #[allow(unused_unsafe)]
+        unsafe {
+            let ptr = r.as_ptr() as *const i32;
+            let (basev, one) = (_mm_set1_epi32(base as i32), _mm_set1_epi32(1));
+            for j in (0..full).step_by(4) {
+                let idx = _mm_setr_epi32(
+                    ix[j] as i32,
+                    ix[j + 1] as i32,
+                    ix[j + 2] as i32,
+                    ix[j + 3] as i32,
+                );
+                let a =
+                    _mm256_cvtepi32_pd(_mm_sub_epi32(_mm_i32gather_epi32::<4>(ptr, idx), basev));
+                let b = _mm256_cvtepi32_pd(_mm_sub_epi32(
+                    _mm_i32gather_epi32::<4>(ptr, _mm_add_epi32(idx, one)),
+                    basev,
+                ));
+                let f = _mm256_loadu_pd(fx[j..j + 4].as_ptr());
+                let v = _mm256_add_pd(a, _mm256_mul_pd(f, _mm256_sub_pd(b, a)));
+                _mm256_storeu_pd(out[j..j + 4].as_mut_ptr(), v);
+            }
+        }
+        for k in full..N {
+            let (a, b) = (rel(r, ix[k], base), rel(r, ix[k] + 1, base));
+            out[k] = a + fx[k] * (b - a);
+        }
     }
 }
 
@@ -316,6 +402,33 @@ mod tests {
         );
     }
 
+    /// The AVX2 row reads give the portable lattice to the bit, on fine and coarse
+    /// lattices, clamped at the borders.
+    #[test]
+    fn simd_lattice_is_bit_identical() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let (w, h) = (61, 47);
+            let px = pixels(w, h);
+            let img = GrayImage::new(&px, w, h, w).unwrap();
+            let ii = Integral::new(&img);
+            for (x0, y0, step) in [
+                (-3.3f32, -2.0f32, 0.7f32),
+                (5.1, 9.9, 1.3),
+                (20.0, 14.2, 2.9),
+            ] {
+                let xs: [f32; 34] = std::array::from_fn(|k| x0 + k as f32 * step);
+                let ys: [f32; 34] = std::array::from_fn(|k| y0 + k as f32 * step * 0.9);
+                let (mut a, mut b) = ([[0.0f64; 34]; 34], [[0.0f64; 34]; 34]);
+                ii.lattice(&xs, &ys, false, &mut a);
+                ii.lattice(&xs, &ys, true, &mut b);
+                for (p, q) in a.as_flattened().iter().zip(b.as_flattened()) {
+                    assert_eq!(p.to_bits(), q.to_bits(), "step {step}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn lattice_differences_are_area_integrals() {
         let (w, h) = (23, 17);
@@ -324,7 +437,8 @@ mod tests {
         let ii = Integral::new(&img);
         let xs: [f32; 5] = [1.3, 4.05, 7.7, 12.0, 22.9];
         let ys: [f32; 5] = [0.0, 2.6, 5.2, 9.9, 16.4];
-        let t = ii.lattice(&xs, &ys);
+        let mut t = [[0.0f64; 5]; 5];
+        ii.lattice(&xs, &ys, false, &mut t);
         for r in 0..4 {
             for c in 0..4 {
                 let sum = t[r + 1][c + 1] - t[r + 1][c] - t[r][c + 1] + t[r][c];
