@@ -129,18 +129,85 @@ fn determinant(xx: f32, yy: f32, xy: f32) -> f32 {
     xx * yy - DXY_WEIGHT * xy * xy
 }
 
-/// Sums of weighted boxes over `L` consecutive filter positions starting at position `j`
-/// of each corner's run (`runs[k]`: the four corners of box `k`, `n` entries each).
+/// The filter as the row kernel evaluates it. Every box of a SURF filter spans one of five
+/// row pairs ("strips"): `(r2, r7)` for both `Dxx` boxes, `(0, size)` and `(r3, r6)` for
+/// the `Dyy` ones, `(r1, r4)` and `(r5, r8)` for the `Dxy` quadrants. The difference of a
+/// strip's two table rows is taken once per filter row, and each box sum is then the
+/// difference of two entries of it, instead of four table entries: the same wrapping
+/// integer sums, so the same values.
+#[derive(Debug, Clone, Copy)]
+struct RowFilter {
+    /// Table rows `(y0, y1)` of each strip, relative to the filter's top row.
+    strips: [(usize, usize); 5],
+    /// Boxes `(strip, x0, x1, weight)`, `x0, x1` as offsets in a (regrouped) table row,
+    /// in `HessianFilter`'s order.
+    dxx: [(usize, usize, usize, f32); 2],
+    dyy: [(usize, usize, usize, f32); 2],
+    dxy: [(usize, usize, usize, f32); 4],
+}
+
+impl RowFilter {
+    /// `col(x)`: offset of table column `x` in a row of the table used.
+    fn new(size: usize, col: impl Fn(usize) -> usize) -> Self {
+        let r = |k| scaled(k, size);
+        let lobe = (r(3) * (r(7) - r(2))) as f32;
+        let quad = ((r(4) - r(1)) * (r(4) - r(1))) as f32;
+        let c = |x| col(x);
+        Self {
+            strips: [
+                (r(2), r(7)),
+                (0, size),
+                (r(3), r(6)),
+                (r(1), r(4)),
+                (r(5), r(8)),
+            ],
+            dxx: [
+                (0, c(0), c(size), 1.0 / lobe),
+                (0, c(r(3)), c(r(6)), -3.0 / lobe),
+            ],
+            dyy: [
+                (1, c(r(2)), c(r(7)), 1.0 / lobe),
+                (2, c(r(2)), c(r(7)), -3.0 / lobe),
+            ],
+            dxy: [
+                (3, c(r(1)), c(r(4)), 1.0 / quad),
+                (3, c(r(5)), c(r(8)), -1.0 / quad),
+                (4, c(r(1)), c(r(4)), -1.0 / quad),
+                (4, c(r(5)), c(r(8)), 1.0 / quad),
+            ],
+        }
+    }
+}
+
+/// `run[j..j + L]` as an array, unchecked.
+///
+/// # Safety
+/// `j + L <= run.len()`.
 #[inline(always)]
-fn box_sums<const L: usize, const B: usize>(runs: &[([&[u32]; 4], f32); B], j: usize) -> [f32; L] {
+unsafe fn lanes<const L: usize>(run: &[u32], j: usize) -> &[u32; L] {
+    debug_assert!(j + L <= run.len());
+    // SAFETY: in bounds (the caller), and `[u32; L]` has `u32`'s alignment.
+    unsafe { &*(run.as_ptr().add(j) as *const [u32; L]) }
+}
+
+/// Sums of weighted boxes over `L` consecutive filter positions starting at `j`:
+/// `runs[k]` holds box `k`'s strip difference at its left and right edges for all `n`
+/// positions, and its weight.
+///
+/// # Safety
+/// `j + L <= n`, the length of every run.
+#[inline(always)]
+unsafe fn box_sums<const L: usize, const B: usize>(
+    runs: &[(&[u32], &[u32], f32); B],
+    j: usize,
+) -> [f32; L] {
     let mut acc = [0.0f32; L];
-    for (c, w) in runs {
-        let [a, b, cc, e] = c.map(|s| &s[j..j + L]);
+    for &(left, right, w) in runs {
+        // SAFETY: the caller's bound (the bounds checks here would cost a third of the
+        // kernel).
+        let (a, b) = unsafe { (lanes::<L>(left, j), lanes::<L>(right, j)) };
         for l in 0..L {
-            let s = e[l]
-                .wrapping_sub(b[l])
-                .wrapping_sub(cc[l])
-                .wrapping_add(a[l]);
+            let s = b[l].wrapping_sub(a[l]);
             // The same operations in the same order as `BoxOff::value` and `eval`.
             acc[l] += w * (s as i32 as f32);
         }
@@ -148,15 +215,15 @@ fn box_sums<const L: usize, const B: usize>(runs: &[([&[u32]; 4], f32); B], j: u
     acc
 }
 
-/// Determinants of `out.len()` consecutive filter positions, one table column apart,
-/// the first filter's corner at table index `base`. Fused: all eight boxes of a block of
-/// positions are summed in registers, with no intermediate rows in memory.
+/// Determinants of `out.len()` consecutive filter positions, one entry apart in `strips`
+/// (the strip differences of this filter row, `RowFilter::strips` order). Fused: all
+/// eight boxes of a block of positions are summed in registers.
 #[inline(always)]
-fn det_row_impl(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
+fn det_row_impl(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
     let n = out.len();
-    let runs = |b: &BoxOff| {
-        let run = |o: usize| &d[base + o..][..n];
-        ([run(b.o00), run(b.o01), run(b.o10), run(b.o11)], b.w)
+    let runs = |&(k, x0, x1, w): &(usize, usize, usize, f32)| {
+        let d = &strips[k];
+        (&d[x0..][..n], &d[x1..][..n], w)
     };
     let (xx, yy, xy) = (
         f.dxx.map(|b| runs(&b)),
@@ -165,52 +232,154 @@ fn det_row_impl(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
     );
     let mut j = 0;
     while j + LANES <= n {
-        let (sxx, syy, sxy) = (
-            box_sums::<LANES, 2>(&xx, j),
-            box_sums::<LANES, 2>(&yy, j),
-            box_sums::<LANES, 4>(&xy, j),
-        );
+        // SAFETY: j + LANES <= n, every run's length.
+        let (sxx, syy, sxy) = unsafe {
+            (
+                box_sums::<LANES, 2>(&xx, j),
+                box_sums::<LANES, 2>(&yy, j),
+                box_sums::<LANES, 4>(&xy, j),
+            )
+        };
         for (l, o) in out[j..j + LANES].iter_mut().enumerate() {
             *o = determinant(sxx[l], syy[l], sxy[l]);
         }
         j += LANES;
     }
-    for (k, o) in out.iter_mut().enumerate().skip(j) {
-        let ([sxx], [syy], [sxy]) = (
-            box_sums::<1, 2>(&xx, k),
-            box_sums::<1, 2>(&yy, k),
-            box_sums::<1, 4>(&xy, k),
-        );
-        *o = determinant(sxx, syy, sxy);
+    for k in j..n {
+        // SAFETY: k < n.
+        let ([sxx], [syy], [sxy]) = unsafe {
+            (
+                box_sums::<1, 2>(&xx, k),
+                box_sums::<1, 2>(&yy, k),
+                box_sums::<1, 4>(&xy, k),
+            )
+        };
+        out[k] = determinant(sxx, syy, sxy);
     }
 }
 
-/// [`det_row_impl`] compiled for AVX2 (eight lanes per instruction instead of four). Only
-/// the instruction set differs: no FMA contraction, the same roundings, bit-identical.
+/// [`det_row_impl`] with AVX2 intrinsics, eight positions per instruction. The
+/// compiler's own vectorisation of the generic kernel for AVX2 shuffles lanes across
+/// blocks and spills; written out, it is five instructions per box and block. The same
+/// operations in the same order (no FMA), so bit-identical (tested).
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn det_row_avx2(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
-    det_row_impl(d, base, f, out);
+unsafe fn det_row_avx2(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = out.len();
+    let runs = |&(k, x0, x1, w): &(usize, usize, usize, f32)| {
+        let d = &strips[k];
+        (&d[x0..][..n], &d[x1..][..n], w)
+    };
+    let (xx, yy, xy) = (
+        f.dxx.map(|b| runs(&b)),
+        f.dyy.map(|b| runs(&b)),
+        f.dxy.map(|b| runs(&b)),
+    );
+    let full = n / LANES * LANES;
+    // SAFETY: AVX2 is present (the caller); every load reads `run[j..j + 8]` with
+    // `j + 8 <= n`, the length of every run, and the store `out[j..j + 8]`.
+    // (One block: the intrinsics are unsafe functions before Rust 1.87, the MSRV is 1.85.)
+    #[allow(unused_unsafe)]
+    unsafe {
+        let sums = |runs: &[(&[u32], &[u32], f32)], j: usize| {
+            let mut acc = _mm256_setzero_ps();
+            for &(left, right, w) in runs {
+                let a = _mm256_loadu_si256(left.as_ptr().add(j) as *const __m256i);
+                let b = _mm256_loadu_si256(right.as_ptr().add(j) as *const __m256i);
+                let v = _mm256_mul_ps(
+                    _mm256_set1_ps(w),
+                    _mm256_cvtepi32_ps(_mm256_sub_epi32(b, a)),
+                );
+                acc = _mm256_add_ps(acc, v);
+            }
+            acc
+        };
+        let weight = _mm256_set1_ps(DXY_WEIGHT);
+        for j in (0..full).step_by(LANES) {
+            let (sxx, syy, sxy) = (sums(&xx, j), sums(&yy, j), sums(&xy, j));
+            // xx * yy - DXY_WEIGHT * xy * xy, as `determinant`.
+            let det = _mm256_sub_ps(
+                _mm256_mul_ps(sxx, syy),
+                _mm256_mul_ps(_mm256_mul_ps(weight, sxy), sxy),
+            );
+            _mm256_storeu_ps(out.as_mut_ptr().add(j), det);
+        }
+    }
+    for k in full..n {
+        // SAFETY: k < n.
+        let ([sxx], [syy], [sxy]) = unsafe {
+            (
+                box_sums::<1, 2>(&xx, k),
+                box_sums::<1, 2>(&yy, k),
+                box_sums::<1, 4>(&xy, k),
+            )
+        };
+        out[k] = determinant(sxx, syy, sxy);
+    }
 }
 
 /// The portable build of [`det_row_impl`] (SSE2 on x86_64).
-fn det_row_portable(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32]) {
-    det_row_impl(d, base, f, out);
+fn det_row_portable(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
+    det_row_impl(strips, f, out);
 }
 
-/// Row kernel, dispatched at run time so that the build needs no `-C target-cpu`.
-fn det_row(d: &[u32], base: usize, f: &HessianFilter, out: &mut [f32], simd: bool) {
+/// The differences of the strips' table rows for the filter row whose top is table row
+/// `top` (`row_len` entries per table row).
+#[inline(always)]
+fn strip_diffs(d: &[u32], row_len: usize, top: usize, f: &RowFilter, strips: &mut [Vec<u32>; 5]) {
+    for (diff, &(y0, y1)) in strips.iter_mut().zip(&f.strips) {
+        let a = &d[(top + y0) * row_len..][..row_len];
+        let b = &d[(top + y1) * row_len..][..row_len];
+        for ((o, a), b) in diff.iter_mut().zip(a).zip(b) {
+            *o = b.wrapping_sub(*a);
+        }
+    }
+}
+
+/// [`strip_diffs`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn strip_diffs_avx2(
+    d: &[u32],
+    row_len: usize,
+    top: usize,
+    f: &RowFilter,
+    strips: &mut [Vec<u32>; 5],
+) {
+    strip_diffs(d, row_len, top, f, strips);
+}
+
+/// One row of determinants: the filter row with its top at table row `top` of `d`
+/// (`row_len` entries per row), `strips` as scratch. Dispatched at run time so that the
+/// build needs no `-C target-cpu`; `simd` allows AVX2 (tests compare both paths).
+fn det_row(
+    d: &[u32],
+    row_len: usize,
+    top: usize,
+    f: &RowFilter,
+    strips: &mut [Vec<u32>; 5],
+    out: &mut [f32],
+    simd: bool,
+) {
     #[cfg(target_arch = "x86_64")]
     if simd && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 support was checked on the line above.
-        unsafe { det_row_avx2(d, base, f, out) };
+        unsafe {
+            strip_diffs_avx2(d, row_len, top, f, strips);
+            det_row_avx2(strips, f, out);
+        }
         return;
     }
     let _ = simd;
-    det_row_portable(d, base, f, out);
+    strip_diffs(d, row_len, top, f, strips);
+    det_row_portable(strips, f, out);
 }
 
 /// The integral table with each row's columns regrouped by their remainder modulo `step`
@@ -356,26 +525,23 @@ impl Layer {
         }
         let (step, cols, margin) = (self.step, self.cols, self.margin());
         debug_assert_eq!(table.step, step);
-        let filter = HessianFilter::new(self.size, |x, y| table.at(x, y));
+        let filter = RowFilter::new(self.size, |x| table.at(x, 0));
         let n = self.samples_j.min(cols - margin);
         let samples_i = self.samples_i;
-        let d = &table.data[..];
+        let (d, row_len) = (&table.data[..], table.row_len);
         self.det
             .par_chunks_mut(cols * ROWS_PER_TASK)
             .enumerate()
             .for_each(|(chunk, out)| {
+                // Strip differences of the current filter row, reused across the task's rows.
+                let mut strips: [Vec<u32>; 5] = std::array::from_fn(|_| vec![0u32; row_len]);
                 for (k, row) in out.chunks_mut(cols).enumerate() {
                     let r = chunk * ROWS_PER_TASK + k;
                     let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
                         continue;
                     };
-                    det_row(
-                        d,
-                        i * step * table.row_len,
-                        &filter,
-                        &mut row[margin..margin + n],
-                        simd,
-                    );
+                    let out = &mut row[margin..margin + n];
+                    det_row(d, row_len, i * step, &filter, &mut strips, out, simd);
                 }
             });
     }
