@@ -556,36 +556,54 @@ impl Describer {
             let _ = simd;
             grid.cells(ii, &mut cells);
         }
-        out.fill(0.0);
+        // Weighted gradients, 2x2 differences of neighbouring cells (contiguous rows, so
+        // they vectorise).
+        let (mut tx, mut ty) = ([[0.0f32; PATCH]; PATCH], [[0.0f32; PATCH]; PATCH]);
+        for i in 0..PATCH {
+            let (p0, p1) = (&cells[i], &cells[i + 1]);
+            let wgt = &self.weights[i * PATCH..][..PATCH];
+            for j in 0..PATCH {
+                tx[i][j] = (p0[j + 1] - p0[j] + p1[j + 1] - p1[j]) * wgt[j];
+                ty[i][j] = (p1[j] - p0[j] + p1[j + 1] - p0[j + 1]) * wgt[j];
+            }
+        }
+        // Sums over the 4x4 subregions of 5x5 gradients: the four subregions of a band in
+        // four lanes, each summing its gradients in row-major order as a gradient-by-gradient
+        // loop would (the same values). Branch-free: adding +0 leaves a sum unchanged (the
+        // sums start at +0 and never become -0).
         let extended = out.len() == 128;
-        for (k, &wgt) in self.weights.iter().enumerate() {
-            let (i, j) = (k / PATCH, k % PATCH);
-            let p = &cells;
-            let tx = (p[i][j + 1] - p[i][j] + p[i + 1][j + 1] - p[i + 1][j]) * wgt;
-            let ty = (p[i + 1][j] - p[i][j] + p[i + 1][j + 1] - p[i][j + 1]) * wgt;
-            let sub = (i / 5) * 4 + j / 5;
-            if extended {
-                let v = &mut out[sub * 8..sub * 8 + 8];
-                if ty >= 0.0 {
-                    v[0] += tx;
-                    v[1] += tx.abs();
-                } else {
-                    v[2] += tx;
-                    v[3] += tx.abs();
+        const SUB: usize = PATCH / 4;
+        let mut sums = [[[0.0f32; 4]; 8]; 4];
+        for i in 0..PATCH {
+            let band = &mut sums[i / SUB];
+            for jj in 0..SUB {
+                for q in 0..4 {
+                    let (x, y) = (tx[i][q * SUB + jj], ty[i][q * SUB + jj]);
+                    let (ax, ay) = (x.abs(), y.abs());
+                    if extended {
+                        let (py, px) = (y >= 0.0, x >= 0.0);
+                        band[0][q] += if py { x } else { 0.0 };
+                        band[1][q] += if py { ax } else { 0.0 };
+                        band[2][q] += if py { 0.0 } else { x };
+                        band[3][q] += if py { 0.0 } else { ax };
+                        band[4][q] += if px { y } else { 0.0 };
+                        band[5][q] += if px { ay } else { 0.0 };
+                        band[6][q] += if px { 0.0 } else { y };
+                        band[7][q] += if px { 0.0 } else { ay };
+                    } else {
+                        band[0][q] += x;
+                        band[1][q] += y;
+                        band[2][q] += ax;
+                        band[3][q] += ay;
+                    }
                 }
-                if tx >= 0.0 {
-                    v[4] += ty;
-                    v[5] += ty.abs();
-                } else {
-                    v[6] += ty;
-                    v[7] += ty.abs();
-                }
-            } else {
-                let v = &mut out[sub * 4..sub * 4 + 4];
-                v[0] += tx;
-                v[1] += ty;
-                v[2] += tx.abs();
-                v[3] += ty.abs();
+            }
+        }
+        let per = if extended { 8 } else { 4 };
+        for (sub, v) in out.chunks_exact_mut(per).enumerate() {
+            let (band, q) = (sub / 4, sub % 4);
+            for (c, o) in v.iter_mut().enumerate() {
+                *o = sums[band][c][q];
             }
         }
         // Unit length gives contrast invariance.
@@ -670,6 +688,59 @@ mod tests {
                 }
             }
             assert_eq!(n, 120);
+        }
+    }
+
+    /// The AVX2 builds of the orientation and the descriptor give the portable builds'
+    /// angles and descriptors to the bit (both orientation methods, 64 and 128-d).
+    #[test]
+    fn simd_orientation_and_descriptor_are_bit_identical() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let (w, h) = (157, 93);
+            let px: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    (128.0
+                        + 60.0 * (x * 0.21 + y * 0.13).sin() * (y * 0.17).cos()
+                        + ((i * 7919) % 23) as f32) as u8
+                })
+                .collect();
+            let img = GrayImage::new(&px, w, h, w).unwrap();
+            let ii = Integral::new(&img);
+            let d = Describer::new();
+            let mut n = 0;
+            for size in [9.0f32, 15.0, 27.0, 51.0, 99.0] {
+                for (x, y) in [(4.0f32, 5.0f32), (78.3, 46.6), (140.9, 80.2), (30.5, 70.0)] {
+                    let mut kp = KeyPoint {
+                        x,
+                        y,
+                        size,
+                        angle: 0.0,
+                        response: 1.0,
+                        octave: 0,
+                        laplacian: 1,
+                    };
+                    for m in [Orientation::Haar, Orientation::Isotropic] {
+                        let portable = d.orientation_impl(&ii, &kp, m, false);
+                        // SAFETY: AVX2 support was checked above.
+                        let fast = unsafe { d.orientation_avx2(&ii, &kp, m) };
+                        assert_eq!(portable.map(f32::to_bits), fast.map(f32::to_bits), "{kp:?}");
+                        kp.angle = portable.unwrap_or(0.0);
+                        for dim in [64, 128] {
+                            let (mut a, mut b) = (vec![0.0f32; dim], vec![0.0f32; dim]);
+                            d.describe_impl(&ii, &kp, &mut a, false);
+                            // SAFETY: as above.
+                            unsafe { d.describe_avx2(&ii, &kp, &mut b) };
+                            for (p, q) in a.iter().zip(&b) {
+                                assert_eq!(p.to_bits(), q.to_bits(), "{kp:?} {dim}");
+                            }
+                            n += 1;
+                        }
+                    }
+                }
+            }
+            assert_eq!(n, 80);
         }
     }
 
