@@ -3,10 +3,11 @@
 //! `detect_and_describe` (+ descriptor), medians of repeated runs.
 //!
 //! ```text
-//! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R] IMAGE
+//! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R]
+//!     [--only none|hessian|orientation|all] IMAGE
 //! ```
-//! Threads: `RAYON_NUM_THREADS`. Under callgrind (`--repeat 1`) the same calls give the
-//! instructions per phase.
+//! Threads: `RAYON_NUM_THREADS`. `--only` runs one call once and prints nothing, for
+//! instruction counts per phase by difference under callgrind (`none`: decoding only).
 
 use std::time::Instant;
 
@@ -16,11 +17,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut p = SurfParams::default();
     let mut repeat = 21usize;
     let mut input = None;
+    let mut only = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),
             "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse()?,
+            "--only" => only = Some(args.next().ok_or("--only needs a value")?),
             _ => input = Some(a),
         }
     }
@@ -34,6 +37,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         upright: true,
         ..p.clone()
     };
+    if let Some(only) = only {
+        // Start the thread pool in every mode, so that its cost is not counted in a phase.
+        rayon::join(|| (), || ());
+        match only.as_str() {
+            "none" => {}
+            "hessian" => drop(detect(&gray, &upright)?),
+            "orientation" => drop(detect(&gray, &p)?),
+            "all" => drop(detect_and_describe(&gray, &p)?),
+            _ => return Err(format!("--only {only}: none, hessian, orientation or all").into()),
+        }
+        return Ok(());
+    }
     let median = |f: &dyn Fn() -> usize| -> (f64, usize) {
         let mut n = 0;
         let mut t: Vec<f64> = (0..repeat.max(1))

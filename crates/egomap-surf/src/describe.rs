@@ -259,8 +259,13 @@ impl CellGrid {
             for q in (0..full).step_by(4) {
                 // Cells q..q + 4 of the row-major grid: (i, j) per lane.
                 let (mut is, mut js) = ([0.0f32; 4], [0.0f32; 4]);
+                let (mut i, mut j) = (q / CELLS, q % CELLS);
                 for l in 0..4 {
-                    (is[l], js[l]) = (((q + l) / CELLS) as f32, ((q + l) % CELLS) as f32);
+                    (is[l], js[l]) = (i as f32, j as f32);
+                    j += 1;
+                    if j == CELLS {
+                        (i, j) = (i + 1, 0);
+                    }
                 }
                 let (iv, jv) = (_mm_loadu_ps(is.as_ptr()), _mm_loadu_ps(js.as_ptr()));
                 let u = _mm_mul_ps(_mm_sub_ps(jv, ten), s);

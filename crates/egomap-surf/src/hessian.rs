@@ -665,13 +665,14 @@ fn maxima_in_row(
     let mut order = [(0usize, below), (2, above)];
     order.sort_by_key(|(_, l)| l.det.is_empty());
     let end = cols.saturating_sub(margin);
-    const BLOCK: usize = 16;
-    for start in (margin..end).step_by(BLOCK) {
-        // Most samples are below the threshold: one branch-free (vectorised) test per block.
-        let block = &mid[start..(start + BLOCK).min(end)];
-        if !block.iter().fold(false, |any, &v| any | (v > threshold)) {
+    const BLOCK: usize = 32;
+    let scan = mid.get(margin..end).unwrap_or(&[]);
+    for (b, block) in scan.chunks(BLOCK).enumerate() {
+        // Most samples are below the threshold: one branch-free (vectorised) count per block.
+        if block.iter().filter(|&&v| v > threshold).count() == 0 {
             continue;
         }
+        let start = margin + b * BLOCK;
         for (c, &v) in block.iter().enumerate().map(|(k, v)| (start + k, v)) {
             if v <= threshold {
                 continue;
