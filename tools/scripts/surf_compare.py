@@ -247,8 +247,11 @@ def main():
     exe = build_ours()
     methods = [Ours(exe, args.threads), Sift(args.threads), Mahotas()]
     # OpenCV's orientation (Haar wavelets) beside our default, for the quality tables.
-    quality_methods = methods[:1] + [Ours(exe, args.threads, ["--haar"])] + methods[1:]
+    # OpenCV's orientation (Haar wavelets) and the M-SURF descriptor option beside our default.
+    quality_methods = methods[:1] + [Ours(exe, args.threads, ["--haar"]), Ours(exe, args.threads, ["--msurf"])] \
+        + methods[1:]
     quality_methods[1].name = "egomap-surf (Haar orientation)"
+    quality_methods[2].name = "egomap-surf (M-SURF)"
     results = {"quality": [], "speed": []}
 
     def feats(m, img):
@@ -260,8 +263,10 @@ def main():
         fs = cv2.FileStorage(data("photos/opencv/H1to3p.xml"), cv2.FILE_STORAGE_READ)
         h13 = fs.getNode("H13").mat()
         print("## graf1 -> graf3 (H1to3p)")
-        graf = quality_methods + [Ours(exe, args.threads, ["--max", "1000"]), Sift(args.threads, nfeatures=1000)]
-        graf[-2].name, graf[-1].name = "egomap-surf, strongest 1000", "OpenCV SIFT, nfeatures 1000"
+        graf = quality_methods + [Ours(exe, args.threads, ["--max", "1000"]),
+                                  Ours(exe, args.threads, ["--max", "1000", "--msurf"]), Sift(args.threads, nfeatures=1000)]
+        graf[-3].name, graf[-2].name = "egomap-surf, strongest 1000", "egomap-surf M-SURF, strongest 1000"
+        graf[-1].name = "OpenCV SIFT, nfeatures 1000"
         for m in graf:
             r = evaluate(feats(m, a), feats(m, b), h13, a.shape, b.shape)
             results["quality"].append(dict(image="graf1->graf3", case="homography", method=m.name, **r))
@@ -288,8 +293,9 @@ def main():
               f"{args.threads} threads (mahotas is single-threaded)")
         # Comparable counts: 500 strongest each; SIFT's contrast threshold lowered from 0.04 to
         # 0.005 so that it finds 500 on this smooth photo at 640x360 too.
-        capped = [Ours(exe, args.threads, ["--max", "500"]), Sift(args.threads, nfeatures=500, contrast=0.005),
-                  Mahotas(max_points=500)]
+        capped = [Ours(exe, args.threads, ["--max", "500"]), Ours(exe, args.threads, ["--max", "500", "--msurf"]),
+                  Sift(args.threads, nfeatures=500, contrast=0.005), Mahotas(max_points=500)]
+        capped[1].name = "egomap-surf M-SURF"
         for w, h in [(640, 360), (1280, 720), (1920, 1080)]:
             img = resize_to(src, w, h)
             for tag, ms in [("all", methods), ("500", capped)]:
@@ -297,7 +303,7 @@ def main():
                     p, _, _, t, cpu = m.run(img, repeat=args.repeat)
                     results["speed"].append(dict(size=f"{w}x{h}", cap=tag, method=m.name, keypoints=len(p),
                                                  median_ms=t, cpu_ms=cpu))
-                    print(f"{w}x{h} cap={tag:3s} {m.name:14s} {len(p):6d} kps  wall {t:9.2f} ms  cpu {cpu:9.2f} ms",
+                    print(f"{w}x{h} cap={tag:3s} {m.name:18s} {len(p):6d} kps  wall {t:9.2f} ms  cpu {cpu:9.2f} ms",
                           flush=True)
     if args.json:
         with open(args.json, "w") as f:

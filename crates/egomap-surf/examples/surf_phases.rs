@@ -3,7 +3,7 @@
 //! `detect_and_describe` (+ descriptor), medians of repeated runs.
 //!
 //! ```text
-//! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R]
+//! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R] [--surf|--msurf]
 //!     [--only none|hessian|orientation|all] IMAGE
 //! ```
 //! Threads: `RAYON_NUM_THREADS`. `--only` runs one call once and prints nothing, for
@@ -22,6 +22,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),
+            "--msurf" => p.descriptor = egomap_surf::Descriptor::MSurf,
+            "--surf" => p.descriptor = egomap_surf::Descriptor::Surf,
             "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse()?,
             "--only" => only = Some(args.next().ok_or("--only needs a value")?),
             _ => input = Some(a),

@@ -17,7 +17,7 @@
 //! O(1) per cell whatever the keypoint size.
 
 use crate::integral::Integral;
-use crate::{KeyPoint, Orientation};
+use crate::{Descriptor, KeyPoint, Orientation};
 
 /// Radius of the orientation sampling disc, in units of `s` (OpenCV `ORI_RADIUS`).
 const ORI_RADIUS: i32 = 6;
@@ -127,10 +127,22 @@ fn dominant(bins: &[[f32; 2]; 360], inc: usize) -> f32 {
 
 /// Cells per side of the descriptor grid: 20 gradients need 21 cells.
 const CELLS: usize = PATCH + 1;
+/// M-SURF: gradients per side of the grid (a window of 24s, Agrawal et al. 2008).
+const MS_PATCH: usize = 24;
+/// M-SURF: cells per side.
+const MS_CELLS: usize = MS_PATCH + 1;
+/// M-SURF: gradients per side of a subregion (9, overlapping its neighbours by 4), and the
+/// distance between subregion starts (5, as SURF's subregions).
+const MS_SUB: usize = 9;
+const MS_SUB_STEP: usize = 5;
+/// M-SURF: Gaussian sigma of the gradient weights within a subregion, in units of `s`, and
+/// of the subregion weights, in subregions (OpenSURF's 2.5 and 1.5).
+const MS_SIGMA: f32 = 2.5;
+const MS_SUB_SIGMA: f32 = 1.5;
 
-/// The descriptor's grid of `CELLS x CELLS` cells of side `s` centred on the keypoint and
-/// rotated to its angle; each cell's value is the image's exact area mean over an
-/// axis-aligned box at the cell's rotated centre.
+/// The descriptor's grid of `N x N` cells of side `s` centred on the keypoint and rotated
+/// to its angle; each cell's value is the image's exact area mean over an axis-aligned box
+/// at the cell's rotated centre.
 #[derive(Debug, Clone, Copy)]
 struct CellGrid {
     x: f32,
@@ -172,12 +184,13 @@ impl CellGrid {
         }
     }
 
-    /// Top-left corner of cell `(i, j)`'s box in table coordinates (pixel k spans
-    /// [k, k + 1)). Cell column j runs along the dominant direction.
+    /// Top-left corner of cell `(i, j)`'s box of an `N x N` grid in table coordinates
+    /// (pixel k spans [k, k + 1)). Cell column j runs along the dominant direction.
     #[inline(always)]
-    fn corner(&self, i: usize, j: usize) -> (f32, f32) {
-        let v = (i as f32 - 10.0) * self.s;
-        let u = (j as f32 - 10.0) * self.s;
+    fn corner<const N: usize>(&self, i: usize, j: usize) -> (f32, f32) {
+        let mid = (N - 1) as f32 / 2.0;
+        let v = (i as f32 - mid) * self.s;
+        let u = (j as f32 - mid) * self.s;
         let cx = self.x + u * self.cos - v * self.sin;
         let cy = self.y + u * self.sin + v * self.cos;
         let x0 = (cx + 0.5 - self.cw / 2.0).max(0.0).min(self.x_max);
@@ -187,17 +200,17 @@ impl CellGrid {
 
     /// The mean of cell `(i, j)`.
     #[inline(always)]
-    fn cell(&self, ii: &Integral, i: usize, j: usize) -> f32 {
-        let (x0, y0) = self.corner(i, j);
+    fn cell<const N: usize>(&self, ii: &Integral, i: usize, j: usize) -> f32 {
+        let (x0, y0) = self.corner::<N>(i, j);
         let sum = ii.box_sum_rel(x0, y0, x0 + self.cw, y0 + self.ch, self.base);
         (sum * self.inv_area) as f32
     }
 
     /// All cell means, one at a time (the portable path and the reference).
-    fn cells(&self, ii: &Integral, out: &mut [[f32; CELLS]; CELLS]) {
+    fn cells<const N: usize>(&self, ii: &Integral, out: &mut [[f32; N]; N]) {
         for (i, row) in out.iter_mut().enumerate() {
             for (j, c) in row.iter_mut().enumerate() {
-                *c = self.cell(ii, i, j);
+                *c = self.cell::<N>(ii, i, j);
             }
         }
     }
@@ -211,7 +224,7 @@ impl CellGrid {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn cells_avx2(&self, ii: &Integral, out: &mut [[f32; CELLS]; CELLS]) {
+    unsafe fn cells_avx2<const N: usize>(&self, ii: &Integral, out: &mut [[f32; N]; N]) {
         use std::arch::x86_64::*;
         // SAFETY: the caller guarantees AVX2; the gathers read inside the table (below).
         // (One block: the intrinsics are unsafe functions before Rust 1.87, the MSRV is
@@ -226,7 +239,7 @@ impl CellGrid {
             let flat = out.as_flattened_mut();
             let st = ii.stride as i32;
             let ptr = ii.data.as_ptr() as *const i32;
-            let (s, ten) = (_mm_set1_ps(self.s), _mm_set1_ps(10.0));
+            let (s, mid) = (_mm_set1_ps(self.s), _mm_set1_ps((N - 1) as f32 / 2.0));
             let (sin, cos) = (_mm_set1_ps(self.sin), _mm_set1_ps(self.cos));
             let (kx, ky) = (_mm_set1_ps(self.x), _mm_set1_ps(self.y));
             let (half, zero) = (_mm_set1_ps(0.5), _mm_setzero_ps());
@@ -259,17 +272,17 @@ impl CellGrid {
             for q in (0..full).step_by(4) {
                 // Cells q..q + 4 of the row-major grid: (i, j) per lane.
                 let (mut is, mut js) = ([0.0f32; 4], [0.0f32; 4]);
-                let (mut i, mut j) = (q / CELLS, q % CELLS);
+                let (mut i, mut j) = (q / N, q % N);
                 for l in 0..4 {
                     (is[l], js[l]) = (i as f32, j as f32);
                     j += 1;
-                    if j == CELLS {
+                    if j == N {
                         (i, j) = (i + 1, 0);
                     }
                 }
                 let (iv, jv) = (_mm_loadu_ps(is.as_ptr()), _mm_loadu_ps(js.as_ptr()));
-                let u = _mm_mul_ps(_mm_sub_ps(jv, ten), s);
-                let v = _mm_mul_ps(_mm_sub_ps(iv, ten), s);
+                let u = _mm_mul_ps(_mm_sub_ps(jv, mid), s);
+                let v = _mm_mul_ps(_mm_sub_ps(iv, mid), s);
                 let cx = _mm_sub_ps(_mm_add_ps(kx, _mm_mul_ps(u, cos)), _mm_mul_ps(v, sin));
                 let cy = _mm_add_ps(_mm_add_ps(ky, _mm_mul_ps(u, sin)), _mm_mul_ps(v, cos));
                 let x0 = _mm_min_ps(_mm_max_ps(_mm_sub_ps(_mm_add_ps(cx, half), hw), zero), xmax);
@@ -297,7 +310,7 @@ impl CellGrid {
                 _mm_storeu_ps(flat[q..q + 4].as_mut_ptr(), mean);
             }
             for (q, c) in flat.iter_mut().enumerate().skip(full) {
-                *c = self.cell(ii, q / CELLS, q % CELLS);
+                *c = self.cell::<N>(ii, q / N, q % N);
             }
         }
     }
@@ -314,6 +327,10 @@ pub(crate) struct Describer {
     iso_rows: [(usize, usize, [f32; ISO_DIAM]); ISO_DIAM],
     /// Descriptor weights, `PATCH x PATCH`.
     weights: Vec<f32>,
+    /// M-SURF: gradient weights along one axis of a subregion (the 2-D Gaussian is their
+    /// product), and the 16 subregion weights.
+    ms_weights: [f32; MS_SUB],
+    ms_sub_weights: [f32; 16],
 }
 
 impl Describer {
@@ -352,10 +369,25 @@ impl Describer {
         let weights = (0..PATCH * PATCH)
             .map(|k| gd[k / PATCH] * gd[k % PATCH])
             .collect();
+        // M-SURF weights (OpenSURF's unnormalised Gaussians; the final normalisation makes
+        // the scale irrelevant). Subregion centres sit on gradient 4 of 9, and 1.5 subregions
+        // either side of the keypoint at most.
+        let gauss = |d2: f32, sigma: f32| (-d2 / (2.0 * sigma * sigma)).exp();
+        let c = (MS_SUB - 1) as f32 / 2.0;
+        let ms_weights = std::array::from_fn(|a| {
+            let d = a as f32 - c;
+            gauss(d * d, MS_SIGMA)
+        });
+        let ms_sub_weights = std::array::from_fn(|k| {
+            let (da, db) = ((k / 4) as f32 - 1.5, (k % 4) as f32 - 1.5);
+            gauss(da * da + db * db, MS_SUB_SIGMA)
+        });
         Self {
             ori,
             iso_rows,
             weights,
+            ms_weights,
+            ms_sub_weights,
         }
     }
 
@@ -525,13 +557,13 @@ impl Describer {
 
     /// Writes the unit-length descriptor of `kp` (oriented by `kp.angle`) into `out`
     /// (64 or 128 values).
-    pub(crate) fn describe(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
+    pub(crate) fn describe(&self, ii: &Integral, kp: &KeyPoint, kind: Descriptor, out: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 support was checked on the line above.
-            return unsafe { self.describe_avx2(ii, kp, out) };
+            return unsafe { self.describe_avx2(ii, kp, kind, out) };
         }
-        self.describe_impl(ii, kp, out, false)
+        self.describe_impl(ii, kp, kind, out, false)
     }
 
     /// [`Self::describe_impl`] compiled for AVX2 (same operations, same values).
@@ -540,27 +572,53 @@ impl Describer {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn describe_avx2(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32]) {
-        self.describe_impl(ii, kp, out, true)
+    unsafe fn describe_avx2(
+        &self,
+        ii: &Integral,
+        kp: &KeyPoint,
+        kind: Descriptor,
+        out: &mut [f32],
+    ) {
+        self.describe_impl(ii, kp, kind, out, true)
     }
 
     /// `simd`: read the cells with the AVX2 gather kernel (only from [`Self::describe_avx2`]).
     #[inline(always)]
-    fn describe_impl(&self, ii: &Integral, kp: &KeyPoint, out: &mut [f32], simd: bool) {
+    fn describe_impl(
+        &self,
+        ii: &Integral,
+        kp: &KeyPoint,
+        kind: Descriptor,
+        out: &mut [f32],
+        simd: bool,
+    ) {
         let grid = CellGrid::new(ii, kp);
-        let mut cells = [[0.0f32; CELLS]; CELLS];
-        #[cfg(target_arch = "x86_64")]
-        if simd {
-            // SAFETY: `simd` is only set by `describe_avx2`, which requires AVX2.
-            unsafe { grid.cells_avx2(ii, &mut cells) };
-        } else {
-            grid.cells(ii, &mut cells);
+        match kind {
+            Descriptor::Surf => {
+                let mut cells = [[0.0f32; CELLS]; CELLS];
+                grid.fill(ii, &mut cells, simd);
+                self.sums_surf(&cells, out);
+            }
+            Descriptor::MSurf => {
+                let mut cells = [[0.0f32; MS_CELLS]; MS_CELLS];
+                grid.fill(ii, &mut cells, simd);
+                self.sums_msurf(&cells, out);
+            }
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = simd;
-            grid.cells(ii, &mut cells);
-        }
+        // Unit length gives contrast invariance.
+        let norm = out
+            .iter()
+            .map(|v| f64::from(*v) * f64::from(*v))
+            .sum::<f64>()
+            .sqrt();
+        let scale = (1.0 / (norm + f64::from(f32::EPSILON))) as f32;
+        out.iter_mut().for_each(|v| *v *= scale);
+    }
+
+    /// [`Descriptor::Surf`]: Gaussian-weighted (sigma 3.3s) gradients summed over 4x4
+    /// disjoint subregions of 5x5.
+    #[inline(always)]
+    fn sums_surf(&self, cells: &[[f32; CELLS]; CELLS], out: &mut [f32]) {
         // Weighted gradients, 2x2 differences of neighbouring cells (contiguous rows, so
         // they vectorise).
         let (mut tx, mut ty) = ([[0.0f32; PATCH]; PATCH], [[0.0f32; PATCH]; PATCH]);
@@ -584,23 +642,7 @@ impl Describer {
             for jj in 0..SUB {
                 for q in 0..4 {
                     let (x, y) = (tx[i][q * SUB + jj], ty[i][q * SUB + jj]);
-                    let (ax, ay) = (x.abs(), y.abs());
-                    if extended {
-                        let (py, px) = (y >= 0.0, x >= 0.0);
-                        band[0][q] += if py { x } else { 0.0 };
-                        band[1][q] += if py { ax } else { 0.0 };
-                        band[2][q] += if py { 0.0 } else { x };
-                        band[3][q] += if py { 0.0 } else { ax };
-                        band[4][q] += if px { y } else { 0.0 };
-                        band[5][q] += if px { ay } else { 0.0 };
-                        band[6][q] += if px { 0.0 } else { y };
-                        band[7][q] += if px { 0.0 } else { ay };
-                    } else {
-                        band[0][q] += x;
-                        band[1][q] += y;
-                        band[2][q] += ax;
-                        band[3][q] += ay;
-                    }
+                    accumulate(&mut band.each_mut().map(|c| &mut c[q]), x, y, extended);
                 }
             }
         }
@@ -611,14 +653,130 @@ impl Describer {
                 *o = sums[band][c][q];
             }
         }
-        // Unit length gives contrast invariance.
-        let norm = out
-            .iter()
-            .map(|v| f64::from(*v) * f64::from(*v))
-            .sum::<f64>()
-            .sqrt();
-        let scale = (1.0 / (norm + f64::from(f32::EPSILON))) as f32;
-        out.iter_mut().for_each(|v| *v *= scale);
+    }
+
+    /// [`Descriptor::MSurf`] (Agrawal, Konolige and Blas 2008, "CenSurE", as OpenSURF): a
+    /// 24s window of 24x24 unweighted gradients; 4x4 subregions of 9x9 gradients whose
+    /// starts are 5 apart, so that neighbours share a band of 4 (each gradient counts in
+    /// up to four subregions); each subregion's gradients Gaussian-weighted (sigma 2.5s)
+    /// about its own centre, and each subregion weighted by a Gaussian (sigma 1.5) of its
+    /// centre's distance from the keypoint, in subregions. A gradient moving across a
+    /// subregion border then changes the descriptor gradually, not in a step, which is
+    /// what makes it more robust to small shifts and shape changes.
+    #[inline(always)]
+    fn sums_msurf(&self, cells: &[[f32; MS_CELLS]; MS_CELLS], out: &mut [f32]) {
+        let (mut tx, mut ty) = (
+            [[0.0f32; MS_PATCH]; MS_PATCH],
+            [[0.0f32; MS_PATCH]; MS_PATCH],
+        );
+        for i in 0..MS_PATCH {
+            let (p0, p1) = (&cells[i], &cells[i + 1]);
+            for j in 0..MS_PATCH {
+                tx[i][j] = p0[j + 1] - p0[j] + p1[j + 1] - p1[j];
+                ty[i][j] = p1[j] - p0[j] + p1[j + 1] - p0[j + 1];
+            }
+        }
+        // The Gaussian within a subregion is separable and positive, so the weighting can
+        // follow the sign split and absolute values: each gradient's terms (x, y, |x|, |y|, or
+        // the sign-split eight, as lanes) are weighted down the columns of each band of
+        // subregions they fall in (one or two), and the column sums along each subregion's
+        // row; 2 x 9 weights per term instead of 81.
+        let extended = out.len() == 128;
+        let g = &self.ms_weights;
+        // cols[qy][j]: column j's terms weighted down subregion row qy.
+        let mut cols = [[[0.0f32; 8]; MS_PATCH]; 4];
+        for i in 0..MS_PATCH {
+            let mut row = [[0.0f32; 8]; MS_PATCH];
+            for (t, (&x, &y)) in row.iter_mut().zip(tx[i].iter().zip(&ty[i])) {
+                *t = terms(x, y, extended);
+            }
+            // The subregion rows containing gradient row i: 5 qy <= i < 5 qy + 9.
+            let first = i.saturating_sub(MS_SUB - 1).div_ceil(MS_SUB_STEP);
+            let last = (i / MS_SUB_STEP).min(3);
+            for (qy, col) in cols.iter_mut().enumerate().take(last + 1).skip(first) {
+                let w = g[i - qy * MS_SUB_STEP];
+                for (c, t) in col.as_flattened_mut().iter_mut().zip(row.as_flattened()) {
+                    *c += w * t;
+                }
+            }
+        }
+        let per = if extended { 8 } else { 4 };
+        for (sub, v) in out.chunks_exact_mut(per).enumerate() {
+            let (qy, qx) = (sub / 4, sub % 4);
+            let mut sum = [0.0f32; 8];
+            for (col, w) in cols[qy][qx * MS_SUB_STEP..][..MS_SUB].iter().zip(g) {
+                for (s, c) in sum.iter_mut().zip(col) {
+                    *s += w * c;
+                }
+            }
+            let w = self.ms_sub_weights[sub];
+            for (o, s) in v.iter_mut().zip(sum) {
+                *o = s * w;
+            }
+        }
+    }
+}
+
+/// A gradient's terms in a subregion's sums, as eight lanes: `(x, y, |x|, |y|)` (and four
+/// zeros), or if `extended` x and |x| split by the sign of y, then y and |y| split by the
+/// sign of x.
+#[inline(always)]
+fn terms(x: f32, y: f32, extended: bool) -> [f32; 8] {
+    let (ax, ay) = (x.abs(), y.abs());
+    if extended {
+        let (py, px) = (y >= 0.0, x >= 0.0);
+        let sel = |c: bool, v: f32| if c { v } else { 0.0 };
+        [
+            sel(py, x),
+            sel(py, ax),
+            sel(!py, x),
+            sel(!py, ax),
+            sel(px, y),
+            sel(px, ay),
+            sel(!px, y),
+            sel(!px, ay),
+        ]
+    } else {
+        [x, y, ax, ay, 0.0, 0.0, 0.0, 0.0]
+    }
+}
+
+/// Adds one gradient `(x, y)` to a subregion's sums: `(Σx, Σy, Σ|x|, Σ|y|)`, or if
+/// `extended` the sums of x and |x| split by the sign of y, then of y and |y| split by the
+/// sign of x. Branch-free: adding +0 leaves a sum unchanged (sums start at +0 and never
+/// become -0), so the values are those of the branching form.
+#[inline(always)]
+fn accumulate(v: &mut [&mut f32; 8], x: f32, y: f32, extended: bool) {
+    let (ax, ay) = (x.abs(), y.abs());
+    if extended {
+        let (py, px) = (y >= 0.0, x >= 0.0);
+        *v[0] += if py { x } else { 0.0 };
+        *v[1] += if py { ax } else { 0.0 };
+        *v[2] += if py { 0.0 } else { x };
+        *v[3] += if py { 0.0 } else { ax };
+        *v[4] += if px { y } else { 0.0 };
+        *v[5] += if px { ay } else { 0.0 };
+        *v[6] += if px { 0.0 } else { y };
+        *v[7] += if px { 0.0 } else { ay };
+    } else {
+        *v[0] += x;
+        *v[1] += y;
+        *v[2] += ax;
+        *v[3] += ay;
+    }
+}
+
+impl CellGrid {
+    /// All cell means, with the AVX2 kernel if `simd` (set only where AVX2 is present).
+    #[inline(always)]
+    fn fill<const N: usize>(&self, ii: &Integral, cells: &mut [[f32; N]; N], simd: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: `simd` is only set where AVX2 is present.
+            return unsafe { self.cells_avx2(ii, cells) };
+        }
+        let _ = simd;
+        self.cells(ii, cells);
     }
 }
 
@@ -732,11 +890,14 @@ mod tests {
                         let fast = unsafe { d.orientation_avx2(&ii, &kp, m) };
                         assert_eq!(portable.map(f32::to_bits), fast.map(f32::to_bits), "{kp:?}");
                         kp.angle = portable.unwrap_or(0.0);
-                        for dim in [64, 128] {
+                        for (dim, kind) in [64, 128]
+                            .into_iter()
+                            .flat_map(|n| [(n, Descriptor::Surf), (n, Descriptor::MSurf)])
+                        {
                             let (mut a, mut b) = (vec![0.0f32; dim], vec![0.0f32; dim]);
-                            d.describe_impl(&ii, &kp, &mut a, false);
+                            d.describe_impl(&ii, &kp, kind, &mut a, false);
                             // SAFETY: as above.
-                            unsafe { d.describe_avx2(&ii, &kp, &mut b) };
+                            unsafe { d.describe_avx2(&ii, &kp, kind, &mut b) };
                             for (p, q) in a.iter().zip(&b) {
                                 assert_eq!(p.to_bits(), q.to_bits(), "{kp:?} {dim}");
                             }
@@ -745,7 +906,7 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(n, 80);
+            assert_eq!(n, 160);
         }
     }
 

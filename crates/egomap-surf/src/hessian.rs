@@ -245,7 +245,7 @@ fn det_row_impl(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
         }
         j += LANES;
     }
-    for k in j..n {
+    for (k, o) in out.iter_mut().enumerate().skip(j) {
         // SAFETY: k < n.
         let ([sxx], [syy], [sxy]) = unsafe {
             (
@@ -254,7 +254,7 @@ fn det_row_impl(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
                 box_sums::<1, 4>(&xy, k),
             )
         };
-        out[k] = determinant(sxx, syy, sxy);
+        *o = determinant(sxx, syy, sxy);
     }
 }
 
@@ -309,7 +309,7 @@ unsafe fn det_row_avx2(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
             _mm256_storeu_ps(out.as_mut_ptr().add(j), det);
         }
     }
-    for k in full..n {
+    for (k, o) in out.iter_mut().enumerate().skip(full) {
         // SAFETY: k < n.
         let ([sxx], [syy], [sxy]) = unsafe {
             (
@@ -318,7 +318,7 @@ unsafe fn det_row_avx2(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
                 box_sums::<1, 4>(&xy, k),
             )
         };
-        out[k] = determinant(sxx, syy, sxy);
+        *o = determinant(sxx, syy, sxy);
     }
 }
 
@@ -418,7 +418,9 @@ impl<'a> Columns<'a> {
             .zip(data.chunks_exact_mut(row_len))
         {
             for (p, out) in dst.chunks_exact_mut(phase_len).enumerate() {
-                for (o, v) in out.iter_mut().zip(src[p..].iter().step_by(step)) {
+                // (A step wider than the image leaves phases with no columns.)
+                let phase = src.get(p..).unwrap_or(&[]);
+                for (o, v) in out.iter_mut().zip(phase.iter().step_by(step)) {
                     *o = *v;
                 }
             }
@@ -565,10 +567,16 @@ fn build_layers_with(ii: &Integral, p: &SurfParams, simd: bool) -> Vec<Layer> {
         .par_chunks_mut(per_octave)
         .enumerate()
         .for_each(|(o, octave)| {
+            let stored = &mut octave[1..per_octave - 1];
+            if stored.iter().all(|l| l.samples_i == 0) {
+                // No filter of this octave fits: all zeros, no table needed.
+                stored
+                    .iter_mut()
+                    .for_each(|l| l.det = vec![0.0; l.rows * l.cols]);
+                return;
+            }
             let table = Columns::new(ii, 1 << o);
-            octave[1..per_octave - 1]
-                .par_iter_mut()
-                .for_each(|l| l.compute(&table, simd));
+            stored.par_iter_mut().for_each(|l| l.compute(&table, simd));
         });
     layers
 }

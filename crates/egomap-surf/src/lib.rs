@@ -43,7 +43,7 @@ use rayon::prelude::*;
 
 pub use error::{Error, Result};
 pub use image::GrayImage;
-pub use params::{Orientation, SurfParams};
+pub use params::{Descriptor, Orientation, SurfParams};
 
 use describe::{Describer, UPRIGHT_ANGLE};
 use integral::Integral;
@@ -185,7 +185,7 @@ fn describe_on(ii: &Integral, keypoints: Vec<KeyPoint>, p: &SurfParams, d: &Desc
         .par_chunks_mut(dim)
         .zip(keypoints.par_iter())
         .with_min_len(8)
-        .for_each(|(out, kp)| d.describe(ii, kp, out));
+        .for_each(|(out, kp)| d.describe(ii, kp, p.descriptor, out));
     Features {
         keypoints,
         descriptors,

@@ -30,6 +30,23 @@ pub enum Orientation {
     Isotropic,
 }
 
+/// Which descriptor is computed from the oriented window (both 64 or 128-d, `extended`
+/// splitting the sums by sign in the same way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Descriptor {
+    /// SURF's (Bay et al. 2008, as OpenCV): a 20s window, 4x4 disjoint subregions of 5x5
+    /// gradient samples, one Gaussian (sigma 3.3s) over the window.
+    #[default]
+    Surf,
+    /// M-SURF (Agrawal, Konolige and Blas 2008, as OpenSURF): a 24s window, 4x4 subregions
+    /// of 9x9 samples overlapping their neighbours by 4, each Gaussian-weighted (sigma 2.5s)
+    /// about its own centre, and the subregions weighted by a Gaussian (sigma 1.5
+    /// subregions) about the keypoint. Smoother under small shifts and viewpoint change;
+    /// about 1.5x the descriptor's cost. See docs/surf.md for the measured difference.
+    MSurf,
+}
+
 /// Parameters of the detector and descriptor.
 ///
 /// Field names and defaults follow OpenCV's `cv::xfeatures2d::SURF::create(hessianThreshold =
@@ -63,6 +80,8 @@ pub struct SurfParams {
     /// [`Orientation::Isotropic`], a documented deviation from OpenCV's
     /// [`Orientation::Haar`] that makes descriptors much more rotation invariant.
     pub orientation: Orientation,
+    /// The descriptor layout. Default [`Descriptor::Surf`].
+    pub descriptor: Descriptor,
 }
 
 impl Default for SurfParams {
@@ -75,6 +94,7 @@ impl Default for SurfParams {
             upright: false,
             max_keypoints: None,
             orientation: Orientation::Isotropic,
+            descriptor: Descriptor::Surf,
         }
     }
 }

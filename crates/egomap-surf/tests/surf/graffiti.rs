@@ -3,7 +3,7 @@
 //! (docs/surf.md): OpenCV SIFT's matching score is 0.212 with all its keypoints
 //! (2655 / 2023 in the common region) and 0.266 capped at 1000; mahotas SURF's is 0.051.
 
-use egomap_surf::{detect_and_describe, SurfParams};
+use egomap_surf::{detect_and_describe, Descriptor, SurfParams};
 
 use crate::common::{evaluate, load, load_homography, Img, Region, Scores};
 
@@ -72,5 +72,45 @@ fn graffiti_scores_are_pinned() {
     assert!(
         upright.matching_score < 0.6 * capped.matching_score,
         "{upright:?} vs {capped:?}"
+    );
+}
+
+/// M-SURF (overlapping Gaussian-weighted subregions) on the same keypoints: measured 0.130
+/// with all keypoints and 0.215 at the strongest 1000 (SURF 0.087 / 0.156, SIFT 0.212 /
+/// 0.266; docs/surf.md; the script's PNG grey conversion gives 0.221). The floors fail if
+/// M-SURF falls back to SURF's level.
+#[test]
+fn msurf_graffiti_scores_are_pinned() {
+    let (a, b) = (
+        load("photos/opencv/graf1.png"),
+        load("photos/opencv/graf3.png"),
+    );
+    let msurf = |max_keypoints| SurfParams {
+        max_keypoints,
+        descriptor: Descriptor::MSurf,
+        ..Default::default()
+    };
+    let all = run(&a, &b, &msurf(None));
+    eprintln!("graf M-SURF default: {all:?}");
+    assert!((0.115..=0.15).contains(&all.matching_score), "{all:?}");
+    let capped = run(&a, &b, &msurf(Some(1000)));
+    eprintln!("graf M-SURF max 1000: {capped:?}");
+    assert!(
+        (0.195..=0.24).contains(&capped.matching_score),
+        "{capped:?}"
+    );
+    // Same keypoints as SURF, so the difference is the descriptor's: more correct matches.
+    let surf = run(
+        &a,
+        &b,
+        &SurfParams {
+            max_keypoints: Some(1000),
+            ..Default::default()
+        },
+    );
+    assert_eq!((capped.n1, capped.n2), (surf.n1, surf.n2));
+    assert!(
+        capped.correct as f64 > 1.25 * surf.correct as f64,
+        "{capped:?} vs {surf:?}"
     );
 }

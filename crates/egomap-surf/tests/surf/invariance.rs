@@ -2,7 +2,7 @@
 //! building.jpg, area-downscaled to 521x360), scored against the original.
 
 use egomap_surf::{
-    describe, detect, detect_and_describe, Features, KeyPoint, Orientation, SurfParams,
+    describe, detect, detect_and_describe, Descriptor, Features, KeyPoint, Orientation, SurfParams,
 };
 use rayon::prelude::*;
 
@@ -243,5 +243,70 @@ fn scale_blur_and_noise() {
     for (label, s, floor) in &results {
         eprintln!("{label}: {s:?}");
         assert!(s.matching_score >= *floor, "{label}: {s:?}");
+    }
+}
+
+/// M-SURF against SURF on the same keypoints (strongest 800 of building): full-pipeline
+/// matching scores under rotation, scaling and blur, and the descriptor-only rotation test.
+#[test]
+fn msurf_against_surf() {
+    let img = photo();
+    let p = params();
+    let m = SurfParams {
+        descriptor: Descriptor::MSurf,
+        ..params()
+    };
+    let (fs, fm) = (
+        detect_and_describe(&img.view(), &p).unwrap(),
+        detect_and_describe(&img.view(), &m).unwrap(),
+    );
+    // (case, M-SURF floor). Measured SURF / M-SURF: shifted 0° 0.777 / 0.854, 15° 0.413 /
+    // 0.488, 45° 0.293 / 0.341, scale 0.7x 0.412 / 0.456, 1.4x 0.441 / 0.490, blur σ=2 0.260
+    // / 0.385 (docs/surf.md has the all-keypoint tables).
+    let cases: Vec<(&str, Img, Homography, f64)> = vec![
+        ("rotate 0", turned(&img, 0.0).0, turned(&img, 0.0).1, 0.80),
+        (
+            "rotate 15",
+            turned(&img, 15.0).0,
+            turned(&img, 15.0).1,
+            0.44,
+        ),
+        (
+            "rotate 45",
+            turned(&img, 45.0).0,
+            turned(&img, 45.0).1,
+            0.31,
+        ),
+        ("scale 0.7", scale(&img, 0.7).0, scale(&img, 0.7).1, 0.42),
+        ("scale 1.4", scale(&img, 1.4).0, scale(&img, 1.4).1, 0.45),
+        ("blur 2", blur(&img, 2.0), IDENTITY, 0.35),
+    ];
+    for (label, b, h, floor) in &cases {
+        let disc = label.starts_with("rotate");
+        let s = pair(&img, &fs, b, h, disc, &p);
+        let t = pair(&img, &fm, b, h, disc, &m);
+        eprintln!(
+            "{label}: SURF {:.3}, M-SURF {:.3}",
+            s.matching_score, t.matching_score
+        );
+        assert!(t.matching_score >= *floor, "{label}: M-SURF {t:?}");
+        assert!(
+            t.matching_score > s.matching_score + 0.02,
+            "{label}: M-SURF {:.3}, SURF {:.3}",
+            t.matching_score,
+            s.matching_score
+        );
+    }
+    // Descriptor only (keypoints carried over): measured SURF 0.856 / 0.818, M-SURF 0.923 /
+    // 0.856 at 15° / 45°.
+    let kps = central_keypoints(&img);
+    for (deg, floor) in [(15.0, 0.88), (45.0, 0.83)] {
+        let r = descriptor_inliers(&img, &kps, deg, &p);
+        let rm = descriptor_inliers(&img, &kps, deg, &m);
+        eprintln!("descriptor rotation {deg}: SURF {r:.3}, M-SURF {rm:.3}");
+        assert!(
+            rm >= floor && rm > r + 0.02,
+            "{deg}°: M-SURF {rm:.3}, SURF {r:.3}"
+        );
     }
 }
