@@ -1,5 +1,6 @@
 //! SURF detect + describe on a real photo (lomiri wallpaper "Bridge", area-downscaled) at
-//! 640x360, 1280x720 and 1920x1080, all keypoints and capped at the strongest 500.
+//! 640x360, 1280x720 and 1920x1080, all keypoints and capped at the strongest 500, with the
+//! default descriptor and with M-SURF at 500.
 //!
 //! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
 //! from `tools/scripts/fetch-data.sh`.
@@ -7,7 +8,7 @@
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use egomap_surf::{detect, detect_and_describe, GrayImage, SurfParams};
+use egomap_surf::{detect, detect_and_describe, Descriptor, GrayImage, SurfParams};
 
 const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
 
@@ -29,9 +30,14 @@ fn bench(c: &mut Criterion) {
         let img = image::imageops::resize(&photo, w, h, image::imageops::FilterType::Triangle);
         let gray = GrayImage::new(img.as_raw(), w as usize, h as usize, w as usize).unwrap();
         g.throughput(Throughput::Elements(u64::from(w * h)));
-        for (label, cap) in [("all", None), ("max500", Some(500))] {
+        for (label, cap, descriptor) in [
+            ("all", None, Descriptor::Surf),
+            ("max500", Some(500), Descriptor::Surf),
+            ("msurf-max500", Some(500), Descriptor::MSurf),
+        ] {
             let p = SurfParams {
                 max_keypoints: cap,
+                descriptor,
                 ..Default::default()
             };
             let n = detect_and_describe(&gray, &p).unwrap().len();

@@ -11,10 +11,6 @@ use crate::integral::Integral;
 use crate::params::{HAAR_SIZE0, HAAR_SIZE_INC};
 use crate::{KeyPoint, SurfParams};
 
-/// Rows of a response layer computed per parallel task: big enough to amortise the task,
-/// small enough to balance the octave-0 layers over two cores.
-const ROWS_PER_TASK: usize = 16;
-
 /// Filter positions evaluated together by the row kernel: one AVX2 register of `f32` (two
 /// SSE2 ones).
 const LANES: usize = 8;
@@ -139,6 +135,11 @@ fn determinant(xx: f32, yy: f32, xy: f32) -> f32 {
 struct RowFilter {
     /// Table rows `(y0, y1)` of each strip, relative to the filter's top row.
     strips: [(usize, usize); 5],
+    /// The layout of the strip differences (see [`Regrouped`]).
+    layout: Regrouped,
+    /// The column remainders (modulo the step) that each strip's boxes read: only those
+    /// classes of its difference are computed.
+    phases: [[Option<usize>; 4]; 5],
     /// Boxes `(strip, x0, x1, weight)`, `x0, x1` as offsets in a (regrouped) table row,
     /// in `HessianFilter`'s order.
     dxx: [(usize, usize, usize, f32); 2],
@@ -147,12 +148,29 @@ struct RowFilter {
 }
 
 impl RowFilter {
-    /// `col(x)`: offset of table column `x` in a row of the table used.
-    fn new(size: usize, col: impl Fn(usize) -> usize) -> Self {
+    fn new(size: usize, layout: Regrouped) -> Self {
         let r = |k| scaled(k, size);
         let lobe = (r(3) * (r(7) - r(2))) as f32;
         let quad = ((r(4) - r(1)) * (r(4) - r(1))) as f32;
-        let c = |x| col(x);
+        let c = |x| layout.at(x);
+        // Box column edges per strip, for the phases.
+        let edges: [[usize; 4]; 5] = [
+            [0, size, r(3), r(6)],
+            [r(2), r(7), r(2), r(7)],
+            [r(2), r(7), r(2), r(7)],
+            [r(1), r(4), r(5), r(8)],
+            [r(1), r(4), r(5), r(8)],
+        ];
+        let phases = edges.map(|e| {
+            let mut out = [None; 4];
+            for (k, x) in e.iter().enumerate() {
+                let p = x % layout.step;
+                if !out[..k].contains(&Some(p)) {
+                    out[k] = Some(p);
+                }
+            }
+            out
+        });
         Self {
             strips: [
                 (r(2), r(7)),
@@ -161,6 +179,8 @@ impl RowFilter {
                 (r(1), r(4)),
                 (r(5), r(8)),
             ],
+            layout,
+            phases,
             dxx: [
                 (0, c(0), c(size), 1.0 / lobe),
                 (0, c(r(3)), c(r(6)), -3.0 / lobe),
@@ -328,14 +348,33 @@ fn det_row_portable(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
 }
 
 /// The differences of the strips' table rows for the filter row whose top is table row
-/// `top` (`row_len` entries per table row).
+/// `top` of the integral table `d` (`stride` entries per row), in the filter's regrouped
+/// layout: only the column classes that the boxes read. For step 1 a contiguous
+/// difference; above, a strided read (cheaper than a regrouped copy of the whole table per
+/// octave, which also cost a megabyte of fresh, page-faulted memory per frame).
 #[inline(always)]
-fn strip_diffs(d: &[u32], row_len: usize, top: usize, f: &RowFilter, strips: &mut [Vec<u32>; 5]) {
-    for (diff, &(y0, y1)) in strips.iter_mut().zip(&f.strips) {
-        let a = &d[(top + y0) * row_len..][..row_len];
-        let b = &d[(top + y1) * row_len..][..row_len];
-        for ((o, a), b) in diff.iter_mut().zip(a).zip(b) {
-            *o = b.wrapping_sub(*a);
+fn strip_diffs(d: &[u32], stride: usize, top: usize, f: &RowFilter, strips: &mut [Vec<u32>; 5]) {
+    let Regrouped { step, phase_len } = f.layout;
+    for ((diff, &(y0, y1)), phases) in strips.iter_mut().zip(&f.strips).zip(&f.phases) {
+        let a = &d[(top + y0) * stride..][..stride];
+        let b = &d[(top + y1) * stride..][..stride];
+        if step == 1 {
+            for ((o, a), b) in diff.iter_mut().zip(a).zip(b) {
+                *o = b.wrapping_sub(*a);
+            }
+            continue;
+        }
+        for &p in phases.iter().flatten() {
+            // (A step wider than the image leaves classes with no columns.)
+            let (a, b) = (a.get(p..).unwrap_or(&[]), b.get(p..).unwrap_or(&[]));
+            let out = &mut diff[p * phase_len..][..phase_len];
+            for ((o, a), b) in out
+                .iter_mut()
+                .zip(a.iter().step_by(step))
+                .zip(b.iter().step_by(step))
+            {
+                *o = b.wrapping_sub(*a);
+            }
         }
     }
 }
@@ -348,20 +387,20 @@ fn strip_diffs(d: &[u32], row_len: usize, top: usize, f: &RowFilter, strips: &mu
 #[target_feature(enable = "avx2")]
 unsafe fn strip_diffs_avx2(
     d: &[u32],
-    row_len: usize,
+    stride: usize,
     top: usize,
     f: &RowFilter,
     strips: &mut [Vec<u32>; 5],
 ) {
-    strip_diffs(d, row_len, top, f, strips);
+    strip_diffs(d, stride, top, f, strips);
 }
 
 /// One row of determinants: the filter row with its top at table row `top` of `d`
-/// (`row_len` entries per row), `strips` as scratch. Dispatched at run time so that the
+/// (`stride` entries per row), `strips` as scratch. Dispatched at run time so that the
 /// build needs no `-C target-cpu`; `simd` allows AVX2 (tests compare both paths).
 fn det_row(
     d: &[u32],
-    row_len: usize,
+    stride: usize,
     top: usize,
     f: &RowFilter,
     strips: &mut [Vec<u32>; 5],
@@ -372,71 +411,45 @@ fn det_row(
     if simd && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 support was checked on the line above.
         unsafe {
-            strip_diffs_avx2(d, row_len, top, f, strips);
+            strip_diffs_avx2(d, stride, top, f, strips);
             det_row_avx2(strips, f, out);
         }
         return;
     }
     let _ = simd;
-    strip_diffs(d, row_len, top, f, strips);
+    strip_diffs(d, stride, top, f, strips);
     det_row_portable(strips, f, out);
 }
 
-/// The integral table with each row's columns regrouped by their remainder modulo `step`
-/// (all columns `p, p + step, p + 2 step, ...` together). An octave with sampling step
-/// `step` reads every box corner at columns `j * step + x` for consecutive samples `j`:
-/// strided in the table, consecutive here, so the row kernel reads contiguous runs in every
-/// octave. Costs one copy of the table per octave above the first, instead of evaluating
-/// the filters at all columns and keeping every `step`-th (`step` times the work) or
-/// gathering strided entries (about three times the instructions of contiguous loads).
-#[derive(Debug)]
-struct Columns<'a> {
-    data: std::borrow::Cow<'a, [u32]>,
+/// The layout of strip differences for an octave of sampling step `step`: each row's
+/// columns regrouped by their remainder modulo `step` (all columns `p, p + step, ...`
+/// together, `phase_len` entries per class). The octave reads every box corner at columns
+/// `j * step + x` for consecutive samples `j`: strided in the table, consecutive here, so
+/// the row kernel reads contiguous runs in every octave, instead of evaluating the filters
+/// at all columns and keeping every `step`-th (`step` times the work) or gathering strided
+/// entries (about three times the instructions of contiguous loads).
+#[derive(Debug, Clone, Copy)]
+struct Regrouped {
     step: usize,
-    /// Entries per table row (`step * phase_len`).
-    row_len: usize,
-    /// Entries per remainder class in a row.
     phase_len: usize,
 }
 
-impl<'a> Columns<'a> {
-    fn new(ii: &'a Integral, step: usize) -> Self {
-        if step == 1 {
-            return Self {
-                data: std::borrow::Cow::Borrowed(&ii.data),
-                step,
-                row_len: ii.stride,
-                phase_len: ii.stride,
-            };
-        }
-        let phase_len = ii.stride.div_ceil(step);
-        let row_len = step * phase_len;
-        let mut data = vec![0u32; row_len * (ii.height + 1)];
-        for (src, dst) in ii
-            .data
-            .chunks_exact(ii.stride)
-            .zip(data.chunks_exact_mut(row_len))
-        {
-            for (p, out) in dst.chunks_exact_mut(phase_len).enumerate() {
-                // (A step wider than the image leaves phases with no columns.)
-                let phase = src.get(p..).unwrap_or(&[]);
-                for (o, v) in out.iter_mut().zip(phase.iter().step_by(step)) {
-                    *o = *v;
-                }
-            }
-        }
+impl Regrouped {
+    fn new(stride: usize, step: usize) -> Self {
         Self {
-            data: std::borrow::Cow::Owned(data),
             step,
-            row_len,
-            phase_len,
+            phase_len: stride.div_ceil(step),
         }
     }
 
-    /// Offset of table column `x`, row `y` from column 0, row 0, when consecutive samples
-    /// (`step` table columns apart) are consecutive entries.
-    fn at(&self, x: usize, y: usize) -> usize {
-        y * self.row_len + (x % self.step) * self.phase_len + x / self.step
+    /// Entries per regrouped row.
+    fn row_len(&self) -> usize {
+        self.step * self.phase_len
+    }
+
+    /// Offset of table column `x` in a regrouped row.
+    fn at(&self, x: usize) -> usize {
+        (x % self.step) * self.phase_len + x / self.step
     }
 }
 
@@ -461,7 +474,10 @@ pub(crate) struct Layer {
     samples_j: usize,
     /// The filter in the integral table, for direct evaluation.
     filter: HessianFilter,
+    /// Stored samples, rows `row0..` (a band of the layer, or all of it); empty if the layer
+    /// is not stored.
     pub(crate) det: Vec<f32>,
+    row0: usize,
 }
 
 impl Layer {
@@ -485,6 +501,7 @@ impl Layer {
             },
             filter: HessianFilter::new(size, |x, y| y * st + x),
             det: Vec::new(),
+            row0: 0,
         }
     }
 
@@ -510,7 +527,7 @@ impl Layer {
     #[inline]
     fn at(&self, ii: &Integral, r: usize, c: usize) -> f32 {
         if !self.det.is_empty() {
-            return self.det[r * self.cols + c];
+            return self.det[(r - self.row0) * self.cols + c];
         }
         match self.position(r, c) {
             Some((i, j)) => self.filter.det(&ii.data, (i * ii.stride + j) * self.step),
@@ -518,66 +535,125 @@ impl Layer {
         }
     }
 
-    /// Computes and stores every sample (in parallel over row blocks); `simd` allows the
-    /// AVX2 kernel (tests compare it with the portable one).
-    fn compute(&mut self, table: &Columns<'_>, simd: bool) {
-        self.det = vec![0.0; self.rows * self.cols];
-        if self.samples_i == 0 || self.cols == 0 {
+    /// Computes and stores rows `lo..hi`; `simd` allows the AVX2 kernel (tests compare it
+    /// with the portable one).
+    fn compute_rows(&mut self, ii: &Integral, lo: usize, hi: usize, simd: bool) {
+        let (step, cols, margin, samples_i) = (self.step, self.cols, self.margin(), self.samples_i);
+        self.row0 = lo;
+        self.det = vec![0.0; hi.saturating_sub(lo) * cols];
+        if samples_i == 0 || cols == 0 {
             return;
         }
-        let (step, cols, margin) = (self.step, self.cols, self.margin());
-        debug_assert_eq!(table.step, step);
-        let filter = RowFilter::new(self.size, |x| table.at(x, 0));
+        let layout = Regrouped::new(ii.stride, step);
+        let filter = RowFilter::new(self.size, layout);
         let n = self.samples_j.min(cols - margin);
-        let samples_i = self.samples_i;
-        let (d, row_len) = (&table.data[..], table.row_len);
-        self.det
-            .par_chunks_mut(cols * ROWS_PER_TASK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                // Strip differences of the current filter row, reused across the task's rows.
-                let mut strips: [Vec<u32>; 5] = std::array::from_fn(|_| vec![0u32; row_len]);
-                for (k, row) in out.chunks_mut(cols).enumerate() {
-                    let r = chunk * ROWS_PER_TASK + k;
-                    let Some(i) = r.checked_sub(margin).filter(|&i| i < samples_i) else {
-                        continue;
-                    };
-                    let out = &mut row[margin..margin + n];
-                    det_row(d, row_len, i * step, &filter, &mut strips, out, simd);
-                }
-            });
+        // Strip differences of the current filter row, reused across rows.
+        let mut strips: [Vec<u32>; 5] = std::array::from_fn(|_| vec![0u32; layout.row_len()]);
+        for (k, row) in self.det.chunks_mut(cols).enumerate() {
+            let Some(i) = (lo + k).checked_sub(margin).filter(|&i| i < samples_i) else {
+                continue;
+            };
+            let out = &mut row[margin..margin + n];
+            det_row(
+                &ii.data,
+                ii.stride,
+                i * step,
+                &filter,
+                &mut strips,
+                out,
+                simd,
+            );
+        }
     }
 }
 
-/// All `(n_octave_layers + 2) * n_octaves` response layers, the middle ones of each octave
-/// stored (see [`Layer`]).
-pub(crate) fn build_layers(ii: &Integral, p: &SurfParams) -> Vec<Layer> {
-    build_layers_with(ii, p, true)
+/// Rows of an octave's layers computed and searched by one task: enough to balance two
+/// cores over the octaves (23 tasks at 640x360), few enough that the two extra rows each
+/// band computes for its neighbourhoods cost little (6 %).
+const BAND: usize = 32;
+
+/// Scale-space maxima above the threshold, interpolated, sorted by OpenCV's
+/// `KeypointGreater` (response, then size, octave, position).
+///
+/// Each task takes a band of rows of one octave: it computes the band's rows (and one more
+/// either side) of the octave's middle layers and searches them at once, so that no whole
+/// layer is ever stored (a 640x360 frame's layers took 4 MB of fresh memory, page-faulted
+/// every frame, and a barrier between computing and searching) and the rows are searched
+/// while in cache.
+pub(crate) fn find_keypoints(ii: &Integral, p: &SurfParams) -> Vec<KeyPoint> {
+    let threshold = p.hessian_threshold as f32;
+    let tasks: Vec<(usize, usize)> = (0..p.n_octaves)
+        .flat_map(|o| (0..ii.height >> o).step_by(BAND).map(move |r0| (o, r0)))
+        .collect();
+    let mut kps: Vec<KeyPoint> = tasks
+        .par_iter()
+        .flat_map_iter(|&(o, r0)| band_keypoints(ii, p, o, r0, threshold, true))
+        .collect();
+    kps.sort_by(keypoint_greater);
+    kps
 }
 
+/// The octave's layers (the middle ones stored for the rows this band needs).
+fn octave_layers(ii: &Integral, p: &SurfParams, o: usize) -> Vec<Layer> {
+    (0..p.n_octave_layers + 2)
+        .map(|l| Layer::new(ii, (HAAR_SIZE0 + HAAR_SIZE_INC * l) << o, 1 << o))
+        .collect()
+}
+
+/// Rows `(margin, end)` of middle layer `li` in which maxima are searched: the neighbourhood
+/// must lie inside the next layer's filter margin.
+fn search_rows(layers: &[Layer], li: usize) -> (usize, usize) {
+    let margin = layers[li + 1].margin() + 1;
+    (margin, layers[li].rows.saturating_sub(margin))
+}
+
+fn band_keypoints(
+    ii: &Integral,
+    p: &SurfParams,
+    o: usize,
+    r0: usize,
+    threshold: f32,
+    simd: bool,
+) -> Vec<KeyPoint> {
+    let mut layers = octave_layers(ii, p, o);
+    let middle = 1..=p.n_octave_layers;
+    let r1 = (r0 + BAND).min(layers[0].rows);
+    // Rows searched in any middle layer, and with their neighbours the rows computed.
+    let (first, last) = middle
+        .clone()
+        .map(|li| search_rows(&layers, li))
+        .fold((usize::MAX, 0), |(a, b), (m, e)| (a.min(m), b.max(e)));
+    let (s0, s1) = (r0.max(first), r1.min(last));
+    if s0 >= s1 {
+        return Vec::new();
+    }
+    for l in &mut layers[middle.clone()] {
+        l.compute_rows(ii, s0 - 1, s1 + 1, simd);
+    }
+    let mut out = Vec::new();
+    for li in middle {
+        let (margin, end) = search_rows(&layers, li);
+        for r in s0.max(margin)..s1.min(end) {
+            out.extend(maxima_in_row(ii, &layers, li, o, r, margin, threshold));
+        }
+    }
+    out
+}
+
+/// All `(n_octave_layers + 2) * n_octaves` response layers, the middle ones of each octave
+/// stored whole (see [`Layer`]): the reference for the banded search.
+#[cfg(test)]
 fn build_layers_with(ii: &Integral, p: &SurfParams, simd: bool) -> Vec<Layer> {
-    let per_octave = p.n_octave_layers + 2;
     let mut layers: Vec<Layer> = (0..p.n_octaves)
-        .flat_map(|o| {
-            (0..per_octave).map(move |l| ((HAAR_SIZE0 + HAAR_SIZE_INC * l) << o, 1usize << o))
-        })
-        .map(|(size, step)| Layer::new(ii, size, step))
+        .flat_map(|o| octave_layers(ii, p, o))
         .collect();
-    layers
-        .par_chunks_mut(per_octave)
-        .enumerate()
-        .for_each(|(o, octave)| {
-            let stored = &mut octave[1..per_octave - 1];
-            if stored.iter().all(|l| l.samples_i == 0) {
-                // No filter of this octave fits: all zeros, no table needed.
-                stored
-                    .iter_mut()
-                    .for_each(|l| l.det = vec![0.0; l.rows * l.cols]);
-                return;
-            }
-            let table = Columns::new(ii, 1 << o);
-            stored.par_iter_mut().for_each(|l| l.compute(&table, simd));
-        });
+    let per_octave = p.n_octave_layers + 2;
+    for (k, l) in layers.iter_mut().enumerate() {
+        if (1..per_octave - 1).contains(&(k % per_octave)) {
+            let rows = l.rows;
+            l.compute_rows(ii, 0, rows, simd);
+        }
+    }
     layers
 }
 
@@ -628,9 +704,9 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
     x.iter().all(|e| e.is_finite()).then_some(x)
 }
 
-/// Scale-space maxima above the threshold in the middle layers, interpolated, sorted by
-/// OpenCV's `KeypointGreater` (response, then size, octave, position).
-pub(crate) fn find_maxima(ii: &Integral, layers: &[Layer], p: &SurfParams) -> Vec<KeyPoint> {
+/// [`find_keypoints`] on whole stored layers: the reference for the banded search.
+#[cfg(test)]
+fn find_maxima(ii: &Integral, layers: &[Layer], p: &SurfParams) -> Vec<KeyPoint> {
     let per_octave = p.n_octave_layers + 2;
     let threshold = p.hessian_threshold as f32;
     let middle: Vec<(usize, usize)> = (0..p.n_octaves)
@@ -644,7 +720,7 @@ pub(crate) fn find_maxima(ii: &Integral, layers: &[Layer], p: &SurfParams) -> Ve
             let end = layer.rows.saturating_sub(margin);
             (margin..end.max(margin))
                 .into_par_iter()
-                .with_min_len(ROWS_PER_TASK)
+                .with_min_len(16)
                 .flat_map_iter(move |r| maxima_in_row(ii, layers, li, octave, r, margin, threshold))
         })
         .collect();
@@ -666,7 +742,10 @@ fn maxima_in_row(
     let cols = layer.cols;
     let (size, step) = (layer.size, layer.step);
     let mut out = Vec::new();
-    let rows = |dr: usize| &layer.det[(r + dr - 1) * cols..(r + dr) * cols];
+    let rows = |dr: usize| {
+        let k = r + dr - 1 - layer.row0;
+        &layer.det[k * cols..(k + 1) * cols]
+    };
     let (up, mid, down) = (rows(0), rows(1), rows(2));
     // Neighbour layers in the order they are checked: stored ones first, so that most
     // candidates are rejected before any direct evaluation of an unstored layer.
@@ -793,7 +872,7 @@ mod tests {
             n_octaves: 4,
             ..Default::default()
         };
-        let layers = build_layers(&ii, &p);
+        let layers = build_layers_with(&ii, &p, true);
         assert_eq!(layers.len(), 20);
         let mut checked = 0;
         for (k, l) in layers.iter().enumerate() {
@@ -858,6 +937,33 @@ mod tests {
             }
         }
         assert!(nonzero > 10_000, "{nonzero}");
+    }
+
+    /// The banded search finds exactly the keypoints of a search over whole stored layers,
+    /// for several layer counts (so that bands meet every kind of margin).
+    #[test]
+    fn banded_search_equals_whole_layers() {
+        let (w, h) = (203, 150);
+        let px: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                (128.0 + 90.0 * (x * 0.19).sin() * (y * 0.23).cos() + ((i * 7919) % 17) as f32)
+                    as u8
+            })
+            .collect();
+        let img = GrayImage::new(&px, w, h, w).unwrap();
+        let ii = Integral::new(&img);
+        for layers in [1, 3, 4] {
+            let p = SurfParams {
+                n_octave_layers: layers,
+                hessian_threshold: 10.0,
+                ..Default::default()
+            };
+            let whole = find_maxima(&ii, &build_layers_with(&ii, &p, true), &p);
+            let banded = find_keypoints(&ii, &p);
+            assert!(whole.len() > 50, "{}", whole.len());
+            assert_eq!(whole, banded, "{layers} layers");
+        }
     }
 
     #[test]

@@ -137,9 +137,7 @@ pub fn describe(img: &GrayImage<'_>, kps: &[KeyPoint], p: &SurfParams) -> Result
 }
 
 fn detect_on(ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
-    let layers = hessian::build_layers(ii, p);
-    let kps = hessian::find_maxima(ii, &layers, p);
-    drop(layers);
+    let kps = hessian::find_keypoints(ii, p);
     let Some(n) = p.max_keypoints else {
         return orient(ii, kps, p, d);
     };
