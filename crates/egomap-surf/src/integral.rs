@@ -1,5 +1,7 @@
 //! Summed-area table of an 8-bit image.
 
+use rayon::prelude::*;
+
 use crate::GrayImage;
 
 /// The table at `(x1, y) - (x0, y)`, bilinear, for `y` between rows `iy` and `iy + 1` at
@@ -48,14 +50,25 @@ impl Integral {
         let (w, h) = (img.width, img.height);
         let stride = w + 1;
         let mut data = vec![0u32; stride * (h + 1)];
-        for y in 0..h {
+        // Two passes instead of one: the rows' running sums in parallel (each is a chain of
+        // dependent adds), then each row plus the one above, top to bottom (independent
+        // adds along the row, vectorised). The same wrapping sums.
+        data[stride..]
+            .par_chunks_mut(stride)
+            .with_min_len(16)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let mut run = 0u32;
+                for (o, &p) in row[1..].iter_mut().zip(img.row(y)) {
+                    run = run.wrapping_add(u32::from(p));
+                    *o = run;
+                }
+            });
+        for y in 1..h {
             let (above, below) = data.split_at_mut((y + 1) * stride);
             let above = &above[y * stride..];
-            let below = &mut below[..stride];
-            let mut run = 0u32;
-            for (x, &p) in img.row(y).iter().enumerate() {
-                run = run.wrapping_add(u32::from(p));
-                below[x + 1] = above[x + 1].wrapping_add(run);
+            for (b, a) in below[..stride].iter_mut().zip(above) {
+                *b = b.wrapping_add(*a);
             }
         }
         Self {
