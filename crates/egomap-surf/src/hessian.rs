@@ -368,12 +368,9 @@ fn strip_diffs(d: &[u32], stride: usize, top: usize, f: &RowFilter, strips: &mut
             // (A step wider than the image leaves classes with no columns.)
             let (a, b) = (a.get(p..).unwrap_or(&[]), b.get(p..).unwrap_or(&[]));
             let out = &mut diff[p * phase_len..][..phase_len];
-            for ((o, a), b) in out
-                .iter_mut()
-                .zip(a.iter().step_by(step))
-                .zip(b.iter().step_by(step))
-            {
-                *o = b.wrapping_sub(*a);
+            // The first entry of each `step`-wide chunk (cheaper than `step_by`).
+            for ((o, a), b) in out.iter_mut().zip(a.chunks(step)).zip(b.chunks(step)) {
+                *o = b[0].wrapping_sub(a[0]);
             }
         }
     }
