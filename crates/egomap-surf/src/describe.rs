@@ -14,7 +14,11 @@
 //! over 4x4 subregions. OpenCV resamples a rotated window pixel by pixel and shrinks it with
 //! area interpolation; here each cell's area mean is read from the integral image instead
 //! (exact area average of an axis-aligned cell at the rotated position), which costs
-//! O(1) per cell whatever the keypoint size.
+//! O(1) per cell whatever the keypoint size. [`Descriptor::MSurf`] uses the same cells on a
+//! 25x25 grid, with overlapping Gaussian-weighted subregions (`sums_msurf`).
+//!
+//! The hot loops have AVX2 builds (`*_avx2`, chosen at run time) that perform the portable
+//! code's operations in the same order, so angles and descriptors do not depend on the CPU.
 
 use crate::integral::Integral;
 use crate::{Descriptor, KeyPoint, Orientation};
