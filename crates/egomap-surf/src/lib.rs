@@ -43,7 +43,7 @@ use rayon::prelude::*;
 
 pub use error::{Error, Result};
 pub use image::GrayImage;
-pub use params::{Orientation, SurfParams};
+pub use params::{Descriptor, Orientation, SurfParams};
 
 use describe::{Describer, UPRIGHT_ANGLE};
 use integral::Integral;
@@ -137,19 +137,17 @@ pub fn describe(img: &GrayImage<'_>, kps: &[KeyPoint], p: &SurfParams) -> Result
 }
 
 fn detect_on(ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
-    let layers = hessian::build_layers(ii, p);
-    let kps = hessian::find_maxima(ii, &layers, p);
-    drop(layers);
+    let kps = hessian::find_keypoints(ii, p);
     let Some(n) = p.max_keypoints else {
         return orient(ii, kps, p, d);
     };
     // Orient only as many of the strongest as needed to keep `n` (a few are dropped at the
-    // border), instead of all of them.
+    // border; another round covers any shortfall), instead of all of them.
     let mut kept = Vec::with_capacity(n.min(kps.len()));
     let mut rest = kps.as_slice();
     while kept.len() < n && !rest.is_empty() {
         let want = n - kept.len();
-        let take = (want + want / 8 + 16).min(rest.len());
+        let take = (want + want / 64 + 4).min(rest.len());
         kept.extend(orient(ii, rest[..take].to_vec(), p, d));
         rest = &rest[take..];
     }
@@ -185,7 +183,7 @@ fn describe_on(ii: &Integral, keypoints: Vec<KeyPoint>, p: &SurfParams, d: &Desc
         .par_chunks_mut(dim)
         .zip(keypoints.par_iter())
         .with_min_len(8)
-        .for_each(|(out, kp)| d.describe(ii, kp, out));
+        .for_each(|(out, kp)| d.describe(ii, kp, p.descriptor, out));
     Features {
         keypoints,
         descriptors,
