@@ -5,7 +5,7 @@
 //!
 //! ```no_run
 //! use egomap_features::{extract, FeatureParams};
-//! use egomap_format::DescriptorKind;
+//! use egomap_format::{DescriptorKind, SurfLayout, SurfOrientation};
 //! use egomap_opencv::images::read_gray;
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let img = read_gray("data/photos/opencv/graf1.png", Some(640))?;
@@ -17,7 +17,7 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
-use egomap_format::DescriptorKind;
+use egomap_format::{DescriptorKind, SurfLayout, SurfOrientation};
 use egomap_opencv::images::GrayView;
 use egomap_opencv::sift::{sift_detect_and_describe, SiftParams};
 use egomap_surf::SurfParams;
@@ -79,19 +79,35 @@ impl FeatureParams {
     /// Checks the parameters of `kind` (the other kind's are not looked at).
     pub fn validate(&self, kind: DescriptorKind) -> Result<()> {
         match kind {
-            DescriptorKind::Surf { .. } => Ok(self.surf_for(kind).validate()?),
+            DescriptorKind::Surf { .. } | DescriptorKind::SurfVariant { .. } => {
+                Ok(self.surf_for(kind)?.validate()?)
+            }
             DescriptorKind::Sift => Ok(self.sift.validate()?),
             other => Err(Error::UnsupportedKind(other)),
         }
     }
 
-    fn surf_for(&self, kind: DescriptorKind) -> SurfParams {
+    /// The SURF settings for `kind`: everything the kind records (length, upright,
+    /// orientation method, descriptor layout) comes from the kind, the rest from `self.surf`.
+    /// A kind recorded by a newer build with a method this one lacks is
+    /// [`Error::UnsupportedKind`].
+    fn surf_for(&self, kind: DescriptorKind) -> Result<SurfParams> {
         let mut p = self.surf.clone();
-        if let DescriptorKind::Surf { extended, upright } = kind {
+        if let Some((extended, upright, orientation, layout)) = kind.surf_settings() {
             p.extended = extended;
             p.upright = upright;
+            p.orientation = match orientation {
+                SurfOrientation::Isotropic => egomap_surf::Orientation::Isotropic,
+                SurfOrientation::Haar => egomap_surf::Orientation::Haar,
+                _ => return Err(Error::UnsupportedKind(kind)),
+            };
+            p.descriptor = match layout {
+                SurfLayout::Surf => egomap_surf::Descriptor::Surf,
+                SurfLayout::MSurf => egomap_surf::Descriptor::MSurf,
+                _ => return Err(Error::UnsupportedKind(kind)),
+            };
         }
-        p
+        Ok(p)
     }
 }
 
@@ -125,14 +141,14 @@ pub fn extract(
 ) -> Result<Descriptors> {
     let dim = kind.len();
     let (data, n) = match kind {
-        DescriptorKind::Surf { .. } => {
+        DescriptorKind::Surf { .. } | DescriptorKind::SurfVariant { .. } => {
             let img = egomap_surf::GrayImage::new(
                 image.data,
                 image.width as usize,
                 image.height as usize,
                 image.stride,
             )?;
-            let f = egomap_surf::detect_and_describe(&img, &params.surf_for(kind))?;
+            let f = egomap_surf::detect_and_describe(&img, &params.surf_for(kind)?)?;
             let n = f.keypoints.len();
             if f.dim != dim {
                 return Err(Error::Shape {
@@ -232,6 +248,40 @@ mod tests {
         // Same keypoints, different orientation handling: different descriptors.
         assert_eq!(up.dim, 128);
         assert_ne!(d.data, up.data);
+    }
+
+    #[test]
+    fn the_kind_chooses_orientation_and_layout() {
+        let img = photo("box.png");
+        let p = FeatureParams::default();
+        let kinds = [
+            DescriptorKind::PAPER,
+            DescriptorKind::surf(true, false, SurfOrientation::Haar, SurfLayout::Surf),
+            DescriptorKind::surf(true, false, SurfOrientation::Isotropic, SurfLayout::MSurf),
+        ];
+        let d: Vec<Descriptors> = kinds
+            .iter()
+            .map(|&k| extract(k, &p, img.view()).unwrap())
+            .collect();
+        // Same detector, so the same keypoints; each kind its own descriptors.
+        assert!(d.iter().all(|x| x.n == d[0].n && x.dim == 128));
+        assert_ne!(d[0].data, d[1].data);
+        assert_ne!(d[0].data, d[2].data);
+        assert_ne!(d[1].data, d[2].data);
+        // And they are what egomap-surf gives for those settings.
+        let haar = SurfParams {
+            orientation: egomap_surf::Orientation::Haar,
+            ..SurfParams::default()
+        };
+        let img2 = egomap_surf::GrayImage::new(
+            img.view().data,
+            img.view().width as usize,
+            img.view().height as usize,
+            img.view().stride,
+        )
+        .unwrap();
+        let direct = egomap_surf::detect_and_describe(&img2, &haar).unwrap();
+        assert_eq!(direct.descriptors, d[1].data);
     }
 
     #[test]

@@ -3,12 +3,38 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Which local descriptor a vocabulary (and so every frame quantised with it) uses.
+/// How our SURF measures a keypoint's dominant orientation (`egomap_surf::Orientation`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[non_exhaustive]
+pub enum SurfOrientation {
+    /// Scharr-weighted gradients at s/2 (egomap-surf's default since session 2; more
+    /// rotation invariant than OpenCV's, docs/surf.md).
+    #[default]
+    Isotropic,
+    /// OpenCV's Haar wavelets.
+    Haar,
+}
+
+/// Which descriptor our SURF computes from the oriented window (`egomap_surf::Descriptor`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[non_exhaustive]
+pub enum SurfLayout {
+    /// SURF's 4x4 disjoint subregions (Bay et al. 2008, as OpenCV).
+    #[default]
+    Surf,
+    /// M-SURF's overlapping Gaussian-weighted subregions (Agrawal et al. 2008, as OpenSURF).
+    MSurf,
+}
+
+/// Which local descriptor a vocabulary (and so every frame quantised with it) uses. Frames
+/// are quantised with exactly the features their vocabulary was trained on, so everything
+/// that changes a descriptor is recorded here.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[non_exhaustive]
 pub enum DescriptorKind {
-    /// Our SURF (Bay et al. 2008). `extended` gives 128-d descriptors (the paper's choice),
-    /// otherwise 64-d; `upright` skips orientation assignment.
+    /// Our SURF (Bay et al. 2008) with the default orientation ([`SurfOrientation::Isotropic`])
+    /// and layout ([`SurfLayout::Surf`]). `extended` gives 128-d descriptors (the paper's
+    /// choice), otherwise 64-d; `upright` skips orientation assignment.
     Surf {
         /// 128-d descriptors (sums split by sign) instead of 64-d.
         extended: bool,
@@ -17,6 +43,20 @@ pub enum DescriptorKind {
     },
     /// OpenCV's SIFT, 128-d.
     Sift,
+    /// Our SURF with another orientation method or descriptor layout. Build it with
+    /// [`DescriptorKind::surf`], which gives [`DescriptorKind::Surf`] for the defaults, so
+    /// that one set of features has one kind. (A variant of its own, after the others,
+    /// keeps vocabulary files written before it readable: they hold `Surf` or `Sift`.)
+    SurfVariant {
+        /// 128-d descriptors instead of 64-d.
+        extended: bool,
+        /// No dominant orientation (the orientation method then changes nothing).
+        upright: bool,
+        /// How the dominant orientation is measured.
+        orientation: SurfOrientation,
+        /// Which descriptor is computed.
+        layout: SurfLayout,
+    },
 }
 
 impl DescriptorKind {
@@ -26,28 +66,80 @@ impl DescriptorKind {
         upright: false,
     };
 
+    /// Our SURF with these settings, in its one canonical form: `Surf` for the default
+    /// orientation and layout, else `SurfVariant`. Upright keypoints have no orientation,
+    /// so the method is recorded as the default then.
+    pub fn surf(
+        extended: bool,
+        upright: bool,
+        orientation: SurfOrientation,
+        layout: SurfLayout,
+    ) -> DescriptorKind {
+        let orientation = if upright {
+            SurfOrientation::default()
+        } else {
+            orientation
+        };
+        if orientation == SurfOrientation::default() && layout == SurfLayout::default() {
+            DescriptorKind::Surf { extended, upright }
+        } else {
+            DescriptorKind::SurfVariant {
+                extended,
+                upright,
+                orientation,
+                layout,
+            }
+        }
+    }
+
+    /// For our SURF kinds: `(extended, upright, orientation, layout)`; `None` for SIFT.
+    pub fn surf_settings(&self) -> Option<(bool, bool, SurfOrientation, SurfLayout)> {
+        match *self {
+            DescriptorKind::Surf { extended, upright } => Some((
+                extended,
+                upright,
+                SurfOrientation::default(),
+                SurfLayout::default(),
+            )),
+            DescriptorKind::SurfVariant {
+                extended,
+                upright,
+                orientation,
+                layout,
+            } => Some((extended, upright, orientation, layout)),
+            DescriptorKind::Sift => None,
+        }
+    }
+
     /// Length of one descriptor of this kind.
     // A descriptor length is never zero, so an `is_empty` would be meaningless.
     #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> usize {
-        match self {
-            DescriptorKind::Surf { extended: true, .. } => 128,
-            DescriptorKind::Surf {
-                extended: false, ..
-            } => 64,
-            DescriptorKind::Sift => 128,
+        match self.surf_settings() {
+            Some((true, ..)) => 128,
+            Some((false, ..)) => 64,
+            None => 128,
         }
     }
 
-    /// A short human-readable name ("surf128", "surf64-upright", "sift").
+    /// A short human-readable name ("surf128", "surf64-upright", "surf128-haar",
+    /// "surf128-msurf", "sift").
     pub fn name(&self) -> String {
-        match self {
-            DescriptorKind::Surf { extended, upright } => format!(
-                "surf{}{}",
-                if *extended { 128 } else { 64 },
-                if *upright { "-upright" } else { "" }
+        match self.surf_settings() {
+            Some((extended, upright, orientation, layout)) => format!(
+                "surf{}{}{}{}",
+                if extended { 128 } else { 64 },
+                if upright { "-upright" } else { "" },
+                match orientation {
+                    SurfOrientation::Isotropic => "",
+                    SurfOrientation::Haar => "-haar",
+                },
+                match layout {
+                    SurfLayout::Surf => "",
+                    SurfLayout::MSurf => "-msurf",
+                }
             ),
-            DescriptorKind::Sift => "sift".to_string(),
+            None => "sift".to_string(),
         }
     }
 }
@@ -198,4 +290,103 @@ pub struct MotionSummary {
     pub segments: Vec<Segment>,
     /// Frame pairs where no cell tracked and β* fell back to 1.
     pub fallback_frames: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn surf_kinds_have_one_canonical_form_and_a_name() {
+        use SurfLayout as L;
+        use SurfOrientation as O;
+        assert_eq!(
+            DescriptorKind::surf(true, false, O::Isotropic, L::Surf),
+            DescriptorKind::PAPER
+        );
+        // Upright keypoints have no orientation: the method is not part of the kind.
+        assert_eq!(
+            DescriptorKind::surf(false, true, O::Haar, L::Surf),
+            DescriptorKind::Surf {
+                extended: false,
+                upright: true
+            }
+        );
+        let haar = DescriptorKind::surf(true, false, O::Haar, L::Surf);
+        let msurf = DescriptorKind::surf(true, false, O::Isotropic, L::MSurf);
+        assert!(matches!(haar, DescriptorKind::SurfVariant { .. }));
+        assert_ne!(haar, DescriptorKind::PAPER);
+        assert_ne!(haar, msurf);
+        assert_eq!(haar.surf_settings(), Some((true, false, O::Haar, L::Surf)));
+        let names: Vec<String> = [
+            DescriptorKind::PAPER,
+            haar,
+            msurf,
+            DescriptorKind::surf(false, true, O::Isotropic, L::MSurf),
+            DescriptorKind::Sift,
+        ]
+        .iter()
+        .map(|k| k.name())
+        .collect();
+        assert_eq!(
+            names,
+            [
+                "surf128",
+                "surf128-haar",
+                "surf128-msurf",
+                "surf64-upright-msurf",
+                "sift"
+            ]
+        );
+        assert_eq!(msurf.len(), 128);
+        assert_eq!(
+            DescriptorKind::surf(false, false, O::Haar, L::MSurf).len(),
+            64
+        );
+    }
+
+    /// Vocabulary files written before `SurfVariant` existed hold this enum: they must
+    /// decode to the same kinds, and today's `Surf` and `Sift` must encode to the same bytes.
+    #[derive(Serialize, Deserialize)]
+    enum KindBeforeVariants {
+        Surf { extended: bool, upright: bool },
+        Sift,
+    }
+
+    #[test]
+    fn files_from_before_the_variants_still_read() {
+        let cfg = bincode::config::standard();
+        let pairs = [
+            (
+                KindBeforeVariants::Surf {
+                    extended: true,
+                    upright: false,
+                },
+                DescriptorKind::PAPER,
+            ),
+            (
+                KindBeforeVariants::Surf {
+                    extended: false,
+                    upright: true,
+                },
+                DescriptorKind::Surf {
+                    extended: false,
+                    upright: true,
+                },
+            ),
+            (KindBeforeVariants::Sift, DescriptorKind::Sift),
+        ];
+        for (old, new) in pairs {
+            let bytes = bincode::serde::encode_to_vec(&old, cfg).unwrap();
+            assert_eq!(bytes, bincode::serde::encode_to_vec(new, cfg).unwrap());
+            let (back, _): (DescriptorKind, usize) =
+                bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+            assert_eq!(back, new);
+        }
+        let v = DescriptorKind::surf(true, false, SurfOrientation::Haar, SurfLayout::MSurf);
+        let bytes = bincode::serde::encode_to_vec(v, cfg).unwrap();
+        let (back, _): (DescriptorKind, usize) =
+            bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+        assert_eq!(back, v);
+    }
 }

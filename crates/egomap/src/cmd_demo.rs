@@ -71,6 +71,8 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             output: vocab_path.clone(),
             k: cmd.k,
             descriptor: crate::cmd_vocab::Descriptor::Surf128,
+            orientation: crate::cmd_vocab::OrientationArg::Isotropic,
+            layout: crate::cmd_vocab::LayoutArg::Surf,
             per_image: 863,
             max_side: 640,
             max_images: 0,

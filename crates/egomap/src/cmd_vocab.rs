@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use egomap_features::{extract, FeatureParams};
-use egomap_format::{DescriptorKind, SkippedImage};
+use egomap_format::{DescriptorKind, SkippedImage, SurfLayout, SurfOrientation};
 use egomap_vocab::{train_vocabulary, KMeansParams, TrainingImage, VocabParams};
 
 use crate::files;
@@ -28,26 +28,42 @@ pub enum Descriptor {
     Sift,
 }
 
+/// How SURF measures the dominant orientation (recorded in the vocabulary).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OrientationArg {
+    /// Scharr gradients at s/2, 1° window steps: more rotation invariant (docs/surf.md).
+    Isotropic,
+    /// OpenCV's Haar wavelets (OpenCV's angles).
+    Haar,
+}
+
+/// Which SURF descriptor is computed (recorded in the vocabulary).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LayoutArg {
+    /// SURF's 4x4 disjoint subregions (Bay et al., as OpenCV).
+    Surf,
+    /// M-SURF: overlapping Gaussian-weighted subregions (Agrawal et al. 2008); matches better
+    /// under viewpoint change, blur and noise, ~1.2x the time (docs/surf.md).
+    Msurf,
+}
+
 impl Descriptor {
-    /// The format's descriptor kind.
-    pub fn kind(self) -> DescriptorKind {
+    /// The format's descriptor kind, with SURF's orientation method and layout (ignored for
+    /// SIFT).
+    pub fn kind(self, orientation: OrientationArg, layout: LayoutArg) -> DescriptorKind {
+        let o = match orientation {
+            OrientationArg::Isotropic => SurfOrientation::Isotropic,
+            OrientationArg::Haar => SurfOrientation::Haar,
+        };
+        let l = match layout {
+            LayoutArg::Surf => SurfLayout::Surf,
+            LayoutArg::Msurf => SurfLayout::MSurf,
+        };
         match self {
-            Descriptor::Surf128 => DescriptorKind::Surf {
-                extended: true,
-                upright: false,
-            },
-            Descriptor::Surf64 => DescriptorKind::Surf {
-                extended: false,
-                upright: false,
-            },
-            Descriptor::Surf128Upright => DescriptorKind::Surf {
-                extended: true,
-                upright: true,
-            },
-            Descriptor::Surf64Upright => DescriptorKind::Surf {
-                extended: false,
-                upright: true,
-            },
+            Descriptor::Surf128 => DescriptorKind::surf(true, false, o, l),
+            Descriptor::Surf64 => DescriptorKind::surf(false, false, o, l),
+            Descriptor::Surf128Upright => DescriptorKind::surf(true, true, o, l),
+            Descriptor::Surf64Upright => DescriptorKind::surf(false, true, o, l),
             Descriptor::Sift => DescriptorKind::Sift,
         }
     }
@@ -68,6 +84,12 @@ pub struct TrainCmd {
     /// Descriptor.
     #[arg(long, value_enum, default_value_t = Descriptor::Surf128)]
     pub descriptor: Descriptor,
+    /// SURF's orientation method; frames quantised with this vocabulary use the same.
+    #[arg(long, value_enum, default_value_t = OrientationArg::Isotropic)]
+    pub orientation: OrientationArg,
+    /// SURF's descriptor layout; frames quantised with this vocabulary use the same.
+    #[arg(long, value_enum, default_value_t = LayoutArg::Surf)]
+    pub layout: LayoutArg,
     /// Keep at most this many descriptors per image, seeded sample (authors' code: 863).
     #[arg(long, default_value_t = 863)]
     pub per_image: usize,
@@ -145,7 +167,7 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     if cmd.max_images > 0 {
         images.truncate(cmd.max_images);
     }
-    let kind = cmd.descriptor.kind();
+    let kind = cmd.descriptor.kind(cmd.orientation, cmd.layout);
     let mut features = FeatureParams::default();
     if let Some(h) = cmd.hessian_threshold {
         features.surf.hessian_threshold = h;

@@ -46,6 +46,8 @@ fn fixture() -> &'static Fixture {
                 output: vocab.clone(),
                 k: 64,
                 descriptor: crate::cmd_vocab::Descriptor::Surf128,
+                orientation: crate::cmd_vocab::OrientationArg::Isotropic,
+                layout: crate::cmd_vocab::LayoutArg::Surf,
                 per_image: 300,
                 max_side: 640,
                 max_images: 24,
