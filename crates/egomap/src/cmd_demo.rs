@@ -53,9 +53,9 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     let cache = data.join("cache");
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
 
-    // 1. The vocabulary, cached by its size and by the SURF orientation it was trained with
-    // (`isotropic` since session 2; a vocabulary file does not record the orientation method,
-    // and one trained with OpenCV's Haar angles matches today's descriptors less well).
+    // 1. The vocabulary, cached by its size and descriptor. The name says `isotropic`: files
+    // written before vocabularies recorded the orientation method (session 1, OpenCV's Haar
+    // angles) read as plain SURF, so the name, not the file, tells them apart.
     let vocab_path = cache.join(format!("demo-vocab-surf128-isotropic-k{}.egv", cmd.k));
     if !vocab_path.exists() {
         eprintln!(
