@@ -235,21 +235,37 @@ unsafe fn box_sums<const L: usize, const B: usize>(
     acc
 }
 
+/// One box's two strip-difference runs (left and right edge) over `n` positions, and its
+/// weight.
+type BoxRun<'a> = (&'a [u32], &'a [u32], f32);
+
+/// The runs of every box of `f` (Dxx, Dyy, Dxy) over `n` consecutive positions: what both
+/// row kernels read.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn box_runs<'a>(
+    strips: &'a [Vec<u32>; 5],
+    f: &RowFilter,
+    n: usize,
+) -> ([BoxRun<'a>; 2], [BoxRun<'a>; 2], [BoxRun<'a>; 4]) {
+    let runs = |&(k, x0, x1, w): &(usize, usize, usize, f32)| {
+        let d = &strips[k];
+        (&d[x0..][..n], &d[x1..][..n], w)
+    };
+    (
+        f.dxx.map(|b| runs(&b)),
+        f.dyy.map(|b| runs(&b)),
+        f.dxy.map(|b| runs(&b)),
+    )
+}
+
 /// Determinants of `out.len()` consecutive filter positions, one entry apart in `strips`
 /// (the strip differences of this filter row, `RowFilter::strips` order). Fused: all
 /// eight boxes of a block of positions are summed in registers.
 #[inline(always)]
 fn det_row_impl(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
     let n = out.len();
-    let runs = |&(k, x0, x1, w): &(usize, usize, usize, f32)| {
-        let d = &strips[k];
-        (&d[x0..][..n], &d[x1..][..n], w)
-    };
-    let (xx, yy, xy) = (
-        f.dxx.map(|b| runs(&b)),
-        f.dyy.map(|b| runs(&b)),
-        f.dxy.map(|b| runs(&b)),
-    );
+    let (xx, yy, xy) = box_runs(strips, f, n);
     let mut j = 0;
     while j + LANES <= n {
         // SAFETY: j + LANES <= n, every run's length.
@@ -290,15 +306,7 @@ fn det_row_impl(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
 unsafe fn det_row_avx2(strips: &[Vec<u32>; 5], f: &RowFilter, out: &mut [f32]) {
     use std::arch::x86_64::*;
     let n = out.len();
-    let runs = |&(k, x0, x1, w): &(usize, usize, usize, f32)| {
-        let d = &strips[k];
-        (&d[x0..][..n], &d[x1..][..n], w)
-    };
-    let (xx, yy, xy) = (
-        f.dxx.map(|b| runs(&b)),
-        f.dyy.map(|b| runs(&b)),
-        f.dxy.map(|b| runs(&b)),
-    );
+    let (xx, yy, xy) = box_runs(strips, f, n);
     let full = n / LANES * LANES;
     // SAFETY: AVX2 is present (the caller); every load reads `run[j..j + 8]` with
     // `j + 8 <= n`, the length of every run, and the store `out[j..j + 8]`.
