@@ -13,10 +13,11 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use egomap_motion::{video, GreyFrame, MotionParams, MotionSegmenter};
 use egomap_opencv::reader::Stride;
-use opencv::core::{Mat, Point2f, Size};
-use opencv::prelude::*;
-use opencv::{imgcodecs, imgproc};
 use std::path::PathBuf;
+
+#[path = "support/zoom_frames.rs"]
+mod zoom_frames;
+use zoom_frames::zoom_frames;
 
 fn data_dir() -> PathBuf {
     let dir = std::env::var_os("EGOMAP_DATA")
@@ -30,37 +31,8 @@ fn data_dir() -> PathBuf {
     dir
 }
 
-const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
-
-/// 100 frames of 640 × 360: a zoom with a little pan, from a real photo.
-fn frames_640() -> Vec<Vec<u8>> {
-    let p = data_dir().join(PHOTO);
-    let src = imgcodecs::imread(p.to_str().unwrap(), imgcodecs::IMREAD_GRAYSCALE).unwrap();
-    let c = Point2f::new(src.cols() as f32 / 2.0, src.rows() as f32 / 2.0);
-    (0..100)
-        .map(|t| {
-            let t = t as f64;
-            let mut m = imgproc::get_rotation_matrix_2d(c, 0.0, 0.3 * 1.01f64.powf(t)).unwrap();
-            *m.at_2d_mut::<f64>(0, 2).unwrap() += 320.0 - f64::from(c.x) + 2.0 * t;
-            *m.at_2d_mut::<f64>(1, 2).unwrap() += 180.0 - f64::from(c.y);
-            let mut out = Mat::default();
-            imgproc::warp_affine(
-                &src,
-                &mut out,
-                &m,
-                Size::new(640, 360),
-                imgproc::INTER_LINEAR,
-                opencv::core::BORDER_REFLECT,
-                opencv::core::Scalar::default(),
-            )
-            .unwrap();
-            out.data_bytes().unwrap().to_vec()
-        })
-        .collect()
-}
-
 fn bench_stage(c: &mut Criterion) {
-    let frames = frames_640();
+    let frames = zoom_frames(&data_dir()).unwrap();
     let mut g = c.benchmark_group("motion");
     g.throughput(Throughput::Elements(frames.len() as u64));
     g.sample_size(20);
@@ -92,7 +64,7 @@ fn video_1080p(n: usize) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join(format!("zoom1080p-{n}.mp4"));
     if !out.exists() {
-        let photo = data_dir().join(PHOTO);
+        let photo = data_dir().join(zoom_frames::PHOTO);
         let tmp = dir.join("tmp.mp4");
         let status = std::process::Command::new("ffmpeg")
             .args(["-y", "-loglevel", "error", "-loop", "1", "-i"])

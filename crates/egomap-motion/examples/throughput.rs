@@ -11,10 +11,10 @@
 
 use egomap_motion::{video, GreyFrame, MotionParams, MotionSegmenter};
 use egomap_opencv::reader::Stride;
-use opencv::core::{Mat, Point2f, Size};
-use opencv::prelude::*;
-use opencv::{imgcodecs, imgproc};
 use std::path::PathBuf;
+
+#[path = "../benches/support/zoom_frames.rs"]
+mod zoom_frames;
 
 /// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, 100 ticks/s).
 fn cpu_seconds() -> f64 {
@@ -24,40 +24,6 @@ fn cpu_seconds() -> f64 {
     let f: Vec<&str> = rest.split_whitespace().collect();
     let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     (tick(11) + tick(12)) / 100.0
-}
-
-fn frames_640() -> Result<Vec<Vec<u8>>, Box<dyn std::error::Error>> {
-    let dir = std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-    let p = dir.join("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg");
-    let src = imgcodecs::imread(
-        p.to_string_lossy().into_owned(),
-        imgcodecs::IMREAD_GRAYSCALE,
-    )?;
-    if src.empty() {
-        return Err(format!("cannot read {}", p.display()).into());
-    }
-    let c = Point2f::new(src.cols() as f32 / 2.0, src.rows() as f32 / 2.0);
-    let mut out = Vec::new();
-    for t in 0..100 {
-        let t = f64::from(t);
-        let mut m = imgproc::get_rotation_matrix_2d(c, 0.0, 0.3 * 1.01f64.powf(t))?;
-        *m.at_2d_mut::<f64>(0, 2)? += 320.0 - f64::from(c.x) + 2.0 * t;
-        *m.at_2d_mut::<f64>(1, 2)? += 180.0 - f64::from(c.y);
-        let mut w = Mat::default();
-        imgproc::warp_affine(
-            &src,
-            &mut w,
-            &m,
-            Size::new(640, 360),
-            imgproc::INTER_LINEAR,
-            opencv::core::BORDER_REFLECT,
-            opencv::core::Scalar::default(),
-        )?;
-        out.push(w.data_bytes()?.to_vec());
-    }
-    Ok(out)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -75,7 +41,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let (frames, wall, cpu) = match input {
         None => {
-            let frames = frames_640()?;
+            let dir = std::env::var_os("EGOMAP_DATA")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
+            let frames = zoom_frames::zoom_frames(&dir)?;
             let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
             for _ in 0..reps {
                 let mut seg = MotionSegmenter::new(params.clone(), 25.0)?;
