@@ -16,7 +16,18 @@ fn run(
     h: u32,
     params: MotionParams,
 ) -> (Vec<MotionFrame>, egomap_format::MotionSummary) {
-    let mut seg = MotionSegmenter::new(params.clone(), 25.0).unwrap();
+    run_at(frames, w, h, 25.0, params)
+}
+
+/// [`run`] at `fps` frames per second.
+fn run_at(
+    frames: &[Vec<u8>],
+    w: u32,
+    h: u32,
+    fps: f64,
+    params: MotionParams,
+) -> (Vec<MotionFrame>, egomap_format::MotionSummary) {
+    let mut seg = MotionSegmenter::new(params.clone(), fps).unwrap();
     let mut online = Vec::new();
     let out: Vec<MotionFrame> = frames
         .iter()
@@ -28,7 +39,7 @@ fn run(
                     width: w,
                     height: h,
                     frame_index: i as u64,
-                    timestamp: i as f64 / 25.0,
+                    timestamp: i as f64 / fps,
                 })
                 .unwrap();
             // Segments released online, while the frames stream.
@@ -42,7 +53,7 @@ fn run(
     let batch = egomap_motion::segments_from_betas(
         &out.iter().map(|m| m.frame_index).collect::<Vec<_>>(),
         &out.iter().map(|m| m.beta_star).collect::<Vec<_>>(),
-        25.0,
+        fps,
         &params,
     );
     assert_eq!(online, batch);
@@ -279,21 +290,8 @@ fn bikes_video_has_no_transition() {
     let (w, h, fps, frames) = common::decode(&path);
     assert!(frames.len() >= 200, "{} frames", frames.len());
     for params in [MotionParams::default(), MotionParams::paper()] {
-        let mut seg = MotionSegmenter::new(params, fps).unwrap();
-        let mut max_hat = 0.0f64;
-        for (i, f) in frames.iter().enumerate() {
-            let m = seg
-                .push(GreyFrame {
-                    data: f,
-                    width: w,
-                    height: h,
-                    frame_index: i as u64,
-                    timestamp: i as f64 / fps,
-                })
-                .unwrap();
-            max_hat = max_hat.max(m.beta_hat);
-        }
-        let s = seg.finish();
+        let (out, s) = run_at(&frames, w, h, fps, params);
+        let max_hat = out.iter().map(|m| m.beta_hat).fold(0.0f64, f64::max);
         eprintln!("bikes: max β̂ {max_hat:.5}, fallbacks {}", s.fallback_frames);
         assert!(
             s.segments.iter().all(|s| s.kind == SegmentKind::Visit),
