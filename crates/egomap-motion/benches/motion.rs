@@ -20,9 +20,7 @@ mod zoom_frames;
 use zoom_frames::zoom_frames;
 
 fn data_dir() -> PathBuf {
-    let dir = std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
+    let dir = zoom_frames::data_dir();
     assert!(
         dir.join("photos").exists(),
         "data missing in {}: run tools/scripts/fetch-data.sh",

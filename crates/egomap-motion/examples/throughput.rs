@@ -41,10 +41,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let (frames, wall, cpu) = match input {
         None => {
-            let dir = std::env::var_os("EGOMAP_DATA")
-                .map(PathBuf::from)
-                .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-            let frames = zoom_frames::zoom_frames(&dir)?;
+            let frames = zoom_frames::zoom_frames(&zoom_frames::data_dir())?;
             let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
             for _ in 0..reps {
                 let mut seg = MotionSegmenter::new(params.clone(), 25.0)?;

@@ -3,11 +3,18 @@
 //! (A file in a subfolder of `benches/` is not a bench target of its own; both include it
 //! with `#[path]`.)
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use opencv::core::{Mat, Point2f, Size};
 use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc};
+
+/// The data folder: `$EGOMAP_DATA`, else the workspace's `data/`.
+pub fn data_dir() -> PathBuf {
+    std::env::var_os("EGOMAP_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"))
+}
 
 /// The photo, relative to the data folder.
 pub const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
