@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use egomap_format::{FileKind, FrameObservation, SourceInfo, StreamReader};
 use egomap_map::{estimate_detector, CalibrationParams, WindowHistogram};
 
 use crate::files;
@@ -37,9 +36,8 @@ pub fn run(cmd: &CalibrateCmd) -> Result<()> {
     let mut hist: Option<WindowHistogram> = None;
     let mut vocab_size = 0;
     for (fp, sp) in cmd.frames.iter().zip(&cmd.segments) {
-        let mut r = StreamReader::<FrameObservation>::open(fp, FileKind::Frames)?;
-        let _: SourceInfo = r.preamble()?;
-        let d = r.header().dims.vocab_size as usize;
+        let (_, d, frames) = files::read_frames(fp, None)?;
+        let d = d as usize;
         if hist.is_some() && d != vocab_size {
             bail!(
                 "{} uses a vocabulary of {d} words, the files before it {vocab_size}",
@@ -47,10 +45,6 @@ pub fn run(cmd: &CalibrateCmd) -> Result<()> {
             );
         }
         vocab_size = d;
-        let frames = r
-            .by_ref()
-            .collect::<std::result::Result<Vec<_>, _>>()
-            .with_context(|| format!("reading {}", fp.display()))?;
         let segments = files::load_segments(sp)?;
         let h = match &mut hist {
             Some(h) => h,

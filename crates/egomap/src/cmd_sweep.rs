@@ -20,9 +20,7 @@ use egomap_eval::{
     evaluate_matching, kmeans_baseline, visit_mean_vectors, EvalReport, FigureOptions, Heatmap,
     Matching, PredictedVisit, SweepFigure, SweepPoint, SweepSeries,
 };
-use egomap_format::{
-    Dims, FileKind, FrameObservation, Segment, SegmentKind, SourceInfo, StreamReader, Vocabulary,
-};
+use egomap_format::{FrameObservation, Segment, SegmentKind, Vocabulary};
 use egomap_map::{run_stream, Event, Map, MapParams, NewStationThreshold};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -360,21 +358,6 @@ fn default_values(param: SweepParam, kind: ThresholdKind, stats: &FrameStats) ->
         SweepParam::PriorCount => vec![0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0],
         SweepParam::MinViewUpdates => (1..=8).map(f64::from).collect(),
     }
-}
-
-fn read_frames(path: &Path, vocab_size: u32) -> Result<(String, Vec<FrameObservation>)> {
-    let mut r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
-    let source: SourceInfo = r.preamble()?;
-    r.expect_dims(&Dims {
-        descriptor_len: 0,
-        vocab_size,
-    })
-    .with_context(|| format!("{} was quantised with another vocabulary", path.display()))?;
-    let frames = r
-        .by_ref()
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .with_context(|| format!("reading {}", path.display()))?;
-    Ok((video_name(&source.source), frames))
 }
 
 /// Segments covering every frame up to `last_frame`: gaps (an annotation need not cover
@@ -798,7 +781,8 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     let vocab = files::load_vocab(&cmd.vocab)?;
     let mut videos = Vec::new();
     for (i, (fp, gp)) in cmd.frames.iter().zip(&cmd.gt).enumerate() {
-        let (name, frames) = read_frames(fp, vocab.k)?;
+        let (source, _, frames) = files::read_frames(fp, Some(vocab.k))?;
+        let name = video_name(&source.source);
         ensure!(!frames.is_empty(), "{} holds no frames", fp.display());
         let truth = egomap_eval::read_annotation(gp)?;
         let auto = match cmd.segments.get(i) {

@@ -4,8 +4,8 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use egomap_format::{
-    read_object, write_object, Dims, FileKind, MotionFrame, MotionSummary, Segment, SourceInfo,
-    StreamReader, Vocabulary,
+    read_object, write_object, Dims, FileKind, FrameObservation, MotionFrame, MotionSummary,
+    Segment, SourceInfo, StreamReader, Vocabulary,
 };
 use egomap_map::Map;
 
@@ -48,6 +48,30 @@ pub fn dense_vocabulary_warning(v: &Vocabulary) -> Option<String> {
             v.k
         )
     })
+}
+
+/// A whole quantised-frames file (.egq): its source, the vocabulary size its header
+/// declares, and every observation. With `vocab_size`, a file quantised with a vocabulary
+/// of another size is refused.
+pub fn read_frames(
+    path: &Path,
+    vocab_size: Option<u32>,
+) -> Result<(SourceInfo, u32, Vec<FrameObservation>)> {
+    let mut r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
+    let source: SourceInfo = r.preamble()?;
+    if let Some(vocab_size) = vocab_size {
+        r.expect_dims(&Dims {
+            descriptor_len: 0,
+            vocab_size,
+        })
+        .with_context(|| format!("{} was quantised with another vocabulary", path.display()))?;
+    }
+    let declared = r.header().dims.vocab_size;
+    let frames = r
+        .by_ref()
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .with_context(|| format!("reading {}", path.display()))?;
+    Ok((source, declared, frames))
 }
 
 /// Dimensions of a vocabulary, as files quantised with it declare them.
