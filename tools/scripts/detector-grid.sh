@@ -40,9 +40,9 @@ def visited(d):
         lines = [l for l in open(gt) if not l.lstrip().startswith("#")]
         s |= {r["station"].strip() for r in csv.DictReader(lines) if r["kind"].strip() == "visit"}
     return len(s)
+true_count = {d.name: visited(d) for d in dirs}
 grids = {}
 for d in dirs:
-    n = visited(d)
     for f in sorted((out / d.name).glob("pd*/sweep.csv")):
         pd = f.parent.name[2:]
         for r in csv.DictReader(open(f)):
@@ -58,7 +58,7 @@ for (pd, pr), worlds in sorted(grids.items()):
     spans, sets = [], []
     for d in dirs:
         g = worlds.get(d.name, {})
-        hit = sorted(m for m, (st, _) in g.items() if st == visited(d))
+        hit = sorted(m for m, (st, _) in g.items() if st == true_count[d.name])
         sets.append(set(hit))
         spans.append(f"{hit[0]:g}–{hit[-1]:g}" if len(hit) > 1 else (f"{hit[0]:g}" if hit else "—"))
     common = sorted(set.intersection(*sets)) if sets else []

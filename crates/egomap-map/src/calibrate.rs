@@ -110,11 +110,7 @@ impl WindowHistogram {
 
     /// Adds one visit's observations in consecutive windows of `window` observations; a
     /// last incomplete window is left out.
-    pub fn add_visit<'a>(
-        &mut self,
-        frames: impl IntoIterator<Item = &'a FrameObservation>,
-    ) -> Result<()> {
-        let frames: Vec<&FrameObservation> = frames.into_iter().collect();
+    pub fn add_visit(&mut self, frames: &[FrameObservation]) -> Result<()> {
         for chunk in frames.chunks_exact(self.window) {
             let mut touched = Vec::new();
             let mut words = 0u64;
