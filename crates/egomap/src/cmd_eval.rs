@@ -34,10 +34,7 @@ pub fn run(cmd: &EvalCmd) -> Result<()> {
     println!("{}", report.contingency_table(cmd.max_columns));
     if let Some(dir) = &cmd.figures {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let circle = egomap_eval::MatchingCircle::from_report(&report);
-        let opts = egomap_eval::FigureOptions::default();
-        circle.render(dir.join("matching.png"), &opts)?;
-        crate::atomic::write_file(&dir.join("matching.svg"), circle.to_svg(&opts)?.as_bytes())?;
+        crate::figures::matching_figures(&report, dir)?;
         eprintln!(
             "eval: wrote matching.png and matching.svg in {}",
             dir.display()

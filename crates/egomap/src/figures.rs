@@ -1,4 +1,5 @@
-//! The learned map as a picture (paper Fig. 1a): PNG, SVG and DOT.
+//! The learned map as a picture (paper Fig. 1a): PNG, SVG and DOT; and the visit matching
+//! against ground truth (Fig. 2b): PNG and SVG.
 
 use std::path::Path;
 
@@ -31,5 +32,14 @@ pub fn map_figures(map: &Map, dir: &Path) -> Result<()> {
         &dir.join("map.dot"),
         egomap_eval::map_graph_dot(&graph)?.as_bytes(),
     )?;
+    Ok(())
+}
+
+/// Write `matching.png` and `matching.svg` (paper Fig. 2b) of `report` into `dir`.
+pub fn matching_figures(report: &egomap_eval::EvalReport, dir: &Path) -> Result<()> {
+    let circle = egomap_eval::MatchingCircle::from_report(report);
+    let opts = egomap_eval::FigureOptions::default();
+    circle.render(dir.join("matching.png"), &opts)?;
+    crate::atomic::write_file(&dir.join("matching.svg"), circle.to_svg(&opts)?.as_bytes())?;
     Ok(())
 }

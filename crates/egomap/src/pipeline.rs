@@ -458,10 +458,7 @@ fn evaluate(cmd: &RunCmd, visits: &Path, dir: &Path, summary: &mut RunSummary) -
         summary.true_stations = Some(report.truth_station_count());
         let text = format!("{report}\n{}\n", report.contingency_table(30));
         crate::atomic::write_file(&dir.join("eval.txt"), text.as_bytes())?;
-        let circle = egomap_eval::MatchingCircle::from_report(&report);
-        let opts = egomap_eval::FigureOptions::default();
-        circle.render(dir.join("matching.png"), &opts)?;
-        crate::atomic::write_file(&dir.join("matching.svg"), circle.to_svg(&opts)?.as_bytes())?;
+        crate::figures::matching_figures(&report, dir)?;
     }
     Ok(())
 }
