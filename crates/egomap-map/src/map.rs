@@ -70,6 +70,15 @@ pub struct VisitDecision {
     pub is_new: bool,
     /// Posterior of the winning hypothesis at the end of the visit.
     pub posterior: f64,
+    /// The second most probable hypothesis (None when the map had no station yet).
+    pub runner_up: Option<Hypothesis>,
+    /// How far the decision was from the runner-up: the difference of their final log
+    /// posteriors, in nats (≥ 0). Posteriors saturate at 1.00 within a few dozen frames
+    /// (paper §9); this keeps the margin readable. None without a runner-up.
+    pub log_odds: Option<f64>,
+    /// The decision's final log posterior minus the new-station hypothesis's, in nats (how
+    /// clearly a known station beat "new"); None when the visit made a new station.
+    pub log_odds_new: Option<f64>,
     /// Frames the visit observed.
     pub frames: u64,
     /// Views created while replaying the visit (before deletion).
@@ -831,10 +840,24 @@ impl Map {
                 duration: last.1 - first.1,
                 frames,
             });
+        let lp = &visit.log_posterior;
+        let runner = (0..lp.len())
+            .filter(|&i| i != best)
+            .max_by(|&a, &b| lp[a].total_cmp(&lp[b]).then(b.cmp(&a)));
+        let hypothesis = |i: usize| {
+            if i == m {
+                Hypothesis::New
+            } else {
+                Hypothesis::Known(i as StationId)
+            }
+        };
         Ok(VisitDecision {
             station,
             is_new,
-            posterior: visit.log_posterior[best].exp(),
+            posterior: lp[best].exp(),
+            runner_up: runner.map(hypothesis),
+            log_odds: runner.map(|r| lp[best] - lp[r]),
+            log_odds_new: (!is_new).then(|| lp[best] - lp[m]),
             frames,
             views_created: created,
             views_deleted: deleted,

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use egomap_format::{FrameObservation, Segment, SegmentKind};
 
-use crate::{Error, FrameLocalisation, Map, Result, StationId};
+use crate::{Error, FrameLocalisation, Hypothesis, Map, Result, StationId};
 
 /// One processed frame's output row.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,6 +50,13 @@ pub struct VisitRow {
     pub is_new: bool,
     /// Posterior of the decision.
     pub posterior: f64,
+    /// The second most probable hypothesis, if any ([`crate::VisitDecision::runner_up`]).
+    pub runner_up: Option<Hypothesis>,
+    /// Log posterior of the decision minus the runner-up's, nats.
+    pub log_odds: Option<f64>,
+    /// Log posterior of the decision minus the new-station hypothesis's, nats (None when
+    /// the visit made a new station).
+    pub log_odds_new: Option<f64>,
     /// The segment's label (ground-truth segments carry one), for evaluation.
     pub label: Option<String>,
 }
@@ -267,6 +274,9 @@ impl<'a> StreamRunner<'a> {
             station: d.station,
             is_new: d.is_new,
             posterior: d.posterior,
+            runner_up: d.runner_up,
+            log_odds: d.log_odds,
+            log_odds_new: d.log_odds_new,
             label: seg.label.clone(),
         }));
         self.summary.visits += 1;
@@ -527,7 +537,8 @@ fn copy_csv_rows<W: Write>(
 }
 
 /// Writes [`VisitRow`]s as CSV:
-/// `video,visit,segment,start_frame,end_frame,start_time,end_time,frames,station,is_new,posterior,label`.
+/// `video,visit,segment,start_frame,end_frame,start_time,end_time,frames,station,is_new,posterior,label,runner_up,log_odds,log_odds_new`
+/// (`runner_up` is a station id or `new`; the log odds are in nats; empty cells for "none").
 #[derive(Debug)]
 pub struct VisitCsvWriter<W: Write> {
     w: csv::Writer<W>,
@@ -550,6 +561,9 @@ impl<W: Write> VisitCsvWriter<W> {
             "is_new",
             "posterior",
             "label",
+            "runner_up",
+            "log_odds",
+            "log_odds_new",
         ])?;
         Ok(VisitCsvWriter { w })
     }
@@ -569,6 +583,9 @@ impl<W: Write> VisitCsvWriter<W> {
             row.is_new.to_string(),
             f(row.posterior),
             row.label.clone().unwrap_or_default(),
+            row.runner_up.map(|h| h.to_string()).unwrap_or_default(),
+            row.log_odds.map(f).unwrap_or_default(),
+            row.log_odds_new.map(f).unwrap_or_default(),
         ])?;
         Ok(())
     }
@@ -577,7 +594,7 @@ impl<W: Write> VisitCsvWriter<W> {
     /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
     /// interrupted one. Returns the rows copied.
     pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
-        copy_csv_rows(&mut self.w, earlier, 12, max_rows)
+        copy_csv_rows(&mut self.w, earlier, 15, max_rows)
     }
 
     /// Flush and return the writer.

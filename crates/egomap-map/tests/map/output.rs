@@ -74,10 +74,34 @@ fn run_stream_reports_every_frame_and_visit_and_writes_csv() {
         }
     }
     let text = String::from_utf8(visits.finish().unwrap()).unwrap();
-    let rows: Vec<csv::StringRecord> = csv::Reader::from_reader(text.as_bytes())
-        .records()
-        .map(|x| x.unwrap())
-        .collect();
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(
+        &header[11..],
+        ["label", "runner_up", "log_odds", "log_odds_new"]
+    );
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    // The decision's margins. The first visit had only "new" to choose: no runner-up.
+    assert_eq!((&rows[0][12], &rows[0][13], &rows[0][14]), ("", "", ""));
+    // The second made station 1 against station 0; nothing to say against "new".
+    assert_eq!((&rows[1][12], &rows[1][14]), ("0", ""));
+    // The third was recognised as station 0, against station 1 or "new".
+    assert!(
+        rows[2][12] == *"1" || rows[2][12] == *"new",
+        "{:?}",
+        rows[2]
+    );
+    for row in &rows[1..] {
+        let odds: f64 = row[13].parse().unwrap();
+        let posterior: f64 = row[10].parse().unwrap();
+        // The winner against the runner-up alone has probability sigmoid(odds), at least
+        // its posterior among all hypotheses.
+        assert!(odds > 0.0, "{row:?}");
+        assert!(1.0 / (1.0 + (-odds).exp()) >= posterior - 1e-12, "{row:?}");
+    }
+    let against_new: f64 = rows[2][14].parse().unwrap();
+    let odds: f64 = rows[2][13].parse().unwrap();
+    assert!(against_new >= odds, "{:?}", rows[2]);
     let got: Vec<(String, String, String)> = rows
         .iter()
         .map(|r| (r[8].to_string(), r[9].to_string(), r[11].to_string()))
