@@ -665,7 +665,7 @@ fn build_layers_with(ii: &Integral, p: &SurfParams, simd: bool) -> Vec<Layer> {
 /// Newton step of the quadratic fit to the 3x3x3 neighbourhood `n[s][y * 3 + x]` (Brown
 /// and Lowe 2002, as in OpenCV's `interpolateKeypoint`): the offset `(dx, dy, ds)` in
 /// samples, or `None` when the system is singular or the peak is more than one sample away.
-fn interpolate(n: &[[f32; 9]; 3]) -> Option<[f64; 3]> {
+pub(crate) fn interpolate(n: &[[f32; 9]; 3]) -> Option<[f64; 3]> {
     let v = |s: usize, k: usize| f64::from(n[s][k]);
     let b = [
         -(v(1, 5) - v(1, 3)) / 2.0,

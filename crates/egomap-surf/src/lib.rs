@@ -12,6 +12,13 @@
 //! split by sign), normalised to unit length. Layers, keypoints and descriptors are computed
 //! in parallel with rayon.
 //!
+//! The box filters are not rotation covariant: when the image turns by 15–135°, a large part
+//! of the Fast-Hessian keypoints move or vanish (repeatability 0.86 at 0° but 0.42–0.55 on
+//! building and graf1). [`Detector::GaussianHessian`], an option, finds the same kind of
+//! keypoints (determinant-of-Hessian blobs, same scale range, sizes and response units) from
+//! Gaussian derivatives on a pyramid instead, and keeps 0.78–0.86 (docs/surf.md has the
+//! measurements and the cost). The default stays Fast-Hessian, OpenCV's keypoints.
+//!
 //! ```
 //! use egomap_surf::{detect_and_describe, GrayImage, SurfParams};
 //! # fn main() -> egomap_surf::Result<()> {
@@ -34,6 +41,7 @@
 
 mod describe;
 mod error;
+mod gauss;
 mod hessian;
 mod image;
 mod integral;
@@ -43,7 +51,7 @@ use rayon::prelude::*;
 
 pub use error::{Error, Result};
 pub use image::GrayImage;
-pub use params::{Descriptor, Orientation, SurfParams};
+pub use params::{Descriptor, Detector, Orientation, SurfParams};
 
 use describe::{Describer, UPRIGHT_ANGLE};
 use integral::Integral;
@@ -56,12 +64,14 @@ pub struct KeyPoint {
     /// Row of the centre, same convention.
     pub y: f32,
     /// Side of the box filter that found it (9, 15, ... pixels), interpolated and rounded;
-    /// the scale is `s = 1.2 * size / 9`.
+    /// the scale is `s = 1.2 * size / 9`. [`Detector::GaussianHessian`] reports its
+    /// Gaussian's σ in the same convention, `9 σ / 1.2`, not rounded.
     pub size: f32,
     /// Dominant orientation in degrees `[0, 360)`, in image axes (x right, y down), as
     /// OpenCV reports it; 270 in upright mode.
     pub angle: f32,
-    /// Approximated Hessian determinant at the maximum (the detector's score).
+    /// Approximated Hessian determinant at the maximum (the detector's score; for
+    /// [`Detector::GaussianHessian`] the scale-normalised determinant in the same units).
     pub response: f32,
     /// Octave (0-based) in which it was found.
     pub octave: i32,
@@ -105,7 +115,7 @@ pub fn detect(img: &GrayImage<'_>, p: &SurfParams) -> Result<Vec<KeyPoint>> {
     img.validate()?;
     p.validate()?;
     let ii = Integral::new(img);
-    Ok(detect_on(&ii, p, &Describer::new()))
+    Ok(detect_on(img, &ii, p, &Describer::new()))
 }
 
 /// Detects keypoints and describes them: [`detect`] then [`describe`] sharing one integral
@@ -115,7 +125,7 @@ pub fn detect_and_describe(img: &GrayImage<'_>, p: &SurfParams) -> Result<Featur
     p.validate()?;
     let ii = Integral::new(img);
     let d = Describer::new();
-    let kps = detect_on(&ii, p, &d);
+    let kps = detect_on(img, &ii, p, &d);
     Ok(describe_on(&ii, kps, p, &d))
 }
 
@@ -136,8 +146,11 @@ pub fn describe(img: &GrayImage<'_>, kps: &[KeyPoint], p: &SurfParams) -> Result
     Ok(describe_on(&ii, oriented, p, &d))
 }
 
-fn detect_on(ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
-    let kps = hessian::find_keypoints(ii, p);
+fn detect_on(img: &GrayImage<'_>, ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
+    let kps = match p.detector {
+        Detector::FastHessian => hessian::find_keypoints(ii, p),
+        Detector::GaussianHessian => gauss::find_keypoints(img, p),
+    };
     let Some(n) = p.max_keypoints else {
         return orient(ii, kps, p, d);
     };

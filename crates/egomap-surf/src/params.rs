@@ -47,6 +47,29 @@ pub enum Descriptor {
     MSurf,
 }
 
+/// Which detector finds the keypoints (both give OpenCV-style [`KeyPoint`](crate::KeyPoint)s
+/// that the orientation and the descriptor use unchanged).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Detector {
+    /// SURF's Fast-Hessian (the default): box-filter approximations of `Dxx`, `Dyy`, `Dxy`
+    /// from the integral image, filter sizes 9, 15, 21, 27, 33 doubling per octave, exactly
+    /// OpenCV's keypoints. The box filters are not rotation covariant: repeatability falls
+    /// from 0.86–0.87 at 0° to 0.42–0.55 at 15–135° on building and graf1 (docs/surf.md).
+    #[default]
+    FastHessian,
+    /// A deviation from SURF for rotation invariance: the scale-normalised determinant of
+    /// the Hessian from Gaussian derivatives (Lindeberg 1998) on a Gaussian pyramid (each
+    /// octave blurred in `n_octave_layers + 2` steps from σ = 1.6, then halved; central
+    /// differences of the blurred image), with the same 3x3x3 maxima above
+    /// `hessian_threshold` and quadratic interpolation. Responses are scaled to
+    /// Fast-Hessian's units (`(6.25 σ²)² det`), sizes to its convention (`size = 9 σ / 1.2`,
+    /// not rounded); with the defaults it searches σ = 2.0–25.6, about Fast-Hessian's
+    /// 2.0–26. Repeatability 0.78–0.86 at 15–135° against 0.88–0.91 at 0° (docs/surf.md);
+    /// fewer keypoints at the same threshold (about half), and not OpenCV's.
+    GaussianHessian,
+}
+
 /// Parameters of the detector and descriptor.
 ///
 /// Field names and defaults follow OpenCV's `cv::xfeatures2d::SURF::create(hessianThreshold =
@@ -82,6 +105,9 @@ pub struct SurfParams {
     pub orientation: Orientation,
     /// The descriptor layout. Default [`Descriptor::Surf`].
     pub descriptor: Descriptor,
+    /// The detector. Default [`Detector::FastHessian`] (SURF's and OpenCV's keypoints);
+    /// [`Detector::GaussianHessian`] is much more repeatable under rotation.
+    pub detector: Detector,
 }
 
 impl Default for SurfParams {
@@ -95,6 +121,7 @@ impl Default for SurfParams {
             max_keypoints: None,
             orientation: Orientation::Isotropic,
             descriptor: Descriptor::Surf,
+            detector: Detector::FastHessian,
         }
     }
 }
@@ -123,9 +150,12 @@ impl SurfParams {
                 reason: "must be >= 1",
             });
         }
-        if self
-            .largest_filter_size()
-            .is_none_or(|s| s > MAX_FILTER_SIZE)
+        // Only box filters are bounded by the integral image; the Gaussian pyramid stops at
+        // the octave that is too small to search.
+        if self.detector == Detector::FastHessian
+            && self
+                .largest_filter_size()
+                .is_none_or(|s| s > MAX_FILTER_SIZE)
         {
             return Err(Error::InvalidParam {
                 name: "n_octaves",
@@ -175,6 +205,14 @@ mod tests {
     #[test]
     fn defaults_validate_and_bad_values_are_named() {
         assert!(SurfParams::default().validate().is_ok());
+        // No box-filter bound for the Gaussian pyramid.
+        assert!(SurfParams {
+            n_octaves: 12,
+            detector: Detector::GaussianHessian,
+            ..Default::default()
+        }
+        .validate()
+        .is_ok());
         for (p, name) in [
             (
                 SurfParams {
@@ -203,6 +241,14 @@ mod tests {
                     ..Default::default()
                 },
                 "n_octaves",
+            ),
+            (
+                SurfParams {
+                    n_octave_layers: 0,
+                    detector: Detector::GaussianHessian,
+                    ..Default::default()
+                },
+                "n_octave_layers",
             ),
             (
                 SurfParams {

@@ -1,0 +1,418 @@
+//! The Gaussian-derivative detector ([`Detector::GaussianHessian`](crate::Detector)): the
+//! scale-normalised determinant of the Hessian on a Gaussian pyramid, searched and
+//! interpolated as the Fast-Hessian layers are.
+//!
+//! Per octave (the image halved each time): `n_octave_layers + 2` layers blurred
+//! incrementally to `σ_k = 1.6 · 2^(k / n_octave_layers)` octave pixels; in each, the Hessian
+//! from central differences of the blurred image and the response
+//! `(6.25 σ²)² (Lxx Lyy − Lxy²)`; 3x3x3 non-maximum suppression in the middle layers above
+//! the threshold; the same quadratic interpolation as Fast-Hessian. The next octave starts
+//! from layer `n_octave_layers` (`2 σ_0`), every second pixel. A Gaussian's derivatives are
+//! rotation covariant, where SURF's box filters are not (docs/surf.md).
+
+use rayon::prelude::*;
+
+use crate::hessian::{interpolate, keypoint_greater};
+use crate::{GrayImage, KeyPoint, SurfParams};
+
+/// Scale of the first layer of each octave, in the octave's pixels (Lowe 2004). With three
+/// layers per octave the first searched layer is `1.6 · 2^(1/3) = 2.0`, the scale of SURF's
+/// first searched filter (15x15, `s = 1.2 · 15 / 9`), and octave `o` searches
+/// `2.0 · 2^o ..= 3.2 · 2^o`, covering Fast-Hessian's 2.0–26 with four octaves.
+const SIGMA0: f32 = 1.6;
+
+/// Blur assumed in the input image (Lowe 2004's 0.5 for a camera image).
+const SIGMA_IN: f32 = 0.5;
+
+/// SURF's `Dxx` (difference of lobe means, as OpenCV normalises it) is `l² Lxx` on a
+/// quadratic, with lobe width `l = L / 3 = σ / 0.4`: `6.25 σ² Lxx`. Scaling `σ² L··` by this
+/// gives responses in Fast-Hessian's units, so `hessian_threshold` keeps its meaning.
+const BOX_UNITS: f32 = 6.25;
+
+/// Keypoint size per unit of scale: SURF's `size = 9 s / 1.2`, so that the orientation and
+/// the descriptor (which work from `s = 1.2 size / 9`) see `s = σ`.
+const SIZE_PER_SIGMA: f32 = 9.0 / 1.2;
+
+/// Gaussian kernels reach `4 σ` (OpenCV's `GaussianBlur` for float images).
+const KERNEL_SIGMAS: f32 = 4.0;
+
+/// Rows per parallel task in the row-wise passes.
+const MIN_ROWS: usize = 8;
+
+/// A float image, row-major without padding.
+#[derive(Debug, Clone)]
+struct Plane {
+    w: usize,
+    h: usize,
+    px: Vec<f32>,
+}
+
+impl Plane {
+    fn from_gray(img: &GrayImage<'_>) -> Self {
+        let (w, h) = (img.width, img.height);
+        let mut px = Vec::with_capacity(w * h);
+        for y in 0..h {
+            px.extend(
+                img.data[y * img.stride..][..w]
+                    .iter()
+                    .map(|&v| f32::from(v)),
+            );
+        }
+        Self { w, h, px }
+    }
+
+    fn row(&self, y: usize) -> &[f32] {
+        &self.px[y * self.w..(y + 1) * self.w]
+    }
+
+    /// Every second pixel of every second row: pixel `(x, y)` of the result is `(2x, 2y)`.
+    fn decimate(&self) -> Self {
+        let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
+        let mut px = Vec::with_capacity(w * h);
+        for y in (0..self.h).step_by(2) {
+            px.extend(self.row(y).iter().step_by(2));
+        }
+        Self { w, h, px }
+    }
+}
+
+/// `i` reflected into `0..n` (OpenCV's `BORDER_REFLECT`: `-1 -> 0`, `n -> n - 1`).
+fn reflect(mut i: isize, n: usize) -> usize {
+    let n = n as isize;
+    loop {
+        if i < 0 {
+            i = -i - 1;
+        } else if i >= n {
+            i = 2 * n - 1 - i;
+        } else {
+            return i as usize;
+        }
+    }
+}
+
+/// The right half of a normalised Gaussian kernel, centre first.
+fn half_kernel(sigma: f32) -> Vec<f32> {
+    let r = ((KERNEL_SIGMAS * sigma).ceil() as usize).max(1);
+    let k: Vec<f32> = (0..=r)
+        .map(|i| (-((i * i) as f32) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total = k[0] + 2.0 * k[1..].iter().sum::<f32>();
+    k.into_iter().map(|v| v / total).collect()
+}
+
+/// Separable Gaussian blur with reflected borders. Each pass adds the symmetric taps of
+/// whole shifted rows (vectorised by the compiler).
+fn blur(src: &Plane, sigma: f32) -> Plane {
+    let k = half_kernel(sigma);
+    let r = k.len() - 1;
+    let (w, h) = (src.w, src.h);
+    let mut tmp = vec![0.0f32; w * h];
+    tmp.par_chunks_mut(w)
+        .with_min_len(MIN_ROWS)
+        .enumerate()
+        .for_each_init(Vec::new, |pad, (y, out)| {
+            pad.clear();
+            let row = src.row(y);
+            pad.extend((0..w + 2 * r).map(|i| row[reflect(i as isize - r as isize, w)]));
+            for (o, &c) in out.iter_mut().zip(&pad[r..r + w]) {
+                *o = k[0] * c;
+            }
+            for (t, &kt) in k.iter().enumerate().skip(1) {
+                let (left, right) = (&pad[r - t..r - t + w], &pad[r + t..r + t + w]);
+                for ((o, &a), &b) in out.iter_mut().zip(left).zip(right) {
+                    *o += kt * (a + b);
+                }
+            }
+        });
+    let mut px = vec![0.0f32; w * h];
+    px.par_chunks_mut(w)
+        .with_min_len(MIN_ROWS)
+        .enumerate()
+        .for_each(|(y, out)| {
+            let row = |dy: isize| {
+                let yy = reflect(y as isize + dy, h);
+                &tmp[yy * w..(yy + 1) * w]
+            };
+            for (o, &c) in out.iter_mut().zip(row(0)) {
+                *o = k[0] * c;
+            }
+            for (t, &kt) in k.iter().enumerate().skip(1) {
+                let (up, down) = (row(-(t as isize)), row(t as isize));
+                for ((o, &a), &b) in out.iter_mut().zip(up).zip(down) {
+                    *o += kt * (a + b);
+                }
+            }
+        });
+    Plane { w, h, px }
+}
+
+/// `(Lxx, Lyy, Lxy)` of `l` at an interior pixel, by central differences.
+#[inline(always)]
+fn hessian_at(l: &Plane, x: usize, y: usize) -> (f32, f32, f32) {
+    let w = l.w;
+    let p = &l.px;
+    let c = y * w + x;
+    let xx = p[c + 1] - 2.0 * p[c] + p[c - 1];
+    let yy = p[c + w] - 2.0 * p[c] + p[c - w];
+    let xy = (p[c + w + 1] - p[c + w - 1] - p[c - w + 1] + p[c - w - 1]) * 0.25;
+    (xx, yy, xy)
+}
+
+/// The response layer `(6.25 σ²)² det H`, zero on the one-pixel border.
+fn response(l: &Plane, sigma: f32) -> Vec<f32> {
+    let (w, h) = (l.w, l.h);
+    let c = BOX_UNITS * sigma * sigma;
+    let c2 = c * c;
+    let mut out = vec![0.0f32; w * h];
+    if w < 3 || h < 3 {
+        return out;
+    }
+    out.par_chunks_mut(w)
+        .with_min_len(MIN_ROWS)
+        .enumerate()
+        .filter(|(y, _)| (1..h - 1).contains(y))
+        .for_each(|(y, row)| {
+            let (up, mid, down) = (l.row(y - 1), l.row(y), l.row(y + 1));
+            for x in 1..w - 1 {
+                let xx = mid[x + 1] - 2.0 * mid[x] + mid[x - 1];
+                let yy = down[x] - 2.0 * mid[x] + up[x];
+                let xy = (down[x + 1] - down[x - 1] - up[x + 1] + up[x - 1]) * 0.25;
+                row[x] = c2 * (xx * yy - xy * xy);
+            }
+        });
+    out
+}
+
+/// Margin (octave pixels) of searched layer `k`: the Gaussian of the layer above fits
+/// within three sigmas, plus the neighbourhood.
+fn margin(sigma_above: f32) -> usize {
+    (3.0 * sigma_above).ceil() as usize + 1
+}
+
+/// Keypoints of the Gaussian detector, strongest first (the order of
+/// [`keypoint_greater`]), angles unset (-1).
+pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoint> {
+    let nl = p.n_octave_layers;
+    let threshold = p.hessian_threshold as f32;
+    let sigmas: Vec<f32> = (0..nl + 2)
+        .map(|k| SIGMA0 * (k as f32 / nl as f32).exp2())
+        .collect();
+    let mut base = blur(
+        &Plane::from_gray(img),
+        (SIGMA0 * SIGMA0 - SIGMA_IN * SIGMA_IN).sqrt(),
+    );
+    let mut kps = Vec::new();
+    for o in 0..p.n_octaves {
+        // Nothing to search once the smallest margin leaves no interior row or column.
+        if base.w.min(base.h) <= 2 * margin(sigmas[2]) {
+            break;
+        }
+        let mut layers = Vec::with_capacity(nl + 2);
+        layers.push(base);
+        for k in 1..nl + 2 {
+            let step = (sigmas[k] * sigmas[k] - sigmas[k - 1] * sigmas[k - 1]).sqrt();
+            let next = blur(&layers[k - 1], step);
+            layers.push(next);
+        }
+        let responses: Vec<Vec<f32>> = layers
+            .iter()
+            .zip(&sigmas)
+            .map(|(l, &s)| response(l, s))
+            .collect();
+        let (w, h) = (layers[0].w, layers[0].h);
+        for k in 1..=nl {
+            let m = margin(sigmas[k + 1]);
+            if w <= 2 * m || h <= 2 * m {
+                continue;
+            }
+            let found: Vec<KeyPoint> = (m..h - m)
+                .into_par_iter()
+                .with_min_len(MIN_ROWS)
+                .flat_map_iter(|y| {
+                    maxima_in_row(
+                        &layers[k],
+                        &responses[k - 1..k + 2],
+                        o,
+                        k,
+                        y,
+                        m,
+                        threshold,
+                        p,
+                    )
+                })
+                .collect();
+            kps.extend(found);
+        }
+        base = layers.swap_remove(nl).decimate();
+    }
+    kps.sort_by(keypoint_greater);
+    kps
+}
+
+/// Maxima of response layer `k` (`r[1]`, with `r[0]` below and `r[2]` above) in row `y`.
+#[allow(clippy::too_many_arguments)]
+fn maxima_in_row(
+    layer: &Plane,
+    r: &[Vec<f32>],
+    octave: usize,
+    k: usize,
+    y: usize,
+    m: usize,
+    threshold: f32,
+    p: &SurfParams,
+) -> Vec<KeyPoint> {
+    let w = layer.w;
+    let mid = &r[1][y * w..(y + 1) * w];
+    let mut out = Vec::new();
+    for x in m..w - m {
+        let v = mid[x];
+        if v <= threshold {
+            continue;
+        }
+        // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
+        let mut n = [[0.0f32; 9]; 3];
+        let mut is_max = true;
+        for s in [1, 0, 2] {
+            for (i, e) in n[s].iter_mut().enumerate() {
+                *e = r[s][(y + i / 3 - 1) * w + x + i % 3 - 1];
+            }
+            is_max = n[s]
+                .iter()
+                .enumerate()
+                .all(|(i, &e)| (s == 1 && i == 4) || v > e);
+            if !is_max {
+                break;
+            }
+        }
+        if !is_max {
+            continue;
+        }
+        let Some(off) = interpolate(&n) else {
+            continue;
+        };
+        let f = (1usize << octave) as f64;
+        let level = octave as f64 + (k as f64 + off[2]) / p.n_octave_layers as f64;
+        let sigma = f64::from(SIGMA0) * level.exp2();
+        let (xx, yy, _) = hessian_at(layer, x, y);
+        let trace = xx + yy;
+        out.push(KeyPoint {
+            x: ((x as f64 + off[0]) * f) as f32,
+            y: ((y as f64 + off[1]) * f) as f32,
+            size: (sigma * f64::from(SIZE_PER_SIGMA)) as f32,
+            angle: -1.0,
+            response: v,
+            octave: octave as i32,
+            laplacian: if trace > 0.0 {
+                1
+            } else if trace < 0.0 {
+                -1
+            } else {
+                0
+            },
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plane(w: usize, h: usize, f: impl Fn(usize, usize) -> f32) -> Plane {
+        let px = (0..w * h).map(|i| f(i % w, i / w)).collect();
+        Plane { w, h, px }
+    }
+
+    #[test]
+    fn blur_matches_direct_convolution() {
+        let src = plane(23, 17, |x, y| {
+            ((x * 7 + y * 13) % 29) as f32 + (x * y) as f32 * 0.1
+        });
+        let sigma = 1.7;
+        let got = blur(&src, sigma);
+        let k = half_kernel(sigma);
+        let r = k.len() as isize - 1;
+        let weight = |d: isize| k[d.unsigned_abs()];
+        for y in 0..src.h {
+            for x in 0..src.w {
+                let mut acc = 0.0f64;
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let (sx, sy) = (
+                            reflect(x as isize + dx, src.w),
+                            reflect(y as isize + dy, src.h),
+                        );
+                        acc += f64::from(weight(dx) * weight(dy) * src.px[sy * src.w + sx]);
+                    }
+                }
+                let g = f64::from(got.px[y * src.w + x]);
+                assert!((g - acc).abs() < 1e-3, "({x}, {y}): {g} vs {acc}");
+            }
+        }
+        let total: f32 = k[0] + 2.0 * k[1..].iter().sum::<f32>();
+        assert!((total - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn reflect_and_decimate() {
+        assert_eq!(
+            (-3..8).map(|i| reflect(i, 5)).collect::<Vec<_>>(),
+            [2, 1, 0, 0, 1, 2, 3, 4, 4, 3, 2]
+        );
+        assert_eq!(reflect(-4, 1), 0);
+        let p = plane(5, 3, |x, y| (10 * y + x) as f32);
+        let d = p.decimate();
+        assert_eq!((d.w, d.h), (3, 2));
+        assert_eq!(d.px, [0.0, 2.0, 4.0, 20.0, 22.0, 24.0]);
+    }
+
+    #[test]
+    fn response_is_box_units_on_a_quadratic() {
+        // I = (x² + y²) / 2 - 3xy / 4: Lxx = Lyy = 1, Lxy = -3/4, det = 7/16.
+        let l = plane(9, 9, |x, y| {
+            let (x, y) = (x as f32 - 4.0, y as f32 - 4.0);
+            (x * x + y * y) / 2.0 - 0.75 * x * y
+        });
+        let s = 2.0;
+        let r = response(&l, s);
+        let want = (BOX_UNITS * s * s).powi(2) * 7.0 / 16.0;
+        assert!((r[4 * 9 + 4] - want).abs() < 1e-3 * want);
+        assert_eq!(r[0], 0.0);
+    }
+
+    /// A dark Gaussian blob of scale `sb` is found at its centre with `σ ≈ sb`, the maximum
+    /// of the scale-normalised determinant (Lindeberg 1998), and a positive Laplacian.
+    #[test]
+    fn finds_a_gaussian_blob_at_its_scale() {
+        for (sb, cx, cy) in [
+            (3.0f32, 60.3f32, 57.8f32),
+            (6.0, 63.6, 64.2),
+            (11.0, 64.0, 63.5),
+        ] {
+            let (w, h) = (128, 128);
+            let px: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32 - cx, (i / w) as f32 - cy);
+                    (220.0 - 160.0 * (-(x * x + y * y) / (2.0 * sb * sb)).exp()).round() as u8
+                })
+                .collect();
+            let img = GrayImage::new(&px, w, h, w).unwrap();
+            let kps = find_keypoints(&img, &SurfParams::default());
+            let k = kps.first().expect("a keypoint");
+            let sigma = k.size / SIZE_PER_SIGMA;
+            assert!(
+                (k.x - cx).abs() < 0.3 && (k.y - cy).abs() < 0.3,
+                "{sb}: {k:?}"
+            );
+            // The pyramid takes the input to be blurred by 0.5 already; this blob is not, so
+            // the maximum is at σ² = sb² - 0.25.
+            let expected = (sb * sb - SIGMA_IN * SIGMA_IN).sqrt();
+            assert!(
+                (sigma / expected - 1.0).abs() < 0.12,
+                "{sb}: σ {sigma}, {k:?}"
+            );
+            assert_eq!(k.laplacian, 1);
+            assert!(kps.windows(2).all(|p| p[0].response >= p[1].response));
+        }
+    }
+}
