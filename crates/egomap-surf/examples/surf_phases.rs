@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R] [--surf|--msurf]
-//!     [--only none|hessian|orientation|all] IMAGE
+//!     [--gauss] [--threshold T] [--only none|hessian|orientation|all] IMAGE
 //! ```
 //! Threads: `RAYON_NUM_THREADS`. `--only` runs one call once and prints nothing, for
 //! instruction counts per phase by difference under callgrind (`none`: decoding only).
@@ -24,6 +24,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),
             "--msurf" => p.descriptor = egomap_surf::Descriptor::MSurf,
             "--surf" => p.descriptor = egomap_surf::Descriptor::Surf,
+            "--gauss" => p.detector = egomap_surf::Detector::GaussianHessian,
+            "--threshold" => {
+                p.hessian_threshold = args.next().ok_or("--threshold needs a value")?.parse()?
+            }
             "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse()?,
             "--only" => only = Some(args.next().ok_or("--only needs a value")?),
             _ => input = Some(a),

@@ -100,9 +100,73 @@ fn half_kernel(sigma: f32) -> Vec<f32> {
     k.into_iter().map(|v| v / total).collect()
 }
 
+/// `true` if the AVX2 builds of the row loops can run. They are the portable loops compiled
+/// with wider registers: the same operations in the same order (no FMA contraction), so the
+/// same values.
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One output row of a symmetric convolution: `out = k[0] c + Σ_t k[t] (a_t + b_t)`, where
+/// `rows(t) = (a_t, b_t)` are the input rows (or shifted row slices) `t` taps either side
+/// and `rows(0).0` is the centre `c`.
+#[inline(always)]
+fn convolve_row<'a>(out: &mut [f32], k: &[f32], rows: impl Fn(usize) -> (&'a [f32], &'a [f32])) {
+    let n = out.len();
+    let c = &rows(0).0[..n];
+    for i in 0..n {
+        out[i] = k[0] * c[i];
+    }
+    for (t, &kt) in k.iter().enumerate().skip(1) {
+        let (a, b) = rows(t);
+        let (a, b) = (&a[..n], &b[..n]);
+        for i in 0..n {
+            out[i] += kt * (a[i] + b[i]);
+        }
+    }
+}
+
+/// [`convolve_row`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn convolve_row_avx2<'a>(
+    out: &mut [f32],
+    k: &[f32],
+    rows: impl Fn(usize) -> (&'a [f32], &'a [f32]),
+) {
+    convolve_row(out, k, rows);
+}
+
+/// [`convolve_row`], with AVX2 if `simd` (which the caller has checked with [`avx2`]).
+#[inline(always)]
+fn convolve<'a>(
+    simd: bool,
+    out: &mut [f32],
+    k: &[f32],
+    rows: impl Fn(usize) -> (&'a [f32], &'a [f32]),
+) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: `simd` is only true when `avx2()` reported AVX2.
+        return unsafe { convolve_row_avx2(out, k, rows) };
+    }
+    let _ = simd;
+    convolve_row(out, k, rows);
+}
+
 /// Separable Gaussian blur with reflected borders. Each pass adds the symmetric taps of
-/// whole shifted rows (vectorised by the compiler).
-fn blur(src: &Plane, sigma: f32) -> Plane {
+/// whole shifted rows (vectorised by the compiler). `simd`: see [`avx2`].
+fn blur(src: &Plane, sigma: f32, simd: bool) -> Plane {
     let k = half_kernel(sigma);
     let r = k.len() - 1;
     let (w, h) = (src.w, src.h);
@@ -111,37 +175,26 @@ fn blur(src: &Plane, sigma: f32) -> Plane {
         .with_min_len(MIN_ROWS)
         .enumerate()
         .for_each_init(Vec::new, |pad, (y, out)| {
-            pad.clear();
             let row = src.row(y);
-            pad.extend((0..w + 2 * r).map(|i| row[reflect(i as isize - r as isize, w)]));
-            for (o, &c) in out.iter_mut().zip(&pad[r..r + w]) {
-                *o = k[0] * c;
-            }
-            for (t, &kt) in k.iter().enumerate().skip(1) {
-                let (left, right) = (&pad[r - t..r - t + w], &pad[r + t..r + t + w]);
-                for ((o, &a), &b) in out.iter_mut().zip(left).zip(right) {
-                    *o += kt * (a + b);
-                }
-            }
+            // The row with `r` reflected pixels either side.
+            pad.clear();
+            pad.extend((0..r).map(|i| row[reflect(i as isize - r as isize, w)]));
+            pad.extend_from_slice(row);
+            pad.extend((w..w + r).map(|i| row[reflect(i as isize, w)]));
+            let pad: &[f32] = pad;
+            convolve(simd, out, &k, |t| (&pad[r - t..], &pad[r + t..]));
         });
     let mut px = vec![0.0f32; w * h];
     px.par_chunks_mut(w)
         .with_min_len(MIN_ROWS)
         .enumerate()
         .for_each(|(y, out)| {
-            let row = |dy: isize| {
+            let tmp = &tmp;
+            let row = move |dy: isize| {
                 let yy = reflect(y as isize + dy, h);
                 &tmp[yy * w..(yy + 1) * w]
             };
-            for (o, &c) in out.iter_mut().zip(row(0)) {
-                *o = k[0] * c;
-            }
-            for (t, &kt) in k.iter().enumerate().skip(1) {
-                let (up, down) = (row(-(t as isize)), row(t as isize));
-                for ((o, &a), &b) in out.iter_mut().zip(up).zip(down) {
-                    *o += kt * (a + b);
-                }
-            }
+            convolve(simd, out, &k, |t| (row(-(t as isize)), row(t as isize)));
         });
     Plane { w, h, px }
 }
@@ -159,7 +212,7 @@ fn hessian_at(l: &Plane, x: usize, y: usize) -> (f32, f32, f32) {
 }
 
 /// The response layer `(6.25 σ²)² det H`, zero on the one-pixel border.
-fn response(l: &Plane, sigma: f32) -> Vec<f32> {
+fn response(l: &Plane, sigma: f32, simd: bool) -> Vec<f32> {
     let (w, h) = (l.w, l.h);
     let c = BOX_UNITS * sigma * sigma;
     let c2 = c * c;
@@ -172,15 +225,40 @@ fn response(l: &Plane, sigma: f32) -> Vec<f32> {
         .enumerate()
         .filter(|(y, _)| (1..h - 1).contains(y))
         .for_each(|(y, row)| {
-            let (up, mid, down) = (l.row(y - 1), l.row(y), l.row(y + 1));
-            for x in 1..w - 1 {
-                let xx = mid[x + 1] - 2.0 * mid[x] + mid[x - 1];
-                let yy = down[x] - 2.0 * mid[x] + up[x];
-                let xy = (down[x + 1] - down[x - 1] - up[x + 1] + up[x - 1]) * 0.25;
-                row[x] = c2 * (xx * yy - xy * xy);
+            let rows = [l.row(y - 1), l.row(y), l.row(y + 1)];
+            #[cfg(target_arch = "x86_64")]
+            if simd {
+                // SAFETY: `simd` is only true when `avx2()` reported AVX2.
+                return unsafe { response_row_avx2(row, rows, c2) };
             }
+            response_row(row, rows, c2);
         });
     out
+}
+
+/// One row of [`response`]: `out[x]` for `1..w - 1` from rows `y - 1, y, y + 1`.
+#[inline(always)]
+fn response_row(out: &mut [f32], [up, mid, down]: [&[f32]; 3], c2: f32) {
+    let n = out.len() - 2;
+    let (o, l, c, r) = (&mut out[1..=n], &mid[..n], &mid[1..=n], &mid[2..n + 2]);
+    let (ul, u, ur) = (&up[..n], &up[1..=n], &up[2..n + 2]);
+    let (dl, d, dr) = (&down[..n], &down[1..=n], &down[2..n + 2]);
+    for i in 0..n {
+        let xx = r[i] - 2.0 * c[i] + l[i];
+        let yy = d[i] - 2.0 * c[i] + u[i];
+        let xy = (dr[i] - dl[i] - ur[i] + ul[i]) * 0.25;
+        o[i] = c2 * (xx * yy - xy * xy);
+    }
+}
+
+/// [`response_row`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn response_row_avx2(out: &mut [f32], rows: [&[f32]; 3], c2: f32) {
+    response_row(out, rows, c2);
 }
 
 /// Margin (octave pixels) of searched layer `k`: the Gaussian of the layer above fits
@@ -197,9 +275,11 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
     let sigmas: Vec<f32> = (0..nl + 2)
         .map(|k| SIGMA0 * (k as f32 / nl as f32).exp2())
         .collect();
+    let simd = avx2();
     let mut base = blur(
         &Plane::from_gray(img),
         (SIGMA0 * SIGMA0 - SIGMA_IN * SIGMA_IN).sqrt(),
+        simd,
     );
     let mut kps = Vec::new();
     for o in 0..p.n_octaves {
@@ -211,13 +291,13 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
         layers.push(base);
         for k in 1..nl + 2 {
             let step = (sigmas[k] * sigmas[k] - sigmas[k - 1] * sigmas[k - 1]).sqrt();
-            let next = blur(&layers[k - 1], step);
+            let next = blur(&layers[k - 1], step, simd);
             layers.push(next);
         }
         let responses: Vec<Vec<f32>> = layers
             .iter()
             .zip(&sigmas)
-            .map(|(l, &s)| response(l, s))
+            .map(|(l, &s)| response(l, s, simd))
             .collect();
         let (w, h) = (layers[0].w, layers[0].h);
         for k in 1..=nl {
@@ -264,54 +344,77 @@ fn maxima_in_row(
     let w = layer.w;
     let mid = &r[1][y * w..(y + 1) * w];
     let mut out = Vec::new();
-    for x in m..w - m {
-        let v = mid[x];
-        if v <= threshold {
+    const BLOCK: usize = 32;
+    for (b, block) in mid[m..w - m].chunks(BLOCK).enumerate() {
+        // Most samples are below the threshold: one branch-free (vectorised) count per block.
+        if block.iter().filter(|&&v| v > threshold).count() == 0 {
             continue;
         }
-        // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
-        let mut n = [[0.0f32; 9]; 3];
-        let mut is_max = true;
-        for s in [1, 0, 2] {
-            for (i, e) in n[s].iter_mut().enumerate() {
-                *e = r[s][(y + i / 3 - 1) * w + x + i % 3 - 1];
-            }
-            is_max = n[s]
-                .iter()
-                .enumerate()
-                .all(|(i, &e)| (s == 1 && i == 4) || v > e);
-            if !is_max {
-                break;
-            }
-        }
-        if !is_max {
-            continue;
-        }
-        let Some(off) = interpolate(&n) else {
-            continue;
-        };
-        let f = (1usize << octave) as f64;
-        let level = octave as f64 + (k as f64 + off[2]) / p.n_octave_layers as f64;
-        let sigma = f64::from(SIGMA0) * level.exp2();
-        let (xx, yy, _) = hessian_at(layer, x, y);
-        let trace = xx + yy;
-        out.push(KeyPoint {
-            x: ((x as f64 + off[0]) * f) as f32,
-            y: ((y as f64 + off[1]) * f) as f32,
-            size: (sigma * f64::from(SIZE_PER_SIGMA)) as f32,
-            angle: -1.0,
-            response: v,
-            octave: octave as i32,
-            laplacian: if trace > 0.0 {
-                1
-            } else if trace < 0.0 {
-                -1
-            } else {
-                0
-            },
-        });
+        out.extend(
+            (0..block.len()).filter_map(|i| {
+                maximum_at(layer, r, octave, k, m + b * BLOCK + i, y, threshold, p)
+            }),
+        );
     }
     out
+}
+
+/// The keypoint at `(x, y)` of response layer `k` if it is a maximum there (see
+/// [`maxima_in_row`]).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn maximum_at(
+    layer: &Plane,
+    r: &[Vec<f32>],
+    octave: usize,
+    k: usize,
+    x: usize,
+    y: usize,
+    threshold: f32,
+    p: &SurfParams,
+) -> Option<KeyPoint> {
+    let w = layer.w;
+    let mid = &r[1][y * w..(y + 1) * w];
+    let v = mid[x];
+    // Most samples fail on the threshold or a row neighbour, before any 3x3x3 work.
+    if v <= threshold || v <= mid[x - 1] || v <= mid[x + 1] {
+        return None;
+    }
+    // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
+    let mut n = [[0.0f32; 9]; 3];
+    for s in [1, 0, 2] {
+        for (i, e) in n[s].iter_mut().enumerate() {
+            *e = r[s][(y + i / 3 - 1) * w + x + i % 3 - 1];
+        }
+        let is_max = n[s]
+            .iter()
+            .enumerate()
+            .all(|(i, &e)| (s == 1 && i == 4) || v > e);
+        if !is_max {
+            return None;
+        }
+    }
+    let off = interpolate(&n)?;
+    let f = (1usize << octave) as f64;
+    let level = octave as f64 + (k as f64 + off[2]) / p.n_octave_layers as f64;
+    let sigma = f64::from(SIGMA0) * level.exp2();
+    let (xx, yy, _) = hessian_at(layer, x, y);
+    let trace = xx + yy;
+    Some(KeyPoint {
+        x: ((x as f64 + off[0]) * f) as f32,
+        y: ((y as f64 + off[1]) * f) as f32,
+        size: (sigma * f64::from(SIZE_PER_SIGMA)) as f32,
+        angle: -1.0,
+        response: v,
+        octave: octave as i32,
+        laplacian: if trace > 0.0 {
+            1
+        } else if trace < 0.0 {
+            -1
+        } else {
+            0
+        },
+    })
 }
 
 #[cfg(test)]
@@ -329,7 +432,9 @@ mod tests {
             ((x * 7 + y * 13) % 29) as f32 + (x * y) as f32 * 0.1
         });
         let sigma = 1.7;
-        let got = blur(&src, sigma);
+        let got = blur(&src, sigma, false);
+        let fast = blur(&src, sigma, avx2());
+        assert_eq!(got.px, fast.px, "AVX2 build is bit-identical");
         let k = half_kernel(sigma);
         let r = k.len() as isize - 1;
         let weight = |d: isize| k[d.unsigned_abs()];
@@ -374,7 +479,8 @@ mod tests {
             (x * x + y * y) / 2.0 - 0.75 * x * y
         });
         let s = 2.0;
-        let r = response(&l, s);
+        let r = response(&l, s, false);
+        assert_eq!(r, response(&l, s, avx2()));
         let want = (BOX_UNITS * s * s).powi(2) * 7.0 / 16.0;
         assert!((r[4 * 9 + 4] - want).abs() < 1e-3 * want);
         assert_eq!(r[0], 0.0);
