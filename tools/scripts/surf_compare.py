@@ -3,8 +3,9 @@
 matching score and speed. Results feed docs/surf.md.
 
     python3 tools/scripts/surf_compare.py [--quick] [--repeat N] [--threads 2] [--json OUT]
+        [--skip-quality] [--skip-speed] [--rotation-only] [--only NAME ...]
 
-Creates the peer venv /work/main/.venv-peers (numpy, opencv-python-headless, mahotas) if it
+Creates the peer venv .venv-peers at the repository root (or uses EGOMAP_PEERS_VENV) (numpy, opencv-python-headless, mahotas) if it
 is missing and re-runs itself inside it; builds our `surf_dump` example in release mode.
 All three methods see the same grey PNGs (written by OpenCV), and are scored by the same
 code: keypoints in the common region; repeatability = mutual nearest keypoints within
@@ -23,7 +24,8 @@ import tempfile
 import time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
-VENV = os.path.join(ROOT, ".venv-peers")
+# EGOMAP_PEERS_VENV: an existing peer venv to use instead (e.g. from a git worktree).
+VENV = os.environ.get("EGOMAP_PEERS_VENV", os.path.join(ROOT, ".venv-peers"))
 PY = os.path.join(VENV, "bin", "python")
 PEERS = ["numpy", "opencv-python-headless", "mahotas"]
 
@@ -242,23 +244,30 @@ def main():
     ap.add_argument("--json", help="write all results here")
     ap.add_argument("--skip-quality", action="store_true")
     ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--rotation-only", action="store_true", help="synthetic rotations only (no graffiti, scale, blur, noise)")
+    ap.add_argument("--only", nargs="*", help="quality methods whose name contains one of these strings")
     args = ap.parse_args()
 
     exe = build_ours()
     methods = [Ours(exe, args.threads), Sift(args.threads), Mahotas()]
-    # OpenCV's orientation (Haar wavelets) beside our default, for the quality tables.
-    # OpenCV's orientation (Haar wavelets) and the M-SURF descriptor option beside our default.
-    quality_methods = methods[:1] + [Ours(exe, args.threads, ["--haar"]), Ours(exe, args.threads, ["--msurf"])] \
-        + methods[1:]
+    # OpenCV's orientation (Haar wavelets), the M-SURF descriptor option and the Gaussian-Hessian
+    # detector option (alone and with M-SURF) beside our default, for the quality tables.
+    quality_methods = methods[:1] + [Ours(exe, args.threads, ["--haar"]), Ours(exe, args.threads, ["--msurf"]),
+                                     Ours(exe, args.threads, ["--gauss"]),
+                                     Ours(exe, args.threads, ["--gauss", "--msurf"])] + methods[1:]
     quality_methods[1].name = "egomap-surf (Haar orientation)"
     quality_methods[2].name = "egomap-surf (M-SURF)"
+    quality_methods[3].name = "egomap-surf (Gaussian Hessian)"
+    quality_methods[4].name = "egomap-surf (Gaussian Hessian, M-SURF)"
+    if args.only:
+        quality_methods = [m for m in quality_methods if any(o in m.name for o in args.only)]
     results = {"quality": [], "speed": []}
 
     def feats(m, img):
         p, z, d, _, _ = m.run(img)
         return p, z, d
 
-    if not args.skip_quality:
+    if not args.skip_quality and not args.rotation_only:
         a, b = gray("photos/opencv/graf1.png"), gray("photos/opencv/graf3.png")
         fs = cv2.FileStorage(data("photos/opencv/H1to3p.xml"), cv2.FILE_STORAGE_READ)
         h13 = fs.getNode("H13").mat()
@@ -272,6 +281,7 @@ def main():
             results["quality"].append(dict(image="graf1->graf3", case="homography", method=m.name, **r))
             print(f"{m.name:30s} n={r['n1']:5d}/{r['n2']:5d} rep={r['repeatability']:.3f} "
                   f"matches={r['matches']:5d} correct={r['correct']:5d} score={r['matching_score']:.3f}")
+    if not args.skip_quality:
         photos = [("building", resize_to(gray("photos/opencv/building.jpg"), 521, 360))]
         if not args.quick:
             photos.append(("Bridge (lomiri)", resize_to(gray("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg"), 640, 360)))
@@ -280,6 +290,8 @@ def main():
             print(f"## {name} {img.shape[1]}x{img.shape[0]}")
             base = {m.name: feats(m, img) for m in quality_methods}
             for label, img2, h, disc in cases(img):
+                if args.rotation_only and not label.startswith("rotate"):
+                    continue
                 line = [f"{label:13s}"]
                 for m in quality_methods:
                     r = evaluate(base[m.name], feats(m, img2), h, img.shape, img2.shape, disc)
@@ -293,9 +305,13 @@ def main():
               f"{args.threads} threads (mahotas is single-threaded)")
         # Comparable counts: 500 strongest each; SIFT's contrast threshold lowered from 0.04 to
         # 0.005 so that it finds 500 on this smooth photo at 640x360 too.
+        # The Gaussian-Hessian detector finds fewer maxima than Fast-Hessian: its threshold is
+        # lowered to 5 to find 500 on this photo at 640x360 too.
         capped = [Ours(exe, args.threads, ["--max", "500"]), Ours(exe, args.threads, ["--max", "500", "--msurf"]),
+                  Ours(exe, args.threads, ["--max", "500", "--gauss", "--threshold", "5"]),
                   Sift(args.threads, nfeatures=500, contrast=0.005), Mahotas(max_points=500)]
         capped[1].name = "egomap-surf M-SURF"
+        capped[2].name = "egomap-surf Gaussian Hessian"
         for w, h in [(640, 360), (1280, 720), (1920, 1080)]:
             img = resize_to(src, w, h)
             for tag, ms in [("all", methods), ("500", capped)]:

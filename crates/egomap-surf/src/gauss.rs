@@ -7,7 +7,7 @@
 //! from central differences of the blurred image and the response
 //! `(6.25 σ²)² (Lxx Lyy − Lxy²)`; 3x3x3 non-maximum suppression in the middle layers above
 //! the threshold; the same quadratic interpolation as Fast-Hessian. The next octave starts
-//! from layer `n_octave_layers` (`2 σ_0`), every second pixel. A Gaussian's derivatives are
+//! from layer `n_octave_layers` (`2 σ_0`), halved by 2x2 means. A Gaussian's derivatives are
 //! rotation covariant, where SURF's box filters are not (docs/surf.md).
 
 use rayon::prelude::*;
@@ -65,12 +65,19 @@ impl Plane {
         &self.px[y * self.w..(y + 1) * self.w]
     }
 
-    /// Every second pixel of every second row: pixel `(x, y)` of the result is `(2x, 2y)`.
-    fn decimate(&self) -> Self {
-        let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
+    /// Half size by 2x2 means: pixel `(x, y)` of the result covers `[2x, 2x + 2) x [2y, 2y + 2)`
+    /// (an odd last row or column is dropped). Means rather than every second pixel so that a
+    /// turn by a multiple of 90° of an even-sided image maps the blocks onto each other.
+    fn halve(&self) -> Self {
+        let (w, h) = (self.w / 2, self.h / 2);
         let mut px = Vec::with_capacity(w * h);
-        for y in (0..self.h).step_by(2) {
-            px.extend(self.row(y).iter().step_by(2));
+        for y in 0..h {
+            let (a, b) = (self.row(2 * y), self.row(2 * y + 1));
+            px.extend(
+                a.chunks_exact(2)
+                    .zip(b.chunks_exact(2))
+                    .map(|(a, b)| 0.25 * ((a[0] + a[1]) + (b[0] + b[1]))),
+            );
         }
         Self { w, h, px }
     }
@@ -323,7 +330,7 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
                 .collect();
             kps.extend(found);
         }
-        base = layers.swap_remove(nl).decimate();
+        base = layers.swap_remove(nl).halve();
     }
     kps.sort_by(keypoint_greater);
     kps
@@ -395,14 +402,16 @@ fn maximum_at(
         }
     }
     let off = interpolate(&n)?;
+    // Octave pixel `x` covers full-resolution pixels `[f x, f (x + 1))`.
     let f = (1usize << octave) as f64;
+    let centre = (f - 1.0) / 2.0;
     let level = octave as f64 + (k as f64 + off[2]) / p.n_octave_layers as f64;
     let sigma = f64::from(SIGMA0) * level.exp2();
     let (xx, yy, _) = hessian_at(layer, x, y);
     let trace = xx + yy;
     Some(KeyPoint {
-        x: ((x as f64 + off[0]) * f) as f32,
-        y: ((y as f64 + off[1]) * f) as f32,
+        x: ((x as f64 + off[0]) * f + centre) as f32,
+        y: ((y as f64 + off[1]) * f + centre) as f32,
         size: (sigma * f64::from(SIZE_PER_SIGMA)) as f32,
         angle: -1.0,
         response: v,
@@ -459,16 +468,16 @@ mod tests {
     }
 
     #[test]
-    fn reflect_and_decimate() {
+    fn reflect_and_halve() {
         assert_eq!(
             (-3..8).map(|i| reflect(i, 5)).collect::<Vec<_>>(),
             [2, 1, 0, 0, 1, 2, 3, 4, 4, 3, 2]
         );
         assert_eq!(reflect(-4, 1), 0);
-        let p = plane(5, 3, |x, y| (10 * y + x) as f32);
-        let d = p.decimate();
-        assert_eq!((d.w, d.h), (3, 2));
-        assert_eq!(d.px, [0.0, 2.0, 4.0, 20.0, 22.0, 24.0]);
+        let p = plane(5, 5, |x, y| (10 * y + x) as f32);
+        let d = p.halve();
+        assert_eq!((d.w, d.h), (2, 2));
+        assert_eq!(d.px, [5.5, 7.5, 25.5, 27.5]);
     }
 
     #[test]
@@ -487,13 +496,14 @@ mod tests {
     }
 
     /// A dark Gaussian blob of scale `sb` is found at its centre with `σ ≈ sb`, the maximum
-    /// of the scale-normalised determinant (Lindeberg 1998), and a positive Laplacian.
+    /// of the scale-normalised determinant (Lindeberg 1998), and a positive Laplacian. (The
+    /// centres avoid the middle between two octave pixels, where the maximum is a tie.)
     #[test]
     fn finds_a_gaussian_blob_at_its_scale() {
         for (sb, cx, cy) in [
             (3.0f32, 60.3f32, 57.8f32),
             (6.0, 63.6, 64.2),
-            (11.0, 64.0, 63.5),
+            (11.0, 64.0, 63.2),
         ] {
             let (w, h) = (128, 128);
             let px: Vec<u8> = (0..w * h)
@@ -504,7 +514,7 @@ mod tests {
                 .collect();
             let img = GrayImage::new(&px, w, h, w).unwrap();
             let kps = find_keypoints(&img, &SurfParams::default());
-            let k = kps.first().expect("a keypoint");
+            let k = kps.first().unwrap_or_else(|| panic!("{sb}: no keypoint"));
             let sigma = k.size / SIZE_PER_SIGMA;
             assert!(
                 (k.x - cx).abs() < 0.3 && (k.y - cy).abs() < 0.3,

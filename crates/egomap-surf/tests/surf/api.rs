@@ -1,6 +1,8 @@
 //! The public API's contracts, on a real image (graf1, halved).
 
-use egomap_surf::{describe, detect, detect_and_describe, Error, GrayImage, SurfParams};
+use egomap_surf::{
+    describe, detect, detect_and_describe, Detector, Error, GrayImage, KeyPoint, SurfParams,
+};
 
 use crate::common::{load, resize, Img};
 
@@ -149,4 +151,85 @@ fn bad_inputs_are_errors() {
     )
     .unwrap()
     .is_empty());
+}
+
+/// The Gaussian-Hessian detector keeps the contracts of the default one: stride-independent,
+/// deterministic, strongest first above the threshold, caps and higher thresholds keep a
+/// prefix, `describe` reproduces `detect_and_describe`; and any octave or layer count runs.
+#[test]
+fn gaussian_hessian_contracts() {
+    let img = image();
+    let p = SurfParams {
+        detector: Detector::GaussianHessian,
+        ..Default::default()
+    };
+    let f = detect_and_describe(&img.view(), &p).unwrap();
+    assert!(f.len() > 100, "{} keypoints", f.len());
+    let stride = img.w + 7;
+    let mut padded = vec![0x55u8; stride * img.h];
+    for y in 0..img.h {
+        padded[y * stride..y * stride + img.w].copy_from_slice(&img.px[y * img.w..(y + 1) * img.w]);
+    }
+    let b =
+        detect_and_describe(&GrayImage::new(&padded, img.w, img.h, stride).unwrap(), &p).unwrap();
+    assert_eq!(f, b);
+    assert_eq!(f, detect_and_describe(&img.view(), &p).unwrap());
+    let kps = &f.keypoints;
+    assert!(kps.windows(2).all(|w| w[0].response >= w[1].response));
+    let (w, h) = (img.w as f32, img.h as f32);
+    assert!(kps.iter().all(|k| k.response > 100.0
+        && (0.0..360.0).contains(&k.angle)
+        && (0.0..w).contains(&k.x)
+        && (0.0..h).contains(&k.y)
+        // Searched scales 2.0-25.6, interpolated up to a layer beyond: σ 1.6-32, sizes
+        // 12-240 (9 σ / 1.2).
+        && (11.9..=240.5).contains(&k.size)
+        && k.laplacian != 0));
+    // The default detector is unchanged by the option's existence, and differs from it.
+    assert_ne!(
+        kps[..],
+        detect(&img.view(), &SurfParams::default()).unwrap()[..]
+    );
+    let capped = detect(
+        &img.view(),
+        &SurfParams {
+            max_keypoints: Some(40),
+            ..p.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(capped[..], kps[..40]);
+    let strong = detect(
+        &img.view(),
+        &SurfParams {
+            hessian_threshold: 1000.0,
+            ..p.clone()
+        },
+    )
+    .unwrap();
+    assert!(!strong.is_empty() && strong.len() < kps.len());
+    assert_eq!(strong[..], kps[..strong.len()]);
+    assert_eq!(describe(&img.view(), kps, &p).unwrap(), f);
+    // Other pyramid shapes: more octaves than the image has (they stop when it is too small;
+    // no box-filter bound), one or five layers per octave.
+    for (octaves, layers) in [(12, 3), (2, 1), (4, 5)] {
+        let q = SurfParams {
+            n_octaves: octaves,
+            n_octave_layers: layers,
+            ..p.clone()
+        };
+        let k: Vec<KeyPoint> = detect(&img.view(), &q).unwrap();
+        assert!(k.len() > 50, "{octaves} x {layers}: {} keypoints", k.len());
+    }
+    // Tiny and flat images have no keypoints.
+    let flat = vec![77u8; 64 * 48];
+    assert!(detect(&GrayImage::new(&flat, 64, 48, 64).unwrap(), &p)
+        .unwrap()
+        .is_empty());
+    for (w, h) in [(1, 1), (2, 2), (3, 40), (40, 3), (17, 17)] {
+        let px: Vec<u8> = (0..w * h).map(|i| ((i * 37) % 256) as u8).collect();
+        assert!(detect(&GrayImage::new(&px, w, h, w).unwrap(), &p)
+            .unwrap()
+            .is_empty());
+    }
 }

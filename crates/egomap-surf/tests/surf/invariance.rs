@@ -2,7 +2,8 @@
 //! building.jpg, area-downscaled to 521x360), scored against the original.
 
 use egomap_surf::{
-    describe, detect, detect_and_describe, Descriptor, Features, KeyPoint, Orientation, SurfParams,
+    describe, detect, detect_and_describe, Descriptor, Detector, Features, KeyPoint, Orientation,
+    SurfParams,
 };
 use rayon::prelude::*;
 
@@ -308,5 +309,64 @@ fn msurf_against_surf() {
             rm >= floor && rm > r + 0.02,
             "{deg}°: M-SURF {rm:.3}, SURF {r:.3}"
         );
+    }
+}
+
+/// The Gaussian-Hessian detector against Fast-Hessian under rotation, full pipeline
+/// (strongest 800 each, default descriptor), on building and graf1: repeatability and
+/// matching score at the shifted 0°, 30° and 45°.
+#[test]
+fn gaussian_hessian_under_rotation() {
+    let fast = params();
+    let gauss = SurfParams {
+        detector: Detector::GaussianHessian,
+        ..params()
+    };
+    // (image, floors at 30° and 45° for the Gaussian detector's repeatability and matching
+    // score). Measured (docs/surf.md), Fast-Hessian / Gaussian Hessian, repeatability and
+    // matching score: building 0° 0.901 0.777 / 0.888 0.756, 30° 0.612 0.293 / 0.810 0.591,
+    // 45° 0.593 0.293 / 0.817 0.575; graf1 0° 0.929 0.920 / 0.902 0.900, 30° 0.587 0.493 /
+    // 0.887 0.818, 45° 0.585 0.475 / 0.880 0.829.
+    for (name, img, rep_floor, ms_floor) in [
+        ("building", photo(), 0.76, 0.50),
+        ("graf1", load("photos/opencv/graf1.png"), 0.83, 0.74),
+    ] {
+        let ff = detect_and_describe(&img.view(), &fast).unwrap();
+        let fg = detect_and_describe(&img.view(), &gauss).unwrap();
+        let mut at0 = None;
+        for deg in [0.0, 30.0, 45.0] {
+            let (b, h) = turned(&img, deg);
+            let s = pair(&img, &ff, &b, &h, true, &fast);
+            let t = pair(&img, &fg, &b, &h, true, &gauss);
+            eprintln!(
+                "{name} {deg}°: Fast-Hessian rep {:.3} ms {:.3}, Gaussian Hessian rep {:.3} ms {:.3}",
+                s.repeatability, s.matching_score, t.repeatability, t.matching_score
+            );
+            let Some(t0) = at0 else {
+                // At 0° it gives up little against the box filters (0.01-0.03).
+                assert!(
+                    t.repeatability > s.repeatability - 0.06,
+                    "{name}: {t:?} {s:?}"
+                );
+                assert!(t.matching_score > 0.70, "{name}: {t:?}");
+                at0 = Some(t.repeatability);
+                continue;
+            };
+            assert!(
+                t.repeatability >= rep_floor && t.matching_score >= ms_floor,
+                "{name} {deg}°: {t:?}"
+            );
+            // Near its own 0° level (0.02-0.08 below it), where Fast-Hessian loses 0.29-0.34.
+            assert!(
+                t.repeatability > t0 - 0.12,
+                "{name} {deg}°: {t:?}, 0°: {t0:.3}"
+            );
+            // And far above Fast-Hessian (measured +0.20-0.30 and +0.28-0.35).
+            assert!(
+                t.repeatability > s.repeatability + 0.15
+                    && t.matching_score > s.matching_score + 0.20,
+                "{name} {deg}°: Gaussian {t:?}, Fast-Hessian {s:?}"
+            );
+        }
     }
 }
