@@ -306,9 +306,9 @@ def main():
         # Comparable counts: 500 strongest each; SIFT's contrast threshold lowered from 0.04 to
         # 0.005 so that it finds 500 on this smooth photo at 640x360 too.
         # The Gaussian-Hessian detector finds fewer maxima than Fast-Hessian: its threshold is
-        # lowered to 5 to find 500 on this photo at 640x360 too.
+        # lowered to 1 to find 500 on this photo at 640x360 too.
         capped = [Ours(exe, args.threads, ["--max", "500"]), Ours(exe, args.threads, ["--max", "500", "--msurf"]),
-                  Ours(exe, args.threads, ["--max", "500", "--gauss", "--threshold", "5"]),
+                  Ours(exe, args.threads, ["--max", "500", "--gauss", "--threshold", "1"]),
                   Sift(args.threads, nfeatures=500, contrast=0.005), Mahotas(max_points=500)]
         capped[1].name = "egomap-surf M-SURF"
         capped[2].name = "egomap-surf Gaussian Hessian"

@@ -353,21 +353,25 @@ fn maxima_in_row(
     let mut out = Vec::new();
     const BLOCK: usize = 32;
     for (b, block) in mid[m..w - m].chunks(BLOCK).enumerate() {
-        // Most samples are below the threshold: one branch-free (vectorised) count per block.
-        if block.iter().filter(|&&v| v > threshold).count() == 0 {
-            continue;
+        // Above the threshold and both row neighbours, as a bit mask built without branches
+        // (vectorised): most samples fail here, before any 3x3x3 work.
+        let start = m + b * BLOCK;
+        let (left, right) = (&mid[start - 1..], &mid[start + 1..]);
+        let mut mask = 0u32;
+        for (i, ((&v, &a), &c)) in block.iter().zip(left).zip(right).enumerate() {
+            mask |= u32::from((v > threshold) & (v > a) & (v > c)) << i;
         }
-        out.extend(
-            (0..block.len()).filter_map(|i| {
-                maximum_at(layer, r, octave, k, m + b * BLOCK + i, y, threshold, p)
-            }),
-        );
+        while mask != 0 {
+            let i = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            out.extend(maximum_at(layer, r, octave, k, start + i, y, p));
+        }
     }
     out
 }
 
 /// The keypoint at `(x, y)` of response layer `k` if it is a maximum there (see
-/// [`maxima_in_row`]).
+/// [`maxima_in_row`], which has checked the threshold and the row neighbours).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn maximum_at(
@@ -377,16 +381,11 @@ fn maximum_at(
     k: usize,
     x: usize,
     y: usize,
-    threshold: f32,
     p: &SurfParams,
 ) -> Option<KeyPoint> {
     let w = layer.w;
     let mid = &r[1][y * w..(y + 1) * w];
     let v = mid[x];
-    // Most samples fail on the threshold or a row neighbour, before any 3x3x3 work.
-    if v <= threshold || v <= mid[x - 1] || v <= mid[x + 1] {
-        return None;
-    }
     // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
     let mut n = [[0.0f32; 9]; 3];
     for s in [1, 0, 2] {
