@@ -1,6 +1,7 @@
 //! SURF detect + describe on a real photo (lomiri wallpaper "Bridge", area-downscaled) at
 //! 640x360, 1280x720 and 1920x1080, all keypoints and capped at the strongest 500, with the
-//! default descriptor and with M-SURF at 500.
+//! default descriptor and with M-SURF at 500, and the Gaussian-Hessian detector at 500
+//! (threshold 1, so that it finds 500 at 640x360 too).
 //!
 //! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
 //! from `tools/scripts/fetch-data.sh`.
@@ -8,7 +9,7 @@
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use egomap_surf::{detect, detect_and_describe, Descriptor, GrayImage, SurfParams};
+use egomap_surf::{detect, detect_and_describe, Descriptor, Detector, GrayImage, SurfParams};
 
 const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
 
@@ -30,14 +31,31 @@ fn bench(c: &mut Criterion) {
         let img = image::imageops::resize(&photo, w, h, image::imageops::FilterType::Triangle);
         let gray = GrayImage::new(img.as_raw(), w as usize, h as usize, w as usize).unwrap();
         g.throughput(Throughput::Elements(u64::from(w * h)));
-        for (label, cap, descriptor) in [
-            ("all", None, Descriptor::Surf),
-            ("max500", Some(500), Descriptor::Surf),
-            ("msurf-max500", Some(500), Descriptor::MSurf),
+        for (label, cap, descriptor, detector) in [
+            ("all", None, Descriptor::Surf, Detector::FastHessian),
+            ("max500", Some(500), Descriptor::Surf, Detector::FastHessian),
+            (
+                "msurf-max500",
+                Some(500),
+                Descriptor::MSurf,
+                Detector::FastHessian,
+            ),
+            (
+                "gauss-max500",
+                Some(500),
+                Descriptor::Surf,
+                Detector::GaussianHessian,
+            ),
         ] {
             let p = SurfParams {
                 max_keypoints: cap,
                 descriptor,
+                detector,
+                hessian_threshold: if detector == Detector::GaussianHessian {
+                    1.0
+                } else {
+                    100.0
+                },
                 ..Default::default()
             };
             let n = detect_and_describe(&gray, &p).unwrap().len();

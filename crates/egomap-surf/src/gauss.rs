@@ -68,18 +68,35 @@ impl Plane {
     /// Half size by 2x2 means: pixel `(x, y)` of the result covers `[2x, 2x + 2) x [2y, 2y + 2)`
     /// (an odd last row or column is dropped). Means rather than every second pixel so that a
     /// turn by a multiple of 90° of an even-sided image maps the blocks onto each other.
-    fn halve(&self) -> Self {
+    fn halve(&self, pool: &mut Pool) -> Self {
         let (w, h) = (self.w / 2, self.h / 2);
-        let mut px = Vec::with_capacity(w * h);
-        for y in 0..h {
+        let mut px = pool.take(w * h);
+        for (y, out) in px.chunks_exact_mut(w.max(1)).enumerate().take(h) {
             let (a, b) = (self.row(2 * y), self.row(2 * y + 1));
-            px.extend(
-                a.chunks_exact(2)
-                    .zip(b.chunks_exact(2))
-                    .map(|(a, b)| 0.25 * ((a[0] + a[1]) + (b[0] + b[1]))),
-            );
+            for ((o, a), b) in out.iter_mut().zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
+                *o = 0.25 * ((a[0] + a[1]) + (b[0] + b[1]));
+            }
         }
         Self { w, h, px }
+    }
+}
+
+/// Buffers of one call, reused across layers and octaves, so that a frame's working set
+/// (seven full-size planes: three layers, three response layers and the blur's
+/// intermediate) is allocated and page-faulted once rather than once per layer.
+#[derive(Debug, Default)]
+struct Pool(Vec<Vec<f32>>);
+
+impl Pool {
+    /// A buffer of `n` values with unspecified contents: every caller overwrites all of them.
+    fn take(&mut self, n: usize) -> Vec<f32> {
+        let mut v = self.0.pop().unwrap_or_default();
+        v.resize(n, 0.0);
+        v
+    }
+
+    fn give(&mut self, v: Vec<f32>) {
+        self.0.push(v);
     }
 }
 
@@ -173,11 +190,11 @@ fn convolve<'a>(
 
 /// Separable Gaussian blur with reflected borders. Each pass adds the symmetric taps of
 /// whole shifted rows (vectorised by the compiler). `simd`: see [`avx2`].
-fn blur(src: &Plane, sigma: f32, simd: bool) -> Plane {
+fn blur(src: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Plane {
     let k = half_kernel(sigma);
     let r = k.len() - 1;
     let (w, h) = (src.w, src.h);
-    let mut tmp = vec![0.0f32; w * h];
+    let mut tmp = pool.take(w * h);
     tmp.par_chunks_mut(w)
         .with_min_len(MIN_ROWS)
         .enumerate()
@@ -191,7 +208,7 @@ fn blur(src: &Plane, sigma: f32, simd: bool) -> Plane {
             let pad: &[f32] = pad;
             convolve(simd, out, &k, |t| (&pad[r - t..], &pad[r + t..]));
         });
-    let mut px = vec![0.0f32; w * h];
+    let mut px = pool.take(w * h);
     px.par_chunks_mut(w)
         .with_min_len(MIN_ROWS)
         .enumerate()
@@ -203,6 +220,7 @@ fn blur(src: &Plane, sigma: f32, simd: bool) -> Plane {
             };
             convolve(simd, out, &k, |t| (row(-(t as isize)), row(t as isize)));
         });
+    pool.give(tmp);
     Plane { w, h, px }
 }
 
@@ -219,19 +237,25 @@ fn hessian_at(l: &Plane, x: usize, y: usize) -> (f32, f32, f32) {
 }
 
 /// The response layer `(6.25 σ²)² det H`, zero on the one-pixel border.
-fn response(l: &Plane, sigma: f32, simd: bool) -> Vec<f32> {
+fn response(l: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Vec<f32> {
     let (w, h) = (l.w, l.h);
     let c = BOX_UNITS * sigma * sigma;
     let c2 = c * c;
-    let mut out = vec![0.0f32; w * h];
+    let mut out = pool.take(w * h);
     if w < 3 || h < 3 {
+        out.fill(0.0);
         return out;
     }
     out.par_chunks_mut(w)
         .with_min_len(MIN_ROWS)
         .enumerate()
-        .filter(|(y, _)| (1..h - 1).contains(y))
         .for_each(|(y, row)| {
+            if y == 0 || y == h - 1 {
+                row.fill(0.0);
+                return;
+            }
+            row[0] = 0.0;
+            row[w - 1] = 0.0;
             let rows = [l.row(y - 1), l.row(y), l.row(y + 1)];
             #[cfg(target_arch = "x86_64")]
             if simd {
@@ -283,10 +307,12 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
         .map(|k| SIGMA0 * (k as f32 / nl as f32).exp2())
         .collect();
     let simd = avx2();
+    let mut pool = Pool::default();
     let mut base = blur(
         &Plane::from_gray(img),
         (SIGMA0 * SIGMA0 - SIGMA_IN * SIGMA_IN).sqrt(),
         simd,
+        &mut pool,
     );
     let mut kps = Vec::new();
     for o in 0..p.n_octaves {
@@ -294,53 +320,61 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
         if base.w.min(base.h) <= 2 * margin(sigmas[2]) {
             break;
         }
-        let mut layers = Vec::with_capacity(nl + 2);
-        layers.push(base);
+        let (w, h) = (base.w, base.h);
+        // Layers are made one at a time; layer `k - 1` is searched once the responses of
+        // `k - 2..=k` exist, and only those three responses and two layers are kept.
+        let mut r_before = None;
+        let mut r_prev = response(&base, sigmas[0], simd, &mut pool);
+        let mut prev = base;
+        let mut next_base = None;
         for k in 1..nl + 2 {
             let step = (sigmas[k] * sigmas[k] - sigmas[k - 1] * sigmas[k - 1]).sqrt();
-            let next = blur(&layers[k - 1], step, simd);
-            layers.push(next);
-        }
-        let responses: Vec<Vec<f32>> = layers
-            .iter()
-            .zip(&sigmas)
-            .map(|(l, &s)| response(l, s, simd))
-            .collect();
-        let (w, h) = (layers[0].w, layers[0].h);
-        for k in 1..=nl {
-            let m = margin(sigmas[k + 1]);
-            if w <= 2 * m || h <= 2 * m {
-                continue;
+            let cur = blur(&prev, step, simd, &mut pool);
+            let r_cur = response(&cur, sigmas[k], simd, &mut pool);
+            let c = k - 1;
+            let m = margin(sigmas[k]);
+            if let Some(r0) = r_before.as_deref() {
+                if w > 2 * m && h > 2 * m {
+                    let r = [r0, r_prev.as_slice(), r_cur.as_slice()];
+                    let found: Vec<KeyPoint> = (m..h - m)
+                        .into_par_iter()
+                        .with_min_len(MIN_ROWS)
+                        .flat_map_iter(|y| maxima_in_row(&prev, r, o, c, y, m, threshold, p))
+                        .collect();
+                    kps.extend(found);
+                }
             }
-            let found: Vec<KeyPoint> = (m..h - m)
-                .into_par_iter()
-                .with_min_len(MIN_ROWS)
-                .flat_map_iter(|y| {
-                    maxima_in_row(
-                        &layers[k],
-                        &responses[k - 1..k + 2],
-                        o,
-                        k,
-                        y,
-                        m,
-                        threshold,
-                        p,
-                    )
-                })
-                .collect();
-            kps.extend(found);
+            if let Some(old) = r_before.replace(std::mem::replace(&mut r_prev, r_cur)) {
+                pool.give(old);
+            }
+            let done = std::mem::replace(&mut prev, cur);
+            if c == nl {
+                next_base = Some(done);
+            } else {
+                pool.give(done.px);
+            }
         }
-        base = layers.swap_remove(nl).halve();
+        pool.give(prev.px);
+        pool.give(r_prev);
+        if let Some(old) = r_before {
+            pool.give(old);
+        }
+        let Some(last) = next_base else {
+            break;
+        };
+        base = last.halve(&mut pool);
+        pool.give(last.px);
     }
     kps.sort_by(keypoint_greater);
     kps
 }
 
-/// Maxima of response layer `k` (`r[1]`, with `r[0]` below and `r[2]` above) in row `y`.
+/// Maxima of response layer `k` (`r[1]`, with `r[0]` below and `r[2]` above) in row `y`,
+/// at least `m` from the sides.
 #[allow(clippy::too_many_arguments)]
 fn maxima_in_row(
     layer: &Plane,
-    r: &[Vec<f32>],
+    r: [&[f32]; 3],
     octave: usize,
     k: usize,
     y: usize,
@@ -376,7 +410,7 @@ fn maxima_in_row(
 #[inline]
 fn maximum_at(
     layer: &Plane,
-    r: &[Vec<f32>],
+    r: [&[f32]; 3],
     octave: usize,
     k: usize,
     x: usize,
@@ -440,8 +474,9 @@ mod tests {
             ((x * 7 + y * 13) % 29) as f32 + (x * y) as f32 * 0.1
         });
         let sigma = 1.7;
-        let got = blur(&src, sigma, false);
-        let fast = blur(&src, sigma, avx2());
+        let mut pool = Pool::default();
+        let got = blur(&src, sigma, false, &mut pool);
+        let fast = blur(&src, sigma, avx2(), &mut pool);
         assert_eq!(got.px, fast.px, "AVX2 build is bit-identical");
         let k = half_kernel(sigma);
         let r = k.len() as isize - 1;
@@ -474,7 +509,7 @@ mod tests {
         );
         assert_eq!(reflect(-4, 1), 0);
         let p = plane(5, 5, |x, y| (10 * y + x) as f32);
-        let d = p.halve();
+        let d = p.halve(&mut Pool::default());
         assert_eq!((d.w, d.h), (2, 2));
         assert_eq!(d.px, [5.5, 7.5, 25.5, 27.5]);
     }
@@ -487,8 +522,12 @@ mod tests {
             (x * x + y * y) / 2.0 - 0.75 * x * y
         });
         let s = 2.0;
-        let r = response(&l, s, false);
-        assert_eq!(r, response(&l, s, avx2()));
+        let mut pool = Pool::default();
+        // A reused buffer's old contents must not show (the border is zeroed too).
+        pool.give(vec![f32::NAN; 81]);
+        let r = response(&l, s, false, &mut pool);
+        assert_eq!(r, response(&l, s, avx2(), &mut pool));
+        assert!(r.iter().all(|v| v.is_finite()));
         let want = (BOX_UNITS * s * s).powi(2) * 7.0 / 16.0;
         assert!((r[4 * 9 + 4] - want).abs() < 1e-3 * want);
         assert_eq!(r[0], 0.0);
