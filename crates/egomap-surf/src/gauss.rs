@@ -82,7 +82,7 @@ impl Plane {
 }
 
 /// Buffers of one call, reused across layers and octaves, so that a frame's working set
-/// (seven full-size planes: three layers, three response layers and the blur's
+/// (six full-size planes: two layers, three response layers and the blur's
 /// intermediate) is allocated and page-faulted once rather than once per layer.
 #[derive(Debug, Default)]
 struct Pool(Vec<Vec<f32>>);
