@@ -16,7 +16,7 @@
 //! of the Fast-Hessian keypoints move or vanish (repeatability 0.86 at 0° but 0.42–0.55 on
 //! building and graf1). [`Detector::GaussianHessian`], an option, finds the same kind of
 //! keypoints (determinant-of-Hessian blobs, same scale range, sizes and response units) from
-//! Gaussian derivatives on a pyramid instead, and keeps 0.78–0.86 (docs/surf.md has the
+//! Gaussian derivatives on a pyramid instead, and keeps 0.78–0.84 (docs/surf.md has the
 //! measurements and the cost). The default stays Fast-Hessian, OpenCV's keypoints.
 //!
 //! ```

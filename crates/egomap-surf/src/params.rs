@@ -65,8 +65,9 @@ pub enum Detector {
     /// `hessian_threshold` and quadratic interpolation. Responses are scaled to
     /// Fast-Hessian's units (`(6.25 σ²)² det`), sizes to its convention (`size = 9 σ / 1.2`,
     /// not rounded); with the defaults it searches σ = 2.0–25.6, about Fast-Hessian's
-    /// 2.0–26. Repeatability 0.78–0.86 at 15–135° against 0.88–0.91 at 0° (docs/surf.md);
-    /// fewer keypoints at the same threshold (about half), and not OpenCV's.
+    /// 2.0–26. Repeatability 0.78–0.84 at 15–135° against 0.89–0.90 at 0° on building and
+    /// graf1 (docs/surf.md); fewer keypoints at the same threshold (about half), and not
+    /// OpenCV's; 1.4x Fast-Hessian's CPU time per frame.
     GaussianHessian,
 }
 
@@ -81,7 +82,8 @@ pub enum Detector {
 pub struct SurfParams {
     /// Keep only maxima whose approximated Hessian determinant exceeds this. The determinant is
     /// scaled as in OpenCV (box filters normalised by their area, pixel values 0–255), so the
-    /// same threshold gives OpenCV-like keypoint counts. Default 100 (OpenCV).
+    /// same threshold gives OpenCV-like keypoint counts ([`Detector::GaussianHessian`] scales
+    /// its responses to the same units). Default 100 (OpenCV).
     pub hessian_threshold: f64,
     /// Number of octaves; each doubles the filter sizes and the sampling step. Default 4
     /// (OpenCV, and the original SURF binary).
