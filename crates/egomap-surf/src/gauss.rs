@@ -1,0 +1,572 @@
+//! The Gaussian-derivative detector ([`Detector::GaussianHessian`](crate::Detector)): the
+//! scale-normalised determinant of the Hessian on a Gaussian pyramid, searched and
+//! interpolated as the Fast-Hessian layers are.
+//!
+//! Per octave (the image halved each time): `n_octave_layers + 2` layers blurred
+//! incrementally to `σ_k = 1.6 · 2^(k / n_octave_layers)` octave pixels; in each, the Hessian
+//! from central differences of the blurred image and the response
+//! `(6.25 σ²)² (Lxx Lyy − Lxy²)`; 3x3x3 non-maximum suppression in the middle layers above
+//! the threshold; the same quadratic interpolation as Fast-Hessian. The next octave starts
+//! from layer `n_octave_layers` (`2 σ_0`), halved by 2x2 means. A Gaussian's derivatives are
+//! rotation covariant, where SURF's box filters are not (docs/surf.md).
+
+use rayon::prelude::*;
+
+use crate::hessian::{interpolate, keypoint_greater};
+use crate::{GrayImage, KeyPoint, SurfParams};
+
+/// Scale of the first layer of each octave, in the octave's pixels (Lowe 2004). With three
+/// layers per octave the first searched layer is `1.6 · 2^(1/3) = 2.0`, the scale of SURF's
+/// first searched filter (15x15, `s = 1.2 · 15 / 9`), and octave `o` searches
+/// `2.0 · 2^o ..= 3.2 · 2^o`, covering Fast-Hessian's 2.0–26 with four octaves.
+const SIGMA0: f32 = 1.6;
+
+/// Blur assumed in the input image (Lowe 2004's 0.5 for a camera image).
+const SIGMA_IN: f32 = 0.5;
+
+/// SURF's `Dxx` (difference of lobe means, as OpenCV normalises it) is `l² Lxx` on a
+/// quadratic, with lobe width `l = L / 3 = σ / 0.4`: `6.25 σ² Lxx`. Scaling `σ² L··` by this
+/// gives responses in Fast-Hessian's units, so `hessian_threshold` keeps its meaning.
+const BOX_UNITS: f32 = 6.25;
+
+/// Keypoint size per unit of scale: SURF's `size = 9 s / 1.2`, so that the orientation and
+/// the descriptor (which work from `s = 1.2 size / 9`) see `s = σ`.
+const SIZE_PER_SIGMA: f32 = 9.0 / 1.2;
+
+/// Gaussian kernels reach `4 σ` (OpenCV's `GaussianBlur` for float images).
+const KERNEL_SIGMAS: f32 = 4.0;
+
+/// Rows per parallel task in the row-wise passes.
+const MIN_ROWS: usize = 8;
+
+/// A float image, row-major without padding.
+#[derive(Debug, Clone)]
+struct Plane {
+    w: usize,
+    h: usize,
+    px: Vec<f32>,
+}
+
+impl Plane {
+    fn from_gray(img: &GrayImage<'_>) -> Self {
+        let (w, h) = (img.width, img.height);
+        let mut px = Vec::with_capacity(w * h);
+        for y in 0..h {
+            px.extend(
+                img.data[y * img.stride..][..w]
+                    .iter()
+                    .map(|&v| f32::from(v)),
+            );
+        }
+        Self { w, h, px }
+    }
+
+    fn row(&self, y: usize) -> &[f32] {
+        &self.px[y * self.w..(y + 1) * self.w]
+    }
+
+    /// Half size by 2x2 means: pixel `(x, y)` of the result covers `[2x, 2x + 2) x [2y, 2y + 2)`
+    /// (an odd last row or column is dropped). Means rather than every second pixel so that a
+    /// turn by a multiple of 90° of an even-sided image maps the blocks onto each other.
+    fn halve(&self, pool: &mut Pool) -> Self {
+        let (w, h) = (self.w / 2, self.h / 2);
+        let mut px = pool.take(w * h);
+        for (y, out) in px.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+            let (a, b) = (self.row(2 * y), self.row(2 * y + 1));
+            for ((o, a), b) in out.iter_mut().zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
+                *o = 0.25 * ((a[0] + a[1]) + (b[0] + b[1]));
+            }
+        }
+        Self { w, h, px }
+    }
+}
+
+/// Buffers of one call, reused across layers and octaves, so that a frame's working set
+/// (six full-size planes: two layers, three response layers and the blur's
+/// intermediate) is allocated and page-faulted once rather than once per layer.
+#[derive(Debug, Default)]
+struct Pool(Vec<Vec<f32>>);
+
+impl Pool {
+    /// A buffer of `n` values with unspecified contents: every caller overwrites all of them.
+    fn take(&mut self, n: usize) -> Vec<f32> {
+        let mut v = self.0.pop().unwrap_or_default();
+        v.resize(n, 0.0);
+        v
+    }
+
+    fn give(&mut self, v: Vec<f32>) {
+        self.0.push(v);
+    }
+}
+
+/// `i` reflected into `0..n` (OpenCV's `BORDER_REFLECT`: `-1 -> 0`, `n -> n - 1`).
+fn reflect(mut i: isize, n: usize) -> usize {
+    let n = n as isize;
+    loop {
+        if i < 0 {
+            i = -i - 1;
+        } else if i >= n {
+            i = 2 * n - 1 - i;
+        } else {
+            return i as usize;
+        }
+    }
+}
+
+/// The right half of a normalised Gaussian kernel, centre first.
+fn half_kernel(sigma: f32) -> Vec<f32> {
+    let r = ((KERNEL_SIGMAS * sigma).ceil() as usize).max(1);
+    let k: Vec<f32> = (0..=r)
+        .map(|i| (-((i * i) as f32) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total = k[0] + 2.0 * k[1..].iter().sum::<f32>();
+    k.into_iter().map(|v| v / total).collect()
+}
+
+/// `true` if the AVX2 builds of the row loops can run. They are the portable loops compiled
+/// with wider registers: the same operations in the same order (no FMA contraction), so the
+/// same values.
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One output row of a symmetric convolution: `out = k[0] c + Σ_t k[t] (a_t + b_t)`, where
+/// `rows(t) = (a_t, b_t)` are the input rows (or shifted row slices) `t` taps either side
+/// and `rows(0).0` is the centre `c`.
+#[inline(always)]
+fn convolve_row<'a>(out: &mut [f32], k: &[f32], rows: impl Fn(usize) -> (&'a [f32], &'a [f32])) {
+    let n = out.len();
+    let c = &rows(0).0[..n];
+    for i in 0..n {
+        out[i] = k[0] * c[i];
+    }
+    for (t, &kt) in k.iter().enumerate().skip(1) {
+        let (a, b) = rows(t);
+        let (a, b) = (&a[..n], &b[..n]);
+        for i in 0..n {
+            out[i] += kt * (a[i] + b[i]);
+        }
+    }
+}
+
+/// [`convolve_row`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn convolve_row_avx2<'a>(
+    out: &mut [f32],
+    k: &[f32],
+    rows: impl Fn(usize) -> (&'a [f32], &'a [f32]),
+) {
+    convolve_row(out, k, rows);
+}
+
+/// [`convolve_row`], with AVX2 if `simd` (which the caller has checked with [`avx2`]).
+#[inline(always)]
+fn convolve<'a>(
+    simd: bool,
+    out: &mut [f32],
+    k: &[f32],
+    rows: impl Fn(usize) -> (&'a [f32], &'a [f32]),
+) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: `simd` is only true when `avx2()` reported AVX2.
+        return unsafe { convolve_row_avx2(out, k, rows) };
+    }
+    let _ = simd;
+    convolve_row(out, k, rows);
+}
+
+/// Separable Gaussian blur with reflected borders. Each pass adds the symmetric taps of
+/// whole shifted rows (vectorised by the compiler). `simd`: see [`avx2`].
+fn blur(src: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Plane {
+    let k = half_kernel(sigma);
+    let r = k.len() - 1;
+    let (w, h) = (src.w, src.h);
+    let mut tmp = pool.take(w * h);
+    tmp.par_chunks_mut(w)
+        .with_min_len(MIN_ROWS)
+        .enumerate()
+        .for_each_init(Vec::new, |pad, (y, out)| {
+            let row = src.row(y);
+            // The row with `r` reflected pixels either side.
+            pad.clear();
+            pad.extend((0..r).map(|i| row[reflect(i as isize - r as isize, w)]));
+            pad.extend_from_slice(row);
+            pad.extend((w..w + r).map(|i| row[reflect(i as isize, w)]));
+            let pad: &[f32] = pad;
+            convolve(simd, out, &k, |t| (&pad[r - t..], &pad[r + t..]));
+        });
+    let mut px = pool.take(w * h);
+    px.par_chunks_mut(w)
+        .with_min_len(MIN_ROWS)
+        .enumerate()
+        .for_each(|(y, out)| {
+            let tmp = &tmp;
+            let row = move |dy: isize| {
+                let yy = reflect(y as isize + dy, h);
+                &tmp[yy * w..(yy + 1) * w]
+            };
+            convolve(simd, out, &k, |t| (row(-(t as isize)), row(t as isize)));
+        });
+    pool.give(tmp);
+    Plane { w, h, px }
+}
+
+/// `(Lxx, Lyy, Lxy)` of `l` at an interior pixel, by central differences.
+#[inline(always)]
+fn hessian_at(l: &Plane, x: usize, y: usize) -> (f32, f32, f32) {
+    let w = l.w;
+    let p = &l.px;
+    let c = y * w + x;
+    let xx = p[c + 1] - 2.0 * p[c] + p[c - 1];
+    let yy = p[c + w] - 2.0 * p[c] + p[c - w];
+    let xy = (p[c + w + 1] - p[c + w - 1] - p[c - w + 1] + p[c - w - 1]) * 0.25;
+    (xx, yy, xy)
+}
+
+/// The response layer `(6.25 σ²)² det H`, zero on the one-pixel border.
+fn response(l: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Vec<f32> {
+    let (w, h) = (l.w, l.h);
+    let c = BOX_UNITS * sigma * sigma;
+    let c2 = c * c;
+    let mut out = pool.take(w * h);
+    if w < 3 || h < 3 {
+        out.fill(0.0);
+        return out;
+    }
+    out.par_chunks_mut(w)
+        .with_min_len(MIN_ROWS)
+        .enumerate()
+        .for_each(|(y, row)| {
+            if y == 0 || y == h - 1 {
+                row.fill(0.0);
+                return;
+            }
+            row[0] = 0.0;
+            row[w - 1] = 0.0;
+            let rows = [l.row(y - 1), l.row(y), l.row(y + 1)];
+            #[cfg(target_arch = "x86_64")]
+            if simd {
+                // SAFETY: `simd` is only true when `avx2()` reported AVX2.
+                return unsafe { response_row_avx2(row, rows, c2) };
+            }
+            response_row(row, rows, c2);
+        });
+    out
+}
+
+/// One row of [`response`]: `out[x]` for `1..w - 1` from rows `y - 1, y, y + 1`.
+#[inline(always)]
+fn response_row(out: &mut [f32], [up, mid, down]: [&[f32]; 3], c2: f32) {
+    let n = out.len() - 2;
+    let (o, l, c, r) = (&mut out[1..=n], &mid[..n], &mid[1..=n], &mid[2..n + 2]);
+    let (ul, u, ur) = (&up[..n], &up[1..=n], &up[2..n + 2]);
+    let (dl, d, dr) = (&down[..n], &down[1..=n], &down[2..n + 2]);
+    for i in 0..n {
+        let xx = r[i] - 2.0 * c[i] + l[i];
+        let yy = d[i] - 2.0 * c[i] + u[i];
+        let xy = (dr[i] - dl[i] - ur[i] + ul[i]) * 0.25;
+        o[i] = c2 * (xx * yy - xy * xy);
+    }
+}
+
+/// [`response_row`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn response_row_avx2(out: &mut [f32], rows: [&[f32]; 3], c2: f32) {
+    response_row(out, rows, c2);
+}
+
+/// Margin (octave pixels) of searched layer `k`: the Gaussian of the layer above fits
+/// within three sigmas, plus the neighbourhood.
+fn margin(sigma_above: f32) -> usize {
+    (3.0 * sigma_above).ceil() as usize + 1
+}
+
+/// Keypoints of the Gaussian detector, strongest first (the order of
+/// [`keypoint_greater`]), angles unset (-1).
+pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoint> {
+    let nl = p.n_octave_layers;
+    let threshold = p.hessian_threshold as f32;
+    let sigmas: Vec<f32> = (0..nl + 2)
+        .map(|k| SIGMA0 * (k as f32 / nl as f32).exp2())
+        .collect();
+    let simd = avx2();
+    let mut pool = Pool::default();
+    let mut base = blur(
+        &Plane::from_gray(img),
+        (SIGMA0 * SIGMA0 - SIGMA_IN * SIGMA_IN).sqrt(),
+        simd,
+        &mut pool,
+    );
+    let mut kps = Vec::new();
+    for o in 0..p.n_octaves {
+        // Nothing to search once the smallest margin leaves no interior row or column.
+        if base.w.min(base.h) <= 2 * margin(sigmas[2]) {
+            break;
+        }
+        let (w, h) = (base.w, base.h);
+        // Layers are made one at a time; layer `k - 1` is searched once the responses of
+        // `k - 2..=k` exist, and only those three responses and two layers are kept.
+        let mut r_before = None;
+        let mut r_prev = response(&base, sigmas[0], simd, &mut pool);
+        let mut prev = base;
+        let mut next_base = None;
+        for k in 1..nl + 2 {
+            let step = (sigmas[k] * sigmas[k] - sigmas[k - 1] * sigmas[k - 1]).sqrt();
+            let cur = blur(&prev, step, simd, &mut pool);
+            let r_cur = response(&cur, sigmas[k], simd, &mut pool);
+            let c = k - 1;
+            let m = margin(sigmas[k]);
+            if let Some(r0) = r_before.as_deref() {
+                if w > 2 * m && h > 2 * m {
+                    let r = [r0, r_prev.as_slice(), r_cur.as_slice()];
+                    let found: Vec<KeyPoint> = (m..h - m)
+                        .into_par_iter()
+                        .with_min_len(MIN_ROWS)
+                        .flat_map_iter(|y| maxima_in_row(&prev, r, o, c, y, m, threshold, p))
+                        .collect();
+                    kps.extend(found);
+                }
+            }
+            if let Some(old) = r_before.replace(std::mem::replace(&mut r_prev, r_cur)) {
+                pool.give(old);
+            }
+            let done = std::mem::replace(&mut prev, cur);
+            if c == nl {
+                next_base = Some(done);
+            } else {
+                pool.give(done.px);
+            }
+        }
+        pool.give(prev.px);
+        pool.give(r_prev);
+        if let Some(old) = r_before {
+            pool.give(old);
+        }
+        let Some(last) = next_base else {
+            break;
+        };
+        base = last.halve(&mut pool);
+        pool.give(last.px);
+    }
+    kps.sort_by(keypoint_greater);
+    kps
+}
+
+/// Maxima of response layer `k` (`r[1]`, with `r[0]` below and `r[2]` above) in row `y`,
+/// at least `m` from the sides.
+#[allow(clippy::too_many_arguments)]
+fn maxima_in_row(
+    layer: &Plane,
+    r: [&[f32]; 3],
+    octave: usize,
+    k: usize,
+    y: usize,
+    m: usize,
+    threshold: f32,
+    p: &SurfParams,
+) -> Vec<KeyPoint> {
+    let w = layer.w;
+    let mid = &r[1][y * w..(y + 1) * w];
+    let mut out = Vec::new();
+    const BLOCK: usize = 32;
+    for (b, block) in mid[m..w - m].chunks(BLOCK).enumerate() {
+        // Above the threshold and both row neighbours, as a bit mask built without branches
+        // (vectorised): most samples fail here, before any 3x3x3 work.
+        let start = m + b * BLOCK;
+        let (left, right) = (&mid[start - 1..], &mid[start + 1..]);
+        let mut mask = 0u32;
+        for (i, ((&v, &a), &c)) in block.iter().zip(left).zip(right).enumerate() {
+            mask |= u32::from((v > threshold) & (v > a) & (v > c)) << i;
+        }
+        while mask != 0 {
+            let i = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            out.extend(maximum_at(layer, r, octave, k, start + i, y, p));
+        }
+    }
+    out
+}
+
+/// The keypoint at `(x, y)` of response layer `k` if it is a maximum there (see
+/// [`maxima_in_row`], which has checked the threshold and the row neighbours).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn maximum_at(
+    layer: &Plane,
+    r: [&[f32]; 3],
+    octave: usize,
+    k: usize,
+    x: usize,
+    y: usize,
+    p: &SurfParams,
+) -> Option<KeyPoint> {
+    let w = layer.w;
+    let mid = &r[1][y * w..(y + 1) * w];
+    let v = mid[x];
+    // n[s][dy * 3 + dx]: the 3x3 neighbourhoods below, in and above this layer.
+    let mut n = [[0.0f32; 9]; 3];
+    for s in [1, 0, 2] {
+        for (i, e) in n[s].iter_mut().enumerate() {
+            *e = r[s][(y + i / 3 - 1) * w + x + i % 3 - 1];
+        }
+        let is_max = n[s]
+            .iter()
+            .enumerate()
+            .all(|(i, &e)| (s == 1 && i == 4) || v > e);
+        if !is_max {
+            return None;
+        }
+    }
+    let off = interpolate(&n)?;
+    // Octave pixel `x` covers full-resolution pixels `[f x, f (x + 1))`.
+    let f = (1usize << octave) as f64;
+    let centre = (f - 1.0) / 2.0;
+    let level = octave as f64 + (k as f64 + off[2]) / p.n_octave_layers as f64;
+    let sigma = f64::from(SIGMA0) * level.exp2();
+    let (xx, yy, _) = hessian_at(layer, x, y);
+    let trace = xx + yy;
+    Some(KeyPoint {
+        x: ((x as f64 + off[0]) * f + centre) as f32,
+        y: ((y as f64 + off[1]) * f + centre) as f32,
+        size: (sigma * f64::from(SIZE_PER_SIGMA)) as f32,
+        angle: -1.0,
+        response: v,
+        octave: octave as i32,
+        laplacian: if trace > 0.0 {
+            1
+        } else if trace < 0.0 {
+            -1
+        } else {
+            0
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plane(w: usize, h: usize, f: impl Fn(usize, usize) -> f32) -> Plane {
+        let px = (0..w * h).map(|i| f(i % w, i / w)).collect();
+        Plane { w, h, px }
+    }
+
+    #[test]
+    fn blur_matches_direct_convolution() {
+        let src = plane(23, 17, |x, y| {
+            ((x * 7 + y * 13) % 29) as f32 + (x * y) as f32 * 0.1
+        });
+        let sigma = 1.7;
+        let mut pool = Pool::default();
+        let got = blur(&src, sigma, false, &mut pool);
+        let fast = blur(&src, sigma, avx2(), &mut pool);
+        assert_eq!(got.px, fast.px, "AVX2 build is bit-identical");
+        let k = half_kernel(sigma);
+        let r = k.len() as isize - 1;
+        let weight = |d: isize| k[d.unsigned_abs()];
+        for y in 0..src.h {
+            for x in 0..src.w {
+                let mut acc = 0.0f64;
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let (sx, sy) = (
+                            reflect(x as isize + dx, src.w),
+                            reflect(y as isize + dy, src.h),
+                        );
+                        acc += f64::from(weight(dx) * weight(dy) * src.px[sy * src.w + sx]);
+                    }
+                }
+                let g = f64::from(got.px[y * src.w + x]);
+                assert!((g - acc).abs() < 1e-3, "({x}, {y}): {g} vs {acc}");
+            }
+        }
+        let total: f32 = k[0] + 2.0 * k[1..].iter().sum::<f32>();
+        assert!((total - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn reflect_and_halve() {
+        assert_eq!(
+            (-3..8).map(|i| reflect(i, 5)).collect::<Vec<_>>(),
+            [2, 1, 0, 0, 1, 2, 3, 4, 4, 3, 2]
+        );
+        assert_eq!(reflect(-4, 1), 0);
+        let p = plane(5, 5, |x, y| (10 * y + x) as f32);
+        let d = p.halve(&mut Pool::default());
+        assert_eq!((d.w, d.h), (2, 2));
+        assert_eq!(d.px, [5.5, 7.5, 25.5, 27.5]);
+    }
+
+    #[test]
+    fn response_is_box_units_on_a_quadratic() {
+        // I = (x² + y²) / 2 - 3xy / 4: Lxx = Lyy = 1, Lxy = -3/4, det = 7/16.
+        let l = plane(9, 9, |x, y| {
+            let (x, y) = (x as f32 - 4.0, y as f32 - 4.0);
+            (x * x + y * y) / 2.0 - 0.75 * x * y
+        });
+        let s = 2.0;
+        let mut pool = Pool::default();
+        // A reused buffer's old contents must not show (the border is zeroed too).
+        pool.give(vec![f32::NAN; 81]);
+        let r = response(&l, s, false, &mut pool);
+        assert_eq!(r, response(&l, s, avx2(), &mut pool));
+        assert!(r.iter().all(|v| v.is_finite()));
+        let want = (BOX_UNITS * s * s).powi(2) * 7.0 / 16.0;
+        assert!((r[4 * 9 + 4] - want).abs() < 1e-3 * want);
+        assert_eq!(r[0], 0.0);
+    }
+
+    /// A dark Gaussian blob of scale `sb` is found at its centre with `σ ≈ sb`, the maximum
+    /// of the scale-normalised determinant (Lindeberg 1998), and a positive Laplacian. (The
+    /// centres avoid the middle between two octave pixels, where the maximum is a tie.)
+    #[test]
+    fn finds_a_gaussian_blob_at_its_scale() {
+        for (sb, cx, cy) in [
+            (3.0f32, 60.3f32, 57.8f32),
+            (6.0, 63.6, 64.2),
+            (11.0, 64.0, 63.2),
+        ] {
+            let (w, h) = (128, 128);
+            let px: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32 - cx, (i / w) as f32 - cy);
+                    (220.0 - 160.0 * (-(x * x + y * y) / (2.0 * sb * sb)).exp()).round() as u8
+                })
+                .collect();
+            let img = GrayImage::new(&px, w, h, w).unwrap();
+            let kps = find_keypoints(&img, &SurfParams::default());
+            let k = kps.first().unwrap_or_else(|| panic!("{sb}: no keypoint"));
+            let sigma = k.size / SIZE_PER_SIGMA;
+            assert!(
+                (k.x - cx).abs() < 0.3 && (k.y - cy).abs() < 0.3,
+                "{sb}: {k:?}"
+            );
+            // The pyramid takes the input to be blurred by 0.5 already; this blob is not, so
+            // the maximum is at σ² = sb² - 0.25.
+            let expected = (sb * sb - SIGMA_IN * SIGMA_IN).sqrt();
+            assert!(
+                (sigma / expected - 1.0).abs() < 0.12,
+                "{sb}: σ {sigma}, {k:?}"
+            );
+            assert_eq!(k.laplacian, 1);
+            assert!(kps.windows(2).all(|p| p[0].response >= p[1].response));
+        }
+    }
+}
