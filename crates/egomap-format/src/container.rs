@@ -5,6 +5,7 @@
 //! ```text
 //! prefix   magic "EGOMAP\0\x1a" (8) | kind tag u16 | format version u32 | header length u32
 //! header   bincode(HeaderBody) | crc32 u32 over prefix + header
+//!            (format version 1 had no vocabulary fingerprint in `Dims`; still read)
 //! blocks   tag u8 | payload length u32 | crc32 u32 over (tag, length, payload) | payload
 //!            tag 1: the preamble (for object files: the object itself), exactly one, first
 //!            tag 2: one per-frame record, any number
@@ -33,7 +34,8 @@ use crate::error::{Error, Result};
 pub const MAGIC: [u8; 8] = *b"EGOMAP\0\x1a";
 
 /// The container format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2 added [`Dims::vocab_fingerprint`]; version-1 files read with it 0.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Decoding never accepts a single value claiming more than this many bytes.
 const DECODE_LIMIT: usize = 1 << 31;
@@ -117,6 +119,23 @@ pub struct Dims {
     pub descriptor_len: u32,
     /// Number of visual words D.
     pub vocab_size: u32,
+    /// [`crate::Vocabulary::fingerprint`] of the vocabulary the file was made with, so that
+    /// frames quantised with one vocabulary are not mapped with another of the same size.
+    /// Zero: not recorded (files of format version 1, or files no vocabulary applies to).
+    pub vocab_fingerprint: u64,
+}
+
+/// `Dims` as format version 1 wrote them.
+#[derive(Deserialize)]
+struct DimsV1 {
+    descriptor_len: u32,
+    vocab_size: u32,
+}
+
+#[derive(Deserialize)]
+struct HeaderBodyV1 {
+    producer: String,
+    dims: DimsV1,
 }
 
 /// An intermediate file's header.
@@ -139,23 +158,38 @@ struct HeaderBody {
 }
 
 impl Header {
-    /// Refuse the file unless every non-zero dimension in `expected` matches.
+    /// Refuse the file unless every non-zero dimension in `expected` matches. The
+    /// vocabulary fingerprint is checked only when the file records one (version-1 files
+    /// do not).
     pub fn expect_dims(&self, path: &Path, expected: &Dims) -> Result<()> {
         let checks = [
             (
                 "descriptor length",
-                expected.descriptor_len,
-                self.dims.descriptor_len,
+                expected.descriptor_len.into(),
+                self.dims.descriptor_len.into(),
             ),
-            ("vocabulary size", expected.vocab_size, self.dims.vocab_size),
+            (
+                "vocabulary size",
+                expected.vocab_size.into(),
+                self.dims.vocab_size.into(),
+            ),
+            (
+                "vocabulary fingerprint",
+                if self.dims.vocab_fingerprint == 0 {
+                    0
+                } else {
+                    expected.vocab_fingerprint
+                },
+                self.dims.vocab_fingerprint,
+            ),
         ];
         for (what, want, have) in checks {
             if want != 0 && want != have {
                 return Err(Error::DimsMismatch {
                     path: path.to_path_buf(),
                     what,
-                    expected: want.into(),
-                    found: have.into(),
+                    expected: want,
+                    found: have,
                 });
             }
         }
@@ -487,7 +521,19 @@ impl<R: DeserializeOwned> StreamReader<R> {
                 supported: FORMAT_VERSION,
             });
         }
-        let body: HeaderBody = decode(&path, PREFIX_LEN as u64, body)?;
+        let body: HeaderBody = if version < 2 {
+            let v1: HeaderBodyV1 = decode(&path, PREFIX_LEN as u64, body)?;
+            HeaderBody {
+                producer: v1.producer,
+                dims: Dims {
+                    descriptor_len: v1.dims.descriptor_len,
+                    vocab_size: v1.dims.vocab_size,
+                    vocab_fingerprint: 0,
+                },
+            }
+        } else {
+            decode(&path, PREFIX_LEN as u64, body)?
+        };
         let header = Header {
             kind,
             format_version: version,

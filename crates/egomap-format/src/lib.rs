@@ -12,7 +12,7 @@
 //! # fn main() -> egomap_format::Result<()> {
 //! let dir = tempfile::tempdir().unwrap();
 //! let path = dir.path().join("frames.egq");
-//! let dims = Dims { descriptor_len: 128, vocab_size: 1000 };
+//! let dims = Dims { descriptor_len: 128, vocab_size: 1000, vocab_fingerprint: 0 };
 //! let mut w = StreamWriter::create(&path, FileKind::Frames, egomap_format::producer!(), dims,
 //!                                  &SourceInfo::default())?;
 //! w.write(&FrameObservation { frame_index: 0, timestamp: 0.0, words: vec![3, 17],

@@ -202,6 +202,31 @@ pub struct Vocabulary {
     pub stats: TrainingStats,
 }
 
+impl Vocabulary {
+    /// FNV-1a 64 over the size, descriptor, centroids and marginals: identifies the
+    /// vocabulary in the files made with it ([`crate::Dims::vocab_fingerprint`]) and in maps.
+    /// Never 0 in practice (0 means "not recorded" in file headers).
+    pub fn fingerprint(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for &b in bytes {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        eat(&self.k.to_le_bytes());
+        eat(&self.dim.to_le_bytes());
+        eat(self.kind.name().as_bytes());
+        for c in &self.centroids {
+            eat(&c.to_bits().to_le_bytes());
+        }
+        for m in &self.marginals {
+            eat(&m.to_bits().to_le_bytes());
+        }
+        h
+    }
+}
+
 /// One processed frame's observation z_t: the set of visual words present.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameObservation {

@@ -10,6 +10,7 @@ use std::path::Path;
 const DIMS: Dims = Dims {
     descriptor_len: 128,
     vocab_size: 50,
+    vocab_fingerprint: 0x0123_4567_89ab_cdef,
 };
 
 fn obs(i: u64) -> FrameObservation {
@@ -119,6 +120,7 @@ fn object_round_trip() {
         Dims {
             descriptor_len: 2,
             vocab_size: 3,
+            vocab_fingerprint: 0,
         },
         &v,
     )
@@ -216,7 +218,7 @@ fn wrong_magic_kind_version_and_dims_are_named() {
     let e = r
         .expect_dims(&Dims {
             descriptor_len: 64,
-            vocab_size: 0,
+            ..Dims::default()
         })
         .unwrap_err();
     let msg = e.to_string();
@@ -226,8 +228,8 @@ fn wrong_magic_kind_version_and_dims_are_named() {
     );
     let e = r
         .expect_dims(&Dims {
-            descriptor_len: 0,
             vocab_size: 10_000,
+            ..Dims::default()
         })
         .unwrap_err();
     assert!(matches!(
@@ -238,6 +240,33 @@ fn wrong_magic_kind_version_and_dims_are_named() {
             ..
         }
     ));
+
+    // Same size, another vocabulary: the fingerprint tells them apart.
+    let e = r
+        .expect_dims(&Dims {
+            vocab_fingerprint: 42,
+            ..DIMS
+        })
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::DimsMismatch {
+                what: "vocabulary fingerprint",
+                expected: 42,
+                found: 0x0123_4567_89ab_cdef,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    r.expect_dims(&DIMS).unwrap();
+    // A reader that does not know the vocabulary checks only what it gives.
+    r.expect_dims(&Dims {
+        vocab_fingerprint: 0,
+        ..DIMS
+    })
+    .unwrap();
 
     // A newer format version, with a valid checksum: refused as newer, naming both versions.
     let mut b = std::fs::read(&p).unwrap();
@@ -253,7 +282,7 @@ fn wrong_magic_kind_version_and_dims_are_named() {
             e,
             Error::NewerVersion {
                 found: 7,
-                supported: 1,
+                supported: egomap_format::FORMAT_VERSION,
                 ..
             }
         ),
@@ -334,4 +363,57 @@ fn rewind_reads_again() {
     let b: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
     assert_eq!(a.len(), 5);
     assert_eq!(a, b);
+}
+
+#[test]
+fn version_1_files_read_without_a_fingerprint() {
+    // Format version 1 wrote Dims as (descriptor_len, vocab_size) only. Rebuild a file's
+    // header that way; its blocks are the same in both versions.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("new.egq");
+    write_small(&p, 3);
+    let b = std::fs::read(&p).unwrap();
+    let body_len = u32::from_le_bytes([b[14], b[15], b[16], b[17]]) as usize;
+    let blocks = &b[18 + body_len + 4..];
+    let body = bincode::serde::encode_to_vec(
+        (
+            "egomap-quantise 0.1.0",
+            (DIMS.descriptor_len, DIMS.vocab_size),
+        ),
+        bincode::config::standard(),
+    )
+    .unwrap();
+    let mut old = b[..10].to_vec();
+    old.extend_from_slice(&1u32.to_le_bytes());
+    old.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    old.extend_from_slice(&body);
+    let crc = crc32fast::hash(&old);
+    old.extend_from_slice(&crc.to_le_bytes());
+    old.extend_from_slice(blocks);
+    let v1 = dir.path().join("old.egq");
+    std::fs::write(&v1, &old).unwrap();
+
+    let r = StreamReader::<FrameObservation>::open(&v1, FileKind::Frames).unwrap();
+    assert_eq!(r.header().format_version, 1);
+    assert_eq!(
+        r.header().dims,
+        Dims {
+            vocab_fingerprint: 0,
+            ..DIMS
+        }
+    );
+    assert_eq!(r.header().producer, "egomap-quantise 0.1.0");
+    // Any vocabulary of the right size is accepted: the file cannot say which it was.
+    r.expect_dims(&Dims {
+        vocab_fingerprint: 99,
+        ..DIMS
+    })
+    .unwrap();
+    assert!(r
+        .expect_dims(&Dims {
+            vocab_size: 51,
+            ..DIMS
+        })
+        .is_err());
+    assert_eq!(read_all(&v1).unwrap(), read_all(&p).unwrap());
 }

@@ -286,25 +286,9 @@ pub struct Map {
 }
 
 /// FNV-1a 64 over the vocabulary's size, descriptor, centroids and marginals: what a map
-/// stores to recognise observations from another vocabulary.
+/// stores to recognise observations from another vocabulary ([`Vocabulary::fingerprint`]).
 pub fn vocabulary_fingerprint(vocab: &Vocabulary) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    eat(&vocab.k.to_le_bytes());
-    eat(&vocab.dim.to_le_bytes());
-    eat(vocab.kind.name().as_bytes());
-    for c in &vocab.centroids {
-        eat(&c.to_bits().to_le_bytes());
-    }
-    for m in &vocab.marginals {
-        eat(&m.to_bits().to_le_bytes());
-    }
-    h
+    vocab.fingerprint()
 }
 
 fn appearance_ok(p: &[f64], d: usize) -> bool {

@@ -498,6 +498,7 @@ mod training {
         let dims = egomap_format::Dims {
             descriptor_len: 128,
             vocab_size: 6,
+            vocab_fingerprint: v.fingerprint(),
         };
         egomap_format::write_object(&path, egomap_format::FileKind::Vocabulary, "test", dims, &v)
             .unwrap();

@@ -12,15 +12,20 @@ use crate::mapargs::{MapArgs, ThresholdKind};
 /// Flags of `egomap demo`.
 #[derive(Debug, Args)]
 pub struct DemoCmd {
-    /// Synthetic world to render (easy-N or hard-N, N = 3..=15).
-    #[arg(long, default_value = "easy-5")]
+    /// Synthetic world to render (easy-N or hard-N, N = 3..=15). The default, easy-4 seed 5
+    /// for 3 minutes, is a short plan with revisits (office, 3d-lab, lab, office, 3d-lab), so
+    /// the demo shows recognition, not only new stations: the map finds 3 stations in 5
+    /// visits, AMI 1.00 (the earlier default, easy-5 seed 1 for 2 minutes, had two visits,
+    /// one per station).
+    #[arg(long, default_value = "easy-4")]
     pub world: String,
     /// Seed of the world.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 5)]
     pub seed: u64,
-    /// Minutes of video (2: short enough for the "under a minute warm" target of issue #9
-    /// on two cores; longer videos give more visits).
-    #[arg(long, default_value_t = 2.0)]
+    /// Minutes of video (3: a warm run, vocabulary and video cached, takes about 45 s on two
+    /// shared cores, inside the "under a minute warm" target of issue #9; longer videos give
+    /// more visits).
+    #[arg(long, default_value_t = 3.0)]
     pub minutes: f64,
     /// Output folder.
     #[arg(short, long, default_value = "demo-output")]

@@ -110,6 +110,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         .expect_dims(&egomap_format::Dims {
             descriptor_len: 0,
             vocab_size: map.vocab_size() as u32,
+            vocab_fingerprint: map.vocabulary_fingerprint(),
         })
         .context("the frames were quantised with another vocabulary than the map's")?;
     let seg_path = cmd

@@ -781,7 +781,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     let vocab = files::load_vocab(&cmd.vocab)?;
     let mut videos = Vec::new();
     for (i, (fp, gp)) in cmd.frames.iter().zip(&cmd.gt).enumerate() {
-        let (source, _, frames) = files::read_frames(fp, Some(vocab.k))?;
+        let (source, _, frames) = files::read_frames(fp, Some(&vocab))?;
         let name = video_name(&source.source);
         ensure!(!frames.is_empty(), "{} holds no frames", fp.display());
         let truth = egomap_eval::read_annotation(gp)?;

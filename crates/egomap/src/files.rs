@@ -51,18 +51,18 @@ pub fn dense_vocabulary_warning(v: &Vocabulary) -> Option<String> {
 }
 
 /// A whole quantised-frames file (.egq): its source, the vocabulary size its header
-/// declares, and every observation. With `vocab_size`, a file quantised with a vocabulary
-/// of another size is refused.
+/// declares, and every observation. With `vocab`, a file quantised with another vocabulary
+/// is refused: another size, or (files since format version 2) another fingerprint.
 pub fn read_frames(
     path: &Path,
-    vocab_size: Option<u32>,
+    vocab: Option<&Vocabulary>,
 ) -> Result<(SourceInfo, u32, Vec<FrameObservation>)> {
     let mut r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
     let source: SourceInfo = r.preamble()?;
-    if let Some(vocab_size) = vocab_size {
+    if let Some(v) = vocab {
         r.expect_dims(&Dims {
             descriptor_len: 0,
-            vocab_size,
+            ..vocab_dims(v)
         })
         .with_context(|| format!("{} was quantised with another vocabulary", path.display()))?;
     }
@@ -79,6 +79,7 @@ pub fn vocab_dims(v: &Vocabulary) -> Dims {
     Dims {
         descriptor_len: v.dim,
         vocab_size: v.k,
+        vocab_fingerprint: v.fingerprint(),
     }
 }
 
@@ -102,6 +103,7 @@ pub fn save_map(path: &Path, map: &Map) -> Result<()> {
     let dims = Dims {
         descriptor_len: 0,
         vocab_size: map.vocab_size() as u32,
+        vocab_fingerprint: map.vocabulary_fingerprint(),
     };
     write_object(path, FileKind::Map, egomap_format::producer!(), dims, map)
         .with_context(|| format!("saving the map to {}", path.display()))?;

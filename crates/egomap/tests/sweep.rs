@@ -133,8 +133,8 @@ fn seg(a: u64, b: u64, label: Option<String>) -> Segment {
     }
 }
 
-fn write_vocab(path: &Path, w: &World) {
-    let v = Vocabulary {
+fn vocabulary(w: &World) -> Vocabulary {
+    Vocabulary {
         kind: DescriptorKind::Sift,
         dim: 128,
         k: D as u32,
@@ -142,12 +142,16 @@ fn write_vocab(path: &Path, w: &World) {
         marginals: w.marginals.clone(),
         seed: 0,
         stats: TrainingStats::default(),
-    };
+    }
+}
+
+fn write_vocab(path: &Path, v: &Vocabulary) {
     let dims = Dims {
         descriptor_len: 128,
         vocab_size: D as u32,
+        vocab_fingerprint: v.fingerprint(),
     };
-    write_object(path, FileKind::Vocabulary, "sweep test", dims, &v).unwrap();
+    write_object(path, FileKind::Vocabulary, "sweep test", dims, v).unwrap();
 }
 
 fn source(name: &str) -> SourceInfo {
@@ -161,10 +165,12 @@ fn source(name: &str) -> SourceInfo {
     }
 }
 
-fn write_frames(path: &Path, name: &str, v: &Video) {
+/// Frames as `egomap quantise` writes them with the vocabulary of this fingerprint.
+fn write_frames(path: &Path, name: &str, v: &Video, vocab_fingerprint: u64) {
     let dims = Dims {
         descriptor_len: 128,
         vocab_size: D as u32,
+        vocab_fingerprint,
     };
     let mut wr = StreamWriter::<FrameObservation>::create(
         path,
@@ -252,7 +258,8 @@ impl Fixture {
         let dir = tempfile::tempdir().unwrap();
         let root = dir.path().to_path_buf();
         let w = world(7);
-        write_vocab(&root.join("vocab.egv"), &w);
+        let vocab = vocabulary(&w);
+        write_vocab(&root.join("vocab.egv"), &vocab);
         let schedules: [&[usize]; 2] = [&[0, 1, 2, 0, 3, 1, 2, 3], &[0, 2, 1, 3, 1, 0, 3, 2]];
         for (i, sch) in schedules.iter().enumerate() {
             let name = format!("video_{i}");
@@ -261,6 +268,7 @@ impl Fixture {
                 &root.join(format!("{name}.egq")),
                 &format!("{name}.mp4"),
                 &v,
+                vocab.fingerprint(),
             );
             write_gt(&root.join(format!("{name}.gt.csv")), &v.truth);
             write_auto(
@@ -496,4 +504,28 @@ fn mismatched_inputs_are_refused() {
     let out = fx.sweep("bad2", &["--grid", "threshold=0,1"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("another parameter"));
+    // Another vocabulary of the same size: the frames' fingerprint tells it apart.
+    let mut other = vocabulary(&world(7));
+    other.centroids[0] = 1.0;
+    write_vocab(&fx.root.join("other.egv"), &other);
+    let out = Command::new(env!("CARGO_BIN_EXE_egomap"))
+        .arg("sweep")
+        .args(["--frames", &fx.p("video_0.egq")])
+        .args(["--gt", &fx.p("video_0.gt.csv")])
+        .args([
+            "--vocab",
+            &fx.p("other.egv"),
+            "-o",
+            &fx.p("bad3"),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("video_0.egq was quantised with another vocabulary")
+            && err.contains("vocabulary fingerprint"),
+        "{err}"
+    );
 }
