@@ -528,4 +528,28 @@ fn mismatched_inputs_are_refused() {
             && err.contains("vocabulary fingerprint"),
         "{err}"
     );
+    // `egomap map` refuses them too; with their own vocabulary it maps them.
+    let map = |vocab: &str, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_egomap"))
+            .arg("map")
+            .args(["--frames", &fx.p("video_0.egq")])
+            .args(["--segments", &fx.p("video_0.egs")])
+            .args(["--vocab", &fx.p(vocab), "-o", &fx.p(out), "--quiet"])
+            .output()
+            .unwrap()
+    };
+    let out = map("other.egv", "bad.egm");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("another vocabulary") && err.contains("vocabulary fingerprint"),
+        "{err}"
+    );
+    assert!(!fx.root.join("bad.egm").exists());
+    let out = map("vocab.egv", "good.egm");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
