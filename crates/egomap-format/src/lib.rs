@@ -40,5 +40,5 @@ pub use container::{
 pub use error::{Error, Result};
 pub use types::{
     DescriptorKind, FrameObservation, MotionFrame, MotionSummary, Segment, SegmentKind,
-    SkippedImage, SourceInfo, SurfLayout, SurfOrientation, TrainingStats, Vocabulary,
+    SkippedImage, SourceInfo, SurfDetector, SurfLayout, SurfOrientation, TrainingStats, Vocabulary,
 };

@@ -26,6 +26,19 @@ pub enum SurfLayout {
     MSurf,
 }
 
+/// Which detector our SURF finds keypoints with (`egomap_surf::Detector`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[non_exhaustive]
+pub enum SurfDetector {
+    /// SURF's Fast-Hessian box filters (Bay et al. 2008; OpenCV's keypoints).
+    #[default]
+    FastHessian,
+    /// The determinant of the Hessian from Gaussian derivatives on a Gaussian pyramid: much
+    /// more repeatable under rotation, ~1.4x the CPU, fewer keypoints at the same threshold,
+    /// weaker under blur (docs/surf.md, "The detector").
+    GaussianHessian,
+}
+
 /// Which local descriptor a vocabulary (and so every frame quantised with it) uses. Frames
 /// are quantised with exactly the features their vocabulary was trained on, so everything
 /// that changes a descriptor is recorded here.
@@ -57,6 +70,23 @@ pub enum DescriptorKind {
         /// Which descriptor is computed.
         layout: SurfLayout,
     },
+    /// Our SURF on keypoints from another detector than Fast-Hessian. Build it with
+    /// [`DescriptorKind::surf`], which gives this variant only for a detector other than
+    /// [`SurfDetector::FastHessian`], so that every Fast-Hessian kind keeps the form (and the
+    /// bytes, name and vocabulary fingerprint) it had before detectors were recorded. (Last,
+    /// for the same reason as `SurfVariant`.)
+    SurfDetected {
+        /// 128-d descriptors instead of 64-d.
+        extended: bool,
+        /// No dominant orientation (the orientation method then changes nothing).
+        upright: bool,
+        /// How the dominant orientation is measured.
+        orientation: SurfOrientation,
+        /// Which descriptor is computed.
+        layout: SurfLayout,
+        /// Which detector finds the keypoints.
+        detector: SurfDetector,
+    },
 }
 
 impl DescriptorKind {
@@ -67,20 +97,30 @@ impl DescriptorKind {
     };
 
     /// Our SURF with these settings, in its one canonical form: `Surf` for the default
-    /// orientation and layout, else `SurfVariant`. Upright keypoints have no orientation,
-    /// so the method is recorded as the default then.
+    /// orientation, layout and detector, `SurfVariant` for another orientation or layout with
+    /// Fast-Hessian, `SurfDetected` for any other detector. Upright keypoints have no
+    /// orientation, so the method is recorded as the default then.
     pub fn surf(
         extended: bool,
         upright: bool,
         orientation: SurfOrientation,
         layout: SurfLayout,
+        detector: SurfDetector,
     ) -> DescriptorKind {
         let orientation = if upright {
             SurfOrientation::default()
         } else {
             orientation
         };
-        if orientation == SurfOrientation::default() && layout == SurfLayout::default() {
+        if detector != SurfDetector::FastHessian {
+            DescriptorKind::SurfDetected {
+                extended,
+                upright,
+                orientation,
+                layout,
+                detector,
+            }
+        } else if orientation == SurfOrientation::default() && layout == SurfLayout::default() {
             DescriptorKind::Surf { extended, upright }
         } else {
             DescriptorKind::SurfVariant {
@@ -92,21 +132,36 @@ impl DescriptorKind {
         }
     }
 
-    /// For our SURF kinds: `(extended, upright, orientation, layout)`; `None` for SIFT.
-    pub fn surf_settings(&self) -> Option<(bool, bool, SurfOrientation, SurfLayout)> {
+    /// For our SURF kinds: `(extended, upright, orientation, layout, detector)`; `None` for
+    /// SIFT.
+    pub fn surf_settings(&self) -> Option<(bool, bool, SurfOrientation, SurfLayout, SurfDetector)> {
         match *self {
             DescriptorKind::Surf { extended, upright } => Some((
                 extended,
                 upright,
                 SurfOrientation::default(),
                 SurfLayout::default(),
+                SurfDetector::FastHessian,
             )),
             DescriptorKind::SurfVariant {
                 extended,
                 upright,
                 orientation,
                 layout,
-            } => Some((extended, upright, orientation, layout)),
+            } => Some((
+                extended,
+                upright,
+                orientation,
+                layout,
+                SurfDetector::FastHessian,
+            )),
+            DescriptorKind::SurfDetected {
+                extended,
+                upright,
+                orientation,
+                layout,
+                detector,
+            } => Some((extended, upright, orientation, layout, detector)),
             DescriptorKind::Sift => None,
         }
     }
@@ -123,11 +178,11 @@ impl DescriptorKind {
     }
 
     /// A short human-readable name ("surf128", "surf64-upright", "surf128-haar",
-    /// "surf128-msurf", "sift").
+    /// "surf128-msurf", "surf128-gauss", "sift").
     pub fn name(&self) -> String {
         match self.surf_settings() {
-            Some((extended, upright, orientation, layout)) => format!(
-                "surf{}{}{}{}",
+            Some((extended, upright, orientation, layout, detector)) => format!(
+                "surf{}{}{}{}{}",
                 if extended { 128 } else { 64 },
                 if upright { "-upright" } else { "" },
                 match orientation {
@@ -137,6 +192,10 @@ impl DescriptorKind {
                 match layout {
                     SurfLayout::Surf => "",
                     SurfLayout::MSurf => "-msurf",
+                },
+                match detector {
+                    SurfDetector::FastHessian => "",
+                    SurfDetector::GaussianHessian => "-gauss",
                 }
             ),
             None => "sift".to_string(),
@@ -298,31 +357,35 @@ mod tests {
 
     #[test]
     fn surf_kinds_have_one_canonical_form_and_a_name() {
+        use SurfDetector as D;
         use SurfLayout as L;
         use SurfOrientation as O;
         assert_eq!(
-            DescriptorKind::surf(true, false, O::Isotropic, L::Surf),
+            DescriptorKind::surf(true, false, O::Isotropic, L::Surf, D::FastHessian),
             DescriptorKind::PAPER
         );
         // Upright keypoints have no orientation: the method is not part of the kind.
         assert_eq!(
-            DescriptorKind::surf(false, true, O::Haar, L::Surf),
+            DescriptorKind::surf(false, true, O::Haar, L::Surf, D::FastHessian),
             DescriptorKind::Surf {
                 extended: false,
                 upright: true
             }
         );
-        let haar = DescriptorKind::surf(true, false, O::Haar, L::Surf);
-        let msurf = DescriptorKind::surf(true, false, O::Isotropic, L::MSurf);
+        let haar = DescriptorKind::surf(true, false, O::Haar, L::Surf, D::FastHessian);
+        let msurf = DescriptorKind::surf(true, false, O::Isotropic, L::MSurf, D::FastHessian);
         assert!(matches!(haar, DescriptorKind::SurfVariant { .. }));
         assert_ne!(haar, DescriptorKind::PAPER);
         assert_ne!(haar, msurf);
-        assert_eq!(haar.surf_settings(), Some((true, false, O::Haar, L::Surf)));
+        assert_eq!(
+            haar.surf_settings(),
+            Some((true, false, O::Haar, L::Surf, D::FastHessian))
+        );
         let names: Vec<String> = [
             DescriptorKind::PAPER,
             haar,
             msurf,
-            DescriptorKind::surf(false, true, O::Isotropic, L::MSurf),
+            DescriptorKind::surf(false, true, O::Isotropic, L::MSurf, D::FastHessian),
             DescriptorKind::Sift,
         ]
         .iter()
@@ -340,9 +403,80 @@ mod tests {
         );
         assert_eq!(msurf.len(), 128);
         assert_eq!(
-            DescriptorKind::surf(false, false, O::Haar, L::MSurf).len(),
+            DescriptorKind::surf(false, false, O::Haar, L::MSurf, D::FastHessian).len(),
             64
         );
+    }
+
+    #[test]
+    fn the_detector_is_part_of_the_kind_only_when_not_fast_hessian() {
+        use SurfDetector as D;
+        use SurfLayout as L;
+        use SurfOrientation as O;
+        let gauss = DescriptorKind::surf(true, false, O::Isotropic, L::Surf, D::GaussianHessian);
+        assert_eq!(
+            gauss,
+            DescriptorKind::SurfDetected {
+                extended: true,
+                upright: false,
+                orientation: O::Isotropic,
+                layout: L::Surf,
+                detector: D::GaussianHessian,
+            }
+        );
+        assert_ne!(gauss, DescriptorKind::PAPER);
+        assert_eq!(
+            gauss.surf_settings(),
+            Some((true, false, O::Isotropic, L::Surf, D::GaussianHessian))
+        );
+        assert_eq!(
+            DescriptorKind::PAPER.surf_settings().map(|s| s.4),
+            Some(D::FastHessian)
+        );
+        // Upright: the orientation method is still dropped.
+        assert_eq!(
+            DescriptorKind::surf(false, true, O::Haar, L::MSurf, D::GaussianHessian),
+            DescriptorKind::surf(false, true, O::Isotropic, L::MSurf, D::GaussianHessian)
+        );
+        let names: Vec<String> = [
+            gauss,
+            DescriptorKind::surf(true, false, O::Haar, L::MSurf, D::GaussianHessian),
+            DescriptorKind::surf(false, true, O::Haar, L::Surf, D::GaussianHessian),
+            DescriptorKind::surf(true, false, O::Isotropic, L::MSurf, D::GaussianHessian),
+        ]
+        .iter()
+        .map(|k| k.name())
+        .collect();
+        assert_eq!(
+            names,
+            [
+                "surf128-gauss",
+                "surf128-haar-msurf-gauss",
+                "surf64-upright-gauss",
+                "surf128-msurf-gauss"
+            ]
+        );
+        assert_eq!(gauss.len(), 128);
+        assert_eq!(
+            DescriptorKind::surf(false, false, O::Haar, L::Surf, D::GaussianHessian).len(),
+            64
+        );
+        // Every Fast-Hessian kind keeps its pre-detector form, so its bytes, name and the
+        // fingerprint of vocabularies made with it do not change.
+        for extended in [false, true] {
+            for upright in [false, true] {
+                for o in [O::Isotropic, O::Haar] {
+                    for l in [L::Surf, L::MSurf] {
+                        let k = DescriptorKind::surf(extended, upright, o, l, D::FastHessian);
+                        assert!(!matches!(k, DescriptorKind::SurfDetected { .. }), "{k}");
+                        assert!(!k.name().contains("gauss"), "{k}");
+                        let g = DescriptorKind::surf(extended, upright, o, l, D::GaussianHessian);
+                        assert_eq!(g.name(), format!("{k}-gauss"));
+                        assert_eq!(g.len(), k.len());
+                    }
+                }
+            }
+        }
     }
 
     /// Vocabulary files written before `SurfVariant` existed hold this enum: they must
@@ -383,10 +517,122 @@ mod tests {
                 bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
             assert_eq!(back, new);
         }
-        let v = DescriptorKind::surf(true, false, SurfOrientation::Haar, SurfLayout::MSurf);
+        let v = DescriptorKind::surf(
+            true,
+            false,
+            SurfOrientation::Haar,
+            SurfLayout::MSurf,
+            SurfDetector::FastHessian,
+        );
         let bytes = bincode::serde::encode_to_vec(v, cfg).unwrap();
         let (back, _): (DescriptorKind, usize) =
             bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
         assert_eq!(back, v);
+    }
+
+    /// Vocabulary files written after `SurfVariant` and before detectors were recorded hold
+    /// this enum (its variants and fields, in this order).
+    #[derive(Serialize, Deserialize)]
+    enum KindBeforeDetectors {
+        Surf {
+            extended: bool,
+            upright: bool,
+        },
+        Sift,
+        SurfVariant {
+            extended: bool,
+            upright: bool,
+            orientation: OrientationBeforeDetectors,
+            layout: LayoutBeforeDetectors,
+        },
+    }
+
+    #[derive(Serialize, Deserialize, Clone, Copy)]
+    enum OrientationBeforeDetectors {
+        Isotropic,
+        Haar,
+    }
+
+    #[derive(Serialize, Deserialize, Clone, Copy)]
+    enum LayoutBeforeDetectors {
+        Surf,
+        MSurf,
+    }
+
+    #[test]
+    fn files_from_before_the_detectors_still_read() {
+        use LayoutBeforeDetectors as OL;
+        use OrientationBeforeDetectors as OO;
+        let cfg = bincode::config::standard();
+        let mut pairs = vec![(KindBeforeDetectors::Sift, DescriptorKind::Sift)];
+        for extended in [false, true] {
+            for upright in [false, true] {
+                pairs.push((
+                    KindBeforeDetectors::Surf { extended, upright },
+                    DescriptorKind::Surf { extended, upright },
+                ));
+                for (oo, o) in [
+                    (OO::Isotropic, SurfOrientation::Isotropic),
+                    (OO::Haar, SurfOrientation::Haar),
+                ] {
+                    for (ol, l) in [(OL::Surf, SurfLayout::Surf), (OL::MSurf, SurfLayout::MSurf)] {
+                        if upright && matches!(oo, OO::Haar) {
+                            continue; // never written: `surf` drops upright orientations
+                        }
+                        let new = DescriptorKind::surf(
+                            extended,
+                            upright,
+                            o,
+                            l,
+                            SurfDetector::FastHessian,
+                        );
+                        let old = match new {
+                            DescriptorKind::Surf { .. } => {
+                                KindBeforeDetectors::Surf { extended, upright }
+                            }
+                            _ => KindBeforeDetectors::SurfVariant {
+                                extended,
+                                upright,
+                                orientation: oo,
+                                layout: ol,
+                            },
+                        };
+                        pairs.push((old, new));
+                    }
+                }
+            }
+        }
+        for (old, new) in pairs {
+            let bytes = bincode::serde::encode_to_vec(&old, cfg).unwrap();
+            // Today's Fast-Hessian kinds encode to exactly the old bytes ...
+            assert_eq!(
+                bytes,
+                bincode::serde::encode_to_vec(new, cfg).unwrap(),
+                "{new}"
+            );
+            // ... and the old bytes decode to them.
+            let (back, used): (DescriptorKind, usize) =
+                bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+            assert_eq!((back, used), (new, bytes.len()));
+        }
+        // The new variant: index 3 (after Surf, Sift, SurfVariant), fields in order; the
+        // detector's index 1.
+        let g = DescriptorKind::surf(
+            true,
+            false,
+            SurfOrientation::Haar,
+            SurfLayout::MSurf,
+            SurfDetector::GaussianHessian,
+        );
+        let bytes = bincode::serde::encode_to_vec(g, cfg).unwrap();
+        assert_eq!(bytes, [3, 1, 0, 1, 1, 1]);
+        let (back, _): (DescriptorKind, usize) =
+            bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+        assert_eq!(back, g);
+        // A detector this build does not know (index 2) is a decode error, not a wrong kind.
+        assert!(
+            bincode::serde::decode_from_slice::<DescriptorKind, _>(&[3, 1, 0, 1, 1, 2], cfg)
+                .is_err()
+        );
     }
 }
