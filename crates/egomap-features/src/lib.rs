@@ -17,7 +17,7 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
-use egomap_format::{DescriptorKind, SurfLayout, SurfOrientation};
+use egomap_format::{DescriptorKind, SurfDetector, SurfLayout, SurfOrientation};
 use egomap_opencv::images::GrayView;
 use egomap_opencv::sift::{sift_detect_and_describe, SiftParams};
 use egomap_surf::SurfParams;
@@ -56,8 +56,9 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// Extraction parameters for every kind; [`extract`] uses the part its kind needs.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FeatureParams {
-    /// SURF settings. `extended` and `upright` are taken from the [`DescriptorKind`] and the
-    /// values here are ignored, so that a vocabulary's kind always decides. Default
+    /// SURF settings. `extended`, `upright`, `orientation`, `descriptor` and `detector` are
+    /// taken from the [`DescriptorKind`] and the values here are ignored, so that a
+    /// vocabulary's kind always decides. Default
     /// [`SurfParams::default`]: OpenCV's `xfeatures2d::SURF` defaults (hessian threshold 100,
     /// 4 octaves, 3 layers), which is what the authors' code (`stamas02/EgoMap`,
     /// `SURF_create()` with `setExtended(True)`) ran, with every keypoint kept.
@@ -79,21 +80,22 @@ impl FeatureParams {
     /// Checks the parameters of `kind` (the other kind's are not looked at).
     pub fn validate(&self, kind: DescriptorKind) -> Result<()> {
         match kind {
-            DescriptorKind::Surf { .. } | DescriptorKind::SurfVariant { .. } => {
-                Ok(self.surf_for(kind)?.validate()?)
-            }
+            DescriptorKind::Surf { .. }
+            | DescriptorKind::SurfVariant { .. }
+            | DescriptorKind::SurfDetected { .. } => Ok(self.surf_for(kind)?.validate()?),
             DescriptorKind::Sift => Ok(self.sift.validate()?),
             other => Err(Error::UnsupportedKind(other)),
         }
     }
 
     /// The SURF settings for `kind`: everything the kind records (length, upright,
-    /// orientation method, descriptor layout) comes from the kind, the rest from `self.surf`.
+    /// orientation method, descriptor layout, detector) comes from the kind, the rest from
+    /// `self.surf`.
     /// A kind recorded by a newer build with a method this one lacks is
     /// [`Error::UnsupportedKind`].
     fn surf_for(&self, kind: DescriptorKind) -> Result<SurfParams> {
         let mut p = self.surf.clone();
-        if let Some((extended, upright, orientation, layout)) = kind.surf_settings() {
+        if let Some((extended, upright, orientation, layout, detector)) = kind.surf_settings() {
             p.extended = extended;
             p.upright = upright;
             p.orientation = match orientation {
@@ -104,6 +106,11 @@ impl FeatureParams {
             p.descriptor = match layout {
                 SurfLayout::Surf => egomap_surf::Descriptor::Surf,
                 SurfLayout::MSurf => egomap_surf::Descriptor::MSurf,
+                _ => return Err(Error::UnsupportedKind(kind)),
+            };
+            p.detector = match detector {
+                SurfDetector::FastHessian => egomap_surf::Detector::FastHessian,
+                SurfDetector::GaussianHessian => egomap_surf::Detector::GaussianHessian,
                 _ => return Err(Error::UnsupportedKind(kind)),
             };
         }
@@ -141,7 +148,9 @@ pub fn extract(
 ) -> Result<Descriptors> {
     let dim = kind.len();
     let (data, n) = match kind {
-        DescriptorKind::Surf { .. } | DescriptorKind::SurfVariant { .. } => {
+        DescriptorKind::Surf { .. }
+        | DescriptorKind::SurfVariant { .. }
+        | DescriptorKind::SurfDetected { .. } => {
             let img = egomap_surf::GrayImage::new(
                 image.data,
                 image.width as usize,
@@ -256,8 +265,20 @@ mod tests {
         let p = FeatureParams::default();
         let kinds = [
             DescriptorKind::PAPER,
-            DescriptorKind::surf(true, false, SurfOrientation::Haar, SurfLayout::Surf),
-            DescriptorKind::surf(true, false, SurfOrientation::Isotropic, SurfLayout::MSurf),
+            DescriptorKind::surf(
+                true,
+                false,
+                SurfOrientation::Haar,
+                SurfLayout::Surf,
+                SurfDetector::FastHessian,
+            ),
+            DescriptorKind::surf(
+                true,
+                false,
+                SurfOrientation::Isotropic,
+                SurfLayout::MSurf,
+                SurfDetector::FastHessian,
+            ),
         ];
         let d: Vec<Descriptors> = kinds
             .iter()
@@ -282,6 +303,59 @@ mod tests {
         .unwrap();
         let direct = egomap_surf::detect_and_describe(&img2, &haar).unwrap();
         assert_eq!(direct.descriptors, d[1].data);
+    }
+
+    fn surf_image(img: &GrayImage) -> egomap_surf::GrayImage<'_> {
+        let v = img.view();
+        egomap_surf::GrayImage::new(v.data, v.width as usize, v.height as usize, v.stride).unwrap()
+    }
+
+    #[test]
+    fn the_kind_chooses_the_detector() {
+        let img = photo("graf1.png");
+        let p = FeatureParams::default();
+        let fast = extract(DescriptorKind::PAPER, &p, img.view()).unwrap();
+        let gauss_kind = DescriptorKind::surf(
+            true,
+            false,
+            SurfOrientation::Isotropic,
+            SurfLayout::Surf,
+            SurfDetector::GaussianHessian,
+        );
+        let gauss = extract(gauss_kind, &p, img.view()).unwrap();
+        assert_eq!((fast.dim, gauss.dim), (128, 128));
+        // The Gaussian detector finds about half of Fast-Hessian's maxima at the same
+        // threshold (docs/surf.md: graf1 at full size 2433 against 4796).
+        assert!(gauss.n > 100, "{} Gaussian keypoints", gauss.n);
+        assert!(
+            (gauss.n as f64) < 0.8 * fast.n as f64,
+            "Gaussian {} against Fast-Hessian {}",
+            gauss.n,
+            fast.n
+        );
+        for n in norms(&gauss) {
+            assert!((n - 1.0).abs() < 0.02, "norm {n}");
+        }
+        // Exactly what egomap-surf gives with that detector, and the kind decides even when
+        // the params ask for the other detector.
+        let direct = egomap_surf::detect_and_describe(
+            &surf_image(&img),
+            &SurfParams {
+                detector: egomap_surf::Detector::GaussianHessian,
+                ..SurfParams::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(direct.descriptors, gauss.data);
+        let mut asks_gauss = FeatureParams::default();
+        asks_gauss.surf.detector = egomap_surf::Detector::GaussianHessian;
+        assert_eq!(
+            extract(DescriptorKind::PAPER, &asks_gauss, img.view()).unwrap(),
+            fast
+        );
+        let mut asks_fast = FeatureParams::default();
+        asks_fast.surf.detector = egomap_surf::Detector::FastHessian;
+        assert_eq!(extract(gauss_kind, &asks_fast, img.view()).unwrap(), gauss);
     }
 
     #[test]

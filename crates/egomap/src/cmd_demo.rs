@@ -73,6 +73,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             descriptor: crate::cmd_vocab::Descriptor::Surf128,
             orientation: crate::cmd_vocab::OrientationArg::Isotropic,
             layout: crate::cmd_vocab::LayoutArg::Surf,
+            detector: crate::cmd_vocab::DetectorArg::FastHessian,
             per_image: 863,
             max_side: 640,
             max_images: 0,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use egomap_features::{extract, FeatureParams};
-use egomap_format::{DescriptorKind, SkippedImage, SurfLayout, SurfOrientation};
+use egomap_format::{DescriptorKind, SkippedImage, SurfDetector, SurfLayout, SurfOrientation};
 use egomap_vocab::{train_vocabulary, KMeansParams, TrainingImage, VocabParams};
 
 use crate::files;
@@ -47,10 +47,27 @@ pub enum LayoutArg {
     Msurf,
 }
 
+/// Which detector SURF finds keypoints with (recorded in the vocabulary).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DetectorArg {
+    /// SURF's Fast-Hessian box filters: OpenCV's keypoints, what every result in
+    /// docs/results.md used.
+    FastHessian,
+    /// Gaussian-derivative Hessian: repeatability at 15-135° rotations 0.78-0.90 instead of
+    /// 0.42-0.55 on building and graf1 (docs/surf.md), at ~1.4x the CPU, about half the
+    /// keypoints at the same --hessian-threshold, and weaker under blur.
+    GaussianHessian,
+}
+
 impl Descriptor {
-    /// The format's descriptor kind, with SURF's orientation method and layout (ignored for
-    /// SIFT).
-    pub fn kind(self, orientation: OrientationArg, layout: LayoutArg) -> DescriptorKind {
+    /// The format's descriptor kind, with SURF's orientation method, layout and detector
+    /// (ignored for SIFT).
+    pub fn kind(
+        self,
+        orientation: OrientationArg,
+        layout: LayoutArg,
+        detector: DetectorArg,
+    ) -> DescriptorKind {
         let o = match orientation {
             OrientationArg::Isotropic => SurfOrientation::Isotropic,
             OrientationArg::Haar => SurfOrientation::Haar,
@@ -59,11 +76,15 @@ impl Descriptor {
             LayoutArg::Surf => SurfLayout::Surf,
             LayoutArg::Msurf => SurfLayout::MSurf,
         };
+        let d = match detector {
+            DetectorArg::FastHessian => SurfDetector::FastHessian,
+            DetectorArg::GaussianHessian => SurfDetector::GaussianHessian,
+        };
         match self {
-            Descriptor::Surf128 => DescriptorKind::surf(true, false, o, l),
-            Descriptor::Surf64 => DescriptorKind::surf(false, false, o, l),
-            Descriptor::Surf128Upright => DescriptorKind::surf(true, true, o, l),
-            Descriptor::Surf64Upright => DescriptorKind::surf(false, true, o, l),
+            Descriptor::Surf128 => DescriptorKind::surf(true, false, o, l, d),
+            Descriptor::Surf64 => DescriptorKind::surf(false, false, o, l, d),
+            Descriptor::Surf128Upright => DescriptorKind::surf(true, true, o, l, d),
+            Descriptor::Surf64Upright => DescriptorKind::surf(false, true, o, l, d),
             Descriptor::Sift => DescriptorKind::Sift,
         }
     }
@@ -90,6 +111,12 @@ pub struct TrainCmd {
     /// SURF's descriptor layout; frames quantised with this vocabulary use the same.
     #[arg(long, value_enum, default_value_t = LayoutArg::Surf)]
     pub layout: LayoutArg,
+    /// SURF's keypoint detector; frames quantised with this vocabulary use the same.
+    /// gaussian-hessian is far more repeatable under rotation (docs/surf.md, "The
+    /// detector") but costs ~1.4x the CPU per frame, finds about half the keypoints at the
+    /// same --hessian-threshold and is weaker under blur.
+    #[arg(long, value_enum, default_value_t = DetectorArg::FastHessian)]
+    pub detector: DetectorArg,
     /// Keep at most this many descriptors per image, seeded sample (authors' code: 863).
     #[arg(long, default_value_t = 863)]
     pub per_image: usize,
@@ -167,7 +194,9 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     if cmd.max_images > 0 {
         images.truncate(cmd.max_images);
     }
-    let kind = cmd.descriptor.kind(cmd.orientation, cmd.layout);
+    let kind = cmd
+        .descriptor
+        .kind(cmd.orientation, cmd.layout, cmd.detector);
     let mut features = FeatureParams::default();
     if let Some(h) = cmd.hessian_threshold {
         features.surf.hessian_threshold = h;
@@ -256,4 +285,58 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
         s.seconds
     );
     Ok(vocab)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainCmd,
+    }
+
+    fn kind_of(args: &[&str]) -> DescriptorKind {
+        let cli =
+            Cli::try_parse_from(["train", "photos", "-o", "v.egv"].iter().chain(args)).unwrap();
+        let t = cli.train;
+        t.descriptor.kind(t.orientation, t.layout, t.detector)
+    }
+
+    #[test]
+    fn the_detector_flag_is_recorded_in_the_kind() {
+        assert_eq!(kind_of(&[]), DescriptorKind::PAPER);
+        assert_eq!(
+            kind_of(&["--detector", "fast-hessian"]),
+            DescriptorKind::PAPER
+        );
+        assert_eq!(
+            kind_of(&["--detector", "gaussian-hessian"]).name(),
+            "surf128-gauss"
+        );
+        assert_eq!(
+            kind_of(&[
+                "--descriptor",
+                "surf64-upright",
+                "--layout",
+                "msurf",
+                "--detector",
+                "gaussian-hessian"
+            ])
+            .name(),
+            "surf64-upright-msurf-gauss"
+        );
+        assert_eq!(
+            kind_of(&["--orientation", "haar", "--detector", "fast-hessian"]).name(),
+            "surf128-haar"
+        );
+        // SIFT has no SURF detector: the flag changes nothing.
+        assert_eq!(
+            kind_of(&["--descriptor", "sift", "--detector", "gaussian-hessian"]),
+            DescriptorKind::Sift
+        );
+        assert!(Cli::try_parse_from(["train", "p", "-o", "v", "--detector", "box"]).is_err());
+    }
 }
