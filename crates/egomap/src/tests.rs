@@ -49,7 +49,6 @@ fn fixture() -> &'static Fixture {
                 orientation: crate::cmd_vocab::OrientationArg::Isotropic,
                 layout: crate::cmd_vocab::LayoutArg::Surf,
                 detector: crate::cmd_vocab::DetectorArg::FastHessian,
-                detector: crate::cmd_vocab::DetectorArg::FastHessian,
                 per_image: 300,
                 max_side: 640,
                 max_images: 24,
