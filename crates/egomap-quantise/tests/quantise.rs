@@ -5,7 +5,10 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use egomap_features::{extract, FeatureParams};
-use egomap_format::{DescriptorKind, FrameObservation, TrainingStats, Vocabulary};
+use egomap_format::{
+    DescriptorKind, FrameObservation, SurfDetector, SurfLayout, SurfOrientation, TrainingStats,
+    Vocabulary,
+};
 use egomap_opencv::images::{read_gray, GrayImage};
 use egomap_opencv::reader::{FrameReader, ReaderParams, Resize, Stride};
 use egomap_quantise::{quantise_video, Error, QuantiseParams, QuantiseRun, Quantiser, RunFailure};
@@ -162,6 +165,45 @@ fn real_frame_observation_equals_brute_force_argmin() {
     want.dedup();
     assert_eq!(obs.words, want);
     assert_eq!(obs.features as usize, d.n);
+}
+
+#[test]
+fn frames_are_described_with_the_vocabularys_detector() {
+    let frame = FrameReader::open(bikes(), &ReaderParams::default())
+        .unwrap()
+        .nth(60)
+        .unwrap()
+        .unwrap();
+    let gauss_kind = DescriptorKind::surf(
+        true,
+        false,
+        SurfOrientation::Isotropic,
+        SurfLayout::Surf,
+        SurfDetector::GaussianHessian,
+    );
+    // The same centroids, labelled as trained on Gaussian-Hessian keypoints.
+    let gauss_vocab = Vocabulary {
+        kind: gauss_kind,
+        ..vocab().clone()
+    };
+    let fast = Quantiser::new(vocab(), &QuantiseParams::default()).unwrap();
+    let gauss = Quantiser::new(&gauss_vocab, &QuantiseParams::default()).unwrap();
+    assert_eq!(gauss.kind(), gauss_kind);
+    let (f, g) = (
+        fast.quantise_frame(&frame).unwrap(),
+        gauss.quantise_frame(&frame).unwrap(),
+    );
+    // The Gaussian detector finds fewer keypoints at the same threshold (docs/surf.md).
+    assert!(
+        g.features > 50 && g.features < f.features,
+        "Gaussian {} against Fast-Hessian {}",
+        g.features,
+        f.features
+    );
+    assert_ne!(g.words, f.words);
+    let want = extract(gauss_kind, &FeatureParams::default(), frame.view()).unwrap();
+    assert_eq!(gauss.descriptors(frame.view()).unwrap(), want);
+    assert_eq!(g.features as usize, want.n);
 }
 
 #[test]

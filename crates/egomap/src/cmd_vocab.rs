@@ -339,4 +339,47 @@ mod tests {
         );
         assert!(Cli::try_parse_from(["train", "p", "-o", "v", "--detector", "box"]).is_err());
     }
+
+    #[test]
+    fn a_gaussian_hessian_vocabulary_records_its_detector() {
+        let dir = tempfile::tempdir().unwrap();
+        let photos = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/photos/opencv");
+        let train = |detector: DetectorArg, name: &str| {
+            let output = dir.path().join(name);
+            let vocab = run(&TrainCmd {
+                folders: vec![photos.clone()],
+                output: output.clone(),
+                k: 8,
+                descriptor: Descriptor::Surf128,
+                orientation: OrientationArg::Isotropic,
+                layout: LayoutArg::Surf,
+                detector,
+                per_image: 1_000_000,
+                max_side: 320,
+                max_images: 3,
+                hessian_threshold: None,
+                max_iter: Some(2),
+                seed: 42,
+                quiet: true,
+            })
+            .unwrap();
+            assert_eq!(files::load_vocab(&output).unwrap(), vocab);
+            vocab
+        };
+        let fast = train(DetectorArg::FastHessian, "fast.egv");
+        let gauss = train(DetectorArg::GaussianHessian, "gauss.egv");
+        assert_eq!(fast.kind, DescriptorKind::PAPER);
+        assert_eq!(gauss.kind.name(), "surf128-gauss");
+        assert_eq!(
+            gauss.kind.surf_settings().map(|s| s.4),
+            Some(SurfDetector::GaussianHessian)
+        );
+        // The detector really ran: fewer keypoints at the same threshold.
+        assert!(
+            gauss.stats.descriptors_extracted < fast.stats.descriptors_extracted,
+            "{} against {}",
+            gauss.stats.descriptors_extracted,
+            fast.stats.descriptors_extracted
+        );
+    }
 }
