@@ -29,6 +29,7 @@ mod tests;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    default_sigpipe();
     match cli::run() {
         Ok(code) => code,
         Err(err) => {
@@ -37,3 +38,18 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// A closed pipe (`egomap vocab info FILE | head`) ends the process quietly, as it does for
+/// other command-line tools. Rust starts programs with SIGPIPE ignored, so a write to a
+/// closed pipe fails with EPIPE instead and `println!` panics on it.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: called first thing in `main`, before any other thread exists, with a valid
+    // signal number and disposition; nothing else in the program installs a SIGPIPE handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn default_sigpipe() {}
