@@ -12,7 +12,7 @@
 
 use rayon::prelude::*;
 
-use crate::hessian::{interpolate, keypoint_greater};
+use crate::hessian::{interpolate, keypoint_greater, laplacian_sign};
 use crate::{GrayImage, KeyPoint, SurfParams};
 
 /// Scale of the first layer of each octave, in the octave's pixels (Lowe 2004). With three
@@ -449,13 +449,7 @@ fn maximum_at(
         angle: -1.0,
         response: v,
         octave: octave as i32,
-        laplacian: if trace > 0.0 {
-            1
-        } else if trace < 0.0 {
-            -1
-        } else {
-            0
-        },
+        laplacian: laplacian_sign(trace),
     })
 }
 

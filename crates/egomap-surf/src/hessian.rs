@@ -120,6 +120,18 @@ impl HessianFilter {
     }
 }
 
+/// The sign of the Laplacian Dxx + Dyy at a keypoint (SURF's `laplacian`: bright blob on
+/// dark or the reverse; descriptors of opposite signs are never matched). 0 when flat.
+pub(crate) fn laplacian_sign(trace: f32) -> i8 {
+    if trace > 0.0 {
+        1
+    } else if trace < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
 #[inline(always)]
 fn determinant(xx: f32, yy: f32, xy: f32) -> f32 {
     xx * yy - DXY_WEIGHT * xy * xy
@@ -814,13 +826,7 @@ fn maxima_in_row(
                 angle: -1.0,
                 response: v,
                 octave: octave as i32,
-                laplacian: if trace > 0.0 {
-                    1
-                } else if trace < 0.0 {
-                    -1
-                } else {
-                    0
-                },
+                laplacian: laplacian_sign(trace),
             });
         }
     }
