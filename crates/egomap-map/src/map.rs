@@ -23,6 +23,18 @@ pub enum Hypothesis {
     New,
 }
 
+impl Hypothesis {
+    /// The hypothesis at index `i` of a score vector over [stations..., new] with `m`
+    /// stations.
+    fn at(i: usize, m: usize) -> Hypothesis {
+        if i == m {
+            Hypothesis::New
+        } else {
+            Hypothesis::Known(i as StationId)
+        }
+    }
+}
+
 impl std::fmt::Display for Hypothesis {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -715,13 +727,7 @@ impl Map {
         visit.last = Some((frame.frame_index, frame.timestamp));
 
         let m = visit.stations.len();
-        let hyp = |i: usize| {
-            if i == m {
-                Hypothesis::New
-            } else {
-                Hypothesis::Known(i as StationId)
-            }
-        };
+        let hyp = |i: usize| Hypothesis::at(i, m);
         let mut order: Vec<usize> = (0..scores.len()).collect();
         // Best first; ties by index, so the output is deterministic.
         order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
@@ -828,18 +834,11 @@ impl Map {
         let runner = (0..lp.len())
             .filter(|&i| i != best)
             .max_by(|&a, &b| lp[a].total_cmp(&lp[b]).then(b.cmp(&a)));
-        let hypothesis = |i: usize| {
-            if i == m {
-                Hypothesis::New
-            } else {
-                Hypothesis::Known(i as StationId)
-            }
-        };
         Ok(VisitDecision {
             station,
             is_new,
             posterior: lp[best].exp(),
-            runner_up: runner.map(hypothesis),
+            runner_up: runner.map(|r| Hypothesis::at(r, m)),
             log_odds: runner.map(|r| lp[best] - lp[r]),
             log_odds_new: (!is_new).then(|| lp[best] - lp[m]),
             frames,

@@ -107,11 +107,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             })?;
     }
     reader
-        .expect_dims(&egomap_format::Dims {
-            descriptor_len: 0,
-            vocab_size: map.vocab_size() as u32,
-            vocab_fingerprint: map.vocabulary_fingerprint(),
-        })
+        .expect_dims(&files::map_dims(&map))
         .context("the frames were quantised with another vocabulary than the map's")?;
     let seg_path = cmd
         .segments

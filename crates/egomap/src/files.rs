@@ -95,18 +95,29 @@ pub fn save_vocab(path: &Path, v: &Vocabulary) -> Result<()> {
     Ok(())
 }
 
+/// Dimensions of a map's vocabulary, as its file and the frames it maps declare them
+/// (descriptor length 0: a map does not depend on it).
+pub fn map_dims(map: &Map) -> Dims {
+    Dims {
+        descriptor_len: 0,
+        vocab_size: map.vocab_size() as u32,
+        vocab_fingerprint: map.vocabulary_fingerprint(),
+    }
+}
+
 /// Write a map file atomically (only at a visit boundary).
 pub fn save_map(path: &Path, map: &Map) -> Result<()> {
     if map.in_visit() {
         bail!("internal: the map can only be saved between visits");
     }
-    let dims = Dims {
-        descriptor_len: 0,
-        vocab_size: map.vocab_size() as u32,
-        vocab_fingerprint: map.vocabulary_fingerprint(),
-    };
-    write_object(path, FileKind::Map, egomap_format::producer!(), dims, map)
-        .with_context(|| format!("saving the map to {}", path.display()))?;
+    write_object(
+        path,
+        FileKind::Map,
+        egomap_format::producer!(),
+        map_dims(map),
+        map,
+    )
+    .with_context(|| format!("saving the map to {}", path.display()))?;
     Ok(())
 }
 
