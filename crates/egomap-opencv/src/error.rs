@@ -65,13 +65,25 @@ pub enum Error {
         /// Why it was skipped.
         reason: String,
     },
+    /// A chapter of a recording opened with
+    /// [`FrameReader::open_chapters`](crate::reader::FrameReader::open_chapters) could not
+    /// be decoded to its end; the stream goes on with the next chapter.
+    #[error("{path}: decoder failed at frame {frame}: {reason}; going on with the next chapter")]
+    ChapterCut {
+        /// The chapter's file.
+        path: PathBuf,
+        /// Index, in that file, of the first frame that could not be decoded.
+        frame: u64,
+        /// What went wrong.
+        reason: String,
+    },
 }
 
 impl Error {
-    /// True for an error after which a frame stream goes on ([`Error::FrameSkipped`]);
-    /// every other error ends it.
+    /// True for an error after which a frame stream goes on ([`Error::FrameSkipped`],
+    /// [`Error::ChapterCut`]); every other error ends it.
     pub fn is_recoverable(&self) -> bool {
-        matches!(self, Error::FrameSkipped { .. })
+        matches!(self, Error::FrameSkipped { .. } | Error::ChapterCut { .. })
     }
 }
 

@@ -181,6 +181,9 @@ pub struct VideoInfo {
     /// Rate of the frames the reader yields, frames per second of source time (after the
     /// stride).
     pub processed_fps: f64,
+    /// The files read, in order: the video or folder itself, or the chapters of one
+    /// recording opened with [`FrameReader::open_chapters`] (`path` is the first).
+    pub chapters: Vec<PathBuf>,
 }
 
 /// One decoded frame, grey, owned.
@@ -409,67 +412,148 @@ impl FrameReader {
     }
 
     fn open_video(path: &Path, params: &ReaderParams) -> Result<Self> {
-        let not_video = |reason: String| Error::Decode {
-            path: path.to_path_buf(),
-            reason,
-        };
-        // FFmpeg opens a still image as a one-frame video, with no timestamps: almost
-        // certainly not what the caller meant.
-        let ext = path
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase())
-            .unwrap_or_default();
-        if IMAGE_EXTENSIONS.contains(&ext.as_str()) {
-            return Err(not_video(
-                "a still image, not a video (for an image sequence, pass its folder)".into(),
-            ));
-        }
-        // FFmpeg explicitly: the same decoder on every machine, and no other backend (image
-        // sequence, GStreamer) reinterpreting the name.
-        let mut cap = videoio::VideoCapture::from_file(path, videoio::CAP_FFMPEG)
-            .map_err(|e| not_video(format!("cannot open as a video: {e}")))?;
-        if !cap.is_opened()? {
-            return Err(not_video(
-                "not a video OpenCV/FFmpeg can open (unknown container, or damaged header)".into(),
-            ));
-        }
-        let fps = cap.get(videoio::CAP_PROP_FPS)?;
-        let count = cap.get(videoio::CAP_PROP_FRAME_COUNT)?;
-        let mut first = Mat::default();
-        if !cap.read(&mut first)? || first.empty() {
-            return Err(not_video("opens, but no frame decodes".into()));
-        }
-        let (width, height) = (first.cols() as u32, first.rows() as u32);
-        let fps = if fps.is_finite() && fps > 0.0 {
-            fps
-        } else {
-            params.folder_fps
-        };
-        let frame_count = (count.is_finite() && count >= 1.0).then_some(count.round() as u64);
-        let (out_width, out_height) = out_size(params.resize, width, height);
-        let info = VideoInfo {
-            path: path.to_path_buf(),
-            kind: SourceKind::Video,
-            width,
-            height,
-            fps,
-            frame_count,
-            duration: frame_count.map(|n| n as f64 / fps),
-            out_width,
-            out_height,
-            processed_fps: processed_fps(params.stride, fps),
-        };
-        let mut job = VideoJob {
-            cap,
-            path: path.to_path_buf(),
-            fps,
-            frame_count,
-            out: (out_width, out_height),
-            selector: Selector::new(params.stride),
-            last_timestamp: -1.0,
-        };
+        let (cap, first, info) = probe_video(path, params)?;
+        let out = (info.out_width, info.out_height);
+        let mut job = VideoJob::new(cap, path.to_path_buf(), info.fps, info.frame_count, out);
+        let mut selector = Selector::new(params.stride);
         Ok(Self::start(info, params, move |tx, stop| {
-            job.run(first, tx, stop)
+            if let Err(e) = job.run(first, &mut selector, tx, stop) {
+                let _ = tx.send(Err(e));
+            }
+        }))
+    }
+
+    /// Opens the files of one recording that the camera split into chapters, in order, as
+    /// one stream. GoPros, for instance, start a new file every 4 GB (8 to 12 minutes at
+    /// 4K) without dropping a frame, so an hours-long recording arrives as dozens of files;
+    /// read one by one, each would start and end a video of its own, cutting the visit in
+    /// progress in two. Here frame indices and timestamps run on across the files, as if
+    /// they were one video, and the stride picks frames on that joined timeline.
+    ///
+    /// Every chapter is checked when opening: each must exist, be a video that decodes and
+    /// have the first chapter's frame rate (else it is not the same recording); the error
+    /// names the file. The first chapter fixes the output size; [`VideoInfo::frame_count`]
+    /// and `duration` are the sums, when every chapter declares them. The chapters are
+    /// decoded one after the other on the reader's thread, each opened when the one before
+    /// ends.
+    ///
+    /// A chapter whose decoder fails part-way (a damaged or truncated file) yields a
+    /// recoverable [`Error::ChapterCut`] item and the stream goes on with the next chapter,
+    /// numbered and timed from where the damaged one should have ended (its declared
+    /// length), so that later frames keep their place in the recording. A failure in the
+    /// last chapter ends the stream with [`Error::DecoderFailed`], as for a single video.
+    /// With one path this is [`FrameReader::open`].
+    pub fn open_chapters<P: AsRef<Path>>(paths: &[P], params: &ReaderParams) -> Result<Self> {
+        params.validate()?;
+        let paths: Vec<PathBuf> = paths.iter().map(|p| p.as_ref().to_path_buf()).collect();
+        match paths.as_slice() {
+            [] => return Err(Error::InvalidParams("no chapters to open".into())),
+            [one] => return Self::open(one, params),
+            _ => {}
+        }
+        for p in &paths {
+            let meta = std::fs::metadata(p).map_err(|source| Error::Io {
+                path: p.clone(),
+                source,
+            })?;
+            if meta.is_dir() {
+                return Err(Error::Decode {
+                    path: p.clone(),
+                    reason: "a folder: the chapters of a recording are video files".into(),
+                });
+            }
+        }
+        let (cap, first, mut info) = probe_video(&paths[0], params)?;
+        let mut declared = vec![(info.frame_count, info.duration)];
+        for p in &paths[1..] {
+            // Opened, checked and closed again: a decoder per chapter would hold its
+            // buffers for the whole run.
+            let (_, _, ci) = probe_video(p, params)?;
+            if (ci.fps - info.fps).abs() > 1e-3 * info.fps {
+                return Err(Error::Decode {
+                    path: p.clone(),
+                    reason: format!(
+                        "{} fps, but the first chapter {} is {} fps: not chapters of one \
+                         recording",
+                        ci.fps,
+                        info.path.display(),
+                        info.fps
+                    ),
+                });
+            }
+            declared.push((ci.frame_count, ci.duration));
+        }
+        info.frame_count = declared.iter().map(|d| d.0).sum();
+        info.duration = declared.iter().map(|d| d.1).sum();
+        info.chapters = paths.clone();
+        let (fps, out) = (info.fps, (info.out_width, info.out_height));
+        let mut selector = Selector::new(params.stride);
+        let reopen = params.clone();
+        Ok(Self::start(info, params, move |tx, stop| {
+            let last = paths.len() - 1;
+            let (mut index_offset, mut time_offset) = (0u64, 0.0f64);
+            let mut opened = Some((cap, first));
+            for (c, path) in paths.iter().enumerate() {
+                let (n, d) = declared[c];
+                let declared_end = (n.unwrap_or(0), d.unwrap_or(0.0));
+                let source = match opened.take() {
+                    Some(o) => Ok(o),
+                    None => probe_video(path, &reopen).map(|(cap, first, _)| (cap, first)),
+                };
+                let ended = match source {
+                    Ok((cap, first)) => {
+                        let mut job = VideoJob::new(cap, path.clone(), fps, n, out);
+                        job.index_offset = index_offset;
+                        job.time_offset = time_offset;
+                        match job.run(first, &mut selector, tx, stop) {
+                            Ok(Some(end)) => Ok(end),
+                            Ok(None) => return,
+                            Err(e) => {
+                                // Later chapters keep their place: the damaged one is
+                                // taken to be as long as it declares.
+                                let (g, r) = job.progress();
+                                Err((e, (g.max(declared_end.0), r.max(declared_end.1))))
+                            }
+                        }
+                    }
+                    // Checked when opening, so changed since: cut at its first frame.
+                    Err(e) => Err((
+                        Error::DecoderFailed {
+                            path: path.clone(),
+                            frame: 0,
+                            reason: e.to_string(),
+                        },
+                        declared_end,
+                    )),
+                };
+                let (frames, seconds) = match ended {
+                    Ok(end) => end,
+                    Err((e, _)) if c == last => {
+                        let _ = tx.send(Err(e));
+                        return;
+                    }
+                    Err((e, end)) => {
+                        let cut = match e {
+                            Error::DecoderFailed {
+                                path,
+                                frame,
+                                reason,
+                            } => Error::ChapterCut {
+                                path,
+                                frame,
+                                reason,
+                            },
+                            other => other,
+                        };
+                        if tx.send(Err(cut)).is_err() {
+                            return;
+                        }
+                        end
+                    }
+                };
+                index_offset += frames;
+                time_offset += seconds;
+            }
         }))
     }
 
@@ -523,6 +607,7 @@ impl FrameReader {
             out_width,
             out_height,
             processed_fps: processed_fps(params.stride, fps),
+            chapters: vec![dir.to_path_buf()],
         };
         let mut selector = Selector::new(params.stride);
         let out = (out_width, out_height);
@@ -556,6 +641,66 @@ impl FrameReader {
     }
 }
 
+/// Opens a video file and decodes its first frame: the capture, that frame, and what is
+/// known about the file. Errors name the file.
+fn probe_video(
+    path: &Path,
+    params: &ReaderParams,
+) -> Result<(videoio::VideoCapture, Mat, VideoInfo)> {
+    let not_video = |reason: String| Error::Decode {
+        path: path.to_path_buf(),
+        reason,
+    };
+    // FFmpeg opens a still image as a one-frame video, with no timestamps: almost
+    // certainly not what the caller meant.
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    if IMAGE_EXTENSIONS.contains(&ext.as_str()) {
+        return Err(not_video(
+            "a still image, not a video (for an image sequence, pass its folder)".into(),
+        ));
+    }
+    // FFmpeg explicitly: the same decoder on every machine, and no other backend (image
+    // sequence, GStreamer) reinterpreting the name.
+    let mut cap = videoio::VideoCapture::from_file(path, videoio::CAP_FFMPEG)
+        .map_err(|e| not_video(format!("cannot open as a video: {e}")))?;
+    if !cap.is_opened()? {
+        return Err(not_video(
+            "not a video OpenCV/FFmpeg can open (unknown container, or damaged header)".into(),
+        ));
+    }
+    let fps = cap.get(videoio::CAP_PROP_FPS)?;
+    let count = cap.get(videoio::CAP_PROP_FRAME_COUNT)?;
+    let mut first = Mat::default();
+    if !cap.read(&mut first)? || first.empty() {
+        return Err(not_video("opens, but no frame decodes".into()));
+    }
+    let (width, height) = (first.cols() as u32, first.rows() as u32);
+    let fps = if fps.is_finite() && fps > 0.0 {
+        fps
+    } else {
+        params.folder_fps
+    };
+    let frame_count = (count.is_finite() && count >= 1.0).then_some(count.round() as u64);
+    let (out_width, out_height) = out_size(params.resize, width, height);
+    let info = VideoInfo {
+        path: path.to_path_buf(),
+        kind: SourceKind::Video,
+        width,
+        height,
+        fps,
+        frame_count,
+        duration: frame_count.map(|n| n as f64 / fps),
+        out_width,
+        out_height,
+        processed_fps: processed_fps(params.stride, fps),
+        chapters: vec![path.to_path_buf()],
+    };
+    Ok((cap, first, info))
+}
+
 fn read_folder_frame(file: &Path, out: (u32, u32)) -> Result<GrayImage> {
     let img = images::read_gray(file, None)?;
     if (img.width, img.height) == out {
@@ -565,18 +710,42 @@ fn read_folder_frame(file: &Path, out: (u32, u32)) -> Result<GrayImage> {
     images::mat_to_gray(&m, out)
 }
 
-/// The decoding thread's state for a video file.
+/// The decoding thread's state for a video file (or one chapter of a recording).
 struct VideoJob {
     cap: videoio::VideoCapture,
     path: PathBuf,
     fps: f64,
     frame_count: Option<u64>,
     out: (u32, u32),
-    selector: Selector,
     last_timestamp: f64,
+    /// Frames grabbed so far: the next frame's index in this file.
+    grabbed: u64,
+    /// Added to this file's frame indices and timestamps: the chapters before it.
+    index_offset: u64,
+    time_offset: f64,
 }
 
 impl VideoJob {
+    fn new(
+        cap: videoio::VideoCapture,
+        path: PathBuf,
+        fps: f64,
+        frame_count: Option<u64>,
+        out: (u32, u32),
+    ) -> Self {
+        VideoJob {
+            cap,
+            path,
+            fps,
+            frame_count,
+            out,
+            last_timestamp: -1.0,
+            grabbed: 0,
+            index_offset: 0,
+            time_offset: 0.0,
+        }
+    }
+
     /// Seconds short of the container's duration tolerated at the end of the stream. The
     /// duration OpenCV reports (frame count / fps, where the count may itself be estimated
     /// from the duration, as in MKV) can be off by a frame or two; one second (at least two
@@ -585,9 +754,10 @@ impl VideoJob {
         (2.0 / self.fps).max(1.0)
     }
 
-    /// The presentation time of the frame just grabbed. OpenCV reports the decoder's pts in
-    /// milliseconds from the stream's start; when the container has no pts (it reports 0
-    /// after the first frame) or it runs backwards, the nominal index / fps stands in.
+    /// The presentation time of the frame just grabbed, in this file. OpenCV reports the
+    /// decoder's pts in milliseconds from the stream's start; when the container has no pts
+    /// (it reports 0 after the first frame) or it runs backwards, the nominal index / fps
+    /// stands in.
     fn timestamp(&mut self, index: u64) -> f64 {
         let nominal = index as f64 / self.fps;
         let ms = self.cap.get(videoio::CAP_PROP_POS_MSEC).unwrap_or(f64::NAN);
@@ -602,86 +772,104 @@ impl VideoJob {
         t
     }
 
+    /// Frames grabbed and the time reached (the end of the last frame), in this file.
+    fn progress(&self) -> (u64, f64) {
+        let reached = if self.grabbed == 0 {
+            0.0
+        } else {
+            self.last_timestamp + 1.0 / self.fps
+        };
+        (self.grabbed, reached)
+    }
+
+    fn fail(&self, frame: u64, reason: String) -> Error {
+        Error::DecoderFailed {
+            path: self.path.clone(),
+            frame,
+            reason,
+        }
+    }
+
+    /// Frame `index` of this file, at `timestamp` in this file, converted, numbered and
+    /// timed in the whole stream.
     fn frame(&self, index: u64, timestamp: f64, mat: &Mat) -> Result<GrayFrame> {
-        let img = images::mat_to_gray(mat, self.out)?;
+        let img =
+            images::mat_to_gray(mat, self.out).map_err(|e| self.fail(index, e.to_string()))?;
         Ok(GrayFrame {
-            index,
-            timestamp,
+            index: index + self.index_offset,
+            timestamp: timestamp + self.time_offset,
             width: img.width,
             height: img.height,
             data: img.data,
         })
     }
 
-    fn run(&mut self, first: Mat, tx: &Sender<Result<GrayFrame>>, stop: &AtomicBool) {
-        let path = self.path.clone();
-        let fail = |frame: u64, reason: String| Error::DecoderFailed {
-            path: path.clone(),
-            frame,
-            reason,
-        };
-        // Frame 0 was decoded by `open`.
+    /// Decodes the file (frame 0, `first`, was decoded when it was opened) and sends the
+    /// frames `selector` keeps. `Ok(Some(progress))` at the end of the file, `Ok(None)` when
+    /// stopped or when the consumer went away, `Err` (not sent) when the decoder failed
+    /// part-way, including a file that ends well before the duration its container declares.
+    fn run(
+        &mut self,
+        first: Mat,
+        selector: &mut Selector,
+        tx: &Sender<Result<GrayFrame>>,
+        stop: &AtomicBool,
+    ) -> Result<Option<(u64, f64)>> {
         let t0 = self.timestamp(0);
-        if self.selector.keep(0, t0) {
-            let item = self
-                .frame(0, t0, &first)
-                .map_err(|e| fail(0, e.to_string()));
-            if tx.send(item).is_err() {
-                return;
+        self.grabbed = 1;
+        if selector.keep(self.index_offset, t0 + self.time_offset) {
+            let f = self.frame(0, t0, &first)?;
+            if tx.send(Ok(f)).is_err() {
+                return Ok(None);
             }
         }
         drop(first);
         let mut mat = Mat::default();
-        let mut index = 1u64;
         loop {
             if stop.load(Ordering::Relaxed) {
-                return;
+                return Ok(None);
             }
+            let index = self.grabbed;
             // grab() demuxes and decodes; retrieve() (colour conversion into a Mat) only for
             // frames the stride keeps.
             match self.cap.grab() {
                 Ok(true) => {}
                 Ok(false) => break,
-                Err(e) => {
-                    let _ = tx.send(Err(fail(index, format!("OpenCV: {e}"))));
-                    return;
-                }
+                Err(e) => return Err(self.fail(index, format!("OpenCV: {e}"))),
             }
+            self.grabbed += 1;
             let t = self.timestamp(index);
-            if self.selector.keep(index, t) {
-                let item = match self.cap.retrieve(&mut mat, 0) {
-                    Ok(true) if !mat.empty() => self.frame(index, t, &mat),
-                    Ok(_) => Err(fail(index, "frame grabbed but not retrievable".into())),
-                    Err(e) => Err(fail(index, format!("OpenCV: {e}"))),
+            if selector.keep(index + self.index_offset, t + self.time_offset) {
+                let f = match self.cap.retrieve(&mut mat, 0) {
+                    Ok(true) if !mat.empty() => self.frame(index, t, &mat)?,
+                    Ok(_) => {
+                        return Err(self.fail(index, "frame grabbed but not retrievable".into()))
+                    }
+                    Err(e) => return Err(self.fail(index, format!("OpenCV: {e}"))),
                 };
-                let fatal = item.is_err();
-                let item = item.map_err(|e| match e {
-                    e @ Error::DecoderFailed { .. } => e,
-                    other => fail(index, other.to_string()),
-                });
-                if tx.send(item).is_err() || fatal {
-                    return;
+                if tx.send(Ok(f)).is_err() {
+                    return Ok(None);
                 }
             }
-            index += 1;
         }
         // `grab` cannot tell the end of the stream from a decoder that gave up; the
         // container's duration can. Time, not the frame count: an AVI with dropped-frame
         // entries (opencv-doc's tree.avi declares 444 frames and holds 68 over the same
         // 29.6 s) ends at its duration with fewer frames than it declares.
+        let (grabbed, reached) = self.progress();
         if let Some(expected) = self.frame_count {
             let duration = expected as f64 / self.fps;
-            let reached = self.last_timestamp + 1.0 / self.fps;
             if reached + self.tolerance() < duration {
-                let _ = tx.send(Err(fail(
-                    index,
+                return Err(self.fail(
+                    grabbed,
                     format!(
-                        "decoding stopped after {index} frames, at {reached:.2} s of the \
+                        "decoding stopped after {grabbed} frames, at {reached:.2} s of the \
                          {duration:.2} s the container declares (truncated or damaged file)"
                     ),
-                )));
+                ));
             }
         }
+        Ok(Some((grabbed, reached)))
     }
 }
 
@@ -1099,6 +1287,178 @@ mod real_data_tests {
                 assert_eq!(path, &d.join("f3.jpg"));
             }
             other => panic!("expected FrameSkipped, got {other:?}"),
+        }
+    }
+
+    /// `frames` as a Motion-JPEG AVI at `fps`: every frame coded on its own, so a file of
+    /// some of them decodes to exactly the same pixels as the file of all of them.
+    fn mjpeg(path: &Path, frames: &[GrayFrame], fps: f64) {
+        use crate::writer::{Codec, VideoWriter};
+        let (w, h) = (frames[0].width, frames[0].height);
+        let mut wr = VideoWriter::create(path, Codec::Mjpeg, w, h, fps).unwrap();
+        for f in frames {
+            let bgr: Vec<u8> = f.data.iter().flat_map(|&g| [g, g, g]).collect();
+            wr.write_bgr(&bgr).unwrap();
+        }
+        wr.finish().unwrap();
+    }
+
+    fn bikes_frames() -> Vec<GrayFrame> {
+        FrameReader::open(bikes(), &ReaderParams::default())
+            .unwrap()
+            .map(|f| f.unwrap())
+            .collect()
+    }
+
+    /// bikes.mp4 as one MJPEG file and as three chapters (100, 70 and 80 frames).
+    fn bikes_in_chapters(dir: &Path) -> (PathBuf, Vec<PathBuf>) {
+        let frames = bikes_frames();
+        let whole = dir.join("whole.avi");
+        mjpeg(&whole, &frames, BIKES_FPS);
+        let cuts = [0, 100, 170, 250];
+        let chapters: Vec<PathBuf> = (0..3)
+            .map(|c| {
+                let p = dir.join(format!("GH0{}0042.avi", c + 1));
+                mjpeg(&p, &frames[cuts[c]..cuts[c + 1]], BIKES_FPS);
+                p
+            })
+            .collect();
+        (whole, chapters)
+    }
+
+    fn same_frames(a: &[GrayFrame], b: &[GrayFrame]) {
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert_eq!(x.index, y.index);
+            assert!((x.timestamp - y.timestamp).abs() < 1e-6, "{x:?} {y:?}");
+            assert!(x.data == y.data, "frame {} differs", x.index);
+        }
+    }
+
+    #[test]
+    fn chapters_read_as_one_video() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (whole, chapters) = bikes_in_chapters(tmp.path());
+        for p in [
+            ReaderParams::default(),
+            // The stride runs on the joined timeline: 5 frames/s across the joins too.
+            ReaderParams {
+                resize: Resize::MaxSide(320),
+                stride: Stride::TargetFps(5.0),
+                ..Default::default()
+            },
+            ReaderParams {
+                stride: Stride::EveryNth(7),
+                ..Default::default()
+            },
+        ] {
+            let one = FrameReader::open(&whole, &p).unwrap();
+            let joined = FrameReader::open_chapters(&chapters, &p).unwrap();
+            let (i1, i2) = (one.info().clone(), joined.info().clone());
+            assert_eq!(i2.path, chapters[0]);
+            assert_eq!(i2.chapters, chapters);
+            assert_eq!(i2.frame_count, Some(BIKES_FRAMES));
+            assert_eq!(i1.frame_count, i2.frame_count);
+            assert!((i2.duration.unwrap() - 10.0).abs() < 1e-9);
+            assert_eq!(
+                (i1.out_width, i1.out_height, i1.processed_fps),
+                (i2.out_width, i2.out_height, i2.processed_fps)
+            );
+            let a: Vec<GrayFrame> = one.map(|f| f.unwrap()).collect();
+            let b: Vec<GrayFrame> = joined.map(|f| f.unwrap()).collect();
+            assert!(a.len() >= 36, "{}", a.len());
+            same_frames(&a, &b);
+        }
+        // One path is a plain open.
+        let one = FrameReader::open_chapters(&chapters[..1], &ReaderParams::default()).unwrap();
+        assert_eq!(one.info().frame_count, Some(100));
+        assert_eq!(one.count(), 100);
+    }
+
+    #[test]
+    fn chapters_that_are_not_one_recording_are_clear_errors() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (_, mut chapters) = bikes_in_chapters(tmp.path());
+        let p = ReaderParams::default();
+        let none: [PathBuf; 0] = [];
+        assert!(matches!(
+            FrameReader::open_chapters(&none, &p).unwrap_err(),
+            Error::InvalidParams(_)
+        ));
+        let missing = tmp.path().join("GH040042.avi");
+        let e = FrameReader::open_chapters(&[chapters[0].clone(), missing], &p).unwrap_err();
+        assert!(matches!(e, Error::Io { .. }), "{e}");
+        assert!(e.to_string().contains("GH040042.avi"), "{e}");
+        let e = FrameReader::open_chapters(&[chapters[0].clone(), tmp.path().to_path_buf()], &p)
+            .unwrap_err();
+        assert!(e.to_string().contains("folder"), "{e}");
+        // Another frame rate: another recording.
+        let other = tmp.path().join("other.avi");
+        mjpeg(&other, &bikes_frames()[..20], 30.0);
+        chapters[1] = other;
+        let e = FrameReader::open_chapters(&chapters, &p).unwrap_err();
+        assert!(matches!(e, Error::Decode { .. }), "{e}");
+        assert!(
+            e.to_string().contains("other.avi") && e.to_string().contains("fps"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_damaged_chapter_is_reported_and_the_next_goes_on_in_its_place() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (whole, chapters) = bikes_in_chapters(tmp.path());
+        // The middle chapter cut short, as a camera that lost power would leave it (MJPEG
+        // AVI: frames first, the index last).
+        let bytes = std::fs::read(&chapters[1]).unwrap();
+        std::fs::write(&chapters[1], &bytes[..bytes.len() / 2]).unwrap();
+        let all: Vec<GrayFrame> = FrameReader::open(&whole, &ReaderParams::default())
+            .unwrap()
+            .map(|f| f.unwrap())
+            .collect();
+        let items: Vec<Result<GrayFrame>> =
+            FrameReader::open_chapters(&chapters, &ReaderParams::default())
+                .unwrap()
+                .collect();
+        let cut = items.iter().position(|i| i.is_err()).unwrap();
+        assert!(cut > 100 && cut < 170, "cut after {cut} frames");
+        match &items[cut] {
+            Err(e @ Error::ChapterCut { path, frame, .. }) => {
+                assert_eq!(path, &chapters[1]);
+                assert_eq!(*frame, cut as u64 - 100);
+                assert!(e.is_recoverable());
+                assert!(e.to_string().contains("GH020042.avi"), "{e}");
+            }
+            other => panic!("expected ChapterCut, got {other:?}"),
+        }
+        let before: Vec<GrayFrame> = items[..cut]
+            .iter()
+            .map(|f| f.as_ref().unwrap().clone())
+            .collect();
+        let after: Vec<GrayFrame> = items[cut + 1..]
+            .iter()
+            .map(|f| f.as_ref().unwrap().clone())
+            .collect();
+        // The last frame before the damage may itself be cut short (decoded from part of
+        // its data): the frames before it are exact, its index is its own.
+        same_frames(&before[..cut - 1], &all[..cut - 1]);
+        assert_eq!(before[cut - 1].index, cut as u64 - 1);
+        // The third chapter keeps its place: frames 170.. at 6.8 s on.
+        same_frames(&after, &all[170..]);
+
+        // The same damage in the last chapter ends the stream, as for one video.
+        let items: Vec<Result<GrayFrame>> = FrameReader::open_chapters(
+            &[chapters[0].clone(), chapters[1].clone()],
+            &ReaderParams::default(),
+        )
+        .unwrap()
+        .collect();
+        match items.last().unwrap() {
+            Err(e @ Error::DecoderFailed { path, .. }) => {
+                assert_eq!(path, &chapters[1]);
+                assert!(!e.is_recoverable());
+            }
+            other => panic!("expected DecoderFailed, got {other:?}"),
         }
     }
 }

@@ -9,12 +9,13 @@ use rayon::prelude::*;
 
 use crate::{Error, QuantiseParams, Quantiser, Result};
 
-/// An image of a folder that could not be decoded and was skipped.
+/// An image of a folder, or the rest of a chapter of a recording, that could not be decoded
+/// and was skipped.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SkippedFrame {
-    /// Its frame index.
+    /// Its frame index (for a chapter: in that file, the first frame not decoded).
     pub index: u64,
-    /// The image file.
+    /// The image or chapter file.
     pub path: PathBuf,
     /// Why.
     pub reason: String,
@@ -32,6 +33,9 @@ pub struct RunReport {
     /// Images of a folder that did not decode (videos never skip frames: a decoder failure
     /// ends the run).
     pub skipped: Vec<SkippedFrame>,
+    /// Chapters of a recording ([`QuantiseRun::open_chapters`]) whose decoder failed
+    /// part-way; the run went on with the next chapter.
+    pub cut_chapters: Vec<SkippedFrame>,
     /// Frame index of the last observation handed to the sink.
     pub last_frame: Option<u64>,
     /// Its timestamp, seconds.
@@ -103,9 +107,19 @@ impl QuantiseRun {
         vocab: &Vocabulary,
         params: &QuantiseParams,
     ) -> Result<Self> {
+        Self::open_chapters(&[path], vocab, params)
+    }
+
+    /// [`QuantiseRun::open`] for the chapters of one recording, read as one video
+    /// ([`FrameReader::open_chapters`]: indices and timestamps run on across the files).
+    pub fn open_chapters<P: AsRef<Path>>(
+        paths: &[P],
+        vocab: &Vocabulary,
+        params: &QuantiseParams,
+    ) -> Result<Self> {
         // The vocabulary first: no decoding starts for a run that cannot succeed.
         let quantiser = Quantiser::new(vocab, params)?;
-        let reader = FrameReader::open(path, &params.reader)?;
+        let reader = FrameReader::open_chapters(paths, &params.reader)?;
         Ok(QuantiseRun {
             quantiser,
             reader,
@@ -189,6 +203,15 @@ impl QuantiseRun {
                         reason,
                     })) => report.skipped.push(SkippedFrame {
                         index,
+                        path,
+                        reason,
+                    }),
+                    Some(Err(egomap_opencv::Error::ChapterCut {
+                        path,
+                        frame,
+                        reason,
+                    })) => report.cut_chapters.push(SkippedFrame {
+                        index: frame,
                         path,
                         reason,
                     }),

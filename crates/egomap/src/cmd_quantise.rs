@@ -14,8 +14,11 @@ use crate::progress::Progress;
 /// Flags of `egomap quantise`.
 #[derive(Debug, Args)]
 pub struct QuantiseCmd {
-    /// The video file (anything OpenCV+FFmpeg decodes) or image-sequence folder.
-    pub video: PathBuf,
+    /// The video file (anything OpenCV+FFmpeg decodes) or image-sequence folder. Several
+    /// video files: the chapters of one recording, in order, read as one video (as
+    /// `egomap run --join`).
+    #[arg(required = true)]
+    pub videos: Vec<PathBuf>,
     /// The vocabulary file (.egv).
     #[arg(long)]
     pub vocab: PathBuf,
@@ -76,7 +79,7 @@ pub fn quantise_params(
 pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     crate::interrupt::install();
     let vocab = files::load_vocab(&cmd.vocab)?;
-    let run = QuantiseRun::open(&cmd.video, &vocab, &cmd.params())?;
+    let run = QuantiseRun::open_chapters(&cmd.videos, &vocab, &cmd.params())?;
     let info = files::source_info(run.info());
     let mut writer = StreamWriter::<FrameObservation>::create(
         &cmd.output,
@@ -103,6 +106,15 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
             for s in &report.skipped {
                 eprintln!("egomap: warning: skipped frame {}: {}", s.index, s.reason);
             }
+            for s in &report.cut_chapters {
+                eprintln!(
+                    "egomap: warning: {}: decoder failed at frame {} ({}); went on with the \
+                     next chapter",
+                    s.path.display(),
+                    s.index,
+                    s.reason
+                );
+            }
             println!(
                 "wrote {}: {} frames from {} ({:.1} frames/s)",
                 cmd.output.display(),
@@ -120,7 +132,7 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
                 .context("closing the partial output")?;
             Err(anyhow::Error::new(failure.error).context(format!(
                 "quantising {} stopped after {n} frames; {} holds them and says where it stopped",
-                cmd.video.display(),
+                cmd.videos[0].display(),
                 cmd.output.display()
             )))
         }

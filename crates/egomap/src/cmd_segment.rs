@@ -14,8 +14,10 @@ use crate::progress::Progress;
 /// Flags of `egomap segment`.
 #[derive(Debug, Args)]
 pub struct SegmentCmd {
-    /// The video file or image-sequence folder.
-    pub video: PathBuf,
+    /// The video file or image-sequence folder. Several video files: the chapters of one
+    /// recording, in order, read as one video (as `egomap run --join`).
+    #[arg(required = true)]
+    pub videos: Vec<PathBuf>,
     /// Output motion file (.egs): per-frame β*, β̂, label, and the segments.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -48,7 +50,8 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         params.threshold = t;
     }
     params.validate()?;
-    let reader = FrameReader::open(&cmd.video, &crate::files::decode_params(cmd.max_side))?;
+    let reader =
+        FrameReader::open_chapters(&cmd.videos, &crate::files::decode_params(cmd.max_side))?;
     let info = reader.info().clone();
     let source = crate::files::source_info(&info);
     let mut writer = StreamWriter::<MotionFrame>::create(
@@ -66,7 +69,7 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         let f = match item {
             Ok(f) => f,
             Err(e) if e.is_recoverable() => {
-                eprintln!("egomap: warning: {e}; frame skipped");
+                eprintln!("egomap: warning: {e}");
                 continue;
             }
             Err(e) => {
@@ -100,14 +103,14 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         writer.finish_stopped(&summary, &e.to_string())?;
         return Err(e.context(format!(
             "segmenting {} stopped after {n} frames; {} holds them",
-            cmd.video.display(),
+            cmd.videos[0].display(),
             cmd.output.display()
         )));
     }
     if n < 2 {
         anyhow::bail!(
             "{}: {n} frame(s): motion needs at least two frames",
-            cmd.video.display()
+            cmd.videos[0].display()
         );
     }
     writer.finish(&summary)?;

@@ -34,9 +34,16 @@ use crate::stages::{Outcome, Resume, VideoJob};
 /// Flags of `egomap run`.
 #[derive(Debug, Args)]
 pub struct RunCmd {
-    /// Videos, in order; they continue one map.
+    /// Videos (or image-sequence folders), in order; they continue one map.
     #[arg(required = true)]
     pub videos: Vec<PathBuf>,
+    /// The videos are the chapters of one recording, in order, and are read as one video:
+    /// frame numbers and times run on across the files, and a visit that spans a split stays
+    /// one visit. For cameras that split long recordings into files (GoPros start a new one
+    /// every 4 GB: GH010042.MP4, GH020042.MP4, ...). One --gt then covers the whole
+    /// recording; for several recordings, run once per recording, continuing with --map.
+    #[arg(long)]
+    pub join: bool,
     /// The vocabulary (.egv).
     #[arg(long)]
     pub vocab: PathBuf,
@@ -178,12 +185,25 @@ pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
 /// Run `egomap run` with a fault plan (empty outside the tests), reporting to `reporter`.
 pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Result<RunSummary> {
     let t0 = std::time::Instant::now();
-    if !cmd.gt.is_empty() && cmd.gt.len() != cmd.videos.len() {
+    let recordings = recordings(cmd);
+    if !cmd.gt.is_empty() && cmd.gt.len() != recordings.len() {
+        if cmd.join {
+            bail!(
+                "--join reads the {} videos as one recording: give one --gt for it, not {}",
+                cmd.videos.len(),
+                cmd.gt.len()
+            );
+        }
         bail!(
             "{} videos but {} ground-truth files: give one --gt per video, in order",
             cmd.videos.len(),
             cmd.gt.len()
         );
+    }
+    if !cmd.join {
+        if let Some(w) = gopro_chapters_warning(&cmd.videos) {
+            reporter.warn(&w);
+        }
     }
     let out = Outputs::new(&cmd.output);
     for d in [&out.dir, &out.inter] {
@@ -234,7 +254,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         output: cmd.output.clone(),
         ..RunSummary::default()
     };
-    for (vi, video) in cmd.videos.iter().enumerate() {
+    for (vi, chapters) in recordings.iter().enumerate() {
+        let video = &chapters[0];
         let name = crate::cmd_map::video_name(&video.display().to_string());
         if state.done.contains(&name) {
             reporter.info(&format!("{name} already done (resume), skipping"));
@@ -260,7 +281,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         } else {
             None
         };
-        let reader = FrameReader::open(video, &files::decode_params(cmd.max_side))
+        let reader = FrameReader::open_chapters(chapters, &files::decode_params(cmd.max_side))
             .with_context(|| format!("opening {}", video.display()))?;
         let info = reader.info().clone();
         let frames_file = out.inter.join(format!("{name}.egq"));
@@ -391,7 +412,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     summary.stations = map.num_stations();
     crate::figures::map_figures(&map, &out.dir)?;
     if !cmd.gt.is_empty() {
-        evaluate(cmd, &out.visits, &out.dir, &mut summary)?;
+        evaluate(cmd, &recordings, &out.visits, &out.dir, &mut summary)?;
     }
     if !cmd.keep_intermediates {
         let _ = std::fs::remove_dir_all(&out.inter);
@@ -438,13 +459,67 @@ fn draw_beta_plot(
     )
 }
 
-/// AMI and the matching figure against the ground truth of every video.
-fn evaluate(cmd: &RunCmd, visits: &Path, dir: &Path, summary: &mut RunSummary) -> Result<()> {
+/// The videos of `egomap run`, grouped into recordings: all of them in one with `--join`,
+/// else one each.
+fn recordings(cmd: &RunCmd) -> Vec<Vec<PathBuf>> {
+    if cmd.join {
+        vec![cmd.videos.clone()]
+    } else {
+        cmd.videos.iter().map(|v| vec![v.clone()]).collect()
+    }
+}
+
+/// GoPro's file names: `GOPR0042` then `GP010042`, `GP020042`, ... (HERO5 and older), or
+/// `GH010042`, `GH020042`, ... (`GX` for HEVC; HERO6 and newer): the recording's number
+/// and the chapter (0 for `GOPR`).
+fn gopro_chapter(path: &Path) -> Option<(String, u32)> {
+    let stem = path.file_stem()?.to_str()?.to_ascii_uppercase();
+    let digits = |s: &str| s.len() == 4 && s.bytes().all(|b| b.is_ascii_digit());
+    if let Some(n) = stem.strip_prefix("GOPR") {
+        return digits(n).then(|| (format!("GP{n}"), 0));
+    }
+    let (kind, rest) = stem.split_at_checked(2)?;
+    if !matches!(kind, "GP" | "GH" | "GX") || rest.len() != 6 {
+        return None;
+    }
+    let (chapter, n) = rest.split_at(2);
+    if !(digits(n) && chapter.bytes().all(|b| b.is_ascii_digit())) {
+        return None;
+    }
+    // GP01.. follow GOPR (chapter 0); GH/GX count from 01.
+    Some((format!("{kind}{n}"), chapter.parse().ok()?))
+}
+
+/// A warning when two consecutive videos look like chapters of one GoPro recording but
+/// `--join` was not given.
+fn gopro_chapters_warning(videos: &[PathBuf]) -> Option<String> {
+    videos.windows(2).find_map(|w| {
+        let (a, b) = (gopro_chapter(&w[0])?, gopro_chapter(&w[1])?);
+        (a.0 == b.0 && b.1 == a.1 + 1).then(|| {
+            format!(
+                "{} and {} look like chapters of one GoPro recording: --join reads a \
+                 recording's chapters as one video (without it each file is a video of its \
+                 own, and a visit that spans the split is cut in two)",
+                w[0].display(),
+                w[1].display()
+            )
+        })
+    })
+}
+
+/// AMI and the matching figure against the ground truth of every recording.
+fn evaluate(
+    cmd: &RunCmd,
+    recordings: &[Vec<PathBuf>],
+    visits: &Path,
+    dir: &Path,
+    summary: &mut RunSummary,
+) -> Result<()> {
     let predicted = egomap_eval::read_assignments(visits)?;
     let by_video = egomap_eval::group_by_video(predicted);
     let mut matching: Option<egomap_eval::Matching> = None;
-    for (vi, video) in cmd.videos.iter().enumerate() {
-        let name = crate::cmd_map::video_name(&video.display().to_string());
+    for (vi, chapters) in recordings.iter().enumerate() {
+        let name = crate::cmd_map::video_name(&chapters[0].display().to_string());
         let truth = egomap_eval::read_annotation(&cmd.gt[vi])?;
         let pred = by_video.get(&name).cloned().unwrap_or_default();
         match &mut matching {
@@ -461,4 +536,39 @@ fn evaluate(cmd: &RunCmd, visits: &Path, dir: &Path, summary: &mut RunSummary) -
         crate::figures::matching_figures(&report, dir)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod chapter_name_tests {
+    use super::*;
+
+    #[test]
+    fn gopro_names_give_recording_and_chapter() {
+        let c = |s: &str| gopro_chapter(Path::new(s));
+        assert_eq!(c("/media/GOPR0042.MP4"), Some(("GP0042".into(), 0)));
+        assert_eq!(c("GP010042.MP4"), Some(("GP0042".into(), 1)));
+        assert_eq!(c("gh020042.mp4"), Some(("GH0042".into(), 2)));
+        assert_eq!(c("GX110042.MP4"), Some(("GX0042".into(), 11)));
+        for other in [
+            "GH01004.MP4",
+            "GH0100420.MP4",
+            "GZ010042.MP4",
+            "video.mp4",
+            "GOPRO.MP4",
+        ] {
+            assert_eq!(c(other), None, "{other}");
+        }
+    }
+
+    #[test]
+    fn consecutive_chapters_without_join_are_warned_about() {
+        let v = |names: &[&str]| names.iter().map(PathBuf::from).collect::<Vec<_>>();
+        let w = gopro_chapters_warning(&v(&["GH010042.MP4", "GH020042.MP4"])).unwrap();
+        assert!(w.contains("GH010042.MP4") && w.contains("--join"), "{w}");
+        assert!(gopro_chapters_warning(&v(&["GOPR0042.MP4", "GP010042.MP4"])).is_some());
+        // Separate recordings, or chapters out of order: nothing to say.
+        assert!(gopro_chapters_warning(&v(&["GH010042.MP4", "GH010043.MP4"])).is_none());
+        assert!(gopro_chapters_warning(&v(&["GH020042.MP4", "GH010042.MP4"])).is_none());
+        assert!(gopro_chapters_warning(&v(&["a.mp4", "b.mp4"])).is_none());
+    }
 }

@@ -399,7 +399,8 @@ where
         let f = match item {
             Ok(f) => f,
             Err(e) if e.is_recoverable() => {
-                reporter.warn(&format!("{e}; frame skipped"));
+                // The message says what is skipped: a frame, or the rest of a chapter.
+                reporter.warn(&e.to_string());
                 continue;
             }
             Err(e @ egomap_opencv::Error::DecoderFailed { .. }) => {

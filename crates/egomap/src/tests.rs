@@ -101,6 +101,7 @@ fn model() -> MapArgs {
 fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
     RunCmd {
         videos,
+        join: false,
         vocab: fixture().vocab.clone(),
         output: output.to_path_buf(),
         map: None,
@@ -511,4 +512,132 @@ fn several_videos_continue_one_map() {
 
 fn files_map(p: &Path) -> egomap_map::Map {
     crate::files::load_map(p).unwrap()
+}
+
+#[test]
+fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
+    use egomap_opencv::writer::{Codec, VideoWriter};
+    let f = fixture();
+    let out = out_dir("chapters");
+    // The fixture as one Motion-JPEG file and as three chapters split inside visits (each
+    // frame coded on its own, so both decode to the same pixels), as a camera that starts
+    // a new file part-way through a visit would leave it.
+    let frames: Vec<_> = egomap_opencv::reader::FrameReader::open(
+        &f.video,
+        &egomap_opencv::reader::ReaderParams::default(),
+    )
+    .unwrap()
+    .map(|f| f.unwrap())
+    .collect();
+    let visits: Vec<_> = egomap_eval::read_annotation(&f.gt)
+        .unwrap()
+        .into_iter()
+        .filter(|s| s.kind == egomap_format::SegmentKind::Visit)
+        .collect();
+    assert!(visits.len() >= 3);
+    let mid = |s: &egomap_format::Segment| ((s.start_frame + s.end_frame) / 2) as usize;
+    let cuts = [0, mid(&visits[0]), mid(&visits[1]), frames.len()];
+    let write = |path: &Path, part: &[egomap_opencv::reader::GrayFrame]| {
+        let (w, h) = (part[0].width, part[0].height);
+        let mut wr = VideoWriter::create(path, Codec::Mjpeg, w, h, 25.0).unwrap();
+        for g in part {
+            let bgr: Vec<u8> = g.data.iter().flat_map(|&v| [v, v, v]).collect();
+            wr.write_bgr(&bgr).unwrap();
+        }
+        wr.finish().unwrap();
+    };
+    for d in ["whole", "chapters"] {
+        std::fs::create_dir_all(out.join(d)).unwrap();
+    }
+    let whole = out.join("whole/rec.avi");
+    write(&whole, &frames);
+    let chapters: Vec<PathBuf> = (0..3)
+        .map(|c| {
+            let p = out.join(format!("chapters/rec{}.avi", ["", "-2", "-3"][c]));
+            write(&p, &frames[cuts[c]..cuts[c + 1]]);
+            p
+        })
+        .collect();
+
+    let a = out.join("a");
+    let s = run_deadline(cmd(vec![whole], &a), Faults::default()).unwrap();
+    assert_eq!(s.frames, frames.len() as u64);
+    let b = out.join("b");
+    let mut c = cmd(chapters.clone(), &b);
+    c.join = true;
+    let t = run_deadline(c, Faults::default()).unwrap();
+    assert_eq!((t.frames, t.visits), (s.frames, s.visits));
+    // The same decisions, frame by frame, and the same map; times agree to rounding (the
+    // whole file's come from its container, the chapters' from each file's plus the
+    // length of those before).
+    for file in ["visits.csv", "localisation.csv", "map.json"] {
+        let (x, y) = (bytes(&a.join(file)), bytes(&b.join(file)));
+        let (x, y) = (String::from_utf8_lossy(&x), String::from_utf8_lossy(&y));
+        let split = |t: &str| -> Vec<String> {
+            t.split(|c: char| ",:{}[]\n ".contains(c))
+                .map(str::to_string)
+                .collect()
+        };
+        let (tx, ty) = (split(&x), split(&y));
+        assert_eq!(tx.len(), ty.len(), "{file}: different shape");
+        for (u, v) in tx.iter().zip(&ty) {
+            let same = u == v
+                || matches!((u.parse::<f64>(), v.parse::<f64>()),
+                    (Ok(p), Ok(q)) if (p - q).abs() <= 1e-9 * p.abs().max(1.0));
+            assert!(
+                same,
+                "{file}: {u} against {v} (whole video against chapters)"
+            );
+        }
+    }
+
+    // The stages one by one take the chapters too: the same words and the same motion,
+    // frame by frame, as `egomap run` on the whole file.
+    let (egq, egs) = (out.join("chapters.egq"), out.join("chapters.egs"));
+    crate::cmd_quantise::run(&crate::cmd_quantise::QuantiseCmd {
+        videos: chapters.clone(),
+        vocab: f.vocab.clone(),
+        output: egq.clone(),
+        rate: 5.0,
+        max_side: 640,
+        max_features: 0,
+        counts: false,
+        quiet: true,
+    })
+    .unwrap();
+    crate::cmd_segment::run(&crate::cmd_segment::SegmentCmd {
+        videos: chapters.clone(),
+        output: egs.clone(),
+        csv: None,
+        plot: None,
+        gt: None,
+        max_side: 640,
+        threshold: None,
+        quiet: true,
+    })
+    .unwrap();
+    let words = |p: &Path| -> Vec<(u64, Vec<u32>)> {
+        frames_file(p)
+            .1
+            .into_iter()
+            .map(|o| (o.frame_index, o.words))
+            .collect()
+    };
+    let motion = |p: &Path| {
+        let (_, frames, summary) = motion_file(p);
+        let betas: Vec<(u64, f64, egomap_format::SegmentKind)> = frames
+            .iter()
+            .map(|m| (m.frame_index, m.beta_star, m.raw_label))
+            .collect();
+        (betas, summary.segments)
+    };
+    assert_eq!(words(&a.join("intermediates/rec.egq")), words(&egq));
+    assert_eq!(motion(&a.join("intermediates/rec.egs")), motion(&egs));
+
+    // One ground truth per recording.
+    let mut c = cmd(chapters, &out.join("c"));
+    c.join = true;
+    c.gt = vec![f.gt.clone(), f.gt.clone()];
+    let e = run_with(&c, &Faults::default(), &quiet()).unwrap_err();
+    assert!(format!("{e:#}").contains("one --gt"), "{e:#}");
 }
