@@ -106,6 +106,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     // 3. The pipeline, with evaluation against the exact ground truth.
     let run = crate::pipeline::RunCmd {
         join: false,
+        folder_fps: 25.0,
         videos: vec![video.video.clone()],
         vocab: vocab_path,
         output: cmd.output.clone(),

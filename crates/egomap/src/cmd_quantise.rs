@@ -31,6 +31,12 @@ pub struct QuantiseCmd {
     /// Shrink frames so that the long side is at most this many pixels (0: native size).
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
+    /// Frame rate of an image-sequence folder, frames per second (its images carry none; a
+    /// video's own rate is always used). Times are in seconds throughout (the motion
+    /// stage's smoothing, the minimum visit and transition durations, `--rate`), so give
+    /// the rate the images were taken or extracted at.
+    #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
+    pub folder_fps: f64,
     /// Keep at most this many strongest features per frame (0: all).
     #[arg(long, default_value_t = 0)]
     pub max_features: usize,
@@ -45,7 +51,13 @@ pub struct QuantiseCmd {
 impl QuantiseCmd {
     /// The quantisation parameters these flags describe.
     pub fn params(&self) -> QuantiseParams {
-        quantise_params(self.rate, self.max_side, self.max_features, self.counts)
+        quantise_params(
+            self.rate,
+            self.max_side,
+            self.folder_fps,
+            self.max_features,
+            self.counts,
+        )
     }
 }
 
@@ -53,6 +65,7 @@ impl QuantiseCmd {
 pub fn quantise_params(
     rate: f64,
     max_side: u32,
+    folder_fps: f64,
     max_features: usize,
     counts: bool,
 ) -> QuantiseParams {
@@ -62,7 +75,7 @@ pub fn quantise_params(
         } else {
             Stride::All
         },
-        ..files::decode_params(max_side)
+        ..files::decode_params(max_side, folder_fps)
     };
     let mut p = QuantiseParams {
         counts,

@@ -35,6 +35,12 @@ pub struct SegmentCmd {
     /// processing width.
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
+    /// Frame rate of an image-sequence folder, frames per second (its images carry none; a
+    /// video's own rate is always used). Times are in seconds throughout (the motion
+    /// stage's smoothing, the minimum visit and transition durations, `--rate`), so give
+    /// the rate the images were taken or extracted at.
+    #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
+    pub folder_fps: f64,
     /// Transition threshold on β̂ (paper: 1.008).
     #[arg(long)]
     pub threshold: Option<f64>,
@@ -50,8 +56,10 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         params.threshold = t;
     }
     params.validate()?;
-    let reader =
-        FrameReader::open_chapters(&cmd.videos, &crate::files::decode_params(cmd.max_side))?;
+    let reader = FrameReader::open_chapters(
+        &cmd.videos,
+        &crate::files::decode_params(cmd.max_side, cmd.folder_fps),
+    )?;
     let info = reader.info().clone();
     let source = crate::files::source_info(&info);
     let mut writer = StreamWriter::<MotionFrame>::create(

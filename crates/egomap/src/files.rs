@@ -161,7 +161,7 @@ pub fn load_segments(path: &Path) -> Result<Vec<Segment>> {
 /// How every command decodes a video: all frames, the long side capped at `max_side`
 /// pixels (0: native size). `egomap run`, `quantise` and `segment` decode alike, so their
 /// intermediates agree.
-pub fn decode_params(max_side: u32) -> egomap_opencv::reader::ReaderParams {
+pub fn decode_params(max_side: u32, folder_fps: f64) -> egomap_opencv::reader::ReaderParams {
     use egomap_opencv::reader::{ReaderParams, Resize, Stride};
     ReaderParams {
         resize: if max_side > 0 {
@@ -170,7 +170,18 @@ pub fn decode_params(max_side: u32) -> egomap_opencv::reader::ReaderParams {
             Resize::Native
         },
         stride: Stride::All,
+        folder_fps,
         ..ReaderParams::default()
+    }
+}
+
+/// `--folder-fps`: a finite frame rate above zero.
+pub fn positive_fps(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a frame rate (frames per second, above 0)"
+        )),
     }
 }
 

@@ -65,6 +65,12 @@ pub struct RunCmd {
     /// Decode frames with the long side capped at this many pixels.
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
+    /// Frame rate of an image-sequence folder, frames per second (its images carry none; a
+    /// video's own rate is always used). Times are in seconds throughout (the motion
+    /// stage's smoothing, the minimum visit and transition durations, `--rate`), so give
+    /// the rate the images were taken or extracted at.
+    #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
+    pub folder_fps: f64,
     /// Keep every stage's intermediate file in OUTPUT/intermediates.
     #[arg(long)]
     pub keep_intermediates: bool,
@@ -247,7 +253,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         s.set_faults(faults.clone());
     }
 
-    let qparams = crate::cmd_quantise::quantise_params(cmd.rate, cmd.max_side, 0, false);
+    let qparams =
+        crate::cmd_quantise::quantise_params(cmd.rate, cmd.max_side, cmd.folder_fps, 0, false);
     let quantiser = Quantiser::new(&vocab, &qparams)?;
     let motion_params = MotionParams::default();
     let mut summary = RunSummary {
@@ -281,8 +288,11 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         } else {
             None
         };
-        let reader = FrameReader::open_chapters(chapters, &files::decode_params(cmd.max_side))
-            .with_context(|| format!("opening {}", video.display()))?;
+        let reader = FrameReader::open_chapters(
+            chapters,
+            &files::decode_params(cmd.max_side, cmd.folder_fps),
+        )
+        .with_context(|| format!("opening {}", video.display()))?;
         let info = reader.info().clone();
         let frames_file = out.inter.join(format!("{name}.egq"));
         let motion_file = out.inter.join(format!("{name}.egs"));

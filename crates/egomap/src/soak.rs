@@ -120,7 +120,8 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
         })
     });
 
-    let qparams = crate::cmd_quantise::quantise_params(cmd.rate, 0, 0, false);
+    // (The folder rate does not apply: the synthetic source carries its own.)
+    let qparams = crate::cmd_quantise::quantise_params(cmd.rate, 0, 25.0, 0, false);
     let quantiser = Quantiser::new(&vocab, &qparams)?;
     let motion = MotionParams::default();
     let mut map = Map::new(&vocab, cmd.model.params()?)?;

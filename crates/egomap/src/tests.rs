@@ -102,6 +102,7 @@ fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
     RunCmd {
         videos,
         join: false,
+        folder_fps: 25.0,
         vocab: fixture().vocab.clone(),
         output: output.to_path_buf(),
         map: None,
@@ -407,6 +408,62 @@ fn a_truncated_video_is_reported_and_processed_up_to_the_damage() {
 }
 
 #[test]
+fn an_image_folder_is_timed_at_its_given_rate() {
+    let out = out_dir("folder-fps");
+    let seq = out.join("seq");
+    std::fs::create_dir_all(&seq).unwrap();
+    for frame in first_frames(40) {
+        let mut file = std::fs::File::create(seq.join(format!("f{:04}.pgm", frame.index))).unwrap();
+        write!(file, "P5\n{} {}\n255\n", frame.width, frame.height).unwrap();
+        file.write_all(&frame.data).unwrap();
+    }
+    // Images extracted at 10 frames/s, quantised at 5: every second image, at i / 10 s.
+    let egq = out.join("seq.egq");
+    crate::cmd_quantise::run(&crate::cmd_quantise::QuantiseCmd {
+        videos: vec![seq.clone()],
+        vocab: fixture().vocab.clone(),
+        output: egq.clone(),
+        rate: 5.0,
+        max_side: 640,
+        folder_fps: 10.0,
+        max_features: 0,
+        counts: false,
+        quiet: true,
+    })
+    .unwrap();
+    let (source, obs) = frames_file(&egq);
+    assert_eq!((source.fps, source.processed_fps), (10.0, 5.0));
+    assert_eq!(
+        obs.iter().map(|o| o.frame_index).collect::<Vec<_>>(),
+        (0..40).step_by(2).collect::<Vec<u64>>()
+    );
+    assert!(obs
+        .iter()
+        .all(|o| (o.timestamp - o.frame_index as f64 / 10.0).abs() < 1e-9));
+    let egs = out.join("seq.egs");
+    crate::cmd_segment::run(&crate::cmd_segment::SegmentCmd {
+        videos: vec![seq.clone()],
+        output: egs.clone(),
+        csv: None,
+        plot: None,
+        gt: None,
+        max_side: 640,
+        folder_fps: 10.0,
+        threshold: None,
+        quiet: true,
+    })
+    .unwrap();
+    let (source, frames, _) = motion_file(&egs);
+    assert_eq!(source.fps, 10.0);
+    assert!((frames[39].timestamp - 3.9).abs() < 1e-9);
+    // Not a rate: refused, naming the flag's field.
+    let mut c = cmd(vec![seq], &out.join("bad"));
+    c.folder_fps = 0.0;
+    let e = run_with(&c, &Faults::default(), &quiet()).unwrap_err();
+    assert!(format!("{e:#}").contains("folder_fps"), "{e:#}");
+}
+
+#[test]
 fn a_corrupt_image_in_a_sequence_is_skipped() {
     let out = out_dir("corrupt-image");
     let seq = out.join("seq");
@@ -600,6 +657,7 @@ fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
         output: egq.clone(),
         rate: 5.0,
         max_side: 640,
+        folder_fps: 25.0,
         max_features: 0,
         counts: false,
         quiet: true,
@@ -612,6 +670,7 @@ fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
         plot: None,
         gt: None,
         max_side: 640,
+        folder_fps: 25.0,
         threshold: None,
         quiet: true,
     })

@@ -53,3 +53,21 @@ fn a_closed_stdout_pipe_ends_the_process_without_a_panic() {
 fn libc_sigpipe() -> i32 {
     13 // SIGPIPE on Linux and the BSDs
 }
+
+/// A frame rate that is not one is refused by the argument parser, naming the flag.
+#[test]
+fn a_folder_rate_that_is_not_a_rate_is_refused() {
+    for bad in ["0", "-5", "nan", "fast"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_egomap"))
+            .args(["segment", "frames/", "-o", "x.egs"])
+            .arg(format!("--folder-fps={bad}"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(
+            err.contains("--folder-fps") && err.contains("not a frame rate"),
+            "{err}"
+        );
+    }
+}
