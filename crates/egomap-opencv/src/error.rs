@@ -50,7 +50,7 @@ pub enum Error {
     DecoderFailed {
         /// The video file.
         path: PathBuf,
-        /// Index of the first frame that could not be decoded.
+        /// Index, in that file, of the first frame that could not be decoded.
         frame: u64,
         /// What went wrong.
         reason: String,

@@ -19,7 +19,10 @@
 //! - in a folder, an image that fails to decode yields an [`Error::FrameSkipped`] item and
 //!   iteration goes on; in a video, a decoder that stops before the container's frame count
 //!   yields one [`Error::DecoderFailed`] item naming the file and the frame, and iteration
-//!   ends. [`Error::is_recoverable`] tells the two apart.
+//!   ends. [`Error::is_recoverable`] tells the two apart;
+//! - [`FrameReader::open_chapters`] reads the files of one recording that the camera split
+//!   into chapters as one stream (indices and times running on); a chapter that breaks
+//!   part-way yields a recoverable [`Error::ChapterCut`] and the next one goes on.
 //!
 //! ```no_run
 //! use egomap_opencv::reader::{FrameReader, ReaderParams, Resize, Stride};
@@ -159,7 +162,7 @@ pub enum SourceKind {
 /// What is known about a source when it is opened.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VideoInfo {
-    /// The file or folder.
+    /// The file or folder (the first chapter, for [`FrameReader::open_chapters`]).
     pub path: PathBuf,
     /// Video or image folder.
     pub kind: SourceKind,
@@ -442,7 +445,10 @@ impl FrameReader {
     /// numbered and timed from where the damaged one should have ended (its declared
     /// length), so that later frames keep their place in the recording. A failure in the
     /// last chapter ends the stream with [`Error::DecoderFailed`], as for a single video.
-    /// With one path this is [`FrameReader::open`].
+    /// A chapter that cannot be opened at all (a truncated MP4 whose index was never
+    /// written, for instance) is an error from this function, naming it: where the chapters
+    /// after it belong in the recording cannot be known. With one path this is
+    /// [`FrameReader::open`].
     pub fn open_chapters<P: AsRef<Path>>(paths: &[P], params: &ReaderParams) -> Result<Self> {
         params.validate()?;
         let paths: Vec<PathBuf> = paths.iter().map(|p| p.as_ref().to_path_buf()).collect();
@@ -451,7 +457,7 @@ impl FrameReader {
             [one] => return Self::open(one, params),
             _ => {}
         }
-        for p in &paths {
+        for (i, p) in paths.iter().enumerate() {
             let meta = std::fs::metadata(p).map_err(|source| Error::Io {
                 path: p.clone(),
                 source,
@@ -459,7 +465,15 @@ impl FrameReader {
             if meta.is_dir() {
                 return Err(Error::Decode {
                     path: p.clone(),
-                    reason: "a folder: the chapters of a recording are video files".into(),
+                    reason: "a folder: several paths are read as the chapters of one \
+                             recording, which are video files"
+                        .into(),
+                });
+            }
+            if paths[..i].contains(p) {
+                return Err(Error::Decode {
+                    path: p.clone(),
+                    reason: "given twice among the chapters of one recording".into(),
                 });
             }
         }
@@ -469,6 +483,20 @@ impl FrameReader {
             // Opened, checked and closed again: a decoder per chapter would hold its
             // buffers for the whole run.
             let (_, _, ci) = probe_video(p, params)?;
+            if (ci.width, ci.height) != (info.width, info.height) {
+                return Err(Error::Decode {
+                    path: p.clone(),
+                    reason: format!(
+                        "{}x{}, but the first chapter {} is {}x{}: not chapters of one \
+                         recording",
+                        ci.width,
+                        ci.height,
+                        info.path.display(),
+                        info.width,
+                        info.height
+                    ),
+                });
+            }
             if (ci.fps - info.fps).abs() > 1e-3 * info.fps {
                 return Err(Error::Decode {
                     path: p.clone(),
@@ -517,14 +545,18 @@ impl FrameReader {
                         }
                     }
                     // Checked when opening, so changed since: cut at its first frame.
-                    Err(e) => Err((
-                        Error::DecoderFailed {
+                    Err(e) => {
+                        let reason = match e {
+                            Error::Decode { reason, .. } => reason,
+                            other => other.to_string(),
+                        };
+                        let failed = Error::DecoderFailed {
                             path: path.clone(),
                             frame: 0,
-                            reason: e.to_string(),
-                        },
-                        declared_end,
-                    )),
+                            reason,
+                        };
+                        Err((failed, declared_end))
+                    }
                 };
                 let (frames, seconds) = match ended {
                     Ok(end) => end,
@@ -1392,6 +1424,28 @@ mod real_data_tests {
         let e = FrameReader::open_chapters(&[chapters[0].clone(), tmp.path().to_path_buf()], &p)
             .unwrap_err();
         assert!(e.to_string().contains("folder"), "{e}");
+        let e = FrameReader::open_chapters(&[chapters[0].clone(), chapters[0].clone()], &p)
+            .unwrap_err();
+        assert!(e.to_string().contains("twice"), "{e}");
+        // Another frame size: another recording.
+        let small = tmp.path().join("small.avi");
+        let frames: Vec<GrayFrame> = FrameReader::open(
+            bikes(),
+            &ReaderParams {
+                resize: Resize::MaxSide(320),
+                stride: Stride::EveryNth(10),
+                ..Default::default()
+            },
+        )
+        .unwrap()
+        .map(|f| f.unwrap())
+        .collect();
+        mjpeg(&small, &frames, BIKES_FPS);
+        let e = FrameReader::open_chapters(&[chapters[0].clone(), small], &p).unwrap_err();
+        assert!(
+            e.to_string().contains("small.avi") && e.to_string().contains("320x136"),
+            "{e}"
+        );
         // Another frame rate: another recording.
         let other = tmp.path().join("other.avi");
         mjpeg(&other, &bikes_frames()[..20], 30.0);

@@ -30,8 +30,9 @@ pub struct RunReport {
     pub frames_without_features: u64,
     /// Features detected over all processed frames.
     pub features: u64,
-    /// Images of a folder that did not decode (videos never skip frames: a decoder failure
-    /// ends the run).
+    /// Images of a folder that did not decode (a video never skips a frame: a decoder
+    /// failure ends the run, or, in a chapter of a recording, the rest of that chapter:
+    /// [`RunReport::cut_chapters`]).
     pub skipped: Vec<SkippedFrame>,
     /// Chapters of a recording ([`QuantiseRun::open_chapters`]) whose decoder failed
     /// part-way; the run went on with the next chapter.
@@ -163,8 +164,9 @@ impl QuantiseRun {
     /// [`QuantiseParams::parallel_frames`] frames are quantised at once while the decoder
     /// thread reads ahead; memory stays bounded whatever the video's length.
     ///
-    /// Folder images that fail to decode are skipped and listed in the report. The run
-    /// stops at the first other error (a decoder failure part-way, an extraction error, or
+    /// Folder images that fail to decode are skipped and listed in the report, and so are
+    /// chapters of a recording whose decoder fails part-way (the next chapter goes on). The
+    /// run stops at the first other error (a decoder failure part-way, an extraction error, or
     /// an error from the sink) with a [`RunFailure`] carrying the report so far.
     pub fn run<F, E>(self, mut sink: F) -> std::result::Result<RunReport, RunFailure>
     where

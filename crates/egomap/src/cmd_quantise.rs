@@ -31,10 +31,10 @@ pub struct QuantiseCmd {
     /// Shrink frames so that the long side is at most this many pixels (0: native size).
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
-    /// Frame rate of an image-sequence folder, frames per second (its images carry none; a
-    /// video's own rate is always used). Times are in seconds throughout (the motion
-    /// stage's smoothing, the minimum visit and transition durations, `--rate`), so give
-    /// the rate the images were taken or extracted at.
+    /// Frame rate of an image-sequence folder, frames per second: its images carry none (a
+    /// video's declared rate is used; this only for a video that declares none). The
+    /// frames' timestamps and --rate are in seconds, so give the rate the images were
+    /// taken or extracted at, the same as for `egomap segment`.
     #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
     pub folder_fps: f64,
     /// Keep at most this many strongest features per frame (0: all).
@@ -116,18 +116,7 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     match result {
         Ok(report) => {
             writer.finish(&())?;
-            for s in &report.skipped {
-                eprintln!("egomap: warning: skipped frame {}: {}", s.index, s.reason);
-            }
-            for s in &report.cut_chapters {
-                eprintln!(
-                    "egomap: warning: {}: decoder failed at frame {} ({}); went on with the \
-                     next chapter",
-                    s.path.display(),
-                    s.index,
-                    s.reason
-                );
-            }
+            warn_skipped(&report);
             println!(
                 "wrote {}: {} frames from {} ({:.1} frames/s)",
                 cmd.output.display(),
@@ -138,6 +127,7 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
             Ok(())
         }
         Err(failure) => {
+            warn_skipped(&failure.report);
             let n = writer.records();
             let reason = failure.error.to_string();
             writer
@@ -149,6 +139,23 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
                 cmd.output.display()
             )))
         }
+    }
+}
+
+/// Warnings for what a run skipped: folder images that did not decode, and the ends of
+/// chapters that broke (printed whether the run finished or not).
+fn warn_skipped(report: &egomap_quantise::RunReport) {
+    for s in &report.skipped {
+        eprintln!("egomap: warning: skipped frame {}: {}", s.index, s.reason);
+    }
+    for s in &report.cut_chapters {
+        eprintln!(
+            "egomap: warning: {}: decoder failed at frame {} ({}); went on with the \
+             next chapter",
+            s.path.display(),
+            s.index,
+            s.reason
+        );
     }
 }
 

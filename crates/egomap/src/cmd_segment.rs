@@ -35,9 +35,9 @@ pub struct SegmentCmd {
     /// processing width.
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
-    /// Frame rate of an image-sequence folder, frames per second (its images carry none; a
-    /// video's own rate is always used). Times are in seconds throughout (the motion
-    /// stage's smoothing, the minimum visit and transition durations, `--rate`), so give
+    /// Frame rate of an image-sequence folder, frames per second: its images carry none (a
+    /// video's declared rate is used; this only for a video that declares none). The
+    /// smoothing and the minimum visit and transition durations are in seconds, so give
     /// the rate the images were taken or extracted at.
     #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
     pub folder_fps: f64,

@@ -34,7 +34,8 @@ use crate::stages::{Outcome, Resume, VideoJob};
 /// Flags of `egomap run`.
 #[derive(Debug, Args)]
 pub struct RunCmd {
-    /// Videos (or image-sequence folders), in order; they continue one map.
+    /// Videos (or image-sequence folders), in order; they continue one map. With --join:
+    /// the video files of one recording.
     #[arg(required = true)]
     pub videos: Vec<PathBuf>,
     /// The videos are the chapters of one recording, in order, and are read as one video:
@@ -42,6 +43,7 @@ pub struct RunCmd {
     /// one visit. For cameras that split long recordings into files (GoPros start a new one
     /// every 4 GB: GH010042.MP4, GH020042.MP4, ...). One --gt then covers the whole
     /// recording; for several recordings, run once per recording, continuing with --map.
+    /// A --resume must be given the same videos, joined or not, as the run it continues.
     #[arg(long)]
     pub join: bool,
     /// The vocabulary (.egv).
@@ -53,7 +55,8 @@ pub struct RunCmd {
     /// Continue this existing map.
     #[arg(long)]
     pub map: Option<PathBuf>,
-    /// Ground-truth annotation CSVs, one per video, in the same order: evaluate too.
+    /// Ground-truth annotation CSVs, one per video in the same order (one for the whole
+    /// recording with --join): evaluate too.
     #[arg(long, num_args = 1..)]
     pub gt: Vec<PathBuf>,
     /// Use the ground-truth segments instead of motion segmentation (manual segmentation).
@@ -65,10 +68,10 @@ pub struct RunCmd {
     /// Decode frames with the long side capped at this many pixels.
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
-    /// Frame rate of an image-sequence folder, frames per second (its images carry none; a
-    /// video's own rate is always used). Times are in seconds throughout (the motion
-    /// stage's smoothing, the minimum visit and transition durations, `--rate`), so give
-    /// the rate the images were taken or extracted at.
+    /// Frame rate of an image-sequence folder, frames per second: its images carry none (a
+    /// video's declared rate is used; this only for a video that declares none). Times are
+    /// in seconds throughout (the motion smoothing, the minimum visit and transition
+    /// durations, --rate), so give the rate the images were taken or extracted at.
     #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
     pub folder_fps: f64,
     /// Keep every stage's intermediate file in OUTPUT/intermediates.
@@ -136,6 +139,11 @@ struct RunState {
     rows: CsvRows,
     #[serde(default)]
     partial: Option<Partial>,
+    /// The recordings of the run, each as the names of its files: a `--resume` must be
+    /// given the same ones (it may add more after them). Empty in state files from before
+    /// `--join`, which are not checked.
+    #[serde(default)]
+    recordings: Vec<Vec<String>>,
 }
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -206,10 +214,13 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
             cmd.gt.len()
         );
     }
-    if !cmd.join {
-        if let Some(w) = gopro_chapters_warning(&cmd.videos) {
-            reporter.warn(&w);
-        }
+    let naming = if cmd.join {
+        gopro_join_warning(&cmd.videos)
+    } else {
+        gopro_chapters_warning(&cmd.videos)
+    };
+    if let Some(w) = naming {
+        reporter.warn(&w);
     }
     let out = Outputs::new(&cmd.output);
     for d in [&out.dir, &out.inter] {
@@ -232,6 +243,27 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         RunState::default()
     };
     let resuming = cmd.resume && out.state.exists();
+    let names: Vec<Vec<String>> = recordings
+        .iter()
+        .map(|r| {
+            r.iter()
+                .map(|p| crate::cmd_map::video_name(&p.display().to_string()))
+                .collect()
+        })
+        .collect();
+    if resuming && !state.recordings.is_empty() && !names.starts_with(&state.recordings) {
+        // Done and partial videos are known by their first file's name only: with other
+        // chapters, or --join given or dropped, a video would be skipped or mapped twice.
+        bail!(
+            "{} continues a run of other videos: it read {}, this run reads {}; give \
+             --resume the same videos (with --join if it had it), or start afresh without \
+             --resume",
+            out.state.display(),
+            describe_recordings(&state.recordings),
+            describe_recordings(&names)
+        );
+    }
+    state.recordings = names;
     let mut map = if resuming && out.map.exists() {
         reporter.info(&format!("resuming from {}", out.map.display()));
         files::load_map(&out.map)?
@@ -469,6 +501,14 @@ fn draw_beta_plot(
     )
 }
 
+/// `[a] [b+c]` for recordings `a` and `b` joined with `c`.
+fn describe_recordings(r: &[Vec<String>]) -> String {
+    r.iter()
+        .map(|v| format!("[{}]", v.join("+")))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The videos of `egomap run`, grouped into recordings: all of them in one with `--join`,
 /// else one each.
 fn recordings(cmd: &RunCmd) -> Vec<Vec<PathBuf>> {
@@ -489,7 +529,7 @@ fn gopro_chapter(path: &Path) -> Option<(String, u32)> {
         return digits(n).then(|| (format!("GP{n}"), 0));
     }
     let (kind, rest) = stem.split_at_checked(2)?;
-    if !matches!(kind, "GP" | "GH" | "GX") || rest.len() != 6 {
+    if !matches!(kind, "GP" | "GH" | "GX") || rest.len() != 6 || !rest.is_ascii() {
         return None;
     }
     let (chapter, n) = rest.split_at(2);
@@ -515,6 +555,27 @@ fn gopro_chapters_warning(videos: &[PathBuf]) -> Option<String> {
             )
         })
     })
+}
+
+/// A warning when `--join` is given files named like GoPro chapters that are not the
+/// consecutive chapters of one recording (out of order, a gap, or a glob that caught the
+/// first chapters of several recordings).
+fn gopro_join_warning(videos: &[PathBuf]) -> Option<String> {
+    let chapters: Option<Vec<(String, u32)>> = videos.iter().map(|v| gopro_chapter(v)).collect();
+    let chapters = chapters?;
+    chapters
+        .windows(2)
+        .zip(videos.windows(2))
+        .find_map(|(c, v)| {
+            (c[0].0 != c[1].0 || c[1].1 != c[0].1 + 1).then(|| {
+                format!(
+                    "--join: {} then {} are not consecutive chapters of one GoPro recording; the \
+                 files are read in the order given, as one video",
+                    v[0].display(),
+                    v[1].display()
+                )
+            })
+        })
 }
 
 /// AMI and the matching figure against the ground truth of every recording.
@@ -565,6 +626,7 @@ mod chapter_name_tests {
             "GZ010042.MP4",
             "video.mp4",
             "GOPRO.MP4",
+            "GH0é042.MP4",
         ] {
             assert_eq!(c(other), None, "{other}");
         }
@@ -580,5 +642,24 @@ mod chapter_name_tests {
         assert!(gopro_chapters_warning(&v(&["GH010042.MP4", "GH010043.MP4"])).is_none());
         assert!(gopro_chapters_warning(&v(&["GH020042.MP4", "GH010042.MP4"])).is_none());
         assert!(gopro_chapters_warning(&v(&["a.mp4", "b.mp4"])).is_none());
+    }
+
+    #[test]
+    fn joined_files_that_are_not_one_recordings_chapters_are_warned_about() {
+        let v = |names: &[&str]| names.iter().map(PathBuf::from).collect::<Vec<_>>();
+        let ok = v(&["GOPR0042.MP4", "GP010042.MP4", "GP020042.MP4"]);
+        assert!(gopro_join_warning(&ok).is_none());
+        assert!(gopro_join_warning(&v(&["GH010042.MP4", "GH020042.MP4"])).is_none());
+        // A glob that caught the first chapter of two recordings; out of order; a gap.
+        for bad in [
+            ["GH010042.MP4", "GH010043.MP4"],
+            ["GH020042.MP4", "GH010042.MP4"],
+            ["GH010042.MP4", "GH030042.MP4"],
+        ] {
+            let w = gopro_join_warning(&v(&bad)).unwrap();
+            assert!(w.contains(bad[0]) && w.contains(bad[1]), "{w}");
+        }
+        // Other names: nothing to check.
+        assert!(gopro_join_warning(&v(&["part2.mp4", "part1.mp4"])).is_none());
     }
 }

@@ -693,6 +693,53 @@ fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
     assert_eq!(words(&a.join("intermediates/rec.egq")), words(&egq));
     assert_eq!(motion(&a.join("intermediates/rec.egs")), motion(&egs));
 
+    // A resume must read the videos as the run it continues did: the chapters run one by
+    // one, interrupted, then resumed with --join, would skip the first file's name as done.
+    let d = out.join("d");
+    let faults = Faults {
+        interrupt_at: Some(100),
+        ..Faults::default()
+    };
+    assert!(
+        run_deadline(cmd(chapters.clone(), &d), faults)
+            .unwrap()
+            .interrupted
+    );
+    let mut c = cmd(chapters.clone(), &d);
+    (c.join, c.resume) = (true, true);
+    let e = run_with(&c, &Faults::default(), &quiet()).unwrap_err();
+    let e = format!("{e:#}");
+    assert!(
+        e.contains("other videos")
+            && e.contains("[rec] [rec-2] [rec-3]")
+            && e.contains("[rec+rec-2+rec-3]"),
+        "{e}"
+    );
+
+    // A middle chapter cut short (a camera that lost power): reported, and the rest of the
+    // recording is mapped, the third chapter in its place.
+    let cut_dir = out.join("cut");
+    std::fs::create_dir_all(&cut_dir).unwrap();
+    let mut damaged = chapters.clone();
+    damaged[1] = cut_dir.join("rec-2.avi");
+    let all = bytes(&chapters[1]);
+    std::fs::write(&damaged[1], &all[..all.len() / 2]).unwrap();
+    let e = out.join("e");
+    let mut c = cmd(damaged, &e);
+    c.join = true;
+    let u = run_deadline(c, Faults::default()).unwrap();
+    let lost = (cuts[2] - cuts[1]) as u64;
+    assert!(u.frames > s.frames - lost && u.frames < s.frames, "{u:?}");
+    let last = frames_file(&e.join("intermediates/rec.egq"))
+        .1
+        .last()
+        .unwrap()
+        .frame_index;
+    assert!(
+        last >= cuts[3] as u64 - 10,
+        "the third chapter's frames keep their numbers: {last}"
+    );
+
     // One ground truth per recording.
     let mut c = cmd(chapters, &out.join("c"));
     c.join = true;
