@@ -520,8 +520,8 @@ fn recordings(cmd: &RunCmd) -> Vec<Vec<PathBuf>> {
 }
 
 /// GoPro's file names: `GOPR0042` then `GP010042`, `GP020042`, ... (HERO5 and older), or
-/// `GH010042`, `GH020042`, ... (`GX` for HEVC; HERO6 and newer): the recording's number
-/// and the chapter (0 for `GOPR`).
+/// `GH010042`, `GH020042`, ... (`GX` for HEVC, `GL` for the low-resolution `.LRV` proxies;
+/// HERO6 and newer): the recording's number and the chapter (0 for `GOPR`).
 fn gopro_chapter(path: &Path) -> Option<(String, u32)> {
     let stem = path.file_stem()?.to_str()?.to_ascii_uppercase();
     let digits = |s: &str| s.len() == 4 && s.bytes().all(|b| b.is_ascii_digit());
@@ -529,7 +529,7 @@ fn gopro_chapter(path: &Path) -> Option<(String, u32)> {
         return digits(n).then(|| (format!("GP{n}"), 0));
     }
     let (kind, rest) = stem.split_at_checked(2)?;
-    if !matches!(kind, "GP" | "GH" | "GX") || rest.len() != 6 || !rest.is_ascii() {
+    if !matches!(kind, "GP" | "GH" | "GX" | "GL") || rest.len() != 6 || !rest.is_ascii() {
         return None;
     }
     let (chapter, n) = rest.split_at(2);
@@ -620,6 +620,7 @@ mod chapter_name_tests {
         assert_eq!(c("GP010042.MP4"), Some(("GP0042".into(), 1)));
         assert_eq!(c("gh020042.mp4"), Some(("GH0042".into(), 2)));
         assert_eq!(c("GX110042.MP4"), Some(("GX0042".into(), 11)));
+        assert_eq!(c("GL010042.LRV"), Some(("GL0042".into(), 1)));
         for other in [
             "GH01004.MP4",
             "GH0100420.MP4",
