@@ -243,6 +243,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         RunState::default()
     };
     let resuming = cmd.resume && out.state.exists();
+    // Each recording's files by name; a recording is known by its first file's.
     let names: Vec<Vec<String>> = recordings
         .iter()
         .map(|r| {
@@ -263,7 +264,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
             describe_recordings(&names)
         );
     }
-    state.recordings = names;
+    state.recordings = names.clone();
     let mut map = if resuming && out.map.exists() {
         reporter.info(&format!("resuming from {}", out.map.display()));
         files::load_map(&out.map)?
@@ -295,7 +296,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     };
     for (vi, chapters) in recordings.iter().enumerate() {
         let video = &chapters[0];
-        let name = crate::cmd_map::video_name(&video.display().to_string());
+        let name = names[vi][0].clone();
         if state.done.contains(&name) {
             reporter.info(&format!("{name} already done (resume), skipping"));
             continue;
@@ -454,7 +455,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     summary.stations = map.num_stations();
     crate::figures::map_figures(&map, &out.dir)?;
     if !cmd.gt.is_empty() {
-        evaluate(cmd, &recordings, &out.visits, &out.dir, &mut summary)?;
+        evaluate(cmd, &names, &out.visits, &out.dir, &mut summary)?;
     }
     if !cmd.keep_intermediates {
         let _ = std::fs::remove_dir_all(&out.inter);
@@ -540,12 +541,17 @@ fn gopro_chapter(path: &Path) -> Option<(String, u32)> {
     Some((format!("{kind}{n}"), chapter.parse().ok()?))
 }
 
+/// `b` is the chapter after `a` in the same recording (both from [`gopro_chapter`]).
+fn next_chapter(a: &(String, u32), b: &(String, u32)) -> bool {
+    a.0 == b.0 && b.1 == a.1 + 1
+}
+
 /// A warning when two consecutive videos look like chapters of one GoPro recording but
 /// `--join` was not given.
 fn gopro_chapters_warning(videos: &[PathBuf]) -> Option<String> {
     videos.windows(2).find_map(|w| {
         let (a, b) = (gopro_chapter(&w[0])?, gopro_chapter(&w[1])?);
-        (a.0 == b.0 && b.1 == a.1 + 1).then(|| {
+        next_chapter(&a, &b).then(|| {
             format!(
                 "{} and {} look like chapters of one GoPro recording: --join reads a \
                  recording's chapters as one video (without it each file is a video of its \
@@ -567,7 +573,7 @@ fn gopro_join_warning(videos: &[PathBuf]) -> Option<String> {
         .windows(2)
         .zip(videos.windows(2))
         .find_map(|(c, v)| {
-            (c[0].0 != c[1].0 || c[1].1 != c[0].1 + 1).then(|| {
+            (!next_chapter(&c[0], &c[1])).then(|| {
                 format!(
                     "--join: {} then {} are not consecutive chapters of one GoPro recording; the \
                  files are read in the order given, as one video",
@@ -581,7 +587,7 @@ fn gopro_join_warning(videos: &[PathBuf]) -> Option<String> {
 /// AMI and the matching figure against the ground truth of every recording.
 fn evaluate(
     cmd: &RunCmd,
-    recordings: &[Vec<PathBuf>],
+    names: &[Vec<String>],
     visits: &Path,
     dir: &Path,
     summary: &mut RunSummary,
@@ -589,10 +595,10 @@ fn evaluate(
     let predicted = egomap_eval::read_assignments(visits)?;
     let by_video = egomap_eval::group_by_video(predicted);
     let mut matching: Option<egomap_eval::Matching> = None;
-    for (vi, chapters) in recordings.iter().enumerate() {
-        let name = crate::cmd_map::video_name(&chapters[0].display().to_string());
+    for (vi, files) in names.iter().enumerate() {
+        let name = &files[0];
         let truth = egomap_eval::read_annotation(&cmd.gt[vi])?;
-        let pred = by_video.get(&name).cloned().unwrap_or_default();
+        let pred = by_video.get(name).cloned().unwrap_or_default();
         match &mut matching {
             None => matching = Some(egomap_eval::match_visits(&pred, &truth)?),
             Some(m) => m.add_video(&pred, &truth)?,

@@ -384,21 +384,27 @@ fn first_frames(n: usize) -> Vec<egomap_opencv::reader::GrayFrame> {
     .collect()
 }
 
-#[test]
-fn a_truncated_video_is_reported_and_processed_up_to_the_damage() {
+/// `frames` as a Motion-JPEG AVI at 25 frames/s: every frame coded on its own (so a file
+/// of some of them decodes to the same pixels as the file of all), the frames first and
+/// the index last (so a cut file keeps the frames before the cut).
+fn write_mjpeg(path: &Path, frames: &[egomap_opencv::reader::GrayFrame]) {
     use egomap_opencv::writer::{Codec, VideoWriter};
-    let out = out_dir("truncated");
-    // Motion-JPEG in AVI: the frames come first and the index last, as a camera that lost
-    // power mid-recording would leave them.
-    let full = out.join("full.avi");
-    let frames = first_frames(400);
     let (w, h) = (frames[0].width, frames[0].height);
-    let mut wr = VideoWriter::create(&full, Codec::Mjpeg, w, h, 25.0).unwrap();
-    for f in &frames {
+    let mut wr = VideoWriter::create(path, Codec::Mjpeg, w, h, 25.0).unwrap();
+    for f in frames {
         let bgr: Vec<u8> = f.data.iter().flat_map(|&g| [g, g, g]).collect();
         wr.write_bgr(&bgr).unwrap();
     }
     wr.finish().unwrap();
+}
+
+#[test]
+fn a_truncated_video_is_reported_and_processed_up_to_the_damage() {
+    let out = out_dir("truncated");
+    // Motion-JPEG in AVI: the frames come first and the index last, as a camera that lost
+    // power mid-recording would leave them.
+    let full = out.join("full.avi");
+    write_mjpeg(&full, &first_frames(400));
     let all = bytes(&full);
     let cut = out.join("cut.avi");
     std::fs::write(&cut, &all[..all.len() * 6 / 10]).unwrap();
@@ -573,7 +579,6 @@ fn files_map(p: &Path) -> egomap_map::Map {
 
 #[test]
 fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
-    use egomap_opencv::writer::{Codec, VideoWriter};
     let f = fixture();
     let out = out_dir("chapters");
     // The fixture as one Motion-JPEG file and as three chapters split inside visits (each
@@ -594,24 +599,15 @@ fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
     assert!(visits.len() >= 3);
     let mid = |s: &egomap_format::Segment| ((s.start_frame + s.end_frame) / 2) as usize;
     let cuts = [0, mid(&visits[0]), mid(&visits[1]), frames.len()];
-    let write = |path: &Path, part: &[egomap_opencv::reader::GrayFrame]| {
-        let (w, h) = (part[0].width, part[0].height);
-        let mut wr = VideoWriter::create(path, Codec::Mjpeg, w, h, 25.0).unwrap();
-        for g in part {
-            let bgr: Vec<u8> = g.data.iter().flat_map(|&v| [v, v, v]).collect();
-            wr.write_bgr(&bgr).unwrap();
-        }
-        wr.finish().unwrap();
-    };
     for d in ["whole", "chapters"] {
         std::fs::create_dir_all(out.join(d)).unwrap();
     }
     let whole = out.join("whole/rec.avi");
-    write(&whole, &frames);
+    write_mjpeg(&whole, &frames);
     let chapters: Vec<PathBuf> = (0..3)
         .map(|c| {
             let p = out.join(format!("chapters/rec{}.avi", ["", "-2", "-3"][c]));
-            write(&p, &frames[cuts[c]..cuts[c + 1]]);
+            write_mjpeg(&p, &frames[cuts[c]..cuts[c + 1]]);
             p
         })
         .collect();
