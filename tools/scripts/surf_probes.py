@@ -1,0 +1,147 @@
+#!/usr/bin/env python3
+"""Diagnostic probes behind docs/surf.md's account of the Gaussian-Hessian detector (issue #4):
+
+    python3 tools/scripts/surf_probes.py pairs [--image building|graf1] [--detector gauss|fast]
+        [--gauss-orientation C ...]
+    python3 tools/scripts/surf_probes.py blur [--image bridge|building]
+
+pairs: for the keypoints repeated between an image and its rotation (surf_compare.py's
+repeatability: mutual nearest within 3 px, size ratio within 1.5, central disc), the angle
+error of each pair (median, 90th percentile; shares below 2°, 2–8°, above 8°), how often the
+pair's descriptors are nearest neighbours over all keypoints, overall and per angle-error
+band, and the pairs' position error and scale change. Shifted 0° and 15–60°. With
+--gauss-orientation C, also the angle error of the same pairs when their orientation is
+measured on Gaussian gradients at C s (gauss_descriptor_prototype.py's orientation).
+
+blur: keypoints per octave before and after a Gaussian blur (σ = 1, 2), both detectors, with
+surf_compare.py's scores, and for the Gaussian detector the σ histogram of all keypoints of
+the blurred image and of those without a partner in the original (within 3 px, size ratio
+within 1.5).
+
+Uses surf_compare.py's peer venv, data and `surf_dump` build (CARGO_TARGET_DIR respected).
+"""
+import argparse
+import os
+import subprocess
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import surf_compare as sc  # noqa: E402  (re-executes inside the peer venv)
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def image(name):
+    return {
+        "building": lambda: sc.resize_to(sc.gray("photos/opencv/building.jpg"), 521, 360),
+        "graf1": lambda: sc.gray("photos/opencv/graf1.png"),
+        "bridge": lambda: sc.resize_to(sc.gray("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg"), 640, 360),
+    }[name]()
+
+
+class Dump:
+    """Runs surf_dump; returns the 7 keypoint columns (x, y, size, angle, response, octave,
+    laplacian) and the descriptors."""
+
+    def __init__(self, extra):
+        self.exe, self.extra = sc.build_ours(), extra
+        self.tmp = sc.Ours(self.exe, 2).tmp
+
+    def __call__(self, img):
+        src, out = os.path.join(self.tmp, "in.png"), os.path.join(self.tmp, "out.bin")
+        cv2.imwrite(src, img)
+        subprocess.run([self.exe] + self.extra + [src, out], check=True, capture_output=True)
+        b = open(out, "rb").read()
+        n, dim = np.frombuffer(b[8:16], "<u4")
+        k = np.frombuffer(b[16:16 + 28 * n], "<f4").reshape(n, 7).astype(np.float64)
+        return k, np.frombuffer(b[16 + 28 * n:], "<f4").reshape(n, dim)
+
+
+def pairs(args):
+    dump = Dump(["--gauss"] if args.detector == "gauss" else [])
+    img = image(args.image)
+    h, w = img.shape
+    disc = ((w - 1) / 2, (h - 1) / 2, 0.45 * min(w, h))
+    k1, d1 = dump(img)
+    for deg in [0, 15, 30, 45, 60]:
+        im2, hm = sc.shift(img, sc.SHIFT) if deg == 0 else sc.rotate(img, deg)
+        k2, d2 = dump(im2)
+        r = sc.evaluate((k1[:, :2], k1[:, 2], d1), (k2[:, :2], k2[:, 2], d2), hm, img.shape, im2.shape, disc)
+        inv = np.linalg.inv(hm)
+        a = sc.in_region(hm, k1[:, :2], img.shape, im2.shape, disc)
+        b = sc.in_region(hm, sc.apply(inv, k2[:, :2]), img.shape, im2.shape, disc)
+        p, q, e1, e2 = k1[a], k2[b], d1[a], d2[b]
+        err = np.hypot(*(sc.apply(hm, p[:, :2])[:, None, :] - q[None, :, :2]).transpose(2, 0, 1))
+        nn12, nn21 = err.argmin(1), err.argmin(0)
+        ratio = q[nn12, 2] / p[:, 2]
+        rep = (nn21[nn12] == np.arange(len(p))) & (err[np.arange(len(p)), nn12] < 3) & (ratio > 1 / 1.5) & (ratio < 1.5)
+        i = np.where(rep)[0]
+        j = nn12[i]
+        da = (q[j, 3] - p[i, 3] + 540) % 360 - 180
+        # The rotation's sign in OpenCV's angle convention: whichever makes the errors small.
+        cand = [np.abs((da + s * deg + 540) % 360 - 180) for s in (1, -1)]
+        ae = min(cand, key=np.median)
+        dist = (e1[i] ** 2).sum(1)[:, None] + (e2 ** 2).sum(1)[None, :] - 2 * e1[i] @ e2.T
+        nn = dist.argmin(1) == j
+        bands = [(ae < 2), (ae >= 2) & (ae < 8), (ae >= 8)]
+        share = " ".join(f"{m.mean():.2f}" for m in bands)
+        nnb = " ".join(f"{nn[m].mean():.3f}" if m.any() else "-" for m in bands)
+        extra = []
+        for c in args.gauss_orientation:
+            import gauss_descriptor_prototype as gp
+            g1, g2 = gp.Gradients(img), gp.Gradients(im2)
+            angle = lambda g, k: np.degrees(gp.orientation(g, k[0], k[1], k[2] * 1.2 / 9, c))  # noqa: E731
+            dg = np.array([angle(g2, q[jj]) - angle(g1, p[ii]) for ii, jj in zip(i, j)])
+            dg = (dg + 540) % 360 - 180
+            ge = min([np.abs((dg + s * deg + 540) % 360 - 180) for s in (1, -1)], key=np.median)
+            extra.append(f"    Gaussian orientation at {c} s: angle error median {np.median(ge):.2f}° p90 "
+                  f"{np.percentile(ge, 90):.2f}°, share above 5° {np.mean(ge > 5):.3f} (Rust's: "
+                  f"{np.median(ae):.2f}°, {np.percentile(ae, 90):.2f}°, {np.mean(ae > 5):.3f})")
+        print(f"{args.image} {args.detector} {deg:2d}°: repeatability {r['repeatability']:.3f} matching "
+              f"{r['matching_score']:.3f} | {len(i)} pairs, angle error median {np.median(ae):.2f}° "
+              f"p90 {np.percentile(ae, 90):.2f}° | share <2°, 2–8°, >8°: {share} | descriptors nearest "
+              f"{nn.mean():.3f}, by band {nnb} | position error median {np.median(err[i, j]):.2f} px, "
+              f"|log size ratio| median {np.median(np.abs(np.log(ratio[i]))):.3f}")
+        for line in extra:
+            print(line)
+
+
+def blur(args):
+    img = image(args.image)
+    bins = [2.0, 2.3, 2.6, 3.0, 4.0, 6.0, 12.0, 30.0]
+    for name, extra in [("Fast-Hessian", []), ("Gaussian Hessian", ["--gauss"])]:
+        dump = Dump(extra)
+        k1, d1 = dump(img)
+        for s in [1.0, 2.0]:
+            im2 = sc.blur(img, s)[0]
+            k2, d2 = dump(im2)
+            r = sc.evaluate((k1[:, :2], k1[:, 2], d1), (k2[:, :2], k2[:, 2], d2), np.eye(3), img.shape, im2.shape)
+            octaves = lambda k: np.bincount(k[:, 5].astype(int), minlength=4).tolist()  # noqa: E731
+            print(f"{args.image} {name} blur σ={s}: keypoints {len(k1)} -> {len(k2)}, per octave "
+                  f"{octaves(k1)} -> {octaves(k2)}; repeatability {r['repeatability']:.3f} matching "
+                  f"{r['matching_score']:.3f}")
+            if extra:
+                err = np.hypot(*(k2[:, None, :2] - k1[None, :, :2]).transpose(2, 0, 1))
+                nn = err.argmin(1)
+                ok = (err[np.arange(len(k2)), nn] < 3) & (np.abs(np.log(k1[nn, 2] / k2[:, 2])) < np.log(1.5))
+                sig = lambda k: k[:, 2] * 1.2 / 9  # noqa: E731
+                print(f"    σ bins {bins}: original {np.histogram(sig(k1), bins)[0].tolist()}, blurred "
+                      f"{np.histogram(sig(k2), bins)[0].tolist()}, of those without a partner "
+                      f"{np.histogram(sig(k2)[~ok], bins)[0].tolist()}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="probe", required=True)
+    p = sub.add_parser("pairs")
+    p.add_argument("--image", default="building", choices=["building", "graf1", "bridge"])
+    p.add_argument("--detector", default="gauss", choices=["gauss", "fast"])
+    p.add_argument("--gauss-orientation", type=float, nargs="*", default=[])
+    b = sub.add_parser("blur")
+    b.add_argument("--image", default="bridge", choices=["building", "graf1", "bridge"])
+    a = ap.parse_args()
+    {"pairs": pairs, "blur": blur}[a.probe](a)
+
+
+if __name__ == "__main__":
+    main()
