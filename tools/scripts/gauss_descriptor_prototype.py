@@ -101,6 +101,10 @@ def main():
     ap.add_argument("--c-ori", type=float, default=1.5)
     ap.add_argument("--c-desc", type=float, default=1.0)
     ap.add_argument("--angles", type=float, nargs="*", default=[0, 15, 45])
+    ap.add_argument("--flags", default="--gauss",
+                    help="surf_dump flags for the keypoints (and, with --mode ours, the descriptors), "
+                         "one string: --flags='--gauss --gauss-ori --gauss-desc' scores the Rust "
+                         "implementation of this prototype")
     a = ap.parse_args()
     exe = sc.build_ours()
     img = {
@@ -113,7 +117,7 @@ def main():
     def features(im):
         src, out = os.path.join(tmp, "in.png"), os.path.join(tmp, "out.bin")
         cv2.imwrite(src, im)
-        subprocess.run([exe, "--gauss", src, out], check=True, capture_output=True)
+        subprocess.run([exe] + a.flags.split() + [src, out], check=True, capture_output=True)
         b = open(out, "rb").read()
         n, dim = np.frombuffer(b[8:16], "<u4")
         k = np.frombuffer(b[16:16 + 28 * n], "<f4").reshape(n, 7).astype(np.float64)

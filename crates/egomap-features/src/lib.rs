@@ -101,11 +101,13 @@ impl FeatureParams {
             p.orientation = match orientation {
                 SurfOrientation::Isotropic => egomap_surf::Orientation::Isotropic,
                 SurfOrientation::Haar => egomap_surf::Orientation::Haar,
+                SurfOrientation::Gaussian => egomap_surf::Orientation::Gaussian,
                 _ => return Err(Error::UnsupportedKind(kind)),
             };
             p.descriptor = match layout {
                 SurfLayout::Surf => egomap_surf::Descriptor::Surf,
                 SurfLayout::MSurf => egomap_surf::Descriptor::MSurf,
+                SurfLayout::Gaussian => egomap_surf::Descriptor::Gaussian,
                 _ => return Err(Error::UnsupportedKind(kind)),
             };
             p.detector = match detector {
@@ -279,6 +281,13 @@ mod tests {
                 SurfLayout::MSurf,
                 SurfDetector::FastHessian,
             ),
+            DescriptorKind::surf(
+                true,
+                false,
+                SurfOrientation::Gaussian,
+                SurfLayout::Gaussian,
+                SurfDetector::FastHessian,
+            ),
         ];
         let d: Vec<Descriptors> = kinds
             .iter()
@@ -286,9 +295,11 @@ mod tests {
             .collect();
         // Same detector, so the same keypoints; each kind its own descriptors.
         assert!(d.iter().all(|x| x.n == d[0].n && x.dim == 128));
-        assert_ne!(d[0].data, d[1].data);
-        assert_ne!(d[0].data, d[2].data);
-        assert_ne!(d[1].data, d[2].data);
+        for i in 0..d.len() {
+            for j in 0..i {
+                assert_ne!(d[i].data, d[j].data, "{} and {}", kinds[i], kinds[j]);
+            }
+        }
         // And they are what egomap-surf gives for those settings.
         let haar = SurfParams {
             orientation: egomap_surf::Orientation::Haar,
@@ -303,6 +314,13 @@ mod tests {
         .unwrap();
         let direct = egomap_surf::detect_and_describe(&img2, &haar).unwrap();
         assert_eq!(direct.descriptors, d[1].data);
+        let gaussian = SurfParams {
+            orientation: egomap_surf::Orientation::Gaussian,
+            descriptor: egomap_surf::Descriptor::Gaussian,
+            ..SurfParams::default()
+        };
+        let direct = egomap_surf::detect_and_describe(&img2, &gaussian).unwrap();
+        assert_eq!(direct.descriptors, d[3].data);
     }
 
     fn surf_image(img: &GrayImage) -> egomap_surf::GrayImage<'_> {

@@ -13,6 +13,10 @@ pub enum SurfOrientation {
     Isotropic,
     /// OpenCV's Haar wavelets.
     Haar,
+    /// Gradients of the Gaussian pyramid at 1.5s (egomap-surf's `Orientation::Gaussian`):
+    /// the most rotation invariant, with [`SurfLayout::Gaussian`] (docs/surf.md). Last, so
+    /// that files written before it keep their meaning.
+    Gaussian,
 }
 
 /// Which descriptor our SURF computes from the oriented window (`egomap_surf::Descriptor`).
@@ -24,6 +28,9 @@ pub enum SurfLayout {
     Surf,
     /// M-SURF's overlapping Gaussian-weighted subregions (Agrawal et al. 2008, as OpenSURF).
     MSurf,
+    /// SURF's subregions on gradients of the Gaussian pyramid at the keypoint's scale,
+    /// sampled on the rotated grid (egomap-surf's `Descriptor::Gaussian`). Last, as above.
+    Gaussian,
 }
 
 /// Which detector our SURF finds keypoints with (`egomap_surf::Detector`).
@@ -178,7 +185,7 @@ impl DescriptorKind {
     }
 
     /// A short human-readable name ("surf128", "surf64-upright", "surf128-haar",
-    /// "surf128-msurf", "surf128-gauss", "sift").
+    /// "surf128-msurf", "surf128-gauss", "surf128-gaussori-gaussdesc-gauss", "sift").
     pub fn name(&self) -> String {
         match self.surf_settings() {
             Some((extended, upright, orientation, layout, detector)) => format!(
@@ -188,10 +195,12 @@ impl DescriptorKind {
                 match orientation {
                     SurfOrientation::Isotropic => "",
                     SurfOrientation::Haar => "-haar",
+                    SurfOrientation::Gaussian => "-gaussori",
                 },
                 match layout {
                     SurfLayout::Surf => "",
                     SurfLayout::MSurf => "-msurf",
+                    SurfLayout::Gaussian => "-gaussdesc",
                 },
                 match detector {
                     SurfDetector::FastHessian => "",
@@ -658,6 +667,41 @@ mod tests {
         assert!(
             bincode::serde::decode_from_slice::<DescriptorKind, _>(&[3, 1, 0, 1, 1, 2], cfg)
                 .is_err()
+        );
+    }
+
+    /// The Gaussian orientation and layout came after every file so far: they take the next
+    /// variant index (2), so older files keep their meaning, and they are named.
+    #[test]
+    fn the_gaussian_methods_take_new_indices_and_names() {
+        use SurfDetector as D;
+        use SurfLayout as L;
+        use SurfOrientation as O;
+        let cfg = bincode::config::standard();
+        let all = DescriptorKind::surf(true, false, O::Gaussian, L::Gaussian, D::GaussianHessian);
+        assert_eq!(all.name(), "surf128-gaussori-gaussdesc-gauss");
+        assert_eq!(
+            bincode::serde::encode_to_vec(all, cfg).unwrap(),
+            [3, 1, 0, 2, 2, 1]
+        );
+        let fast = DescriptorKind::surf(false, false, O::Gaussian, L::Surf, D::FastHessian);
+        assert!(matches!(fast, DescriptorKind::SurfVariant { .. }));
+        assert_eq!(fast.name(), "surf64-gaussori");
+        assert_eq!(fast.len(), 64);
+        assert_eq!(
+            bincode::serde::encode_to_vec(fast, cfg).unwrap(),
+            [2, 0, 0, 2, 0]
+        );
+        for k in [all, fast] {
+            let bytes = bincode::serde::encode_to_vec(k, cfg).unwrap();
+            let (back, _): (DescriptorKind, usize) =
+                bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+            assert_eq!(back, k);
+        }
+        // Upright: no orientation, so a Gaussian one is not recorded; the layout is.
+        assert_eq!(
+            DescriptorKind::surf(true, true, O::Gaussian, L::Gaussian, D::FastHessian).name(),
+            "surf128-upright-gaussdesc"
         );
     }
 }

@@ -20,6 +20,7 @@
 //! The hot loops have AVX2 builds (`*_avx2`, chosen at run time) that perform the portable
 //! code's operations in the same order, so angles and descriptors do not depend on the CPU.
 
+use crate::gauss::ScaleSpace;
 use crate::integral::Integral;
 use crate::{Descriptor, KeyPoint, Orientation};
 
@@ -320,6 +321,25 @@ impl CellGrid {
     }
 }
 
+/// Blur of the gradients [`Orientation::Gaussian`] reads, in units of `s`: `1.5s`, where
+/// the box methods' cells are `1.5s` (isotropic) or `4s` (Haar) wide. Chosen on building.jpg
+/// among 0.7, 1.0, 1.5 and 2 (`tools/scripts/surf_probes.py pairs --gauss-orientation`):
+/// 1.5 gave the smallest angle errors under rotation.
+const GAUSS_ORI_BLUR: f32 = 1.5;
+/// Blur of the gradients [`Descriptor::Gaussian`] reads, in units of `s`: the detection
+/// scale itself (`tools/scripts/gauss_descriptor_prototype.py --c-desc`).
+const GAUSS_DESC_BLUR: f32 = 1.0;
+
+/// What the orientation and the descriptor read: the integral image (the box methods) and,
+/// when a Gaussian method is asked for, the pyramid's layers. The callers build the layers
+/// whenever [`SurfParams::uses_scale_space`](crate::SurfParams) says so; without them a
+/// Gaussian orientation finds none (the keypoint is dropped).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Source<'a> {
+    pub(crate) ii: &'a Integral,
+    pub(crate) ss: Option<&'a ScaleSpace>,
+}
+
 /// Tables shared by all keypoints.
 #[derive(Debug)]
 pub(crate) struct Describer {
@@ -397,13 +417,18 @@ impl Describer {
 
     /// Dominant orientation in degrees `[0, 360)`, OpenCV's convention (image axes, y down),
     /// or `None` when the keypoint is too large for the image or no sample fits inside it.
-    pub(crate) fn orientation(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
+    pub(crate) fn orientation(
+        &self,
+        src: Source<'_>,
+        kp: &KeyPoint,
+        m: Orientation,
+    ) -> Option<f32> {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 support was checked on the line above.
-            return unsafe { self.orientation_avx2(ii, kp, m) };
+            return unsafe { self.orientation_avx2(src, kp, m) };
         }
-        self.orientation_impl(ii, kp, m, false)
+        self.orientation_impl(src, kp, m, false)
     }
 
     /// [`Self::orientation_impl`] compiled for AVX2: wider registers for the lattice and the
@@ -413,23 +438,72 @@ impl Describer {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn orientation_avx2(&self, ii: &Integral, kp: &KeyPoint, m: Orientation) -> Option<f32> {
-        self.orientation_impl(ii, kp, m, true)
+    unsafe fn orientation_avx2(
+        &self,
+        src: Source<'_>,
+        kp: &KeyPoint,
+        m: Orientation,
+    ) -> Option<f32> {
+        self.orientation_impl(src, kp, m, true)
     }
 
     /// `simd`: use AVX2 gathers for the lattice (only from [`Self::orientation_avx2`]).
     #[inline(always)]
     fn orientation_impl(
         &self,
-        ii: &Integral,
+        src: Source<'_>,
         kp: &KeyPoint,
         m: Orientation,
         simd: bool,
     ) -> Option<f32> {
         match m {
-            Orientation::Haar => self.orientation_haar(ii, kp),
-            Orientation::Isotropic => self.orientation_isotropic(ii, kp, simd),
+            Orientation::Haar => self.orientation_haar(src.ii, kp),
+            Orientation::Isotropic => self.orientation_isotropic(src.ii, kp, simd),
+            Orientation::Gaussian => self.orientation_gaussian(src, kp),
         }
+    }
+
+    /// [`Orientation::Gaussian`]: the isotropic method's disc, lattice, weights and window
+    /// on gradients of the pyramid layer nearest `1.5s`, each interpolated at its sample's
+    /// exact position. Samples off the image are left out, as the box methods leave out
+    /// windows that do not fit.
+    #[inline(always)]
+    fn orientation_gaussian(&self, src: Source<'_>, kp: &KeyPoint) -> Option<f32> {
+        let s = kp.size * 1.2 / 9.0;
+        let (w, h) = (src.ii.width as f32, src.ii.height as f32);
+        // Same size bound as the box methods, so all keep the same keypoints.
+        let wav = 2.0 * (2.0 * s).round();
+        if h + 1.0 < wav || w + 1.0 < wav || wav <= 0.0 {
+            return None;
+        }
+        let g = src.ss?.gradients(GAUSS_ORI_BLUR * s)?;
+        let step = s / ISO_SUB as f32;
+        let mut bins = [[0.0f32; 2]; 360];
+        let mut any = false;
+        for (v, &(u_first, u_last, ref wv)) in self.iso_rows.iter().enumerate() {
+            let y = kp.y + (v as f32 - ISO_RADIUS as f32) * step;
+            if !(0.0..=h - 1.0).contains(&y) {
+                continue;
+            }
+            for (u, &wu) in wv.iter().enumerate().take(u_last + 1).skip(u_first) {
+                let x = kp.x + (u as f32 - ISO_RADIUS as f32) * step;
+                if !(0.0..=w - 1.0).contains(&x) {
+                    continue;
+                }
+                any = true;
+                let (gx, gy) = g.at(x, y);
+                // `dominant` takes the Haar wavelet's signs: y up.
+                let (vx, vy) = (gx * wu, -gy * wu);
+                if vx == 0.0 && vy == 0.0 {
+                    continue;
+                }
+                let b = (fast_atan2_deg(vy, vx) + 0.5) as usize;
+                let bin = &mut bins[if b >= 360 { b - 360 } else { b }];
+                bin[0] += vx;
+                bin[1] += vy;
+            }
+        }
+        any.then(|| dominant(&bins, 1))
     }
 
     /// [`Orientation::Isotropic`]: Scharr gradients of 1.5s box means on a lattice `s / 2`
@@ -561,13 +635,19 @@ impl Describer {
 
     /// Writes the unit-length descriptor of `kp` (oriented by `kp.angle`) into `out`
     /// (64 or 128 values).
-    pub(crate) fn describe(&self, ii: &Integral, kp: &KeyPoint, kind: Descriptor, out: &mut [f32]) {
+    pub(crate) fn describe(
+        &self,
+        src: Source<'_>,
+        kp: &KeyPoint,
+        kind: Descriptor,
+        out: &mut [f32],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 support was checked on the line above.
-            return unsafe { self.describe_avx2(ii, kp, kind, out) };
+            return unsafe { self.describe_avx2(src, kp, kind, out) };
         }
-        self.describe_impl(ii, kp, kind, out, false)
+        self.describe_impl(src, kp, kind, out, false)
     }
 
     /// [`Self::describe_impl`] compiled for AVX2 (same operations, same values).
@@ -578,36 +658,37 @@ impl Describer {
     #[target_feature(enable = "avx2")]
     unsafe fn describe_avx2(
         &self,
-        ii: &Integral,
+        src: Source<'_>,
         kp: &KeyPoint,
         kind: Descriptor,
         out: &mut [f32],
     ) {
-        self.describe_impl(ii, kp, kind, out, true)
+        self.describe_impl(src, kp, kind, out, true)
     }
 
     /// `simd`: read the cells with the AVX2 gather kernel (only from [`Self::describe_avx2`]).
     #[inline(always)]
     fn describe_impl(
         &self,
-        ii: &Integral,
+        src: Source<'_>,
         kp: &KeyPoint,
         kind: Descriptor,
         out: &mut [f32],
         simd: bool,
     ) {
-        let grid = CellGrid::new(ii, kp);
+        let ii = src.ii;
         match kind {
             Descriptor::Surf => {
                 let mut cells = [[0.0f32; CELLS]; CELLS];
-                grid.fill(ii, &mut cells, simd);
+                CellGrid::new(ii, kp).fill(ii, &mut cells, simd);
                 self.sums_surf(&cells, out);
             }
             Descriptor::MSurf => {
                 let mut cells = [[0.0f32; MS_CELLS]; MS_CELLS];
-                grid.fill(ii, &mut cells, simd);
+                CellGrid::new(ii, kp).fill(ii, &mut cells, simd);
                 self.sums_msurf(&cells, out);
             }
+            Descriptor::Gaussian => self.sums_gaussian(src.ss, kp, out),
         }
         // Unit length gives contrast invariance.
         let norm = out
@@ -634,29 +715,36 @@ impl Describer {
                 ty[i][j] = (p1[j] - p0[j] + p1[j + 1] - p0[j + 1]) * wgt[j];
             }
         }
-        // Sums over the 4x4 subregions of 5x5 gradients: the four subregions of a band in
-        // four lanes, each summing its gradients in row-major order as a gradient-by-gradient
-        // loop would (the same values). Branch-free: adding +0 leaves a sum unchanged (the
-        // sums start at +0 and never become -0).
-        let extended = out.len() == 128;
-        const SUB: usize = PATCH / 4;
-        let mut sums = [[[0.0f32; 4]; 8]; 4];
+        subregion_sums(&tx, &ty, out);
+    }
+
+    /// [`Descriptor::Gaussian`]: SURF's 20x20 samples `s` apart on the keypoint's rotated
+    /// grid, each the gradient of the pyramid layer nearest `s` interpolated at the sample's
+    /// position and turned into the keypoint's frame, Gaussian-weighted (3.3s) and summed as
+    /// SURF's. Samples off the image take the gradient at its edge (a replicated border, as
+    /// OpenCV's descriptor window). Without layers the sums are zero.
+    #[inline(always)]
+    fn sums_gaussian(&self, ss: Option<&ScaleSpace>, kp: &KeyPoint, out: &mut [f32]) {
+        out.fill(0.0);
+        let s = kp.size * 1.2 / 9.0;
+        let Some(g) = ss.and_then(|ss| ss.gradients(GAUSS_DESC_BLUR * s)) else {
+            return;
+        };
+        let (sin, cos) = kp.angle.to_radians().sin_cos();
+        let mid = (PATCH - 1) as f32 / 2.0;
+        let (mut tx, mut ty) = ([[0.0f32; PATCH]; PATCH], [[0.0f32; PATCH]; PATCH]);
         for i in 0..PATCH {
-            let band = &mut sums[i / SUB];
-            for jj in 0..SUB {
-                for q in 0..4 {
-                    let (x, y) = (tx[i][q * SUB + jj], ty[i][q * SUB + jj]);
-                    accumulate(&mut band.each_mut().map(|c| &mut c[q]), x, y, extended);
-                }
+            let v = (i as f32 - mid) * s;
+            let wgt = &self.weights[i * PATCH..][..PATCH];
+            for j in 0..PATCH {
+                // Column j runs along the dominant direction, as in `CellGrid`.
+                let u = (j as f32 - mid) * s;
+                let (gx, gy) = g.at(kp.x + u * cos - v * sin, kp.y + u * sin + v * cos);
+                tx[i][j] = (cos * gx + sin * gy) * wgt[j];
+                ty[i][j] = (cos * gy - sin * gx) * wgt[j];
             }
         }
-        let per = if extended { 8 } else { 4 };
-        for (sub, v) in out.chunks_exact_mut(per).enumerate() {
-            let (band, q) = (sub / 4, sub % 4);
-            for (c, o) in v.iter_mut().enumerate() {
-                *o = sums[band][c][q];
-            }
-        }
+        subregion_sums(&tx, &ty, out);
     }
 
     /// [`Descriptor::MSurf`] (Agrawal, Konolige and Blas 2008, "CenSurE", as OpenSURF): a
@@ -717,6 +805,35 @@ impl Describer {
             for (o, s) in v.iter_mut().zip(sum) {
                 *o = s * w;
             }
+        }
+    }
+}
+
+/// SURF's sums of weighted gradients `(tx, ty)` (along and across the keypoint's direction)
+/// over 4x4 disjoint subregions of 5x5, into `out` (64 or 128 values, not normalised).
+#[inline(always)]
+fn subregion_sums(tx: &[[f32; PATCH]; PATCH], ty: &[[f32; PATCH]; PATCH], out: &mut [f32]) {
+    // Sums over the 4x4 subregions of 5x5 gradients: the four subregions of a band in
+    // four lanes, each summing its gradients in row-major order as a gradient-by-gradient
+    // loop would (the same values). Branch-free: adding +0 leaves a sum unchanged (the
+    // sums start at +0 and never become -0).
+    let extended = out.len() == 128;
+    const SUB: usize = PATCH / 4;
+    let mut sums = [[[0.0f32; 4]; 8]; 4];
+    for i in 0..PATCH {
+        let band = &mut sums[i / SUB];
+        for jj in 0..SUB {
+            for q in 0..4 {
+                let (x, y) = (tx[i][q * SUB + jj], ty[i][q * SUB + jj]);
+                accumulate(&mut band.each_mut().map(|c| &mut c[q]), x, y, extended);
+            }
+        }
+    }
+    let per = if extended { 8 } else { 4 };
+    for (sub, v) in out.chunks_exact_mut(per).enumerate() {
+        let (band, q) = (sub / 4, sub % 4);
+        for (c, o) in v.iter_mut().enumerate() {
+            *o = sums[band][c][q];
         }
     }
 }
@@ -889,9 +1006,10 @@ mod tests {
                         laplacian: 1,
                     };
                     for m in [Orientation::Haar, Orientation::Isotropic] {
-                        let portable = d.orientation_impl(&ii, &kp, m, false);
+                        let src = Source { ii: &ii, ss: None };
+                        let portable = d.orientation_impl(src, &kp, m, false);
                         // SAFETY: AVX2 support was checked above.
-                        let fast = unsafe { d.orientation_avx2(&ii, &kp, m) };
+                        let fast = unsafe { d.orientation_avx2(src, &kp, m) };
                         assert_eq!(portable.map(f32::to_bits), fast.map(f32::to_bits), "{kp:?}");
                         kp.angle = portable.unwrap_or(0.0);
                         for (dim, kind) in [64, 128]
@@ -899,9 +1017,9 @@ mod tests {
                             .flat_map(|n| [(n, Descriptor::Surf), (n, Descriptor::MSurf)])
                         {
                             let (mut a, mut b) = (vec![0.0f32; dim], vec![0.0f32; dim]);
-                            d.describe_impl(&ii, &kp, kind, &mut a, false);
+                            d.describe_impl(src, &kp, kind, &mut a, false);
                             // SAFETY: as above.
-                            unsafe { d.describe_avx2(&ii, &kp, kind, &mut b) };
+                            unsafe { d.describe_avx2(src, &kp, kind, &mut b) };
                             for (p, q) in a.iter().zip(&b) {
                                 assert_eq!(p.to_bits(), q.to_bits(), "{kp:?} {dim}");
                             }
@@ -915,14 +1033,18 @@ mod tests {
     }
 
     /// A linear ramp has one gradient direction; the orientation must point along it, in
-    /// OpenCV's convention (degrees, image axes with y down).
+    /// OpenCV's convention (degrees, image axes with y down), whichever method measures it.
     #[test]
     fn orientation_follows_a_ramp() {
         let (w, h) = (120, 120);
         let d = Describer::new();
-        for (m, deg) in [Orientation::Haar, Orientation::Isotropic]
-            .into_iter()
-            .flat_map(|m| [0.0f32, 45.0, 90.0, 160.0, 250.0, 315.0].map(|d| (m, d)))
+        for (m, deg) in [
+            Orientation::Haar,
+            Orientation::Isotropic,
+            Orientation::Gaussian,
+        ]
+        .into_iter()
+        .flat_map(|m| [0.0f32, 45.0, 90.0, 160.0, 250.0, 315.0].map(|d| (m, d)))
         {
             let (sn, cs) = deg.to_radians().sin_cos();
             let px: Vec<u8> = (0..w * h)
@@ -942,7 +1064,12 @@ mod tests {
                 octave: 0,
                 laplacian: 1,
             };
-            let a = d.orientation(&ii, &kp, m).unwrap();
+            let ss = crate::gauss::scale_space(&img, &crate::SurfParams::default());
+            let src = Source {
+                ii: &ii,
+                ss: Some(&ss),
+            };
+            let a = d.orientation(src, &kp, m).unwrap();
             let diff = ((a - deg + 540.0) % 360.0 - 180.0).abs();
             assert!(diff < 3.0, "{m:?}, ramp at {deg}°: orientation {a}°");
         }

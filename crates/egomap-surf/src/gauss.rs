@@ -81,6 +81,142 @@ impl Plane {
     }
 }
 
+/// One blurred layer of the pyramid, kept for the Gaussian orientation and descriptor.
+#[derive(Debug, Clone)]
+pub(crate) struct Layer {
+    /// Octave: the plane's pixels are `2^octave` full-resolution pixels wide.
+    octave: usize,
+    /// The layer's blur in full-resolution pixels.
+    sigma: f32,
+    plane: Plane,
+}
+
+/// The pyramid's blurred layers, from which [`Orientation::Gaussian`](crate::Orientation)
+/// and [`Descriptor::Gaussian`](crate::Descriptor) read Gaussian-smoothed gradients at any
+/// position.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ScaleSpace {
+    layers: Vec<Layer>,
+}
+
+/// One layer to sample, and the map from full-resolution pixel-centre coordinates to its
+/// pixels.
+#[derive(Debug, Clone, Copy)]
+struct Sampler<'a> {
+    plane: &'a Plane,
+    /// Full-resolution pixels per layer pixel.
+    f: f32,
+    /// Full-resolution coordinate of layer pixel 0's centre.
+    origin: f32,
+    /// Clamp bounds of sample positions, in layer pixels: every sample reads a 4x4
+    /// neighbourhood, so positions stay in `[1, w - 2)` (the border gradient is repeated,
+    /// as a replicated border would give).
+    x_max: f32,
+    y_max: f32,
+}
+
+impl<'a> Sampler<'a> {
+    fn new(layer: &'a Layer) -> Self {
+        let f = (1usize << layer.octave) as f32;
+        Sampler {
+            plane: &layer.plane,
+            f,
+            origin: (f - 1.0) / 2.0,
+            x_max: layer.plane.w as f32 - 2.0 - 1e-3,
+            y_max: layer.plane.h as f32 - 2.0 - 1e-3,
+        }
+    }
+
+    /// The gradient `(∂x, ∂y)` (y down, per full-resolution pixel) at full-resolution
+    /// coordinates `(x, y)`: central differences at the four surrounding layer pixels,
+    /// interpolated bilinearly. Positions off the image are moved to its edge.
+    #[inline(always)]
+    fn gradient(&self, x: f32, y: f32) -> (f32, f32) {
+        let x = ((x - self.origin) / self.f).clamp(1.0, self.x_max);
+        let y = ((y - self.origin) / self.f).clamp(1.0, self.y_max);
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let w = self.plane.w;
+        let p = &self.plane.px;
+        let c = y0 * w + x0;
+        let gx = |i: usize| p[i + 1] - p[i - 1];
+        let gy = |i: usize| p[i + w] - p[i - w];
+        let lerp = |a: f32, b: f32, t: f32| a + t * (b - a);
+        let dx = lerp(
+            lerp(gx(c), gx(c + 1), fx),
+            lerp(gx(c + w), gx(c + w + 1), fx),
+            fy,
+        );
+        let dy = lerp(
+            lerp(gy(c), gy(c + 1), fx),
+            lerp(gy(c + w), gy(c + w + 1), fx),
+            fy,
+        );
+        let k = 0.5 / self.f;
+        (k * dx, k * dy)
+    }
+}
+
+/// Gradients at one blur, read from the two layers whose blurs bracket it and mixed
+/// linearly in log σ, so that the blur read moves continuously with the keypoint's scale
+/// (a single nearest layer would jump by `2^(1/n_octave_layers)`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Gradients<'a> {
+    lo: Sampler<'a>,
+    hi: Sampler<'a>,
+    /// Weight of `hi`.
+    t: f32,
+}
+
+impl ScaleSpace {
+    /// Gradients at blur `sigma` (full-resolution pixels), or `None` if no layer is at least
+    /// 4 pixels on each side. Below the finest layer or above the coarsest, that layer
+    /// alone. On equal blurs (an octave's top layer and the next octave's first) the finer
+    /// octave is read.
+    pub(crate) fn gradients(&self, sigma: f32) -> Option<Gradients<'_>> {
+        let usable = || {
+            self.layers
+                .iter()
+                .filter(|l| l.plane.w >= 4 && l.plane.h >= 4)
+        };
+        let finer =
+            |a: &&Layer, b: &&Layer| a.sigma.total_cmp(&b.sigma).then(b.octave.cmp(&a.octave));
+        let lo = usable().filter(|l| l.sigma <= sigma).max_by(finer);
+        let hi = usable()
+            .filter(|l| l.sigma >= sigma)
+            .min_by(|a, b| a.sigma.total_cmp(&b.sigma).then(a.octave.cmp(&b.octave)));
+        let (lo, hi) = match (lo, hi) {
+            (Some(lo), Some(hi)) => (lo, hi),
+            (Some(one), None) | (None, Some(one)) => (one, one),
+            (None, None) => return None,
+        };
+        let t = if hi.sigma > lo.sigma {
+            (sigma / lo.sigma).ln() / (hi.sigma / lo.sigma).ln()
+        } else {
+            0.0
+        };
+        Some(Gradients {
+            lo: Sampler::new(lo),
+            hi: Sampler::new(hi),
+            t,
+        })
+    }
+}
+
+impl Gradients<'_> {
+    /// The gradient `(∂x, ∂y)` (y down, per full-resolution pixel) at full-resolution
+    /// pixel-centre coordinates `(x, y)`; positions off the image read its edge.
+    #[inline(always)]
+    pub(crate) fn at(&self, x: f32, y: f32) -> (f32, f32) {
+        let (ax, ay) = self.lo.gradient(x, y);
+        if self.t <= 0.0 {
+            return (ax, ay);
+        }
+        let (bx, by) = self.hi.gradient(x, y);
+        (ax + self.t * (bx - ax), ay + self.t * (by - ay))
+    }
+}
+
 /// Buffers of one call, reused across layers and octaves, so that a frame's working set
 /// (six full-size planes: two layers, three response layers and the blur's
 /// intermediate) is allocated and page-faulted once rather than once per layer.
@@ -299,8 +435,30 @@ fn margin(sigma_above: f32) -> usize {
 }
 
 /// Keypoints of the Gaussian detector, strongest first (the order of
-/// [`keypoint_greater`]), angles unset (-1).
-pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoint> {
+/// [`keypoint_greater`]), angles unset (-1), and, if `keep`, the pyramid's layers for the
+/// Gaussian orientation and descriptor.
+pub(crate) fn find_keypoints(
+    img: &GrayImage<'_>,
+    p: &SurfParams,
+    keep: bool,
+) -> (Vec<KeyPoint>, Option<ScaleSpace>) {
+    pyramid(img, p, true, keep)
+}
+
+/// The pyramid's layers alone, without searching them (the Gaussian orientation or
+/// descriptor on keypoints from elsewhere).
+pub(crate) fn scale_space(img: &GrayImage<'_>, p: &SurfParams) -> ScaleSpace {
+    let (_, ss) = pyramid(img, p, false, true);
+    ss.unwrap_or_default()
+}
+
+/// The pyramid, searched for keypoints if `search`, its layers kept if `keep`.
+fn pyramid(
+    img: &GrayImage<'_>,
+    p: &SurfParams,
+    search: bool,
+    keep: bool,
+) -> (Vec<KeyPoint>, Option<ScaleSpace>) {
     let nl = p.n_octave_layers;
     let threshold = p.hessian_threshold as f32;
     let sigmas: Vec<f32> = (0..nl + 2)
@@ -315,6 +473,19 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
         &mut pool,
     );
     let mut kps = Vec::new();
+    let mut kept = keep.then(ScaleSpace::default);
+    // Hands a finished layer back: to the scale space if it is kept, else to the pool.
+    let retire =
+        |kept: &mut Option<ScaleSpace>, layer: Plane, o: usize, k: usize, pool: &mut Pool| {
+            match kept.as_mut() {
+                Some(ss) => ss.layers.push(Layer {
+                    octave: o,
+                    sigma: sigmas[k] * (1usize << o) as f32,
+                    plane: layer,
+                }),
+                None => pool.give(layer.px),
+            }
+        };
     for o in 0..p.n_octaves {
         // Nothing to search once the smallest margin leaves no interior row or column.
         if base.w.min(base.h) <= 2 * margin(sigmas[2]) {
@@ -323,19 +494,19 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
         let (w, h) = (base.w, base.h);
         // Layers are made one at a time; layer `k - 1` is searched once the responses of
         // `k - 2..=k` exist, and only those three responses and two layers are kept.
-        let mut r_before = None;
-        let mut r_prev = response(&base, sigmas[0], simd, &mut pool);
+        let mut r_before: Option<Vec<f32>> = None;
+        let mut r_prev = search.then(|| response(&base, sigmas[0], simd, &mut pool));
         let mut prev = base;
         let mut next_base = None;
         for k in 1..nl + 2 {
             let step = (sigmas[k] * sigmas[k] - sigmas[k - 1] * sigmas[k - 1]).sqrt();
             let cur = blur(&prev, step, simd, &mut pool);
-            let r_cur = response(&cur, sigmas[k], simd, &mut pool);
+            let r_cur = search.then(|| response(&cur, sigmas[k], simd, &mut pool));
             let c = k - 1;
             let m = margin(sigmas[k]);
-            if let Some(r0) = r_before.as_deref() {
+            if let (Some(r0), Some(r1), Some(r2)) = (&r_before, &r_prev, &r_cur) {
                 if w > 2 * m && h > 2 * m {
-                    let r = [r0, r_prev.as_slice(), r_cur.as_slice()];
+                    let r = [r0.as_slice(), r1.as_slice(), r2.as_slice()];
                     let found: Vec<KeyPoint> = (m..h - m)
                         .into_par_iter()
                         .with_min_len(MIN_ROWS)
@@ -344,29 +515,30 @@ pub(crate) fn find_keypoints(img: &GrayImage<'_>, p: &SurfParams) -> Vec<KeyPoin
                     kps.extend(found);
                 }
             }
-            if let Some(old) = r_before.replace(std::mem::replace(&mut r_prev, r_cur)) {
+            if let Some(old) =
+                std::mem::replace(&mut r_before, std::mem::replace(&mut r_prev, r_cur))
+            {
                 pool.give(old);
             }
             let done = std::mem::replace(&mut prev, cur);
             if c == nl {
                 next_base = Some(done);
             } else {
-                pool.give(done.px);
+                retire(&mut kept, done, o, c, &mut pool);
             }
         }
-        pool.give(prev.px);
-        pool.give(r_prev);
-        if let Some(old) = r_before {
-            pool.give(old);
+        retire(&mut kept, prev, o, nl + 1, &mut pool);
+        for r in [r_prev, r_before].into_iter().flatten() {
+            pool.give(r);
         }
         let Some(last) = next_base else {
             break;
         };
         base = last.halve(&mut pool);
-        pool.give(last.px);
+        retire(&mut kept, last, o, nl, &mut pool);
     }
     kps.sort_by(keypoint_greater);
-    kps
+    (kps, kept)
 }
 
 /// Maxima of response layer `k` (`r[1]`, with `r[0]` below and `r[2]` above) in row `y`,
@@ -545,7 +717,7 @@ mod tests {
                 })
                 .collect();
             let img = GrayImage::new(&px, w, h, w).unwrap();
-            let kps = find_keypoints(&img, &SurfParams::default());
+            let (kps, _) = find_keypoints(&img, &SurfParams::default(), false);
             let k = kps.first().unwrap_or_else(|| panic!("{sb}: no keypoint"));
             let sigma = k.size / SIZE_PER_SIGMA;
             assert!(
@@ -562,5 +734,54 @@ mod tests {
             assert_eq!(k.laplacian, 1);
             assert!(kps.windows(2).all(|p| p[0].response >= p[1].response));
         }
+    }
+
+    /// The gradients read at any blur are in full-resolution units and positions, whichever
+    /// octave serves them: on a ramp (which blurring leaves unchanged inside the image) the
+    /// slope itself, and at the centre of a blob none, with the slope pointing out of a dark
+    /// blob beside it.
+    #[test]
+    fn gradients_are_in_full_resolution_units_and_positions() {
+        let (w, h) = (256, 192);
+        let ramp: Vec<u8> = (0..w * h)
+            .map(|i| (40.0 + 0.5 * (i % w) as f32 + 0.25 * (i / w) as f32).round() as u8)
+            .collect();
+        let (cx, cy, sb) = (130.3f32, 94.6f32, 9.0f32);
+        let blob: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32 - cx, (i / w) as f32 - cy);
+                (220.0 - 150.0 * (-(x * x + y * y) / (2.0 * sb * sb)).exp()).round() as u8
+            })
+            .collect();
+        let p = SurfParams::default();
+        let ramp_ss = scale_space(&GrayImage::new(&ramp, w, h, w).unwrap(), &p);
+        let blob_ss = scale_space(&GrayImage::new(&blob, w, h, w).unwrap(), &p);
+        // Octaves 0 to 3 and blends between layers (2.2, 5, 9.7) as well as exact layers.
+        assert!(ramp_ss.layers.iter().any(|l| l.octave == 3));
+        for sigma in [1.6f32, 2.2, 3.2, 5.0, 9.7, 12.8, 20.0] {
+            let g = ramp_ss.gradients(sigma).unwrap();
+            let (gx, gy) = g.at(128.4, 96.7);
+            assert!(
+                (gx - 0.5).abs() < 0.02 && (gy - 0.25).abs() < 0.02,
+                "σ {sigma}: ramp gradient ({gx}, {gy})"
+            );
+            let g = blob_ss.gradients(sigma).unwrap();
+            let (mx, my) = g.at(cx + 6.0, cy);
+            let (zx, zy) = g.at(cx, cy);
+            assert!(
+                mx > 0.0 && my.abs() < 0.05 * mx,
+                "σ {sigma}: beside ({mx}, {my})"
+            );
+            assert!(
+                zx.hypot(zy) < 0.05 * mx,
+                "σ {sigma}: centre ({zx}, {zy}), beside {mx}"
+            );
+        }
+        // Between two layers the blend moves with σ: the blob's slope beside it falls as
+        // the blur grows.
+        let slope = |s: f32| blob_ss.gradients(s).unwrap().at(cx + 6.0, cy).0;
+        assert!(slope(4.0) > slope(4.5) && slope(4.5) > slope(5.0));
+        // Nothing to read without layers.
+        assert!(ScaleSpace::default().gradients(2.0).is_none());
     }
 }

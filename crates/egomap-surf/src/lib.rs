@@ -53,7 +53,8 @@ pub use error::{Error, Result};
 pub use image::GrayImage;
 pub use params::{Descriptor, Detector, Orientation, SurfParams};
 
-use describe::{Describer, UPRIGHT_ANGLE};
+use describe::{Describer, Source, UPRIGHT_ANGLE};
+use gauss::ScaleSpace;
 use integral::Integral;
 
 /// A detected interest point, with OpenCV's `cv::KeyPoint` conventions.
@@ -115,18 +116,23 @@ pub fn detect(img: &GrayImage<'_>, p: &SurfParams) -> Result<Vec<KeyPoint>> {
     img.validate()?;
     p.validate()?;
     let ii = Integral::new(img);
-    Ok(detect_on(img, &ii, p, &Describer::new()))
+    let (kps, _) = detect_on(img, &ii, p, &Describer::new());
+    Ok(kps)
 }
 
 /// Detects keypoints and describes them: [`detect`] then [`describe`] sharing one integral
-/// image.
+/// image (and one Gaussian pyramid, where one is used).
 pub fn detect_and_describe(img: &GrayImage<'_>, p: &SurfParams) -> Result<Features> {
     img.validate()?;
     p.validate()?;
     let ii = Integral::new(img);
     let d = Describer::new();
-    let kps = detect_on(img, &ii, p, &d);
-    Ok(describe_on(&ii, kps, p, &d))
+    let (kps, ss) = detect_on(img, &ii, p, &d);
+    let src = Source {
+        ii: &ii,
+        ss: ss.as_ref(),
+    };
+    Ok(describe_on(src, kps, p, &d))
 }
 
 /// Describes the given keypoints. As OpenCV's `compute`, the orientation is recomputed
@@ -139,20 +145,40 @@ pub fn describe(img: &GrayImage<'_>, kps: &[KeyPoint], p: &SurfParams) -> Result
     p.validate()?;
     let ii = Integral::new(img);
     let d = Describer::new();
+    let ss = p.uses_scale_space().then(|| gauss::scale_space(img, p));
+    let src = Source {
+        ii: &ii,
+        ss: ss.as_ref(),
+    };
     let usable = kps
         .iter()
         .filter(|k| k.x.is_finite() && k.y.is_finite() && k.size.is_finite() && k.size > 0.0);
-    let oriented = orient(&ii, usable.copied().collect(), p, &d);
-    Ok(describe_on(&ii, oriented, p, &d))
+    let oriented = orient(src, usable.copied().collect(), p, &d);
+    Ok(describe_on(src, oriented, p, &d))
 }
 
-fn detect_on(img: &GrayImage<'_>, ii: &Integral, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
-    let kps = match p.detector {
-        Detector::FastHessian => hessian::find_keypoints(ii, p),
-        Detector::GaussianHessian => gauss::find_keypoints(img, p),
+/// Keypoints with orientations, and the Gaussian pyramid's layers if the orientation or
+/// the descriptor reads them (the Gaussian detector's own, or built for the purpose).
+fn detect_on(
+    img: &GrayImage<'_>,
+    ii: &Integral,
+    p: &SurfParams,
+    d: &Describer,
+) -> (Vec<KeyPoint>, Option<ScaleSpace>) {
+    let keep = p.uses_scale_space();
+    let (kps, ss) = match p.detector {
+        Detector::FastHessian => (
+            hessian::find_keypoints(ii, p),
+            keep.then(|| gauss::scale_space(img, p)),
+        ),
+        Detector::GaussianHessian => gauss::find_keypoints(img, p, keep),
+    };
+    let src = Source {
+        ii,
+        ss: ss.as_ref(),
     };
     let Some(n) = p.max_keypoints else {
-        return orient(ii, kps, p, d);
+        return (orient(src, kps, p, d), ss);
     };
     // Orient only as many of the strongest as needed to keep `n` (a few are dropped at the
     // border; another round covers any shortfall), instead of all of them.
@@ -161,16 +187,16 @@ fn detect_on(img: &GrayImage<'_>, ii: &Integral, p: &SurfParams, d: &Describer) 
     while kept.len() < n && !rest.is_empty() {
         let want = n - kept.len();
         let take = (want + want / 64 + 4).min(rest.len());
-        kept.extend(orient(ii, rest[..take].to_vec(), p, d));
+        kept.extend(orient(src, rest[..take].to_vec(), p, d));
         rest = &rest[take..];
     }
     kept.truncate(n);
-    kept
+    (kept, ss)
 }
 
 /// Assigns orientations in parallel, dropping keypoints that get none (order kept).
-fn orient(ii: &Integral, kps: Vec<KeyPoint>, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
-    let (w, h) = (ii.width as f32, ii.height as f32);
+fn orient(src: Source<'_>, kps: Vec<KeyPoint>, p: &SurfParams, d: &Describer) -> Vec<KeyPoint> {
+    let (w, h) = (src.ii.width as f32, src.ii.height as f32);
     kps.into_par_iter()
         .with_min_len(16)
         .filter_map(|mut kp| {
@@ -182,21 +208,26 @@ fn orient(ii: &Integral, kps: Vec<KeyPoint>, p: &SurfParams, d: &Describer) -> V
                 }
                 kp.angle = UPRIGHT_ANGLE;
             } else {
-                kp.angle = d.orientation(ii, &kp, p.orientation)?;
+                kp.angle = d.orientation(src, &kp, p.orientation)?;
             }
             Some(kp)
         })
         .collect()
 }
 
-fn describe_on(ii: &Integral, keypoints: Vec<KeyPoint>, p: &SurfParams, d: &Describer) -> Features {
+fn describe_on(
+    src: Source<'_>,
+    keypoints: Vec<KeyPoint>,
+    p: &SurfParams,
+    d: &Describer,
+) -> Features {
     let dim = p.descriptor_len();
     let mut descriptors = vec![0.0f32; keypoints.len() * dim];
     descriptors
         .par_chunks_mut(dim)
         .zip(keypoints.par_iter())
         .with_min_len(8)
-        .for_each(|(out, kp)| d.describe(ii, kp, p.descriptor, out));
+        .for_each(|(out, kp)| d.describe(src, kp, p.descriptor, out));
     Features {
         keypoints,
         descriptors,

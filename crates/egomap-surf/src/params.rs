@@ -28,6 +28,15 @@ pub enum Orientation {
     /// descriptors.
     #[default]
     Isotropic,
+    /// A further deviation for rotation invariance (an option): the same disc, Gaussian
+    /// weights, `s / 2` lattice and 1° window steps as [`Orientation::Isotropic`], but the
+    /// gradients are central differences of the Gaussian pyramid's layer nearest `1.5s`
+    /// (interpolated bilinearly at the exact sample positions) instead of box means from the
+    /// integral image. A Gaussian derivative has no preferred axis at all, so the angle
+    /// follows a turned image more closely (docs/surf.md, "Gaussian orientation and
+    /// descriptor"). The layers are those of [`Detector::GaussianHessian`]'s pyramid, built
+    /// for the purpose with the other detector.
+    Gaussian,
 }
 
 /// Which descriptor is computed from the oriented window (both 64 or 128-d, `extended`
@@ -45,6 +54,13 @@ pub enum Descriptor {
     /// subregions) about the keypoint. Smoother under small shifts and viewpoint change;
     /// about 1.5x the descriptor's cost. See docs/surf.md for the measured difference.
     MSurf,
+    /// A deviation for rotation invariance (an option): SURF's 20s window of 4x4
+    /// subregions of 5x5 samples `s` apart with the 3.3s Gaussian weights and the same sums,
+    /// but each sample is the gradient of the Gaussian pyramid's layer nearest `s` (the
+    /// detection scale), interpolated at the sample's rotated position and rotated into the
+    /// keypoint's frame, instead of differences of axis-aligned box means. Use it with
+    /// [`Orientation::Gaussian`]: alone it gains nothing (docs/surf.md).
+    Gaussian,
 }
 
 /// Which detector finds the keypoints (both give OpenCV-style [`KeyPoint`](crate::KeyPoint)s
@@ -176,6 +192,12 @@ impl SurfParams {
             });
         }
         Ok(())
+    }
+
+    /// `true` if the orientation or the descriptor reads the Gaussian pyramid's layers.
+    pub(crate) fn uses_scale_space(&self) -> bool {
+        (!self.upright && self.orientation == Orientation::Gaussian)
+            || self.descriptor == Descriptor::Gaussian
     }
 
     /// Descriptor length: 128 if `extended`, else 64.

@@ -35,6 +35,10 @@ pub enum OrientationArg {
     Isotropic,
     /// OpenCV's Haar wavelets (OpenCV's angles).
     Haar,
+    /// Gradients of a Gaussian pyramid at 1.5s: the most rotation invariant, with `--layout
+    /// gaussian` (matching at 15-135° 0.72-0.79 of the 0° score on building, 0.86-0.93 on
+    /// graf1, docs/surf.md); about twice the CPU time per keypoint.
+    Gaussian,
 }
 
 /// Which SURF descriptor is computed (recorded in the vocabulary).
@@ -45,6 +49,9 @@ pub enum LayoutArg {
     /// M-SURF: overlapping Gaussian-weighted subregions (Agrawal et al. 2008); matches better
     /// under viewpoint change, blur and noise, ~1.2x the time (docs/surf.md).
     Msurf,
+    /// SURF's subregions on Gaussian-pyramid gradients sampled on the rotated grid; use with
+    /// `--orientation gaussian` (and best with `--detector gaussian-hessian`).
+    Gaussian,
 }
 
 /// Which detector SURF finds keypoints with (recorded in the vocabulary).
@@ -71,10 +78,12 @@ impl Descriptor {
         let o = match orientation {
             OrientationArg::Isotropic => SurfOrientation::Isotropic,
             OrientationArg::Haar => SurfOrientation::Haar,
+            OrientationArg::Gaussian => SurfOrientation::Gaussian,
         };
         let l = match layout {
             LayoutArg::Surf => SurfLayout::Surf,
             LayoutArg::Msurf => SurfLayout::MSurf,
+            LayoutArg::Gaussian => SurfLayout::Gaussian,
         };
         let d = match detector {
             DetectorArg::FastHessian => SurfDetector::FastHessian,
@@ -331,6 +340,18 @@ mod tests {
         assert_eq!(
             kind_of(&["--orientation", "haar", "--detector", "fast-hessian"]).name(),
             "surf128-haar"
+        );
+        assert_eq!(
+            kind_of(&[
+                "--orientation",
+                "gaussian",
+                "--layout",
+                "gaussian",
+                "--detector",
+                "gaussian-hessian"
+            ])
+            .name(),
+            "surf128-gaussori-gaussdesc-gauss"
         );
         // SIFT has no SURF detector: the flag changes nothing.
         assert_eq!(

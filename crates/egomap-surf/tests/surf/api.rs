@@ -1,7 +1,8 @@
 //! The public API's contracts, on a real image (graf1, halved).
 
 use egomap_surf::{
-    describe, detect, detect_and_describe, Detector, Error, GrayImage, KeyPoint, SurfParams,
+    describe, detect, detect_and_describe, Descriptor, Detector, Error, GrayImage, KeyPoint,
+    Orientation, SurfParams,
 };
 
 use crate::common::{load, resize, Img};
@@ -231,5 +232,86 @@ fn gaussian_hessian_contracts() {
         assert!(detect(&GrayImage::new(&px, w, h, w).unwrap(), &p)
             .unwrap()
             .is_empty());
+    }
+}
+
+/// The Gaussian orientation and descriptor keep the same contracts with either detector:
+/// stride-independent, deterministic, `describe` (which builds the pyramid for itself)
+/// reproduces `detect_and_describe`, the keypoints are the detector's (only the angles and
+/// descriptors change), unit-length descriptors of both lengths; upright mode ignores the
+/// Gaussian orientation; tiny images give no keypoints and no panic.
+#[test]
+fn gaussian_orientation_and_descriptor_contracts() {
+    let img = image();
+    for detector in [Detector::FastHessian, Detector::GaussianHessian] {
+        let boxes = SurfParams {
+            detector,
+            max_keypoints: Some(300),
+            ..Default::default()
+        };
+        let p = SurfParams {
+            orientation: Orientation::Gaussian,
+            descriptor: Descriptor::Gaussian,
+            ..boxes.clone()
+        };
+        let f = detect_and_describe(&img.view(), &p).unwrap();
+        assert_eq!(f.len(), 300, "{detector:?}");
+        let stride = img.w + 5;
+        let mut padded = vec![0xAAu8; stride * img.h];
+        for y in 0..img.h {
+            padded[y * stride..y * stride + img.w]
+                .copy_from_slice(&img.px[y * img.w..(y + 1) * img.w]);
+        }
+        let padded = GrayImage::new(&padded, img.w, img.h, stride).unwrap();
+        assert_eq!(f, detect_and_describe(&padded, &p).unwrap(), "{detector:?}");
+        assert_eq!(describe(&img.view(), &f.keypoints, &p).unwrap(), f);
+        // Same positions, sizes and responses as with the box methods; other angles.
+        let b = detect_and_describe(&img.view(), &boxes).unwrap();
+        let place = |k: &KeyPoint| (k.x, k.y, k.size, k.response);
+        let (same, turned) = f
+            .keypoints
+            .iter()
+            .zip(&b.keypoints)
+            .fold((0, 0), |(s, t), (g, k)| {
+                (
+                    s + usize::from(place(g) == place(k)),
+                    t + usize::from(g.angle != k.angle),
+                )
+            });
+        assert!(
+            same >= 295 && turned > 250,
+            "{detector:?}: {same} same, {turned} turned"
+        );
+        for i in 0..f.len() {
+            let n: f32 = f.descriptor(i).iter().map(|v| v * v).sum();
+            assert!((n - 1.0).abs() < 1e-3, "{detector:?} {i}: |d|² {n}");
+        }
+        let short = detect_and_describe(
+            &img.view(),
+            &SurfParams {
+                extended: false,
+                ..p.clone()
+            },
+        )
+        .unwrap();
+        assert_eq!((short.dim, short.len()), (64, 300));
+        // Upright: the angle is 270° and the Gaussian orientation plays no part.
+        let up = |o| SurfParams {
+            upright: true,
+            orientation: o,
+            ..p.clone()
+        };
+        let u = detect_and_describe(&img.view(), &up(Orientation::Gaussian)).unwrap();
+        assert!(u.keypoints.iter().all(|k| k.angle == 270.0));
+        assert_eq!(
+            u,
+            detect_and_describe(&img.view(), &up(Orientation::Haar)).unwrap()
+        );
+        for (w, h) in [(1, 1), (3, 40), (17, 17), (40, 30)] {
+            let px: Vec<u8> = (0..w * h).map(|i| ((i * 37) % 256) as u8).collect();
+            let tiny = GrayImage::new(&px, w, h, w).unwrap();
+            let t = detect_and_describe(&tiny, &p).unwrap();
+            assert_eq!(t.descriptors.len(), t.len() * 128);
+        }
     }
 }

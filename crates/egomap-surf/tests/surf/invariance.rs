@@ -370,3 +370,53 @@ fn gaussian_hessian_under_rotation() {
         }
     }
 }
+
+/// The Gaussian orientation and descriptor on the Gaussian detector's keypoints, against
+/// the box-filter orientation and descriptor on the same keypoints, under rotation (strongest
+/// 800 each) on building and graf1: the matching score at 30° and 45° as a fraction of the
+/// shifted 0° score, which is what rotation invariance means.
+#[test]
+fn gaussian_orientation_and_descriptor_under_rotation() {
+    let boxes = SurfParams {
+        detector: Detector::GaussianHessian,
+        ..params()
+    };
+    let gauss = SurfParams {
+        orientation: Orientation::Gaussian,
+        descriptor: Descriptor::Gaussian,
+        ..boxes.clone()
+    };
+    // (image, floor of the ratio to 0° at 30° and 45°). Measured, boxes / Gaussian, matching
+    // score at 0°, 30°, 45°: building 0.756 0.591 0.575 / 0.800 0.668 0.664 (ratios 0.78
+    // 0.76 / 0.84 0.83); graf1 0.900 0.818 0.829 / 0.905 0.882 0.872 (0.91 0.92 / 0.97
+    // 0.96). Repeatability is the same (the same keypoints).
+    for (name, img, floor) in [
+        ("building", photo(), 0.80),
+        ("graf1", load("photos/opencv/graf1.png"), 0.93),
+    ] {
+        let fb = detect_and_describe(&img.view(), &boxes).unwrap();
+        let fg = detect_and_describe(&img.view(), &gauss).unwrap();
+        let (mut b0, mut g0) = (0.0, 0.0);
+        for deg in [0.0, 30.0, 45.0] {
+            let (b, h) = turned(&img, deg);
+            let s = pair(&img, &fb, &b, &h, true, &boxes);
+            let t = pair(&img, &fg, &b, &h, true, &gauss);
+            eprintln!(
+                "{name} {deg}°: boxes rep {:.3} ms {:.3}, Gaussian rep {:.3} ms {:.3}",
+                s.repeatability, s.matching_score, t.repeatability, t.matching_score
+            );
+            if deg == 0.0 {
+                (b0, g0) = (s.matching_score, t.matching_score);
+                continue;
+            }
+            let (rb, rg) = (s.matching_score / b0, t.matching_score / g0);
+            eprintln!("{name} {deg}°: ratio to 0° boxes {rb:.3}, Gaussian {rg:.3}");
+            assert!(rg >= floor, "{name} {deg}°: ratio {rg:.3} < {floor}");
+            // Above the box methods' ratio (measured +0.04-0.07) and their absolute score.
+            assert!(
+                rg > rb + 0.03 && t.matching_score > s.matching_score,
+                "{name} {deg}°: Gaussian {t:?} ({rg:.3}), boxes {s:?} ({rb:.3})"
+            );
+        }
+    }
+}
