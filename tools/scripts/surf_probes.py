@@ -2,7 +2,7 @@
 """Diagnostic probes behind docs/surf.md's account of the Gaussian-Hessian detector (issue #4):
 
     python3 tools/scripts/surf_probes.py pairs [--image building|graf1] [--detector gauss|fast]
-        [--gauss-orientation C ...]
+        [--gauss-orientation C ...] [--flags='--gauss-ori --gauss-desc']
     python3 tools/scripts/surf_probes.py blur [--image bridge|building]
 
 pairs: for the keypoints repeated between an image and its rotation (surf_compare.py's
@@ -58,7 +58,7 @@ class Dump:
 
 
 def pairs(args):
-    dump = Dump(["--gauss"] if args.detector == "gauss" else [])
+    dump = Dump((["--gauss"] if args.detector == "gauss" else []) + args.flags.split())
     img = image(args.image)
     h, w = img.shape
     disc = ((w - 1) / 2, (h - 1) / 2, 0.45 * min(w, h))
@@ -137,6 +137,8 @@ def main():
     p.add_argument("--image", default="building", choices=["building", "graf1", "bridge"])
     p.add_argument("--detector", default="gauss", choices=["gauss", "fast"])
     p.add_argument("--gauss-orientation", type=float, nargs="*", default=[])
+    p.add_argument("--flags", default="", help="more surf_dump flags, one string: "
+                   "--flags='--gauss-ori --gauss-desc' for the Gaussian orientation and descriptor")
     b = sub.add_parser("blur")
     b.add_argument("--image", default="bridge", choices=["building", "graf1", "bridge"])
     a = ap.parse_args()

@@ -130,6 +130,61 @@ fn dominant(bins: &[[f32; 2]; 360], inc: usize) -> f32 {
     dir
 }
 
+/// Half-width in degrees of [`smooth_dominant`]'s window (the hard window's 60° width at
+/// half its height).
+const SMOOTH_REACH: f32 = 60.0;
+
+/// `(cos, sin)` of `3b°` for each 1° bin `b`: `cos²(1.5 (b - c)°) = (1 + cos 3b cos 3c +
+/// sin 3b sin 3c) / 2` gives [`smooth_dominant`]'s weights without a cosine per bin.
+fn smooth_table() -> [[f32; 2]; 360] {
+    std::array::from_fn(|b| {
+        let (s, c) = (3.0 * b as f32).to_radians().sin_cos();
+        [c, s]
+    })
+}
+
+/// Refines a dominant direction `start` (degrees, image axes, from [`dominant`]) by mean
+/// shift with a smooth window: the direction of the histogram's vector sum weighted by
+/// `cos²` of 1.5 times the angle from the current direction (zero beyond ±60°, half at
+/// ±30°), repeated until it moves by less than 0.01°. The hard 60° window's direction jumps
+/// whenever a strong gradient crosses its edge, which a turned image does; the smooth
+/// window moves continuously (on building.jpg turned 15–60°, the 90th percentile of the
+/// angle error falls from 3.1–3.5° to 1.6–2.0°, docs/surf.md). Only for
+/// [`Orientation::Gaussian`]: changing the other methods would change the features of
+/// existing vocabularies.
+fn smooth_dominant(bins: &[[f32; 2]; 360], table: &[[f32; 2]; 360], start: f32) -> f32 {
+    // `bins` hold the Haar wavelet's signs (y up): the direction in those axes is `-start`.
+    let mut theta = (-start).rem_euclid(360.0);
+    for _ in 0..20 {
+        let (sin3, cos3) = (3.0 * theta).to_radians().sin_cos();
+        let (mut sx, mut sy) = (0.0f32, 0.0f32);
+        let first = (theta - SMOOTH_REACH).ceil() as i32;
+        let last = (theta + SMOOTH_REACH).floor() as i32;
+        for b in first..=last {
+            let i = b.rem_euclid(360) as usize;
+            let w = 0.5 * (1.0 + table[i][0] * cos3 + table[i][1] * sin3);
+            sx += w * bins[i][0];
+            sy += w * bins[i][1];
+        }
+        if sx == 0.0 && sy == 0.0 {
+            break;
+        }
+        let next = sy.atan2(sx).to_degrees().rem_euclid(360.0);
+        let moved = ((next - theta + 540.0).rem_euclid(360.0) - 180.0).abs();
+        theta = next;
+        if moved < 0.01 {
+            break;
+        }
+    }
+    let dir = (-theta).rem_euclid(360.0);
+    // `rem_euclid` can round up to exactly 360 for tiny negative inputs.
+    if dir >= 360.0 {
+        0.0
+    } else {
+        dir
+    }
+}
+
 /// Cells per side of the descriptor grid: 20 gradients need 21 cells.
 const CELLS: usize = PATCH + 1;
 /// M-SURF: gradients per side of the grid (a window of 24s, Agrawal et al. 2008).
@@ -355,6 +410,8 @@ pub(crate) struct Describer {
     /// product), and the 16 subregion weights.
     ms_weights: [f32; MS_SUB],
     ms_sub_weights: [f32; 16],
+    /// [`smooth_table`], for [`Orientation::Gaussian`].
+    smooth: [[f32; 2]; 360],
 }
 
 impl Describer {
@@ -412,6 +469,7 @@ impl Describer {
             weights,
             ms_weights,
             ms_sub_weights,
+            smooth: smooth_table(),
         }
     }
 
@@ -503,7 +561,7 @@ impl Describer {
                 bin[1] += vy;
             }
         }
-        any.then(|| dominant(&bins, 1))
+        any.then(|| smooth_dominant(&bins, &self.smooth, dominant(&bins, 1)))
     }
 
     /// [`Orientation::Isotropic`]: Scharr gradients of 1.5s box means on a lattice `s / 2`
@@ -1072,6 +1130,29 @@ mod tests {
             let a = d.orientation(src, &kp, m).unwrap();
             let diff = ((a - deg + 540.0) % 360.0 - 180.0).abs();
             assert!(diff < 3.0, "{m:?}, ramp at {deg}°: orientation {a}°");
+        }
+    }
+
+    /// The smooth window refines to the centre of a symmetric bump of gradients, wherever
+    /// it lies on the circle and whatever a weaker bump elsewhere does (the hard window's
+    /// answer is only the start), and reports it in image axes like `dominant`.
+    #[test]
+    fn smooth_window_finds_the_centre_of_a_bump() {
+        let table = smooth_table();
+        for phi in [0.0f32, 37.3, 181.6, 359.5] {
+            let bins: [[f32; 2]; 360] = std::array::from_fn(|b| {
+                let d = |c: f32| ((b as f32 - c + 540.0) % 360.0) - 180.0;
+                let w = (-(d(phi) / 12.0).powi(2)).exp()
+                    + 0.4 * (-(d(phi + 100.0) / 8.0).powi(2)).exp();
+                let (s, c) = (b as f32).to_radians().sin_cos();
+                [w * c, w * s]
+            });
+            let start = dominant(&bins, 1);
+            let got = smooth_dominant(&bins, &table, start);
+            let want = (360.0 - phi) % 360.0;
+            let err = ((got - want + 540.0) % 360.0 - 180.0).abs();
+            assert!(err < 0.3, "bump at {phi}° (y up): {got}°, want {want}°");
+            assert!((0.0..360.0).contains(&got));
         }
     }
 }

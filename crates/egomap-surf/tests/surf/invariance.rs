@@ -387,12 +387,13 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
         ..boxes.clone()
     };
     // (image, floor of the ratio to 0° at 30° and 45°). Measured, boxes / Gaussian, matching
-    // score at 0°, 30°, 45°: building 0.756 0.591 0.575 / 0.800 0.668 0.664 (ratios 0.78
-    // 0.76 / 0.84 0.83); graf1 0.900 0.818 0.829 / 0.905 0.882 0.872 (0.91 0.92 / 0.97
-    // 0.96). Repeatability is the same (the same keypoints).
+    // score at 0°, 30°, 45°: building 0.756 0.591 0.575 / 0.843 0.713 0.720 (ratios 0.78
+    // 0.76 / 0.85 0.85); graf1 0.900 0.818 0.829 / 0.907 0.883 0.882 (0.91 0.92 / 0.97
+    // 0.97). Repeatability is the same (the same keypoints): 0.888 0.810 0.817 and 0.902
+    // 0.887 0.880, so on building the Gaussian ratio is near the repeatability's (0.91).
     for (name, img, floor) in [
-        ("building", photo(), 0.80),
-        ("graf1", load("photos/opencv/graf1.png"), 0.93),
+        ("building", photo(), 0.82),
+        ("graf1", load("photos/opencv/graf1.png"), 0.94),
     ] {
         let fb = detect_and_describe(&img.view(), &boxes).unwrap();
         let fg = detect_and_describe(&img.view(), &gauss).unwrap();
@@ -412,9 +413,9 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
             let (rb, rg) = (s.matching_score / b0, t.matching_score / g0);
             eprintln!("{name} {deg}°: ratio to 0° boxes {rb:.3}, Gaussian {rg:.3}");
             assert!(rg >= floor, "{name} {deg}°: ratio {rg:.3} < {floor}");
-            // Above the box methods' ratio (measured +0.04-0.07) and their absolute score.
+            // Above the box methods' ratio (measured +0.05-0.09) and their absolute score.
             assert!(
-                rg > rb + 0.03 && t.matching_score > s.matching_score,
+                rg > rb + 0.04 && t.matching_score > s.matching_score,
                 "{name} {deg}°: Gaussian {t:?} ({rg:.3}), boxes {s:?} ({rb:.3})"
             );
         }
