@@ -35,6 +35,14 @@ pub enum Error {
     /// A descriptor kind this build does not know how to extract.
     #[error("descriptor kind {0} is not supported by this build")]
     UnsupportedKind(DescriptorKind),
+    /// A descriptor kind an earlier build extracted and this one no longer does (the first
+    /// Gaussian-Hessian detector): its vocabulary must be trained again.
+    #[error(
+        "descriptor kind {0} was made by an earlier build's Gaussian-Hessian detector, which \
+         this build replaced; train the vocabulary again (egomap vocab train ... --detector \
+         gaussian-hessian)"
+    )]
+    RetiredKind(DescriptorKind),
     /// The extractor returned descriptors of an unexpected shape (a bug, reported not
     /// hidden).
     #[error("{kind}: extractor returned {len} values for {n} descriptors of length {dim}")]
@@ -113,6 +121,7 @@ impl FeatureParams {
             p.detector = match detector {
                 SurfDetector::FastHessian => egomap_surf::Detector::FastHessian,
                 SurfDetector::GaussianHessian => egomap_surf::Detector::GaussianHessian,
+                SurfDetector::GaussianHessianV1 => return Err(Error::RetiredKind(kind)),
                 _ => return Err(Error::UnsupportedKind(kind)),
             };
         }
@@ -371,6 +380,25 @@ mod tests {
             extract(DescriptorKind::PAPER, &asks_gauss, img.view()).unwrap(),
             fast
         );
+        // A vocabulary of the first, retired Gaussian detector is refused, not fed today's
+        // keypoints.
+        let retired = DescriptorKind::surf(
+            true,
+            false,
+            SurfOrientation::Isotropic,
+            SurfLayout::Surf,
+            SurfDetector::GaussianHessianV1,
+        );
+        let err = extract(retired, &p, img.view()).unwrap_err();
+        assert!(
+            matches!(err, Error::RetiredKind(k) if k == retired),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("train the vocabulary again"),
+            "{err}"
+        );
+        assert!(p.validate(retired).is_err());
         let mut asks_fast = FeatureParams::default();
         asks_fast.surf.detector = egomap_surf::Detector::FastHessian;
         assert_eq!(extract(gauss_kind, &asks_fast, img.view()).unwrap(), gauss);

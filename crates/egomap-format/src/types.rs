@@ -40,9 +40,15 @@ pub enum SurfDetector {
     /// SURF's Fast-Hessian box filters (Bay et al. 2008; OpenCV's keypoints).
     #[default]
     FastHessian,
-    /// The determinant of the Hessian from Gaussian derivatives on a Gaussian pyramid: much
-    /// more repeatable under rotation, ~1.4x the CPU, fewer keypoints at the same threshold,
-    /// weaker under blur (docs/surf.md, "The detector").
+    /// Retired: the first Gaussian-Hessian detector (sessions 4–5), whose Hessian came from
+    /// plain `[1, -2, 1]` stencils. Its keypoints are no longer computed, so a vocabulary that
+    /// records it is refused (retrain it) rather than fed different keypoints. Named
+    /// "-gauss1".
+    GaussianHessianV1,
+    /// The determinant of the Hessian from Gaussian derivatives on a Gaussian pyramid, with
+    /// rotation-covariant stencils: much more repeatable under rotation, ~1.4x the CPU, fewer
+    /// keypoints at the same threshold, weaker under blur (docs/surf.md, "The detector").
+    /// (Index 2: index 1 is the retired first version.)
     GaussianHessian,
 }
 
@@ -205,6 +211,7 @@ impl DescriptorKind {
                 match detector {
                     SurfDetector::FastHessian => "",
                     SurfDetector::GaussianHessian => "-gauss",
+                    SurfDetector::GaussianHessianV1 => "-gauss1",
                 }
             ),
             None => "sift".to_string(),
@@ -650,7 +657,7 @@ mod tests {
             assert_eq!((back, used), (new, bytes.len()));
         }
         // The new variant: index 3 (after Surf, Sift, SurfVariant), fields in order; the
-        // detector's index 1.
+        // detector's index 2 (index 1 is the retired first Gaussian detector).
         let g = DescriptorKind::surf(
             true,
             false,
@@ -659,13 +666,22 @@ mod tests {
             SurfDetector::GaussianHessian,
         );
         let bytes = bincode::serde::encode_to_vec(g, cfg).unwrap();
-        assert_eq!(bytes, [3, 1, 0, 1, 1, 1]);
+        assert_eq!(bytes, [3, 1, 0, 1, 1, 2]);
         let (back, _): (DescriptorKind, usize) =
             bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
         assert_eq!(back, g);
-        // A detector this build does not know (index 2) is a decode error, not a wrong kind.
+        // Files of the first Gaussian detector (index 1) read as the retired variant, not as
+        // today's detector.
+        let (old, _): (DescriptorKind, usize) =
+            bincode::serde::decode_from_slice(&[3, 1, 0, 1, 1, 1], cfg).unwrap();
+        assert_eq!(
+            old.surf_settings().map(|s| s.4),
+            Some(SurfDetector::GaussianHessianV1)
+        );
+        assert_eq!(old.name(), "surf128-haar-msurf-gauss1");
+        // A detector this build does not know (index 3) is a decode error, not a wrong kind.
         assert!(
-            bincode::serde::decode_from_slice::<DescriptorKind, _>(&[3, 1, 0, 1, 1, 2], cfg)
+            bincode::serde::decode_from_slice::<DescriptorKind, _>(&[3, 1, 0, 1, 1, 3], cfg)
                 .is_err()
         );
     }
@@ -682,7 +698,7 @@ mod tests {
         assert_eq!(all.name(), "surf128-gaussori-gaussdesc-gauss");
         assert_eq!(
             bincode::serde::encode_to_vec(all, cfg).unwrap(),
-            [3, 1, 0, 2, 2, 1]
+            [3, 1, 0, 2, 2, 2]
         );
         let fast = DescriptorKind::surf(false, false, O::Gaussian, L::Surf, D::FastHessian);
         assert!(matches!(fast, DescriptorKind::SurfVariant { .. }));

@@ -1,7 +1,8 @@
 //! SURF detect + describe on a real photo (lomiri wallpaper "Bridge", area-downscaled) at
 //! 640x360, 1280x720 and 1920x1080, all keypoints and capped at the strongest 500, with the
 //! default descriptor and with M-SURF at 500, and the Gaussian-Hessian detector at 500
-//! (threshold 1, so that it finds 500 at 640x360 too).
+//! (threshold 1, so that it finds 500 at 640x360 too), with the box-filter orientation and
+//! descriptor and with the Gaussian ones.
 //!
 //! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
 //! from `tools/scripts/fetch-data.sh`.
@@ -9,7 +10,9 @@
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use egomap_surf::{detect, detect_and_describe, Descriptor, Detector, GrayImage, SurfParams};
+use egomap_surf::{
+    detect, detect_and_describe, Descriptor, Detector, GrayImage, Orientation, SurfParams,
+};
 
 const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
 
@@ -31,24 +34,41 @@ fn bench(c: &mut Criterion) {
         let img = image::imageops::resize(&photo, w, h, image::imageops::FilterType::Triangle);
         let gray = GrayImage::new(img.as_raw(), w as usize, h as usize, w as usize).unwrap();
         g.throughput(Throughput::Elements(u64::from(w * h)));
-        for (label, cap, descriptor, detector) in [
-            ("all", None, Descriptor::Surf, Detector::FastHessian),
-            ("max500", Some(500), Descriptor::Surf, Detector::FastHessian),
+        let iso = Orientation::Isotropic;
+        for (label, cap, orientation, descriptor, detector) in [
+            ("all", None, iso, Descriptor::Surf, Detector::FastHessian),
+            (
+                "max500",
+                Some(500),
+                iso,
+                Descriptor::Surf,
+                Detector::FastHessian,
+            ),
             (
                 "msurf-max500",
                 Some(500),
+                iso,
                 Descriptor::MSurf,
                 Detector::FastHessian,
             ),
             (
                 "gauss-max500",
                 Some(500),
+                iso,
                 Descriptor::Surf,
+                Detector::GaussianHessian,
+            ),
+            (
+                "allgauss-max500",
+                Some(500),
+                Orientation::Gaussian,
+                Descriptor::Gaussian,
                 Detector::GaussianHessian,
             ),
         ] {
             let p = SurfParams {
                 max_keypoints: cap,
+                orientation,
                 descriptor,
                 detector,
                 hessian_threshold: if detector == Detector::GaussianHessian {

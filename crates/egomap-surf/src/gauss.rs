@@ -3,12 +3,16 @@
 //! interpolated as the Fast-Hessian layers are.
 //!
 //! Per octave (the image halved each time): `n_octave_layers + 2` layers blurred
-//! incrementally to `σ_k = 1.6 · 2^(k / n_octave_layers)` octave pixels; in each, the Hessian
-//! from central differences of the blurred image and the response
-//! `(6.25 σ²)² (Lxx Lyy − Lxy²)`; 3x3x3 non-maximum suppression in the middle layers above
-//! the threshold; the same quadratic interpolation as Fast-Hessian. The next octave starts
-//! from layer `n_octave_layers` (`2 σ_0`), halved by 2x2 means. A Gaussian's derivatives are
-//! rotation covariant, where SURF's box filters are not (docs/surf.md).
+//! incrementally to `σ_k = 1.6 · 2^(k / n_octave_layers)` octave pixels; in each, the
+//! Hessian from finite differences of the blurred image whose errors turn with the image
+//! (see `response_row`) and the response `(6.25 σ²)² (Lxx Lyy − Lxy²)`; 3x3x3 non-maximum
+//! suppression in the middle layers above the threshold; the same quadratic interpolation
+//! as Fast-Hessian. The next octave starts from layer `n_octave_layers` (`2 σ_0`), halved
+//! by 2x2 means. A Gaussian's derivatives are rotation covariant, where SURF's box filters
+//! are not (docs/surf.md).
+//!
+//! The layers can be kept ([`ScaleSpace`]) for the Gaussian orientation and descriptor,
+//! which read interpolated gradients from them at any position and blur ([`Gradients`]).
 
 use rayon::prelude::*;
 
@@ -360,7 +364,8 @@ fn blur(src: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Plane {
     Plane { w, h, px }
 }
 
-/// `(Lxx, Lyy, Lxy)` of `l` at an interior pixel, by central differences.
+/// `(Lxx, Lyy, Lxy)` of `l` at an interior pixel, by central differences (only the sign of
+/// the trace is taken from it, which the plainer stencils give as well).
 #[inline(always)]
 fn hessian_at(l: &Plane, x: usize, y: usize) -> (f32, f32, f32) {
     let w = l.w;
@@ -372,13 +377,13 @@ fn hessian_at(l: &Plane, x: usize, y: usize) -> (f32, f32, f32) {
     (xx, yy, xy)
 }
 
-/// The response layer `(6.25 σ²)² det H`, zero on the one-pixel border.
+/// The response layer `(6.25 σ²)² det H`, zero on the two-pixel border.
 fn response(l: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Vec<f32> {
     let (w, h) = (l.w, l.h);
     let c = BOX_UNITS * sigma * sigma;
     let c2 = c * c;
     let mut out = pool.take(w * h);
-    if w < 3 || h < 3 {
+    if w < 5 || h < 5 {
         out.fill(0.0);
         return out;
     }
@@ -386,13 +391,19 @@ fn response(l: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Vec<f32> {
         .with_min_len(MIN_ROWS)
         .enumerate()
         .for_each(|(y, row)| {
-            if y == 0 || y == h - 1 {
+            if y < 2 || y >= h - 2 {
                 row.fill(0.0);
                 return;
             }
-            row[0] = 0.0;
-            row[w - 1] = 0.0;
-            let rows = [l.row(y - 1), l.row(y), l.row(y + 1)];
+            row[..2].fill(0.0);
+            row[w - 2..].fill(0.0);
+            let rows = [
+                l.row(y - 2),
+                l.row(y - 1),
+                l.row(y),
+                l.row(y + 1),
+                l.row(y + 2),
+            ];
             #[cfg(target_arch = "x86_64")]
             if simd {
                 // SAFETY: `simd` is only true when `avx2()` reported AVX2.
@@ -403,17 +414,64 @@ fn response(l: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Vec<f32> {
     out
 }
 
-/// One row of [`response`]: `out[x]` for `1..w - 1` from rows `y - 1, y, y + 1`.
+/// One row of [`response`]: `out[x]` for `2..w - 2` from rows `y - 2..=y + 2`.
+///
+/// The stencils have rotation-covariant errors: `Lxx` is `[1, 8, -18, 8, 1] / 12` along x
+/// smoothed by `[1, 4, 1] / 6` across (`Lyy` the transpose) and `Lxy` the four-corner
+/// difference, so each computes `(1 + h²/6 ∇²) L··` to fourth order: the same operator on
+/// all three, hence a Hessian that turns with the image. The plain `[1, -2, 1]` stencil's
+/// error is `h²/12 ∂x⁴`, against the corner stencil's `h²/6 ∂xy ∇²`: at σ = 2 a few percent,
+/// and axis-dependent.
 #[inline(always)]
-fn response_row(out: &mut [f32], [up, mid, down]: [&[f32]; 3], c2: f32) {
-    let n = out.len() - 2;
-    let (o, l, c, r) = (&mut out[1..=n], &mid[..n], &mid[1..=n], &mid[2..n + 2]);
-    let (ul, u, ur) = (&up[..n], &up[1..=n], &up[2..n + 2]);
-    let (dl, d, dr) = (&down[..n], &down[1..=n], &down[2..n + 2]);
+fn response_row(out: &mut [f32], r: [&[f32]; 5], c2: f32) {
+    let n = out.len() - 4;
+    let o = &mut out[2..2 + n];
+    fn at(row: &[f32], dx: usize, n: usize) -> &[f32] {
+        &row[dx..dx + n]
+    }
+    // Columns x - 2 ..= x + 2 of rows y - 1, y, y + 1 (Lxx), and rows y - 2 ..= y + 2 of
+    // columns x - 1, x, x + 1 (Lyy).
+    let (u, m, d) = (r[1], r[2], r[3]);
+    let (uu, dd) = (r[0], r[4]);
+    const K0: f32 = 1.0 / 12.0;
+    const K1: f32 = 8.0 / 12.0;
+    const K2: f32 = -18.0 / 12.0;
+    const S0: f32 = 1.0 / 6.0;
+    const S1: f32 = 4.0 / 6.0;
+    let (m0, m1, m2, m3, m4) = (
+        at(m, 0, n),
+        at(m, 1, n),
+        at(m, 2, n),
+        at(m, 3, n),
+        at(m, 4, n),
+    );
+    let (u0, u1, u2, u3, u4) = (
+        at(u, 0, n),
+        at(u, 1, n),
+        at(u, 2, n),
+        at(u, 3, n),
+        at(u, 4, n),
+    );
+    let (d0, d1, d2, d3, d4) = (
+        at(d, 0, n),
+        at(d, 1, n),
+        at(d, 2, n),
+        at(d, 3, n),
+        at(d, 4, n),
+    );
+    let (uu1, uu2, uu3) = (at(uu, 1, n), at(uu, 2, n), at(uu, 3, n));
+    let (dd1, dd2, dd3) = (at(dd, 1, n), at(dd, 2, n), at(dd, 3, n));
     for i in 0..n {
-        let xx = r[i] - 2.0 * c[i] + l[i];
-        let yy = d[i] - 2.0 * c[i] + u[i];
-        let xy = (dr[i] - dl[i] - ur[i] + ul[i]) * 0.25;
+        let kx = |a: &[f32], b: &[f32], c: &[f32], e: &[f32], f: &[f32]| {
+            K0 * (a[i] + f[i]) + K1 * (b[i] + e[i]) + K2 * c[i]
+        };
+        let xx =
+            S1 * kx(m0, m1, m2, m3, m4) + S0 * (kx(u0, u1, u2, u3, u4) + kx(d0, d1, d2, d3, d4));
+        let yl = K0 * (uu1[i] + dd1[i]) + K1 * (u1[i] + d1[i]) + K2 * m1[i];
+        let yc = K0 * (uu2[i] + dd2[i]) + K1 * (u2[i] + d2[i]) + K2 * m2[i];
+        let yr = K0 * (uu3[i] + dd3[i]) + K1 * (u3[i] + d3[i]) + K2 * m3[i];
+        let yy = S1 * yc + S0 * (yl + yr);
+        let xy = (d3[i] - d1[i] - u3[i] + u1[i]) * 0.25;
         o[i] = c2 * (xx * yy - xy * xy);
     }
 }
@@ -424,7 +482,7 @@ fn response_row(out: &mut [f32], [up, mid, down]: [&[f32]; 3], c2: f32) {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn response_row_avx2(out: &mut [f32], rows: [&[f32]; 3], c2: f32) {
+unsafe fn response_row_avx2(out: &mut [f32], rows: [&[f32]; 5], c2: f32) {
     response_row(out, rows, c2);
 }
 
@@ -720,8 +778,11 @@ mod tests {
             let (kps, _) = find_keypoints(&img, &SurfParams::default(), false);
             let k = kps.first().unwrap_or_else(|| panic!("{sb}: no keypoint"));
             let sigma = k.size / SIZE_PER_SIGMA;
+            // Within a tenth of the octave's pixel (at least 0.3 px): the quadratic fit of
+            // a peak sampled 2^octave pixels apart.
+            let tol = 0.3f32.max(0.1 * (1u32 << k.octave) as f32);
             assert!(
-                (k.x - cx).abs() < 0.3 && (k.y - cy).abs() < 0.3,
+                (k.x - cx).abs() < tol && (k.y - cy).abs() < tol,
                 "{sb}: {k:?}"
             );
             // The pyramid takes the input to be blurred by 0.5 already; this blob is not, so

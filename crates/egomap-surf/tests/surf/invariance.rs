@@ -324,12 +324,12 @@ fn gaussian_hessian_under_rotation() {
     };
     // (image, floors at 30° and 45° for the Gaussian detector's repeatability and matching
     // score). Measured (docs/surf.md), Fast-Hessian / Gaussian Hessian, repeatability and
-    // matching score: building 0° 0.901 0.777 / 0.888 0.756, 30° 0.612 0.293 / 0.810 0.591,
-    // 45° 0.593 0.293 / 0.817 0.575; graf1 0° 0.929 0.920 / 0.902 0.900, 30° 0.587 0.493 /
-    // 0.887 0.818, 45° 0.585 0.475 / 0.880 0.829.
+    // matching score: building 0° 0.901 0.777 / 0.905 0.805, 30° 0.612 0.293 / 0.867 0.600,
+    // 45° 0.593 0.293 / 0.869 0.596; graf1 0° 0.929 0.920 / 0.928 0.912, 30° 0.587 0.493 /
+    // 0.894 0.838, 45° 0.585 0.475 / 0.899 0.834.
     for (name, img, rep_floor, ms_floor) in [
-        ("building", photo(), 0.76, 0.50),
-        ("graf1", load("photos/opencv/graf1.png"), 0.83, 0.74),
+        ("building", photo(), 0.82, 0.55),
+        ("graf1", load("photos/opencv/graf1.png"), 0.86, 0.79),
     ] {
         let ff = detect_and_describe(&img.view(), &fast).unwrap();
         let fg = detect_and_describe(&img.view(), &gauss).unwrap();
@@ -356,12 +356,12 @@ fn gaussian_hessian_under_rotation() {
                 t.repeatability >= rep_floor && t.matching_score >= ms_floor,
                 "{name} {deg}°: {t:?}"
             );
-            // Near its own 0° level (0.02-0.08 below it), where Fast-Hessian loses 0.29-0.34.
+            // Near its own 0° level (0.03-0.04 below it), where Fast-Hessian loses 0.29-0.34.
             assert!(
-                t.repeatability > t0 - 0.12,
+                t.repeatability > t0 - 0.08,
                 "{name} {deg}°: {t:?}, 0°: {t0:.3}"
             );
-            // And far above Fast-Hessian (measured +0.20-0.30 and +0.28-0.35).
+            // And far above Fast-Hessian (measured +0.26-0.31 and +0.31-0.36).
             assert!(
                 t.repeatability > s.repeatability + 0.15
                     && t.matching_score > s.matching_score + 0.20,
@@ -387,13 +387,13 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
         ..boxes.clone()
     };
     // (image, floor of the ratio to 0° at 30° and 45°). Measured, boxes / Gaussian, matching
-    // score at 0°, 30°, 45°: building 0.756 0.591 0.575 / 0.843 0.713 0.720 (ratios 0.78
-    // 0.76 / 0.85 0.85); graf1 0.900 0.818 0.829 / 0.907 0.883 0.882 (0.91 0.92 / 0.97
-    // 0.97). Repeatability is the same (the same keypoints): 0.888 0.810 0.817 and 0.902
-    // 0.887 0.880, so on building the Gaussian ratio is near the repeatability's (0.91).
+    // score at 0°, 30°, 45°: building 0.805 0.600 0.596 / 0.869 0.763 0.759 (ratios 0.75
+    // 0.74 / 0.88 0.87); graf1 0.912 0.838 0.834 / 0.932 0.901 0.905 (0.92 0.92 / 0.97
+    // 0.97). Repeatability is the same (the same keypoints): 0.905 0.867 0.869 and 0.928
+    // 0.894 0.899, so the Gaussian ratio is near the repeatability's (0.96, 0.97).
     for (name, img, floor) in [
-        ("building", photo(), 0.82),
-        ("graf1", load("photos/opencv/graf1.png"), 0.94),
+        ("building", photo(), 0.85),
+        ("graf1", load("photos/opencv/graf1.png"), 0.95),
     ] {
         let fb = detect_and_describe(&img.view(), &boxes).unwrap();
         let fg = detect_and_describe(&img.view(), &gauss).unwrap();
@@ -413,7 +413,7 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
             let (rb, rg) = (s.matching_score / b0, t.matching_score / g0);
             eprintln!("{name} {deg}°: ratio to 0° boxes {rb:.3}, Gaussian {rg:.3}");
             assert!(rg >= floor, "{name} {deg}°: ratio {rg:.3} < {floor}");
-            // Above the box methods' ratio (measured +0.05-0.09) and their absolute score.
+            // Above the box methods' ratio (measured +0.05-0.13) and their absolute score.
             assert!(
                 rg > rb + 0.04 && t.matching_score > s.matching_score,
                 "{name} {deg}°: Gaussian {t:?} ({rg:.3}), boxes {s:?} ({rb:.3})"
