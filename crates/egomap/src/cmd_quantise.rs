@@ -91,7 +91,7 @@ pub fn quantise_params(
 /// Run `egomap quantise`.
 pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     crate::interrupt::install();
-    let vocab = files::load_vocab(&cmd.vocab)?;
+    let vocab = files::load_vocab_for_quantising(&cmd.vocab)?;
     let run = QuantiseRun::open_chapters(&cmd.videos, &vocab, &cmd.params())?;
     let info = files::source_info(run.info());
     let mut writer = StreamWriter::<FrameObservation>::create(

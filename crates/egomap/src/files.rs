@@ -25,6 +25,17 @@ pub fn load_vocab(path: &Path) -> Result<Vocabulary> {
     Ok(v)
 }
 
+/// Read a vocabulary that frames are to be quantised with: [`load_vocab`], and its
+/// descriptor kind must be one this build extracts (not a newer build's method, nor a
+/// retired detector's), said with the file's name before any video is opened.
+pub fn load_vocab_for_quantising(path: &Path) -> Result<Vocabulary> {
+    let v = load_vocab(path)?;
+    egomap_features::FeatureParams::default()
+        .validate(v.kind)
+        .with_context(|| format!("{}: cannot quantise with this vocabulary", path.display()))?;
+    Ok(v)
+}
+
 /// Mean training marginal above which the default mean-field margin cannot work: see
 /// [`dense_vocabulary_warning`].
 const DENSE_MARGINAL: f64 = 0.5;
@@ -216,5 +227,40 @@ mod tests {
         let w = dense_vocabulary_warning(&vocab(vec![0.86; 64])).unwrap();
         assert!(w.contains("86 %") && w.contains("k = 64"), "{w}");
         assert!(dense_vocabulary_warning(&vocab(vec![0.2; 1000])).is_none());
+    }
+
+    /// A vocabulary of the retired first Gaussian detector is refused for quantising, with
+    /// the file's name and what to do; it still loads for what needs no features.
+    #[test]
+    fn a_retired_kind_is_refused_for_quantising_naming_the_file() {
+        use egomap_format::{DescriptorKind, SurfDetector, SurfLayout, SurfOrientation};
+        let dir = tempfile::tempdir().unwrap();
+        let mut v = Vocabulary {
+            kind: DescriptorKind::PAPER,
+            dim: 128,
+            k: 2,
+            centroids: vec![0.1; 256],
+            marginals: vec![0.3, 0.4],
+            seed: 0,
+            stats: Default::default(),
+        };
+        let good = dir.path().join("good.egv");
+        save_vocab(&good, &v).unwrap();
+        assert_eq!(load_vocab_for_quantising(&good).unwrap(), v);
+        v.kind = DescriptorKind::surf(
+            true,
+            false,
+            SurfOrientation::Isotropic,
+            SurfLayout::Surf,
+            SurfDetector::GaussianHessianV1,
+        );
+        let old = dir.path().join("old-gauss.egv");
+        save_vocab(&old, &v).unwrap();
+        assert_eq!(load_vocab(&old).unwrap(), v);
+        let e = format!("{:#}", load_vocab_for_quantising(&old).unwrap_err());
+        assert!(
+            e.contains("old-gauss.egv") && e.contains("train the vocabulary again"),
+            "{e}"
+        );
     }
 }

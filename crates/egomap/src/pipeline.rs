@@ -226,7 +226,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     for d in [&out.dir, &out.inter] {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
-    let vocab = files::load_vocab(&cmd.vocab)?;
+    let vocab = files::load_vocab_for_quantising(&cmd.vocab)?;
     let mut state: RunState = if cmd.resume && out.state.exists() {
         serde_json::from_slice(
             &std::fs::read(&out.state)

@@ -83,7 +83,7 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
     }));
     std::fs::create_dir_all(&cmd.output)
         .with_context(|| format!("creating {}", cmd.output.display()))?;
-    let vocab = files::load_vocab(&cmd.vocab)?;
+    let vocab = files::load_vocab_for_quantising(&cmd.vocab)?;
     let world = egomap_synth::World::preset(&cmd.world, cmd.seed)?;
     let params = egomap_synth::RenderParams {
         width: cmd.width,
