@@ -20,7 +20,7 @@
 //! The hot loops have AVX2 builds (`*_avx2`, chosen at run time) that perform the portable
 //! code's operations in the same order, so angles and descriptors do not depend on the CPU.
 
-use crate::gauss::ScaleSpace;
+use crate::gauss::{ScaleSpace, Split};
 use crate::integral::Integral;
 use crate::{Descriptor, KeyPoint, Orientation};
 
@@ -536,20 +536,25 @@ impl Describer {
         }
         let g = src.ss?.gradients(GAUSS_ORI_BLUR * s)?;
         let step = s / ISO_SUB as f32;
+        // The lattice is axis-aligned: its columns and rows are split into layer pixels once.
+        let offset = |k: usize| (k as f32 - ISO_RADIUS as f32) * step;
+        let xs: [f32; ISO_DIAM] = std::array::from_fn(|u| kp.x + offset(u));
+        let ys: [f32; ISO_DIAM] = std::array::from_fn(|v| kp.y + offset(v));
+        let cols: [Split; ISO_DIAM] = std::array::from_fn(|u| g.split_x(xs[u]));
+        let inside = |c: f32, n: f32| (0.0..=n - 1.0).contains(&c);
         let mut bins = [[0.0f32; 2]; 360];
         let mut any = false;
         for (v, &(u_first, u_last, ref wv)) in self.iso_rows.iter().enumerate() {
-            let y = kp.y + (v as f32 - ISO_RADIUS as f32) * step;
-            if !(0.0..=h - 1.0).contains(&y) {
+            if !inside(ys[v], h) {
                 continue;
             }
+            let row = g.split_y(ys[v]);
             for (u, &wu) in wv.iter().enumerate().take(u_last + 1).skip(u_first) {
-                let x = kp.x + (u as f32 - ISO_RADIUS as f32) * step;
-                if !(0.0..=w - 1.0).contains(&x) {
+                if !inside(xs[u], w) {
                     continue;
                 }
                 any = true;
-                let (gx, gy) = g.at(x, y);
+                let (gx, gy) = g.at_split(cols[u], row);
                 // `dominant` takes the Haar wavelet's signs: y up.
                 let (vx, vy) = (gx * wu, -gy * wu);
                 if vx == 0.0 && vy == 0.0 {

@@ -108,8 +108,8 @@ pub(crate) struct ScaleSpace {
 #[derive(Debug, Clone, Copy)]
 struct Sampler<'a> {
     plane: &'a Plane,
-    /// Full-resolution pixels per layer pixel.
-    f: f32,
+    /// Layer pixels per full-resolution pixel.
+    inv_f: f32,
     /// Full-resolution coordinate of layer pixel 0's centre.
     origin: f32,
     /// Clamp bounds of sample positions, in layer pixels: every sample reads a 4x4
@@ -124,22 +124,26 @@ impl<'a> Sampler<'a> {
         let f = (1usize << layer.octave) as f32;
         Sampler {
             plane: &layer.plane,
-            f,
+            inv_f: 1.0 / f,
             origin: (f - 1.0) / 2.0,
             x_max: layer.plane.w as f32 - 2.0 - 1e-3,
             y_max: layer.plane.h as f32 - 2.0 - 1e-3,
         }
     }
 
-    /// The gradient `(∂x, ∂y)` (y down, per full-resolution pixel) at full-resolution
-    /// coordinates `(x, y)`: central differences at the four surrounding layer pixels,
-    /// interpolated bilinearly. Positions off the image are moved to its edge.
+    /// The layer pixel left of (or above) full-resolution coordinate `v` and the fraction
+    /// beyond it, the position moved inside `[1, max]` first.
     #[inline(always)]
-    fn gradient(&self, x: f32, y: f32) -> (f32, f32) {
-        let x = ((x - self.origin) / self.f).clamp(1.0, self.x_max);
-        let y = ((y - self.origin) / self.f).clamp(1.0, self.y_max);
-        let (x0, y0) = (x as usize, y as usize);
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    fn split(&self, v: f32, max: f32) -> (usize, f32) {
+        let v = ((v - self.origin) * self.inv_f).clamp(1.0, max);
+        let i = v as usize;
+        (i, v - i as f32)
+    }
+
+    /// The gradient `(∂x, ∂y)` (y down, per full-resolution pixel) at a split position:
+    /// central differences at the four surrounding layer pixels, interpolated bilinearly.
+    #[inline(always)]
+    fn gradient(&self, (x0, fx): (usize, f32), (y0, fy): (usize, f32)) -> (f32, f32) {
         let w = self.plane.w;
         let p = &self.plane.px;
         let c = y0 * w + x0;
@@ -156,9 +160,18 @@ impl<'a> Sampler<'a> {
             lerp(gy(c + w), gy(c + w + 1), fx),
             fy,
         );
-        let k = 0.5 / self.f;
+        let k = 0.5 * self.inv_f;
         (k * dx, k * dy)
     }
+}
+
+/// A full-resolution coordinate split into layer pixel and fraction in both layers of a
+/// [`Gradients`] (see [`Gradients::split_x`]), so that a lattice of samples splits each row
+/// and column once.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Split {
+    lo: (usize, f32),
+    hi: (usize, f32),
 }
 
 /// Gradients at one blur, read from the two layers whose blurs bracket it and mixed
@@ -208,16 +221,41 @@ impl ScaleSpace {
 }
 
 impl Gradients<'_> {
+    /// Full-resolution column `x` split for both layers (positions off the image move to
+    /// its edge).
+    #[inline(always)]
+    pub(crate) fn split_x(&self, x: f32) -> Split {
+        Split {
+            lo: self.lo.split(x, self.lo.x_max),
+            hi: self.hi.split(x, self.hi.x_max),
+        }
+    }
+
+    /// Full-resolution row `y` split for both layers.
+    #[inline(always)]
+    pub(crate) fn split_y(&self, y: f32) -> Split {
+        Split {
+            lo: self.lo.split(y, self.lo.y_max),
+            hi: self.hi.split(y, self.hi.y_max),
+        }
+    }
+
+    /// The gradient `(∂x, ∂y)` (y down, per full-resolution pixel) at split coordinates.
+    #[inline(always)]
+    pub(crate) fn at_split(&self, x: Split, y: Split) -> (f32, f32) {
+        let (ax, ay) = self.lo.gradient(x.lo, y.lo);
+        if self.t <= 0.0 {
+            return (ax, ay);
+        }
+        let (bx, by) = self.hi.gradient(x.hi, y.hi);
+        (ax + self.t * (bx - ax), ay + self.t * (by - ay))
+    }
+
     /// The gradient `(∂x, ∂y)` (y down, per full-resolution pixel) at full-resolution
     /// pixel-centre coordinates `(x, y)`; positions off the image read its edge.
     #[inline(always)]
     pub(crate) fn at(&self, x: f32, y: f32) -> (f32, f32) {
-        let (ax, ay) = self.lo.gradient(x, y);
-        if self.t <= 0.0 {
-            return (ax, ay);
-        }
-        let (bx, by) = self.hi.gradient(x, y);
-        (ax + self.t * (bx - ax), ay + self.t * (by - ay))
+        self.at_split(self.split_x(x), self.split_y(y))
     }
 }
 
