@@ -16,8 +16,12 @@
 //! of the Fast-Hessian keypoints move or vanish (repeatability 0.86 at 0° but 0.42–0.55 on
 //! building and graf1). [`Detector::GaussianHessian`], an option, finds the same kind of
 //! keypoints (determinant-of-Hessian blobs, same scale range, sizes and response units) from
-//! Gaussian derivatives on a pyramid instead, and keeps 0.78–0.84 (docs/surf.md has the
-//! measurements and the cost). The default stays Fast-Hessian, OpenCV's keypoints.
+//! Gaussian derivatives on a pyramid instead, and keeps 0.83–0.86. With it,
+//! [`Orientation::Gaussian`] and [`Descriptor::Gaussian`] read the orientation and the
+//! descriptor from the pyramid's layers too, at exact rotated positions: the matching score
+//! at 15–135° then keeps 0.83–0.87 (building) and 0.94 (graf1) of its 0° value, against
+//! 0.26–0.51 for the defaults (docs/surf.md has the measurements and the cost). The default
+//! stays Fast-Hessian, OpenCV's keypoints.
 //!
 //! ```
 //! use egomap_surf::{detect_and_describe, GrayImage, SurfParams};

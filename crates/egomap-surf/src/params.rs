@@ -81,9 +81,12 @@ pub enum Detector {
     /// `hessian_threshold` and quadratic interpolation. Responses are scaled to
     /// Fast-Hessian's units (`(6.25 σ²)² det`), sizes to its convention (`size = 9 σ / 1.2`,
     /// not rounded); with the defaults it searches σ = 2.0–25.6, about Fast-Hessian's
-    /// 2.0–26. Repeatability 0.78–0.84 at 15–135° against 0.89–0.90 at 0° on building and
-    /// graf1 (docs/surf.md); fewer keypoints at the same threshold (about half), and not
-    /// OpenCV's; 1.4x Fast-Hessian's CPU time per frame.
+    /// 2.0–26. The Hessian's finite differences have rotation-covariant errors (session 6).
+    /// Repeatability 0.83–0.86 at 15–135° against 0.90 at 0° on building and graf1
+    /// (docs/surf.md); fewer keypoints at the same threshold (about half), and not OpenCV's;
+    /// 1.4x Fast-Hessian's CPU time per frame. With [`Orientation::Gaussian`] and
+    /// [`Descriptor::Gaussian`] the matching score at 15–135° keeps 0.83–0.87 (building) and
+    /// 0.94 (graf1) of its 0° value, at about 2.5x Fast-Hessian's CPU time.
     GaussianHessian,
 }
 

@@ -36,8 +36,8 @@ pub enum OrientationArg {
     /// OpenCV's Haar wavelets (OpenCV's angles).
     Haar,
     /// Gradients of a Gaussian pyramid at 1.5s: the most rotation invariant, with `--layout
-    /// gaussian` (matching at 15-135° 0.72-0.79 of the 0° score on building, 0.86-0.93 on
-    /// graf1, docs/surf.md); about twice the CPU time per keypoint.
+    /// gaussian` (matching at 15-135° 0.83-0.87 of the 0° score on building, 0.94 on
+    /// graf1, docs/surf.md); with the Gaussian detector about 2.5x Fast-Hessian's CPU time.
     Gaussian,
 }
 
@@ -60,7 +60,7 @@ pub enum DetectorArg {
     /// SURF's Fast-Hessian box filters: OpenCV's keypoints, what every result in
     /// docs/results.md used.
     FastHessian,
-    /// Gaussian-derivative Hessian: repeatability at 15-135° rotations 0.78-0.90 instead of
+    /// Gaussian-derivative Hessian: repeatability at 15-135° rotations 0.83-0.86 instead of
     /// 0.42-0.55 on building and graf1 (docs/surf.md), at ~1.4x the CPU, about half the
     /// keypoints at the same --hessian-threshold, and weaker under blur.
     GaussianHessian,
