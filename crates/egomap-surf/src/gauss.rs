@@ -462,55 +462,28 @@ fn response(l: &Plane, sigma: f32, simd: bool, pool: &mut Pool) -> Vec<f32> {
 /// and axis-dependent.
 #[inline(always)]
 fn response_row(out: &mut [f32], r: [&[f32]; 5], c2: f32) {
-    let n = out.len() - 4;
-    let o = &mut out[2..2 + n];
-    fn at(row: &[f32], dx: usize, n: usize) -> &[f32] {
-        &row[dx..dx + n]
-    }
-    // Columns x - 2 ..= x + 2 of rows y - 1, y, y + 1 (Lxx), and rows y - 2 ..= y + 2 of
-    // columns x - 1, x, x + 1 (Lyy).
-    let (u, m, d) = (r[1], r[2], r[3]);
-    let (uu, dd) = (r[0], r[4]);
     const K0: f32 = 1.0 / 12.0;
     const K1: f32 = 8.0 / 12.0;
     const K2: f32 = -18.0 / 12.0;
     const S0: f32 = 1.0 / 6.0;
     const S1: f32 = 4.0 / 6.0;
-    let (m0, m1, m2, m3, m4) = (
-        at(m, 0, n),
-        at(m, 1, n),
-        at(m, 2, n),
-        at(m, 3, n),
-        at(m, 4, n),
-    );
-    let (u0, u1, u2, u3, u4) = (
-        at(u, 0, n),
-        at(u, 1, n),
-        at(u, 2, n),
-        at(u, 3, n),
-        at(u, 4, n),
-    );
-    let (d0, d1, d2, d3, d4) = (
-        at(d, 0, n),
-        at(d, 1, n),
-        at(d, 2, n),
-        at(d, 3, n),
-        at(d, 4, n),
-    );
-    let (uu1, uu2, uu3) = (at(uu, 1, n), at(uu, 2, n), at(uu, 3, n));
-    let (dd1, dd2, dd3) = (at(dd, 1, n), at(dd, 2, n), at(dd, 3, n));
-    for i in 0..n {
-        let kx = |a: &[f32], b: &[f32], c: &[f32], e: &[f32], f: &[f32]| {
-            K0 * (a[i] + f[i]) + K1 * (b[i] + e[i]) + K2 * c[i]
-        };
-        let xx =
-            S1 * kx(m0, m1, m2, m3, m4) + S0 * (kx(u0, u1, u2, u3, u4) + kx(d0, d1, d2, d3, d4));
-        let yl = K0 * (uu1[i] + dd1[i]) + K1 * (u1[i] + d1[i]) + K2 * m1[i];
-        let yc = K0 * (uu2[i] + dd2[i]) + K1 * (u2[i] + d2[i]) + K2 * m2[i];
-        let yr = K0 * (uu3[i] + dd3[i]) + K1 * (u3[i] + d3[i]) + K2 * m3[i];
-        let yy = S1 * yc + S0 * (yl + yr);
-        let xy = (d3[i] - d1[i] - u3[i] + u1[i]) * 0.25;
-        o[i] = c2 * (xx * yy - xy * xy);
+    let n = out.len() - 4;
+    let o = &mut out[2..2 + n];
+    // at[k][c]: row y - 2 + k from column x - 2 + c, for the n outputs.
+    let at: [[&[f32]; 5]; 5] = std::array::from_fn(|k| std::array::from_fn(|c| &r[k][c..c + n]));
+    // Lxx reads the five columns of rows y - 1, y, y + 1; Lyy the five rows of columns
+    // x - 1, x, x + 1.
+    let rows = [at[1], at[2], at[3]];
+    let cols: [[&[f32]; 5]; 3] = std::array::from_fn(|c| std::array::from_fn(|k| at[k][c + 1]));
+    // The second difference [1, 8, -18, 8, 1] / 12 along five taps.
+    let d2 = |t: &[&[f32]; 5], i: usize| {
+        K0 * (t[0][i] + t[4][i]) + K1 * (t[1][i] + t[3][i]) + K2 * t[2][i]
+    };
+    for (i, o) in o.iter_mut().enumerate() {
+        let xx = S1 * d2(&rows[1], i) + S0 * (d2(&rows[0], i) + d2(&rows[2], i));
+        let yy = S1 * d2(&cols[1], i) + S0 * (d2(&cols[0], i) + d2(&cols[2], i));
+        let xy = (at[3][3][i] - at[3][1][i] - at[1][3][i] + at[1][1][i]) * 0.25;
+        *o = c2 * (xx * yy - xy * xy);
     }
 }
 
