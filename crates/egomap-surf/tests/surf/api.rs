@@ -313,5 +313,27 @@ fn gaussian_orientation_and_descriptor_contracts() {
             let t = detect_and_describe(&tiny, &p).unwrap();
             assert_eq!(t.descriptors.len(), t.len() * 128);
         }
+        // Keypoints from elsewhere at absurd places and sizes: described or dropped, never a
+        // panic; one inside the image with an ordinary size is kept.
+        let k0 = f.keypoints[0];
+        let odd: Vec<KeyPoint> = [
+            (k0.x, k0.y, k0.size),
+            (-1e6, 5.0, 15.0),
+            (5.0, 1e9, 15.0),
+            (k0.x, k0.y, 1e6),
+            (k0.x, k0.y, 1e-6),
+            (img.w as f32 + 40.0, -30.0, 30.0),
+        ]
+        .into_iter()
+        .map(|(x, y, size)| KeyPoint { x, y, size, ..k0 })
+        .collect();
+        let d = describe(&img.view(), &odd, &p).unwrap();
+        assert!(
+            !d.is_empty() && d.keypoints[0] == k0,
+            "{detector:?}: {:?}",
+            d.keypoints
+        );
+        assert_eq!(d.descriptor(0), f.descriptor(0));
+        assert!(d.descriptors.iter().all(|v| v.is_finite()));
     }
 }
