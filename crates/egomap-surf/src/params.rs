@@ -32,10 +32,14 @@ pub enum Orientation {
     /// weights, `s / 2` lattice and 1° window steps as [`Orientation::Isotropic`], but the
     /// gradients are central differences of the Gaussian pyramid's layer nearest `1.5s`
     /// (interpolated bilinearly at the exact sample positions) instead of box means from the
-    /// integral image. A Gaussian derivative has no preferred axis at all, so the angle
-    /// follows a turned image more closely (docs/surf.md, "Gaussian orientation and
-    /// descriptor"). The layers are those of [`Detector::GaussianHessian`]'s pyramid, built
-    /// for the purpose with the other detector.
+    /// integral image (mixed between the two layers whose blur brackets 1.5s), and the hard
+    /// window's direction is refined by mean shift with a smooth cos² window of ±60°, which
+    /// does not jump when a gradient crosses the window's edge. A Gaussian derivative has
+    /// no preferred axis at all, so the angle follows a turned image more closely: the 90th
+    /// percentile of the angle error at 15–60° on building.jpg is 1.6–2.0° against 3.9–4.7°
+    /// (docs/surf.md, "Session 6"). The layers are those of
+    /// [`Detector::GaussianHessian`]'s pyramid, built for the purpose with the other
+    /// detector.
     Gaussian,
 }
 
@@ -59,7 +63,10 @@ pub enum Descriptor {
     /// but each sample is the gradient of the Gaussian pyramid's layer nearest `s` (the
     /// detection scale), interpolated at the sample's rotated position and rotated into the
     /// keypoint's frame, instead of differences of axis-aligned box means. Use it with
-    /// [`Orientation::Gaussian`]: alone it gains nothing (docs/surf.md).
+    /// [`Orientation::Gaussian`]: alone it gains nothing (docs/surf.md); together, on the
+    /// Gaussian detector's keypoints, the matching score at 15–135° keeps 0.83–0.87 of its
+    /// 0° value on building.jpg and 0.94 on graf1, about SIFT's, at 0.10–0.14 above SIFT's
+    /// score.
     Gaussian,
 }
 
