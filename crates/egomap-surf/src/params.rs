@@ -36,7 +36,7 @@ pub enum Orientation {
     /// window's direction is refined by mean shift with a smooth cos² window of ±60°, which
     /// does not jump when a gradient crosses the window's edge. A Gaussian derivative has
     /// no preferred axis at all, so the angle follows a turned image more closely: the 90th
-    /// percentile of the angle error at 15–60° on building.jpg is 1.6–2.0° against 3.9–4.8°
+    /// percentile of the angle error at 15–60° on building.jpg is 1.7–2.0° against 4.2–5.1°
     /// (docs/surf.md, "Session 6"). The layers are those of
     /// [`Detector::GaussianHessian`]'s pyramid, built for the purpose with the other
     /// detector.
