@@ -4,6 +4,8 @@
     python3 tools/scripts/surf_probes.py pairs [--image building|graf1] [--detector gauss|fast]
         [--gauss-orientation C ...] [--flags='--gauss-ori --gauss-desc']
     python3 tools/scripts/surf_probes.py blur [--image bridge|building]
+    python3 tools/scripts/surf_probes.py native [--image bridge|building] [--flags='--gauss ...']
+        [--preblur S] [--up F] [--sift]
 
 pairs: for the keypoints repeated between an image and its rotation (surf_compare.py's
 repeatability: mutual nearest within 3 px, size ratio within 1.5, central disc), the angle
@@ -17,6 +19,15 @@ blur: keypoints per octave before and after a Gaussian blur (σ = 1, 2), both de
 surf_compare.py's scores, and for the Gaussian detector the σ histogram of all keypoints of
 the blurred image and of those without a partner in the original (within 3 px, size ratio
 within 1.5).
+
+native: rotation measured on natively rotated images: the full-resolution photo (Bridge
+4352x2448, building 868x600) rotated (or, for 0°, shifted by surf_compare.py's SHIFT in
+target pixels) and only then area-downscaled (to 640x360 and 434x300), so that both images
+of a pair are clean downscales and no bilinear resampling of an already sampled image
+separates them, as a turning camera would see it. With --preblur S both images are blurred
+by S before detection; with --up F they are enlarged F times (bilinear) before detection and
+the keypoints mapped back, keeping only those at the original scale range (σ >= 2). Both
+are probes of the resampling's share of the synthetic protocol's loss.
 
 Uses surf_compare.py's peer venv, data and `surf_dump` build (CARGO_TARGET_DIR respected).
 """
@@ -130,6 +141,51 @@ def blur(args):
                       f"{np.histogram(sig(k2)[~ok], bins)[0].tolist()}")
 
 
+def native(args):
+    name, tw, th = {"bridge": ("photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg", 640, 360),
+                    "building": ("photos/opencv/building.jpg", 434, 300)}[args.image]
+    dump = Dump(args.flags.split())
+    sift = sc.Sift(2)
+
+    def features(im):
+        if args.preblur > 0:
+            im = cv2.GaussianBlur(im, (0, 0), args.preblur)
+        if args.up != 1:
+            im = cv2.resize(im, None, fx=args.up, fy=args.up, interpolation=cv2.INTER_LINEAR)
+        if args.sift:
+            pts, size, d, _, _ = sift.run(im)
+            pts, size = (pts + 0.5) / args.up - 0.5, size / args.up
+            return pts, size, d
+        k, d = dump(im)
+        pts, size = (k[:, :2] + 0.5) / args.up - 0.5, k[:, 2] / args.up
+        keep = size >= 14.9 if args.up != 1 else np.ones(len(k), bool)
+        return pts[keep], size[keep], d[keep]
+
+    full = sc.gray(name)
+    hf, wf = full.shape
+    f = wf / tw
+    # Full-resolution pixel-centre coordinates to the downscaled image's.
+    s = np.array([[1 / f, 0, 0.5 / f - 0.5], [0, 1 / f, 0.5 / f - 0.5], [0, 0, 1.0]])
+    down = lambda im: cv2.resize(im, (tw, th), interpolation=cv2.INTER_AREA)  # noqa: E731
+    img = down(full)
+    disc = ((tw - 1) / 2, (th - 1) / 2, 0.45 * min(tw, th))
+    base = features(img)
+    first = None
+    for deg in [0, 15, 30, 45, 60, 90, 135]:
+        if deg == 0:
+            m = np.array([[1.0, 0, sc.SHIFT * f], [0, 1.0, sc.SHIFT * f]])
+        else:
+            m = cv2.getRotationMatrix2D(((wf - 1) / 2, (hf - 1) / 2), deg, 1.0)
+        big = cv2.warpAffine(full, m, (wf, hf), flags=cv2.INTER_LINEAR, borderValue=0)
+        hm = s @ np.vstack([m, [0, 0, 1]]) @ np.linalg.inv(s)
+        r = sc.evaluate(base, features(down(big)), hm, img.shape, img.shape, disc)
+        first = first or r
+        print(f"{args.image} native {'SIFT' if args.sift else args.flags} preblur {args.preblur} up {args.up} {deg:3d}°: "
+              f"{len(base[0])} keypoints, repeatability {r['repeatability']:.3f} "
+              f"({r['repeatability'] / first['repeatability']:.3f} of 0°), matching "
+              f"{r['matching_score']:.3f} ({r['matching_score'] / first['matching_score']:.3f})", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="probe", required=True)
@@ -141,8 +197,14 @@ def main():
                    "--flags='--gauss-ori --gauss-desc' for the Gaussian orientation and descriptor")
     b = sub.add_parser("blur")
     b.add_argument("--image", default="bridge", choices=["building", "graf1", "bridge"])
+    n = sub.add_parser("native")
+    n.add_argument("--image", default="bridge", choices=["building", "bridge"])
+    n.add_argument("--flags", default="--gauss --gauss-ori --gauss-desc", help="surf_dump flags, one string")
+    n.add_argument("--preblur", type=float, default=0.0)
+    n.add_argument("--up", type=float, default=1.0)
+    n.add_argument("--sift", action="store_true", help="score OpenCV SIFT instead of surf_dump")
     a = ap.parse_args()
-    {"pairs": pairs, "blur": blur}[a.probe](a)
+    {"pairs": pairs, "blur": blur, "native": native}[a.probe](a)
 
 
 if __name__ == "__main__":
