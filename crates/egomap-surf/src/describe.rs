@@ -83,6 +83,18 @@ fn fast_atan2_deg(y: f32, x: f32) -> f32 {
     }
 }
 
+/// The 1° histogram bin of the direction of `(x, y)`: the nearest whole degree (the angle
+/// is >= 0), 360 wrapping to 0.
+#[inline(always)]
+fn degree_bin(y: f32, x: f32) -> usize {
+    let b = (fast_atan2_deg(y, x) + 0.5) as usize;
+    if b >= 360 {
+        b - 360
+    } else {
+        b
+    }
+}
+
 /// `getGaussianKernel(n, sigma)`: normalised samples at `i - (n - 1) / 2`.
 fn gaussian(n: usize, sigma: f32) -> Vec<f32> {
     let c = (n as f32 - 1.0) / 2.0;
@@ -560,8 +572,7 @@ impl Describer {
                 if vx == 0.0 && vy == 0.0 {
                     continue;
                 }
-                let b = (fast_atan2_deg(vy, vx) + 0.5) as usize;
-                let bin = &mut bins[if b >= 360 { b - 360 } else { b }];
+                let bin = &mut bins[degree_bin(vy, vx)];
                 bin[0] += vx;
                 bin[1] += vy;
             }
@@ -641,9 +652,7 @@ impl Describer {
             let mut bin = [0usize; ISO_DIAM];
             for u in 0..ISO_DIAM {
                 (vx[u], vy[u]) = (vx[u] * g[u], vy[u] * g[u]);
-                // Nearest whole degree (the angle is >= 0), 360 wrapping to 0.
-                let b = (fast_atan2_deg(vy[u], vx[u]) + 0.5) as i32;
-                bin[u] = (if b >= 360 { b - 360 } else { b }) as usize;
+                bin[u] = degree_bin(vy[u], vx[u]);
             }
             any = true;
             for u in u0..=u1 {

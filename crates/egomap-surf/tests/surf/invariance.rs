@@ -56,6 +56,36 @@ fn turned(img: &Img, deg: f64) -> (Img, Homography) {
     }
 }
 
+/// Both parameter sets on `img` against its shifted 0° and its turns by 30° and 45° (the
+/// full pipeline, central disc): `(angle, scores of a, scores of b)` per angle, printed with
+/// the sets' labels.
+fn against_under_rotation(
+    name: &str,
+    img: &Img,
+    (la, a): (&str, &SurfParams),
+    (lb, b): (&str, &SurfParams),
+) -> Vec<(f64, Scores, Scores)> {
+    let (fa, fb) = (
+        detect_and_describe(&img.view(), a).unwrap(),
+        detect_and_describe(&img.view(), b).unwrap(),
+    );
+    [0.0, 30.0, 45.0]
+        .into_iter()
+        .map(|deg| {
+            let (t, h) = turned(img, deg);
+            let (s, u) = (
+                pair(img, &fa, &t, &h, true, a),
+                pair(img, &fb, &t, &h, true, b),
+            );
+            eprintln!(
+                "{name} {deg}°: {la} rep {:.3} ms {:.3}, {lb} rep {:.3} ms {:.3}",
+                s.repeatability, s.matching_score, u.repeatability, u.matching_score
+            );
+            (deg, s, u)
+        })
+        .collect()
+}
+
 /// Fraction of keypoints whose descriptor's nearest neighbour (no ratio test) among all the
 /// rotated image's descriptors is its own transformed keypoint: OpenCV's
 /// `DescriptorRotationInvariance` protocol (keypoints carried over by the known rotation,
@@ -331,17 +361,14 @@ fn gaussian_hessian_under_rotation() {
         ("building", photo(), 0.82, 0.55),
         ("graf1", load("photos/opencv/graf1.png"), 0.86, 0.79),
     ] {
-        let ff = detect_and_describe(&img.view(), &fast).unwrap();
-        let fg = detect_and_describe(&img.view(), &gauss).unwrap();
         let mut at0 = None;
-        for deg in [0.0, 30.0, 45.0] {
-            let (b, h) = turned(&img, deg);
-            let s = pair(&img, &ff, &b, &h, true, &fast);
-            let t = pair(&img, &fg, &b, &h, true, &gauss);
-            eprintln!(
-                "{name} {deg}°: Fast-Hessian rep {:.3} ms {:.3}, Gaussian Hessian rep {:.3} ms {:.3}",
-                s.repeatability, s.matching_score, t.repeatability, t.matching_score
-            );
+        let scores = against_under_rotation(
+            name,
+            &img,
+            ("Fast-Hessian", &fast),
+            ("Gaussian Hessian", &gauss),
+        );
+        for (deg, s, t) in scores {
             let Some(t0) = at0 else {
                 // At 0° it gives up little against the box filters (0.01-0.03).
                 assert!(
@@ -395,17 +422,10 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
         ("building", photo(), 0.85),
         ("graf1", load("photos/opencv/graf1.png"), 0.95),
     ] {
-        let fb = detect_and_describe(&img.view(), &boxes).unwrap();
-        let fg = detect_and_describe(&img.view(), &gauss).unwrap();
         let (mut b0, mut g0) = (0.0, 0.0);
-        for deg in [0.0, 30.0, 45.0] {
-            let (b, h) = turned(&img, deg);
-            let s = pair(&img, &fb, &b, &h, true, &boxes);
-            let t = pair(&img, &fg, &b, &h, true, &gauss);
-            eprintln!(
-                "{name} {deg}°: boxes rep {:.3} ms {:.3}, Gaussian rep {:.3} ms {:.3}",
-                s.repeatability, s.matching_score, t.repeatability, t.matching_score
-            );
+        for (deg, s, t) in
+            against_under_rotation(name, &img, ("boxes", &boxes), ("Gaussian", &gauss))
+        {
             if deg == 0.0 {
                 (b0, g0) = (s.matching_score, t.matching_score);
                 continue;
