@@ -48,6 +48,7 @@ pub mod kernel;
 mod map;
 mod params;
 mod persist;
+mod revise;
 mod stream;
 
 pub use calibrate::{estimate_detector, CalibrationParams, DetectorEstimate, WindowHistogram};
@@ -59,6 +60,7 @@ pub use map::{
 };
 pub use params::{MapParams, NewStationThreshold, WeightStorage};
 pub use persist::{MapSummary, StationSummary, ViewSummary};
+pub use revise::{Revision, VisitMove, MAX_REVISION_PASSES};
 pub use stream::{
     run_stream, Event, FrameCsvWriter, FrameRow, StreamPosition, StreamRunner, StreamSummary,
     VisitCsvWriter, VisitRow,

@@ -162,11 +162,25 @@ pub(crate) struct Station {
     pub(crate) history: Vec<VisitRecord>,
 }
 
+/// A decided visit with its frames' words, kept when [`MapParams::revise_visits`] is on:
+/// what [`Map::revise_visits`] relearns the map from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct Previous {
-    station: StationId,
+pub(crate) struct LoggedVisit {
+    /// The station the visit is assigned to now.
+    pub(crate) station: StationId,
+    /// True when a station transition was counted into this visit (it followed another
+    /// visit of the same video).
+    pub(crate) follows_previous: bool,
+    pub(crate) record: VisitRecord,
+    /// The word ids of every observed frame.
+    pub(crate) frames: Vec<Vec<u32>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Previous {
+    pub(crate) station: StationId,
     /// P(l_{t−1} | Z) over the stations, linear.
-    posterior: Vec<f64>,
+    pub(crate) posterior: Vec<f64>,
 }
 
 /// Everything that is saved. The likelihood table and the visit state are derived/transient.
@@ -180,8 +194,11 @@ pub(crate) struct MapData {
     pub(crate) station_counts: Counts,
     /// The global mean-field view (running mean over visits of each visit's mean posterior).
     pub(crate) global_mean: Appearance,
-    video: Option<String>,
-    previous: Option<Previous>,
+    pub(crate) video: Option<String>,
+    pub(crate) previous: Option<Previous>,
+    /// Every decided visit in order, with its words (only with [`MapParams::revise_visits`];
+    /// empty otherwise).
+    pub(crate) log: Vec<LoggedVisit>,
 }
 
 #[derive(Debug)]
@@ -292,7 +309,7 @@ struct Visit {
 /// decides the station and learns. Transitions between visits are simply not observed.
 #[derive(Debug)]
 pub struct Map {
-    data: MapData,
+    pub(crate) data: MapData,
     cache: Cache,
     visit: Option<Visit>,
 }
@@ -301,6 +318,17 @@ pub struct Map {
 /// stores to recognise observations from another vocabulary ([`Vocabulary::fingerprint`]).
 pub fn vocabulary_fingerprint(vocab: &Vocabulary) -> u64 {
     vocab.fingerprint()
+}
+
+/// How many of `frames` contain each of the `d` words.
+fn word_presence(frames: &[Vec<u32>], d: usize) -> Vec<u32> {
+    let mut present = vec![0u32; d];
+    for f in frames {
+        for &w in f {
+            present[w as usize] += 1;
+        }
+    }
+    present
 }
 
 fn appearance_ok(p: &[f64], d: usize) -> bool {
@@ -434,11 +462,12 @@ impl Map {
             station_counts: Counts::default(),
             video: None,
             previous: None,
+            log: Vec::new(),
         };
         Ok(Map::from_data(data))
     }
 
-    fn from_data(data: MapData) -> Map {
+    pub(crate) fn from_data(data: MapData) -> Map {
         let cache = Cache::build(&data);
         Map {
             data,
@@ -468,6 +497,25 @@ impl Map {
             }
             if s.views.iter().any(|v| v.id >= s.next_view_id) {
                 return bad(format!("station {i} has a view id beyond its counter"));
+            }
+        }
+        let visits: usize = data.stations.iter().map(|s| s.history.len()).sum();
+        if !data.log.is_empty() && data.log.len() != visits {
+            return bad(format!(
+                "{} logged visits for {visits} in the stations' histories",
+                data.log.len()
+            ));
+        }
+        for (i, v) in data.log.iter().enumerate() {
+            if v.station as usize >= data.stations.len() || v.frames.is_empty() {
+                return bad(format!("logged visit {i} has no frames or no station"));
+            }
+            for f in &v.frames {
+                if check_words(v.record.start_frame, f, d).is_err() {
+                    return bad(format!(
+                        "logged visit {i} has a word out of range or unsorted"
+                    ));
+                }
             }
         }
         if let Some(p) = &data.previous {
@@ -796,8 +844,10 @@ impl Map {
         if is_new {
             self.add_station();
         }
-        let (created, deleted) = self.learn(station as usize, &visit.frames);
+        self.update_global_mean(&visit.frames);
+        let (created, deleted) = self.learn_station(station as usize, &visit.frames);
 
+        let follows_previous = self.data.previous.is_some();
         if let Some(prev) = &self.data.previous {
             self.data.station_counts.inc(prev.station, station);
         }
@@ -819,17 +869,24 @@ impl Map {
         self.data.previous = Some(Previous { station, posterior });
         let video_id = self.data.video.clone().unwrap_or_default();
         let frames = visit.frames.len() as u64;
-        self.data.stations[station as usize]
-            .history
-            .push(VisitRecord {
-                video_id,
-                start_frame: first.0,
-                end_frame: last.0,
-                start_time: first.1,
-                end_time: last.1,
-                duration: last.1 - first.1,
-                frames,
+        let record = VisitRecord {
+            video_id,
+            start_frame: first.0,
+            end_frame: last.0,
+            start_time: first.1,
+            end_time: last.1,
+            duration: last.1 - first.1,
+            frames,
+        };
+        if self.data.params.revise_visits {
+            self.data.log.push(LoggedVisit {
+                station,
+                follows_previous,
+                record: record.clone(),
+                frames: visit.frames.clone(),
             });
+        }
+        self.data.stations[station as usize].history.push(record);
         let lp = &visit.log_posterior;
         let runner = (0..lp.len())
             .filter(|&i| i != best)
@@ -847,7 +904,7 @@ impl Map {
         })
     }
 
-    fn add_station(&mut self) {
+    pub(crate) fn add_station(&mut self) {
         let id = self.data.stations.len() as StationId;
         let mean_field = Appearance {
             p: self.data.marginals.clone(),
@@ -865,9 +922,40 @@ impl Map {
         });
     }
 
+    /// The global mean-field view gets the same running-mean update (eq 16) as a station's
+    /// mean field, over every visit of the map.
+    pub(crate) fn update_global_mean(&mut self, frames: &[Vec<u32>]) {
+        let cache = &mut self.cache;
+        let t = frames.len() as f64;
+        let present = word_presence(frames, cache.post1.len());
+        let gm = &mut self.data.global_mean;
+        gm.updates += 1;
+        let g = 1.0 / gm.updates as f64;
+        for (d, v) in gm.p.iter_mut().enumerate() {
+            let n = present[d] as f64;
+            let mean = (n * cache.post1[d] + (t - n) * cache.post0[d]) / t;
+            *v = (g * mean + (1.0 - g) * *v).clamp(0.0, 1.0);
+        }
+        cache.table.set(cache.global_slot, &cache.detector, &gm.p);
+    }
+
+    /// A visit's mean detector posterior, mean_t P(e_d = 1 | z_t) (what eq 16 folds in).
+    pub(crate) fn visit_mean_posterior(&self, frames: &[Vec<u32>]) -> Vec<f64> {
+        let cache = &self.cache;
+        let t = frames.len() as f64;
+        let present = word_presence(frames, cache.post1.len());
+        present
+            .iter()
+            .zip(cache.post1.iter().zip(&cache.post0))
+            .map(|(&n, (p1, p0))| (n as f64 * p1 + (t - n as f64) * p0) / t)
+            .collect()
+    }
+
     /// Station update (§6.3): mean field (eq 16), then replay with view updates (eq 12) and
-    /// creation (§6.2), view transition counts (§6.5), then deletion of rare views.
-    fn learn(&mut self, s: usize, frames: &[Vec<u32>]) -> (u32, u32) {
+    /// creation (§6.2), view transition counts (§6.5), then deletion of rare views. Depends
+    /// only on the station and the frames, so relearning a station from its visits in order
+    /// reproduces it exactly.
+    pub(crate) fn learn_station(&mut self, s: usize, frames: &[Vec<u32>]) -> (u32, u32) {
         let prior = self.data.params.transition_prior_count;
         let one_view = self.data.params.one_view_per_station;
         let min_updates = self.data.params.min_view_updates;
@@ -876,12 +964,7 @@ impl Map {
 
         // Eq 16: v′ ← γ·mean_t P(e | z_t) + (1 − γ)·v′, γ = 1/(visits used so far + 1).
         let t = frames.len() as f64;
-        let mut present = vec![0u32; cache.post1.len()];
-        for f in frames {
-            for &w in f {
-                present[w as usize] += 1;
-            }
-        }
+        let present = word_presence(frames, cache.post1.len());
         let mf = &mut station.mean_field;
         mf.updates += 1;
         let g = 1.0 / mf.updates as f64;
@@ -892,16 +975,6 @@ impl Map {
         }
         let mf_slot = cache.slots[s].0;
         cache.table.set(mf_slot, &cache.detector, &mf.p);
-        // The same running mean over every visit of the map: the global mean-field view.
-        let gm = &mut self.data.global_mean;
-        gm.updates += 1;
-        let g = 1.0 / gm.updates as f64;
-        for (d, v) in gm.p.iter_mut().enumerate() {
-            let n = present[d] as f64;
-            let mean = (n * cache.post1[d] + (t - n) * cache.post0[d]) / t;
-            *v = (g * mean + (1.0 - g) * *v).clamp(0.0, 1.0);
-        }
-        cache.table.set(cache.global_slot, &cache.detector, &gm.p);
 
         // Replay the visit through the view filter of the updated station.
         let mut filter = ViewFilter::new(station.views.len());

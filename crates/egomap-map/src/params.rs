@@ -131,6 +131,19 @@ pub struct MapParams {
     pub storage: WeightStorage,
     /// How many stations a frame's localisation reports. Default 3 (our choice).
     pub top_k: usize,
+    /// Beyond the paper (issue #8): revise past decisions at the end of every video. Each
+    /// visit so far is decided again, leave-one-out, by the model's own end-of-visit rule
+    /// (eq 15 against the eq 18 new-station score, flat station prior): its station is
+    /// relearned from its other visits (or dropped if the visit was its only one), the
+    /// visit's frames are run through every station, and if another station or "new" wins,
+    /// the visit moves there and the map is relearned from every visit's frames in
+    /// chronological order (see [`crate::Map::revise_visits`]). This merges a station made
+    /// by a visit that a station learnt later explains (a room first seen from one side),
+    /// and splits off a visit its station explains only because of itself. The map then
+    /// keeps every visit's words (about 4 bytes per word per frame, saved with the map).
+    /// Default false: the paper's model decides each visit once; measured in
+    /// `docs/results.md`.
+    pub revise_visits: bool,
 }
 
 impl MapParams {
@@ -161,6 +174,7 @@ impl Default for MapParams {
             one_view_per_station: false,
             storage: WeightStorage::F64,
             top_k: 3,
+            revise_visits: false,
         }
     }
 }

@@ -383,6 +383,11 @@ impl<'a> StreamRunner<'a> {
                 self.summary.empty_visits += 1;
             }
         }
+        if self.map.params().revise_visits {
+            // Beyond the paper (MapParams::revise_visits): the video's end is where past
+            // decisions are revised; the rows already reported stay the online decisions.
+            self.map.revise_visits()?;
+        }
         Ok(self.summary)
     }
 

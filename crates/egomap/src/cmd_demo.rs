@@ -126,6 +126,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             p_reject: None,
             one_view: false,
             f32_weights: false,
+            revise_visits: false,
         },
     };
     let s = crate::pipeline::run(&run)?;

@@ -410,8 +410,7 @@ fn run_model(
 ) -> Result<Outcome0> {
     const BATCH: u64 = 256;
     let mut map = Map::from_marginals(marginals.to_vec(), fingerprint, params)?;
-    let mut matching = Matching::default();
-    let mut visits = 0;
+    let mut per_video = Vec::with_capacity(videos.len());
     for (v, segments) in videos.iter().zip(&seg.per_video) {
         let mut predicted = Vec::new();
         let mut n = 0u64;
@@ -439,8 +438,16 @@ fn run_model(
         )
         .with_context(|| format!("mapping {} ({} segmentation)", v.name, seg.name))?;
         progress.inc(n % BATCH);
+        per_video.push(predicted);
+    }
+    if map.params().revise_visits {
+        final_assignments(&map, &mut per_video)?;
+    }
+    let mut matching = Matching::default();
+    let mut visits = 0;
+    for (v, predicted) in videos.iter().zip(&per_video) {
         visits += predicted.len();
-        matching.add_video(&predicted, &v.truth)?;
+        matching.add_video(predicted, &v.truth)?;
     }
     let mut views = (0, 0);
     for s in 0..map.num_stations() {
@@ -448,6 +455,35 @@ fn run_model(
         views = (views.0 + n, views.1.max(n));
     }
     Ok((visits, Some(views), evaluate_matching(matching).ok()))
+}
+
+/// Replace the online decisions by the map's final assignment of every visit (its
+/// stations' histories), for a map that revises past decisions: the visit whose first
+/// observed frame lies in the predicted visit's segment.
+fn final_assignments(map: &Map, per_video: &mut [Vec<PredictedVisit>]) -> Result<()> {
+    let mut records = Vec::new();
+    for s in 0..map.num_stations() as egomap_map::StationId {
+        for r in map.history(s)? {
+            records.push((r.video_id.as_str(), r.start_frame, s));
+        }
+    }
+    for predicted in per_video.iter_mut() {
+        for p in predicted.iter_mut() {
+            let video = p.video.as_deref().unwrap_or_default();
+            let Some(&(_, _, s)) = records
+                .iter()
+                .find(|(v, f, _)| *v == video && (p.start_frame..=p.end_frame).contains(f))
+            else {
+                bail!(
+                    "no visit of the final map starts in frames {}–{} of {video}",
+                    p.start_frame,
+                    p.end_frame
+                );
+            };
+            p.station = s.to_string();
+        }
+    }
+    Ok(())
 }
 
 /// The k-means baseline's data for one segmentation: one mean binary word vector per

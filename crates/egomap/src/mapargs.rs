@@ -43,6 +43,11 @@ pub struct MapArgs {
     /// Store likelihood weights as f32 (half the memory traffic, bounded error).
     #[arg(long)]
     pub f32_weights: bool,
+    /// Beyond the paper: at the end of every video, decide every visit so far again
+    /// (leave-one-out, same rule) and move those the map now places elsewhere; the map keeps
+    /// every visit's words (MapParams::revise_visits, docs/model.md).
+    #[arg(long)]
+    pub revise_visits: bool,
 }
 
 impl MapArgs {
@@ -71,6 +76,7 @@ impl MapArgs {
             p_reject: self.p_reject.unwrap_or(d.p_reject),
             new_station: self.threshold(),
             one_view_per_station: self.one_view,
+            revise_visits: self.revise_visits,
             storage: if self.f32_weights {
                 WeightStorage::F32
             } else {

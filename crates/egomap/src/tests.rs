@@ -95,6 +95,7 @@ fn model() -> MapArgs {
         p_reject: None,
         one_view: false,
         f32_weights: false,
+        revise_visits: false,
     }
 }
 

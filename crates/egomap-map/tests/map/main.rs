@@ -5,3 +5,4 @@ mod gen;
 mod input;
 mod numerics;
 mod output;
+mod revise;

@@ -1,0 +1,338 @@
+//! Revising past decisions (issue #8, [`MapParams::revise_visits`]): every visit is decided
+//! again, leave-one-out, by the model's own end-of-visit rule, and the map is relearnt from
+//! the visits' words when one moves.
+//!
+//! The paper's map decides a visit once, when it ends, against the stations as they were
+//! then. Two kinds of mistake follow that later visits could correct: a room first seen from
+//! one side makes a second station when it is seen from the other (and that station, learnt
+//! from later visits, may explain the first visit better than "new" does now), and a visit
+//! absorbed by a station that, without it, would not have taken it. The revision asks the
+//! same question the online decision asked (eq 15 against the eq 18 score), of every visit,
+//! with the rest of the map as it stands now.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use egomap_format::FrameObservation;
+
+use crate::counts::{argmax, Counts};
+use crate::map::{Appearance, LoggedVisit, MapData, Previous, Station};
+use crate::{Error, Hypothesis, Map, MapParams, Result, StationId};
+
+/// At most this many passes over the visits per revision. A pass that moves nothing ends
+/// the revision; moves are not guaranteed to converge (each is decided against a map the
+/// previous moves relearnt), so the passes are capped. On the synthetic worlds a second
+/// pass rarely moves anything (`docs/results.md`).
+pub const MAX_REVISION_PASSES: u32 = 3;
+
+/// One visit moved by a revision.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VisitMove {
+    /// The visit's video.
+    pub video_id: String,
+    /// The visit's first observed frame.
+    pub start_frame: u64,
+    /// Its station before the move (ids as they were then).
+    pub from: StationId,
+    /// Where it went: another station (ids as they were then) or a new one.
+    pub to: Hypothesis,
+}
+
+/// What one [`Map::revise_visits`] did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Revision {
+    /// Passes over the visits made.
+    pub passes: u32,
+    /// The visits moved, in the order they moved.
+    pub moves: Vec<VisitMove>,
+    /// Stations before the revision.
+    pub stations_before: usize,
+    /// Stations after it.
+    pub stations_after: usize,
+}
+
+impl Map {
+    /// Decide every visit again, leave-one-out, and move those the model now places
+    /// elsewhere (needs [`MapParams::revise_visits`], which keeps every visit's words).
+    ///
+    /// For each visit in chronological order: its station is relearnt from its other visits
+    /// (dropped if it has none), the visit's frames are localised against every station and
+    /// the new-station hypothesis exactly as during a visit, with a flat station prior (the
+    /// visit's neighbours may themselves move), and the MAP hypothesis (eq 15) is taken. If it
+    /// is another station, or "new" for a visit whose station has other visits, the visit
+    /// moves and the whole map is relearnt from the visits' frames in chronological order
+    /// (stations renumbered by first visit; relearning an unchanged assignment reproduces the
+    /// map exactly). The global mean field does not depend on the assignment and is kept.
+    /// Passes repeat until one moves nothing, at most [`MAX_REVISION_PASSES`].
+    ///
+    /// Station ids change when stations merge (a station whose visits all moved is gone);
+    /// the stations' histories give every visit's final station.
+    pub fn revise_visits(&mut self) -> Result<Revision> {
+        if self.in_visit() {
+            return Err(Error::VisitState(
+                "cannot revise the map while a visit is in progress",
+            ));
+        }
+        let visits: usize = self.data.stations.iter().map(|s| s.history.len()).sum();
+        if !self.data.params.revise_visits || self.data.log.len() != visits {
+            return Err(Error::VisitState(
+                "revising the map needs every visit's words: set MapParams::revise_visits \
+                 before the first visit",
+            ));
+        }
+        let mut rev = Revision {
+            stations_before: self.data.stations.len(),
+            ..Revision::default()
+        };
+        for _ in 0..MAX_REVISION_PASSES {
+            rev.passes += 1;
+            let mut moved = false;
+            for i in 0..self.data.log.len() {
+                let Some(to) = self.redecide(i)? else {
+                    continue;
+                };
+                let v = &self.data.log[i];
+                rev.moves.push(VisitMove {
+                    video_id: v.record.video_id.clone(),
+                    start_frame: v.record.start_frame,
+                    from: v.station,
+                    to,
+                });
+                let mut assign: Vec<StationId> = self.data.log.iter().map(|v| v.station).collect();
+                assign[i] = match to {
+                    Hypothesis::Known(t) => t,
+                    Hypothesis::New => self.data.stations.len() as StationId,
+                };
+                self.relearn(&assign);
+                moved = true;
+            }
+            if !moved {
+                break;
+            }
+        }
+        rev.stations_after = self.data.stations.len();
+        Ok(rev)
+    }
+
+    /// Visit `i` decided against the map without it: None if it stays where it is.
+    fn redecide(&self, i: usize) -> Result<Option<Hypothesis>> {
+        let log = &self.data.log;
+        let s = log[i].station;
+        let others: Vec<usize> = (0..log.len())
+            .filter(|&j| j != i && log[j].station == s)
+            .collect();
+        let mut ids = Vec::with_capacity(self.data.stations.len());
+        let mut stations = Vec::with_capacity(self.data.stations.len());
+        let mut relearnt = None;
+        for st in &self.data.stations {
+            if st.id == s {
+                if others.is_empty() {
+                    continue;
+                }
+                relearnt = Some(stations.len());
+                stations.push(self.fresh_station(st.id));
+            } else {
+                stations.push(st.clone());
+            }
+            ids.push(st.id);
+        }
+        let data = MapData {
+            params: MapParams {
+                revise_visits: false,
+                ..self.data.params.clone()
+            },
+            vocab_size: self.data.vocab_size,
+            fingerprint: self.data.fingerprint,
+            marginals: self.data.marginals.clone(),
+            stations,
+            station_counts: Counts::default(),
+            global_mean: self.global_mean_without(i),
+            video: None,
+            previous: None,
+            log: Vec::new(),
+        };
+        let mut scratch = Map::from_data(data);
+        if let Some(k) = relearnt {
+            for &j in &others {
+                scratch.learn_station(k, &log[j].frames);
+            }
+        }
+        scratch.begin_visit()?;
+        for (t, words) in log[i].frames.iter().enumerate() {
+            scratch.observe(&FrameObservation {
+                frame_index: t as u64,
+                timestamp: t as f64,
+                words: words.clone(),
+                counts: None,
+                features: 0,
+            })?;
+        }
+        let best = scratch
+            .visit_log_posterior()
+            .map(argmax)
+            .ok_or(Error::VisitState("the revision's visit did not start"))?;
+        scratch.abort_visit();
+        let to = match ids.get(best) {
+            Some(&t) => Hypothesis::Known(t),
+            None => Hypothesis::New,
+        };
+        Ok(match to {
+            Hypothesis::Known(t) if t == s => None,
+            Hypothesis::New if others.is_empty() => None,
+            h => Some(h),
+        })
+    }
+
+    /// The global mean field without visit `i`'s contribution. With γ = 1/updates the
+    /// running mean is the plain mean of the visits' mean posteriors, so leaving one out is
+    /// exact up to rounding: (n·g − m_i) / (n − 1). Without it the new-station reference
+    /// would already contain the visit it is compared on, a bias towards "new".
+    fn global_mean_without(&self, i: usize) -> Appearance {
+        let gm = &self.data.global_mean;
+        let n = gm.updates;
+        if n <= 1 {
+            return Appearance {
+                p: self.data.marginals.clone(),
+                updates: 0,
+            };
+        }
+        let own = self.visit_mean_posterior(&self.data.log[i].frames);
+        let nf = n as f64;
+        Appearance {
+            p: gm
+                .p
+                .iter()
+                .zip(&own)
+                .map(|(g, m)| ((nf * g - m) / (nf - 1.0)).clamp(0.0, 1.0))
+                .collect(),
+            updates: n - 1,
+        }
+    }
+
+    fn fresh_station(&self, id: StationId) -> Station {
+        Station {
+            id,
+            mean_field: Appearance {
+                p: self.data.marginals.clone(),
+                updates: 0,
+            },
+            views: Vec::new(),
+            view_counts: Counts::default(),
+            next_view_id: 0,
+            history: Vec::new(),
+        }
+    }
+
+    /// Relearn the map from the logged visits with station labels `assign` (any numbers; the
+    /// stations are renumbered by first visit): stations, histories and station transition
+    /// counts. The global mean field is kept; the previous visit's posterior (if any)
+    /// becomes certain on the last visit's station.
+    pub(crate) fn relearn(&mut self, assign: &[StationId]) {
+        let mut relabel: BTreeMap<StationId, StationId> = BTreeMap::new();
+        for &a in assign {
+            let next = relabel.len() as StationId;
+            relabel.entry(a).or_insert(next);
+        }
+        let log = std::mem::take(&mut self.data.log);
+        let data = MapData {
+            params: self.data.params.clone(),
+            vocab_size: self.data.vocab_size,
+            fingerprint: self.data.fingerprint,
+            marginals: self.data.marginals.clone(),
+            stations: Vec::new(),
+            station_counts: Counts::default(),
+            global_mean: self.data.global_mean.clone(),
+            video: self.data.video.clone(),
+            previous: None,
+            log: Vec::with_capacity(log.len()),
+        };
+        let mut map = Map::from_data(data);
+        let mut prev: Option<StationId> = None;
+        for (v, a) in log.into_iter().zip(assign) {
+            let id = relabel.get(a).copied().unwrap_or(0);
+            while map.data.stations.len() <= id as usize {
+                map.add_station();
+            }
+            map.learn_station(id as usize, &v.frames);
+            if let (true, Some(p)) = (v.follows_previous, prev) {
+                map.data.station_counts.inc(p, id);
+            }
+            prev = Some(id);
+            map.data.stations[id as usize]
+                .history
+                .push(v.record.clone());
+            map.data.log.push(LoggedVisit { station: id, ..v });
+        }
+        if let (Some(_), Some(p)) = (&self.data.previous, prev) {
+            let mut posterior = vec![0.0; map.data.stations.len()];
+            posterior[p as usize] = 1.0;
+            map.data.previous = Some(Previous {
+                station: p,
+                posterior,
+            });
+        }
+        *self = map;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::NewStationThreshold;
+
+    fn frame(i: u64, words: Vec<u32>) -> FrameObservation {
+        FrameObservation {
+            frame_index: i,
+            timestamp: i as f64 / 5.0,
+            words,
+            counts: None,
+            features: 0,
+        }
+    }
+
+    fn visit(map: &mut Map, frames: &[Vec<u32>]) -> StationId {
+        map.begin_visit().unwrap();
+        for (i, w) in frames.iter().enumerate() {
+            map.observe(&frame(i as u64, w.clone())).unwrap();
+        }
+        map.end_visit().unwrap().station
+    }
+
+    #[test]
+    fn relearning_the_same_assignment_reproduces_the_map() {
+        let params = MapParams {
+            p_detect: 0.8,
+            p_reject: 0.99,
+            new_station: NewStationThreshold::MeanField { margin: 0.05 },
+            revise_visits: true,
+            ..MapParams::default()
+        };
+        let mut map = Map::from_marginals(vec![0.05; 60], 7, params).unwrap();
+        map.begin_video("a").unwrap();
+        let room = |base: u32, n: usize, shift: u32| -> Vec<Vec<u32>> {
+            (0..n as u32)
+                .map(|t| {
+                    (0..8)
+                        .map(|k| base + (k + t / 4 + shift) % 12)
+                        .collect::<Vec<_>>()
+                })
+                .map(|mut f| {
+                    f.sort_unstable();
+                    f.dedup();
+                    f
+                })
+                .collect()
+        };
+        visit(&mut map, &room(0, 20, 0));
+        visit(&mut map, &room(30, 20, 0));
+        visit(&mut map, &room(0, 20, 3));
+        let before = map.data.clone();
+        let assign: Vec<StationId> = map.data.log.iter().map(|v| v.station).collect();
+        map.relearn(&assign);
+        assert_eq!(map.data.stations, before.stations);
+        assert_eq!(map.data.station_counts, before.station_counts);
+        assert_eq!(map.data.log, before.log);
+        assert_eq!(map.data.global_mean, before.global_mean);
+    }
+}

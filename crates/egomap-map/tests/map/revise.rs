@@ -1,0 +1,139 @@
+//! Revising past decisions (`MapParams::revise_visits`, issue #8): merges a station split
+//! by what its first visit did not see, and leaves distinct stations apart.
+
+use std::convert::Infallible;
+
+use egomap_map::{run_stream, Error, Event, Map, MapParams, StationId, VisitRow};
+
+use crate::behaviour::{params, world};
+use crate::gen::{ami, plan, video, Plan, Video};
+
+fn revising() -> MapParams {
+    MapParams {
+        revise_visits: true,
+        ..params()
+    }
+}
+
+fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
+    let mut visits = Vec::new();
+    run_stream(
+        map,
+        v.frames.iter().cloned().map(Ok::<_, Infallible>),
+        &v.segments,
+        id,
+        &mut |e| {
+            if let Event::Visit(r) = e {
+                visits.push(r)
+            }
+        },
+    )
+    .expect("stream runs");
+    visits
+}
+
+/// Every visit's station in the final map, in the order the visits happened.
+fn final_stations(map: &Map) -> Vec<(String, u64, StationId)> {
+    let mut all = Vec::new();
+    for s in 0..map.num_stations() as StationId {
+        for r in map.history(s).unwrap() {
+            all.push((r.video_id.clone(), r.start_frame, s));
+        }
+    }
+    all.sort();
+    all
+}
+
+/// Station 0 is first seen facing view 0 only, then on another day facing view 1 only (a
+/// second station: nothing it shows was learnt), then facing both.
+fn split_room() -> (Video, Video) {
+    let w = world();
+    let day1: Vec<Plan> = vec![plan(0, &[0], 60), plan(1, &[0, 1, 2], 60)];
+    let day2: Vec<Plan> = vec![
+        plan(0, &[1], 60),
+        plan(1, &[0, 1, 2], 60),
+        plan(0, &[0, 1], 160),
+        plan(2, &[0, 1, 2], 60),
+    ];
+    (video(&w, 31, &day1, 10, 15), video(&w, 32, &day2, 10, 15))
+}
+
+#[test]
+fn revision_merges_a_station_split_by_an_unseen_side() {
+    let w = world();
+    let (day1, day2) = split_room();
+    // Truth in visit order: day1 [0, 1], day2 [0, 1, 0, 2].
+    let truth = [0, 1, 0, 1, 0, 2];
+
+    let mut online = Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
+    let mut got: Vec<u32> = run(&mut online, &day1, "day1")
+        .iter()
+        .map(|r| r.station)
+        .collect();
+    got.extend(run(&mut online, &day2, "day2").iter().map(|r| r.station));
+    let got: Vec<usize> = got.iter().map(|&s| s as usize).collect();
+    assert!(
+        online.num_stations() > 3,
+        "the online map should split station 0: {got:?}"
+    );
+    assert!(ami(&truth, &got) < 0.99);
+
+    let mut revised = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
+    run(&mut revised, &day1, "day1");
+    run(&mut revised, &day2, "day2");
+    let fin: Vec<usize> = final_stations(&revised)
+        .iter()
+        .map(|x| x.2 as usize)
+        .collect();
+    assert_eq!(revised.num_stations(), 3, "final assignment {fin:?}");
+    assert_eq!(ami(&truth, &fin), 1.0, "final assignment {fin:?}");
+}
+
+#[test]
+fn revision_keeps_distinct_stations_apart() {
+    // Four stations of three views each, each visited four times facing everything: the
+    // online map is right, and revising moves nothing.
+    let w = world();
+    let order = [0, 1, 2, 0, 3, 1, 2, 3, 0, 2, 1, 3, 1, 0, 3, 2];
+    let plans: Vec<Plan> = order.iter().map(|&s| plan(s, &[0, 1, 2], 60)).collect();
+    let v1 = video(&w, 41, &plans[..8], 15, 12);
+    let v2 = video(&w, 42, &plans[8..], 15, 12);
+    let mut map = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
+    let mut online: Vec<usize> = run(&mut map, &v1, "a")
+        .iter()
+        .map(|r| r.station as usize)
+        .collect();
+    online.extend(run(&mut map, &v2, "b").iter().map(|r| r.station as usize));
+    let fin: Vec<usize> = final_stations(&map).iter().map(|x| x.2 as usize).collect();
+    assert_eq!(map.num_stations(), 4);
+    assert_eq!(fin, online, "revision moved a visit");
+    assert_eq!(ami(&order, &fin), 1.0);
+    // A further revision is a no-op.
+    let r = map.revise_visits().unwrap();
+    assert!(r.moves.is_empty(), "{r:?}");
+    assert_eq!((r.passes, r.stations_before, r.stations_after), (1, 4, 4));
+}
+
+#[test]
+fn a_revising_map_saved_and_resumed_equals_an_uninterrupted_run() {
+    let w = world();
+    let (day1, day2) = split_room();
+    let mut straight = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
+    run(&mut straight, &day1, "day1");
+    run(&mut straight, &day2, "day2");
+
+    let mut first = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
+    run(&mut first, &day1, "day1");
+    let mut resumed = Map::from_bytes(&first.to_bytes().unwrap()).unwrap();
+    run(&mut resumed, &day2, "day2");
+    assert_eq!(straight.to_bytes().unwrap(), resumed.to_bytes().unwrap());
+}
+
+#[test]
+fn revising_needs_the_visits_words() {
+    let w = world();
+    let (day1, _) = split_room();
+    let mut map = Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
+    run(&mut map, &day1, "day1");
+    assert!(matches!(map.revise_visits(), Err(Error::VisitState(_))));
+}
