@@ -58,7 +58,7 @@ pub use map::{
     vocabulary_fingerprint, FrameLocalisation, Hypothesis, Map, StationContext, StationId,
     StationScore, ViewId, VisitDecision, VisitRecord,
 };
-pub use params::{MapParams, NewStationThreshold, WeightStorage};
+pub use params::{MapParams, NewStationThreshold, Revise, WeightStorage};
 pub use persist::{MapSummary, StationSummary, ViewSummary};
 pub use revise::{Revision, VisitMove, MAX_REVISION_PASSES};
 pub use stream::{

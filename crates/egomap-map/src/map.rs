@@ -7,7 +7,7 @@ use egomap_format::{FrameObservation, Vocabulary};
 
 use crate::counts::{argmax, log_sum_exp, Counts, SparseTrans};
 use crate::kernel::{check_words, Detector, LikelihoodTable};
-use crate::{Error, MapParams, NewStationThreshold, Result};
+use crate::{Error, MapParams, NewStationThreshold, Result, Revise};
 
 /// A station's stable id (its creation order, from 0).
 pub type StationId = u32;
@@ -162,8 +162,8 @@ pub(crate) struct Station {
     pub(crate) history: Vec<VisitRecord>,
 }
 
-/// A decided visit with its frames' words, kept when [`MapParams::revise_visits`] is on:
-/// what [`Map::revise_visits`] relearns the map from.
+/// A decided visit with its frames' words, kept when [`MapParams::revise`] is on:
+/// what [`Map::revise`] relearns the map from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub(crate) struct LoggedVisit {
     /// The station the visit is assigned to now.
@@ -196,7 +196,7 @@ pub(crate) struct MapData {
     pub(crate) global_mean: Appearance,
     pub(crate) video: Option<String>,
     pub(crate) previous: Option<Previous>,
-    /// Every decided visit in order, with its words (only with [`MapParams::revise_visits`];
+    /// Every decided visit in order, with its words (only with [`MapParams::revise`];
     /// empty otherwise).
     pub(crate) log: Vec<LoggedVisit>,
 }
@@ -656,7 +656,9 @@ impl Map {
             NewStationThreshold::ExpectedPrior { offset } => self.cache.expected_prior_ll + offset,
             NewStationThreshold::RelativeToPrior { margin }
             | NewStationThreshold::MeanField { margin } => {
-                reference_ll + margin * words.len() as f64
+                let m = self.data.stations.len().max(1) as f64;
+                let growth = self.data.params.margin_growth * (2.0 * m.ln()).sqrt();
+                reference_ll + (margin + growth) * words.len() as f64
             }
         }
     }
@@ -878,7 +880,7 @@ impl Map {
             duration: last.1 - first.1,
             frames,
         };
-        if self.data.params.revise_visits {
+        if self.data.params.revise != Revise::Off {
             self.data.log.push(LoggedVisit {
                 station,
                 follows_previous,

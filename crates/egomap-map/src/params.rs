@@ -15,6 +15,26 @@ pub enum WeightStorage {
     F32,
 }
 
+/// Revising past decisions at the end of every video (beyond the paper, issue #8). Every
+/// decision is asked again by the model's own end-of-visit rule (eq 15 against the eq 18
+/// score, flat station prior), leave-one-out, with the rest of the map as it stands now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum Revise {
+    /// Decide each visit once, when it ends (the paper).
+    Off,
+    /// Every visit again: its station relearnt without it (dropped if it was the only
+    /// visit), the visit localised against every station and "new", and moved if another
+    /// hypothesis wins. Merges a station made by a visit a later station explains (a room
+    /// first seen from one side), splits off a visit its station explained only because of
+    /// itself, and moves single visits.
+    Visits,
+    /// Every station again, as a whole: its visits localised against the map without it,
+    /// their log posteriors summed, and the station merged into another if one wins the sum
+    /// (never split). Coarser than `Visits`, and cheaper (no relearning but after a merge).
+    Stations,
+}
+
 /// The score of the "new station" hypothesis per frame (eq 18 and variants).
 ///
 /// The paper's hypothesis scores `(t − τ + 1) · log T_new_station`; every variant here adds
@@ -131,19 +151,21 @@ pub struct MapParams {
     pub storage: WeightStorage,
     /// How many stations a frame's localisation reports. Default 3 (our choice).
     pub top_k: usize,
-    /// Beyond the paper (issue #8): revise past decisions at the end of every video. Each
-    /// visit so far is decided again, leave-one-out, by the model's own end-of-visit rule
-    /// (eq 15 against the eq 18 new-station score, flat station prior): its station is
-    /// relearned from its other visits (or dropped if the visit was its only one), the
-    /// visit's frames are run through every station, and if another station or "new" wins,
-    /// the visit moves there and the map is relearned from every visit's frames in
-    /// chronological order (see [`crate::Map::revise_visits`]). This merges a station made
-    /// by a visit that a station learnt later explains (a room first seen from one side),
-    /// and splits off a visit its station explains only because of itself. The map then
-    /// keeps every visit's words (about 4 bytes per word per frame, saved with the map).
-    /// Default false: the paper's model decides each visit once; measured in
-    /// `docs/results.md`.
-    pub revise_visits: bool,
+    /// Beyond the paper (issue #8): revise past decisions at the end of every video
+    /// ([`Revise`]; see [`crate::Map::revise`]). The map then keeps every visit's words (about
+    /// 4 bytes per word per frame, saved with the map). Default [`Revise::Off`]: the paper's
+    /// model decides each visit once; both revisions measured in `docs/results.md`, where
+    /// neither wins on every world.
+    pub revise: Revise,
+    /// Beyond the paper (issue #8): the mean-field (or prior-relative) margin grows with the
+    /// map, margin + `margin_growth` · √(2 ln M) nats per present word with M stations at the
+    /// start of the visit (no growth with one station or none). Rationale: "new" competes with
+    /// the best of M stations, and the best of M chance scores grows like √(2 ln M) standard
+    /// deviations (the extreme value of M roughly Gaussian scores), so a constant margin lets
+    /// look-alike rooms be absorbed more easily as the map grows; the true-count margin of the
+    /// synthetic worlds grows with their size (`docs/results.md`). Default 0 (a constant
+    /// margin, as chosen on the tuning worlds); ignored by the constant threshold forms.
+    pub margin_growth: f64,
 }
 
 impl MapParams {
@@ -174,7 +196,8 @@ impl Default for MapParams {
             one_view_per_station: false,
             storage: WeightStorage::F64,
             top_k: 3,
-            revise_visits: false,
+            revise: Revise::Off,
+            margin_growth: 0.0,
         }
     }
 }
@@ -200,6 +223,9 @@ impl MapParams {
         }
         if !self.new_station.value().is_finite() {
             return Err(bad("new_station", "the threshold must be finite"));
+        }
+        if !self.margin_growth.is_finite() {
+            return Err(bad("margin_growth", "must be finite"));
         }
         if !(self.transition_prior_count > 0.0 && self.transition_prior_count.is_finite()) {
             return Err(bad(

@@ -1,6 +1,6 @@
-//! Revising past decisions (issue #8, [`MapParams::revise_visits`]): every visit is decided
-//! again, leave-one-out, by the model's own end-of-visit rule, and the map is relearnt from
-//! the visits' words when one moves.
+//! Revising past decisions (issue #8, [`MapParams::revise`]): every visit (or every station)
+//! is decided again, leave-one-out, by the model's own end-of-visit rule, and the map is
+//! relearnt from the visits' words when one moves.
 //!
 //! The paper's map decides a visit once, when it ends, against the stations as they were
 //! then. Two kinds of mistake follow that later visits could correct: a room first seen from
@@ -18,7 +18,7 @@ use egomap_format::FrameObservation;
 
 use crate::counts::{argmax, Counts};
 use crate::map::{Appearance, LoggedVisit, MapData, Previous, Station};
-use crate::{Error, Hypothesis, Map, MapParams, Result, StationId};
+use crate::{Error, Hypothesis, Map, MapParams, Result, Revise, StationId};
 
 /// At most this many passes over the visits per revision. A pass that moves nothing ends
 /// the revision; moves are not guaranteed to converge (each is decided against a map the
@@ -39,7 +39,7 @@ pub struct VisitMove {
     pub to: Hypothesis,
 }
 
-/// What one [`Map::revise_visits`] did.
+/// What one [`Map::revise`] did.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Revision {
     /// Passes over the visits made.
@@ -53,10 +53,10 @@ pub struct Revision {
 }
 
 impl Map {
-    /// Decide every visit again, leave-one-out, and move those the model now places
-    /// elsewhere (needs [`MapParams::revise_visits`], which keeps every visit's words).
+    /// Revise past decisions as [`MapParams::revise`] says (which also keeps every visit's
+    /// words; an error with [`Revise::Off`]).
     ///
-    /// For each visit in chronological order: its station is relearnt from its other visits
+    /// [`Revise::Visits`]: for each visit in chronological order: its station is relearnt from its other visits
     /// (dropped if it has none), the visit's frames are localised against every station and
     /// the new-station hypothesis exactly as during a visit, with a flat station prior (the
     /// visit's neighbours may themselves move), and the MAP hypothesis (eq 15) is taken. If it
@@ -66,25 +66,36 @@ impl Map {
     /// map exactly). The global mean field does not depend on the assignment and is kept.
     /// Passes repeat until one moves nothing, at most [`MAX_REVISION_PASSES`].
     ///
+    /// [`Revise::Stations`]: for each station in id order, its visits are localised, each
+    /// as a visit with a flat prior, against the map without the station (the global mean
+    /// field without its visits), and their final log posteriors summed per hypothesis (the
+    /// joint decision for all of them, the stations held fixed). If a known station wins the
+    /// sum, every visit moves there and the map is relearnt; passes as above.
+    ///
     /// Station ids change when stations merge (a station whose visits all moved is gone);
     /// the stations' histories give every visit's final station.
-    pub fn revise_visits(&mut self) -> Result<Revision> {
+    pub fn revise(&mut self) -> Result<Revision> {
         if self.in_visit() {
             return Err(Error::VisitState(
                 "cannot revise the map while a visit is in progress",
             ));
         }
         let visits: usize = self.data.stations.iter().map(|s| s.history.len()).sum();
-        if !self.data.params.revise_visits || self.data.log.len() != visits {
+        if self.data.params.revise == Revise::Off || self.data.log.len() != visits {
             return Err(Error::VisitState(
-                "revising the map needs every visit's words: set MapParams::revise_visits \
-                 before the first visit",
+                "revising the map needs every visit's words: set MapParams::revise before \
+                 the first visit",
             ));
         }
         let mut rev = Revision {
             stations_before: self.data.stations.len(),
             ..Revision::default()
         };
+        if self.data.params.revise == Revise::Stations {
+            self.merge_stations(&mut rev)?;
+            rev.stations_after = self.data.stations.len();
+            return Ok(rev);
+        }
         for _ in 0..MAX_REVISION_PASSES {
             rev.passes += 1;
             let mut moved = false;
@@ -115,6 +126,112 @@ impl Map {
         Ok(rev)
     }
 
+    /// [`Revise::Stations`]: merge every station whose visits, together, another station
+    /// explains best.
+    fn merge_stations(&mut self, rev: &mut Revision) -> Result<()> {
+        for _ in 0..MAX_REVISION_PASSES {
+            rev.passes += 1;
+            let mut moved = false;
+            let mut a = 0;
+            while a < self.data.stations.len() {
+                let Some(b) = self.redecide_station(a as StationId)? else {
+                    a += 1;
+                    continue;
+                };
+                let mut assign: Vec<StationId> = Vec::with_capacity(self.data.log.len());
+                for v in &self.data.log {
+                    if v.station == a as StationId {
+                        rev.moves.push(VisitMove {
+                            video_id: v.record.video_id.clone(),
+                            start_frame: v.record.start_frame,
+                            from: v.station,
+                            to: Hypothesis::Known(b),
+                        });
+                        assign.push(b);
+                    } else {
+                        assign.push(v.station);
+                    }
+                }
+                // Stations are renumbered by first visit; the one at index `a` is now the
+                // next one (or an earlier station absorbed it), so `a` is not advanced.
+                self.relearn(&assign);
+                moved = true;
+            }
+            if !moved {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Station `a`'s visits decided together against the map without it: the station that
+    /// wins, or None if "new" does.
+    fn redecide_station(&self, a: StationId) -> Result<Option<StationId>> {
+        let visits: Vec<usize> = (0..self.data.log.len())
+            .filter(|&j| self.data.log[j].station == a)
+            .collect();
+        let mut ids = Vec::with_capacity(self.data.stations.len());
+        let mut stations = Vec::with_capacity(self.data.stations.len());
+        for st in self.data.stations.iter().filter(|s| s.id != a) {
+            stations.push(st.clone());
+            ids.push(st.id);
+        }
+        if ids.is_empty() || visits.is_empty() {
+            return Ok(None);
+        }
+        let mut scratch = self.scratch(stations, self.global_mean_without(&visits));
+        let mut total = vec![0.0; ids.len() + 1];
+        for &i in &visits {
+            let lp = scratch.localise(&self.data.log[i].frames)?;
+            for (t, l) in total.iter_mut().zip(&lp) {
+                *t += l;
+            }
+        }
+        Ok(ids.get(argmax(&total)).copied())
+    }
+
+    /// A map of these stations (ids kept, positions renumbered) with this global mean field,
+    /// no transition counts and no revision, to localise visits against.
+    fn scratch(&self, stations: Vec<Station>, global_mean: Appearance) -> Map {
+        Map::from_data(MapData {
+            params: MapParams {
+                revise: Revise::Off,
+                ..self.data.params.clone()
+            },
+            vocab_size: self.data.vocab_size,
+            fingerprint: self.data.fingerprint,
+            marginals: self.data.marginals.clone(),
+            stations,
+            station_counts: Counts::default(),
+            global_mean,
+            video: None,
+            previous: None,
+            log: Vec::new(),
+        })
+    }
+
+    /// Localise `frames` as one visit (a scratch map has no previous visit, so the station
+    /// prior is flat) and return its final log posterior over [stations..., new]; the map is
+    /// left as it was.
+    fn localise(&mut self, frames: &[Vec<u32>]) -> Result<Vec<f64>> {
+        self.begin_visit()?;
+        for (t, words) in frames.iter().enumerate() {
+            self.observe(&FrameObservation {
+                frame_index: t as u64,
+                timestamp: t as f64,
+                words: words.clone(),
+                counts: None,
+                features: 0,
+            })?;
+        }
+        let lp = self
+            .visit_log_posterior()
+            .map(<[f64]>::to_vec)
+            .ok_or(Error::VisitState("the revision's visit did not start"));
+        self.abort_visit();
+        lp
+    }
+
     /// Visit `i` decided against the map without it: None if it stays where it is.
     fn redecide(&self, i: usize) -> Result<Option<Hypothesis>> {
         let log = &self.data.log;
@@ -137,42 +254,13 @@ impl Map {
             }
             ids.push(st.id);
         }
-        let data = MapData {
-            params: MapParams {
-                revise_visits: false,
-                ..self.data.params.clone()
-            },
-            vocab_size: self.data.vocab_size,
-            fingerprint: self.data.fingerprint,
-            marginals: self.data.marginals.clone(),
-            stations,
-            station_counts: Counts::default(),
-            global_mean: self.global_mean_without(i),
-            video: None,
-            previous: None,
-            log: Vec::new(),
-        };
-        let mut scratch = Map::from_data(data);
+        let mut scratch = self.scratch(stations, self.global_mean_without(&[i]));
         if let Some(k) = relearnt {
             for &j in &others {
                 scratch.learn_station(k, &log[j].frames);
             }
         }
-        scratch.begin_visit()?;
-        for (t, words) in log[i].frames.iter().enumerate() {
-            scratch.observe(&FrameObservation {
-                frame_index: t as u64,
-                timestamp: t as f64,
-                words: words.clone(),
-                counts: None,
-                features: 0,
-            })?;
-        }
-        let best = scratch
-            .visit_log_posterior()
-            .map(argmax)
-            .ok_or(Error::VisitState("the revision's visit did not start"))?;
-        scratch.abort_visit();
+        let best = argmax(&scratch.localise(&log[i].frames)?);
         let to = match ids.get(best) {
             Some(&t) => Hypothesis::Known(t),
             None => Hypothesis::New,
@@ -184,29 +272,39 @@ impl Map {
         })
     }
 
-    /// The global mean field without visit `i`'s contribution. With γ = 1/updates the
-    /// running mean is the plain mean of the visits' mean posteriors, so leaving one out is
-    /// exact up to rounding: (n·g − m_i) / (n − 1). Without it the new-station reference
-    /// would already contain the visit it is compared on, a bias towards "new".
-    fn global_mean_without(&self, i: usize) -> Appearance {
+    /// The global mean field without the contribution of the logged visits `out`. With
+    /// γ = 1/updates the running mean is the plain mean of the visits' mean posteriors, so
+    /// leaving k out is exact up to rounding: (n·g − Σ m_i) / (n − k). Without it the
+    /// new-station reference would already contain the visits it is compared on, a bias
+    /// towards "new".
+    fn global_mean_without(&self, out: &[usize]) -> Appearance {
         let gm = &self.data.global_mean;
         let n = gm.updates;
-        if n <= 1 {
+        let k = out.len() as u64;
+        if n <= k {
             return Appearance {
                 p: self.data.marginals.clone(),
                 updates: 0,
             };
         }
-        let own = self.visit_mean_posterior(&self.data.log[i].frames);
-        let nf = n as f64;
+        let mut sum = vec![0.0; gm.p.len()];
+        for &i in out {
+            for (s, m) in sum
+                .iter_mut()
+                .zip(self.visit_mean_posterior(&self.data.log[i].frames))
+            {
+                *s += m;
+            }
+        }
+        let (nf, kf) = (n as f64, k as f64);
         Appearance {
             p: gm
                 .p
                 .iter()
-                .zip(&own)
-                .map(|(g, m)| ((nf * g - m) / (nf - 1.0)).clamp(0.0, 1.0))
+                .zip(&sum)
+                .map(|(g, m)| ((nf * g - m) / (nf - kf)).clamp(0.0, 1.0))
                 .collect(),
-            updates: n - 1,
+            updates: n - k,
         }
     }
 
@@ -305,7 +403,7 @@ mod tests {
             p_detect: 0.8,
             p_reject: 0.99,
             new_station: NewStationThreshold::MeanField { margin: 0.05 },
-            revise_visits: true,
+            revise: Revise::Visits,
             ..MapParams::default()
         };
         let mut map = Map::from_marginals(vec![0.05; 60], 7, params).unwrap();

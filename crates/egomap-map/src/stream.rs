@@ -383,10 +383,10 @@ impl<'a> StreamRunner<'a> {
                 self.summary.empty_visits += 1;
             }
         }
-        if self.map.params().revise_visits {
-            // Beyond the paper (MapParams::revise_visits): the video's end is where past
-            // decisions are revised; the rows already reported stay the online decisions.
-            self.map.revise_visits()?;
+        if self.map.params().revise != crate::Revise::Off {
+            // Beyond the paper (MapParams::revise): the video's end is where past decisions
+            // are revised; the rows already reported stay the online decisions.
+            self.map.revise()?;
         }
         Ok(self.summary)
     }

@@ -126,7 +126,8 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             p_reject: None,
             one_view: false,
             f32_weights: false,
-            revise_visits: false,
+            revise: crate::mapargs::ReviseArg::Off,
+            margin_growth: None,
         },
     };
     let s = crate::pipeline::run(&run)?;

@@ -44,6 +44,8 @@ pub enum SweepParam {
     PriorCount,
     /// Views with fewer updates are deleted (authors' code: 3).
     MinViewUpdates,
+    /// Growth of the mean-field margin with the map, per √(2 ln M) (MapParams::margin_growth).
+    MarginGrowth,
 }
 
 impl SweepParam {
@@ -54,6 +56,7 @@ impl SweepParam {
             SweepParam::PReject => "p-reject",
             SweepParam::PriorCount => "prior-count",
             SweepParam::MinViewUpdates => "min-view-updates",
+            SweepParam::MarginGrowth => "margin-growth",
         }
     }
 
@@ -71,6 +74,7 @@ impl SweepParam {
             SweepParam::PReject => "P(z=0|e=0)".into(),
             SweepParam::PriorCount => "transition prior count".into(),
             SweepParam::MinViewUpdates => "minimum view updates".into(),
+            SweepParam::MarginGrowth => "margin growth (nats/word per √(2 ln M))".into(),
         }
     }
 
@@ -78,7 +82,7 @@ impl SweepParam {
         SweepParam::from_str(s, true).map_err(|_| {
             anyhow::anyhow!(
                 "unknown parameter {s:?} (one of threshold, p-detect, p-reject, prior-count, \
-                 min-view-updates)"
+                 min-view-updates, margin-growth)"
             )
         })
     }
@@ -91,6 +95,7 @@ impl SweepParam {
             SweepParam::PDetect => p.p_detect = v,
             SweepParam::PReject => p.p_reject = v,
             SweepParam::PriorCount => p.transition_prior_count = v,
+            SweepParam::MarginGrowth => p.margin_growth = v,
             SweepParam::MinViewUpdates => {
                 ensure!(
                     v >= 0.0 && v.fract() == 0.0 && v <= 1e9,
@@ -357,6 +362,7 @@ fn default_values(param: SweepParam, kind: ThresholdKind, stats: &FrameStats) ->
         SweepParam::PReject => vec![0.5, 0.6, 0.68, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999],
         SweepParam::PriorCount => vec![0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0],
         SweepParam::MinViewUpdates => (1..=8).map(f64::from).collect(),
+        SweepParam::MarginGrowth => (0..=8).map(|i| tidy(0.005 * i as f64)).collect(),
     }
 }
 
@@ -440,7 +446,7 @@ fn run_model(
         progress.inc(n % BATCH);
         per_video.push(predicted);
     }
-    if map.params().revise_visits {
+    if map.params().revise != egomap_map::Revise::Off {
         final_assignments(&map, &mut per_video)?;
     }
     let mut matching = Matching::default();

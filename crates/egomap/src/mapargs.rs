@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use egomap_map::{MapParams, NewStationThreshold, WeightStorage};
+use egomap_map::{MapParams, NewStationThreshold, Revise, WeightStorage};
 
 /// Which form the new-station threshold (paper eq 18) takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -17,6 +17,17 @@ pub enum ThresholdKind {
     Relative,
     /// This frame's likelihood under the map's mean-field view plus VALUE nats per present word.
     MeanField,
+}
+
+/// Revision of past decisions (`MapParams::revise`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ReviseArg {
+    /// Decide each visit once, when it ends (the paper).
+    Off,
+    /// Every visit again, leave-one-out: moves, merges and splits visits.
+    Visits,
+    /// Every station again, as a whole: merges stations, never splits.
+    Stations,
 }
 
 /// The model's parameters on the command line (defaults from `egomap_map::MapParams`).
@@ -43,11 +54,15 @@ pub struct MapArgs {
     /// Store likelihood weights as f32 (half the memory traffic, bounded error).
     #[arg(long)]
     pub f32_weights: bool,
-    /// Beyond the paper: at the end of every video, decide every visit so far again
-    /// (leave-one-out, same rule) and move those the map now places elsewhere; the map keeps
-    /// every visit's words (MapParams::revise_visits, docs/model.md).
+    /// Beyond the paper: at the end of every video, revise past decisions by the model's own
+    /// rule, leave-one-out (MapParams::revise, docs/model.md); the map keeps every visit's
+    /// words.
+    #[arg(long, value_enum, default_value_t = ReviseArg::Off)]
+    pub revise: ReviseArg,
+    /// Beyond the paper: the mean-field margin grows with the map by VALUE × √(2 ln M) nats
+    /// per present word, M stations (MapParams::margin_growth) [default: 0, constant margin].
     #[arg(long)]
-    pub revise_visits: bool,
+    pub margin_growth: Option<f64>,
 }
 
 impl MapArgs {
@@ -76,7 +91,12 @@ impl MapArgs {
             p_reject: self.p_reject.unwrap_or(d.p_reject),
             new_station: self.threshold(),
             one_view_per_station: self.one_view,
-            revise_visits: self.revise_visits,
+            revise: match self.revise {
+                ReviseArg::Off => Revise::Off,
+                ReviseArg::Visits => Revise::Visits,
+                ReviseArg::Stations => Revise::Stations,
+            },
+            margin_growth: self.margin_growth.unwrap_or(d.margin_growth),
             storage: if self.f32_weights {
                 WeightStorage::F32
             } else {

@@ -95,7 +95,8 @@ fn model() -> MapArgs {
         p_reject: None,
         one_view: false,
         f32_weights: false,
-        revise_visits: false,
+        revise: crate::mapargs::ReviseArg::Off,
+        margin_growth: None,
     }
 }
 

@@ -1,18 +1,19 @@
-//! Revising past decisions (`MapParams::revise_visits`, issue #8): merges a station split
+//! Revising past decisions (`MapParams::revise`, issue #8): merges a station split
 //! by what its first visit did not see, and leaves distinct stations apart.
 
 use std::convert::Infallible;
 
-use egomap_map::{run_stream, Error, Event, Map, MapParams, StationId, VisitRow};
+use egomap_map::{run_stream, Error, Event, Map, MapParams, Revise, StationId, VisitRow};
 
 use crate::behaviour::{params, world};
 use crate::gen::{ami, plan, video, Plan, Video};
 
 fn revising() -> MapParams {
-    MapParams {
-        revise_visits: true,
-        ..params()
-    }
+    revising_by(Revise::Visits)
+}
+
+fn revising_by(revise: Revise) -> MapParams {
+    MapParams { revise, ..params() }
 }
 
 fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
@@ -78,15 +79,21 @@ fn revision_merges_a_station_split_by_an_unseen_side() {
     );
     assert!(ami(&truth, &got) < 0.99);
 
-    let mut revised = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
-    run(&mut revised, &day1, "day1");
-    run(&mut revised, &day2, "day2");
-    let fin: Vec<usize> = final_stations(&revised)
-        .iter()
-        .map(|x| x.2 as usize)
-        .collect();
-    assert_eq!(revised.num_stations(), 3, "final assignment {fin:?}");
-    assert_eq!(ami(&truth, &fin), 1.0, "final assignment {fin:?}");
+    for how in [Revise::Visits, Revise::Stations] {
+        let mut revised = Map::from_marginals(w.marginals.clone(), 1, revising_by(how)).unwrap();
+        run(&mut revised, &day1, "day1");
+        run(&mut revised, &day2, "day2");
+        let fin: Vec<usize> = final_stations(&revised)
+            .iter()
+            .map(|x| x.2 as usize)
+            .collect();
+        assert_eq!(
+            revised.num_stations(),
+            3,
+            "{how:?}: final assignment {fin:?}"
+        );
+        assert_eq!(ami(&truth, &fin), 1.0, "{how:?}: final assignment {fin:?}");
+    }
 }
 
 #[test]
@@ -98,20 +105,22 @@ fn revision_keeps_distinct_stations_apart() {
     let plans: Vec<Plan> = order.iter().map(|&s| plan(s, &[0, 1, 2], 60)).collect();
     let v1 = video(&w, 41, &plans[..8], 15, 12);
     let v2 = video(&w, 42, &plans[8..], 15, 12);
-    let mut map = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
-    let mut online: Vec<usize> = run(&mut map, &v1, "a")
-        .iter()
-        .map(|r| r.station as usize)
-        .collect();
-    online.extend(run(&mut map, &v2, "b").iter().map(|r| r.station as usize));
-    let fin: Vec<usize> = final_stations(&map).iter().map(|x| x.2 as usize).collect();
-    assert_eq!(map.num_stations(), 4);
-    assert_eq!(fin, online, "revision moved a visit");
-    assert_eq!(ami(&order, &fin), 1.0);
-    // A further revision is a no-op.
-    let r = map.revise_visits().unwrap();
-    assert!(r.moves.is_empty(), "{r:?}");
-    assert_eq!((r.passes, r.stations_before, r.stations_after), (1, 4, 4));
+    for how in [Revise::Visits, Revise::Stations] {
+        let mut map = Map::from_marginals(w.marginals.clone(), 1, revising_by(how)).unwrap();
+        let mut online: Vec<usize> = run(&mut map, &v1, "a")
+            .iter()
+            .map(|r| r.station as usize)
+            .collect();
+        online.extend(run(&mut map, &v2, "b").iter().map(|r| r.station as usize));
+        let fin: Vec<usize> = final_stations(&map).iter().map(|x| x.2 as usize).collect();
+        assert_eq!(map.num_stations(), 4);
+        assert_eq!(fin, online, "revision moved a visit");
+        assert_eq!(ami(&order, &fin), 1.0);
+        // A further revision is a no-op.
+        let r = map.revise().unwrap();
+        assert!(r.moves.is_empty(), "{r:?}");
+        assert_eq!((r.passes, r.stations_before, r.stations_after), (1, 4, 4));
+    }
 }
 
 #[test]
@@ -135,5 +144,35 @@ fn revising_needs_the_visits_words() {
     let (day1, _) = split_room();
     let mut map = Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
     run(&mut map, &day1, "day1");
-    assert!(matches!(map.revise_visits(), Err(Error::VisitState(_))));
+    assert!(matches!(map.revise(), Err(Error::VisitState(_))));
+}
+
+#[test]
+fn margin_growth_raises_the_new_station_score_with_the_number_of_stations() {
+    let w = world();
+    let grown = MapParams {
+        margin_growth: 0.05,
+        ..params()
+    };
+    let mut flat = Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
+    let mut growing = Map::from_marginals(w.marginals.clone(), 1, grown).unwrap();
+    let words: Vec<u32> = w.content[0][0].clone();
+    let gap = |a: &Map, b: &Map| {
+        b.new_station_log_t(&words).unwrap() - a.new_station_log_t(&words).unwrap()
+    };
+    // No growth with one station or none.
+    assert_eq!(gap(&flat, &growing), 0.0);
+    let plans = vec![
+        plan(0, &[0, 1, 2], 60),
+        plan(1, &[0, 1, 2], 60),
+        plan(2, &[0, 1, 2], 60),
+    ];
+    let v = video(&w, 51, &plans, 10, 12);
+    let a = run(&mut flat, &v, "a");
+    let b = run(&mut growing, &v, "a");
+    assert_eq!(flat.num_stations(), 3);
+    assert_eq!(growing.num_stations(), 3);
+    assert_eq!(a.len(), b.len());
+    let want = 0.05 * (2.0 * 3f64.ln()).sqrt() * words.len() as f64;
+    assert!((gap(&flat, &growing) - want).abs() < 1e-9 * want.max(1.0));
 }
