@@ -553,3 +553,33 @@ fn mismatched_inputs_are_refused() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn sweep_with_revision_scores_the_final_assignment() {
+    // The revising map (MapParams::revise) relabels past visits at the end of each video;
+    // the sweep scores its final assignment. On this world the online map is right, and a
+    // revision must leave it right.
+    let fx = Fixture::new();
+    for how in ["visits", "stations"] {
+        let out = format!("out-{how}");
+        let o = fx.sweep(
+            &out,
+            &[
+                "--values",
+                "0.05",
+                "--methods",
+                "full",
+                "--segmentation",
+                "manual",
+                "--revise",
+                how,
+            ],
+        );
+        ok(&o);
+        let rows = rows(&fx.root.join(&out).join("sweep.csv"));
+        assert_eq!(rows.len(), 1, "{rows:?}");
+        assert_eq!(num(&rows[0], "stations"), 4.0, "{how}: {rows:?}");
+        assert_eq!(num(&rows[0], "visits"), 16.0, "{how}: {rows:?}");
+        assert!(num(&rows[0], "ami") >= 0.9, "{how}: {rows:?}");
+    }
+}
