@@ -3,9 +3,9 @@
 //! Layout (all integers little-endian):
 //!
 //! ```text
-//! prefix   magic "EGOMAP\0\x1a" (8) | kind tag u16 | format version u32 | header length u32
+//! prefix   magic "EGOMAP\0\x1a" (8) | kind tag u16 | file version u32 | header length u32
 //! header   bincode(HeaderBody) | crc32 u32 over prefix + header
-//!            (format version 1 had no vocabulary fingerprint in `Dims`; still read)
+//!            (version 1 had no vocabulary fingerprint in `Dims`; still read)
 //! blocks   tag u8 | payload length u32 | crc32 u32 over (tag, length, payload) | payload
 //!            tag 1: the preamble (for object files: the object itself), exactly one, first
 //!            tag 2: one per-frame record, any number
@@ -18,6 +18,14 @@
 //! file (a crash, a cut copy) is told apart from a complete one, and a run stopped by an error
 //! still leaves a valid file that says where it stopped. Every declared length is checked
 //! against the bytes actually left in the file before anything is allocated.
+//!
+//! Versions are per kind ([`FileKind::version`]): the number in a file's prefix fixes the
+//! container layout and that kind's payload together, so a payload change bumps its own kind
+//! only and older builds keep reading the other kinds' new files. Versions 1 and 2 were
+//! container changes shared by every kind; 3 exists for maps only (the map crate's payload
+//! gained a visit log and two parameters; container as in 2). Versions from 2 up have the
+//! container layout of [`FORMAT_VERSION`]; a future change of the container itself must take
+//! a number above every kind's version, for every kind.
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
@@ -33,7 +41,8 @@ use crate::error::{Error, Result};
 /// makes text-mode transfers and `cat`-ing fail visibly.
 pub const MAGIC: [u8; 8] = *b"EGOMAP\0\x1a";
 
-/// The container format version this build writes, and the newest it reads.
+/// The newest container layout (prefix, header, block framing) this build knows, and the
+/// version of every kind whose payload has not changed since (see [`FileKind::version`]).
 /// Version 2 added [`Dims::vocab_fingerprint`]; version-1 files read with it 0.
 pub const FORMAT_VERSION: u32 = 2;
 
@@ -90,6 +99,18 @@ impl FileKind {
         FileKind::ALL.into_iter().find(|k| k.tag() == tag)
     }
 
+    /// The version this build writes for files of this kind, and the newest it reads: the
+    /// container layout ([`FORMAT_VERSION`]) and the kind's payload numbered together, per kind
+    /// so that a payload change leaves the other kinds' files readable by older builds.
+    /// Maps are at 3: version 3 added the map's visit log and two parameters (the map crate
+    /// reads versions 1 and 2 by converting them); every other kind is at 2.
+    pub const fn version(self) -> u32 {
+        match self {
+            FileKind::Vocabulary | FileKind::Frames | FileKind::Motion => FORMAT_VERSION,
+            FileKind::Map => 3,
+        }
+    }
+
     /// The file name extension egomap uses for this kind.
     pub fn extension(self) -> &'static str {
         match self {
@@ -143,7 +164,8 @@ struct HeaderBodyV1 {
 pub struct Header {
     /// What the file holds.
     pub kind: FileKind,
-    /// The container version it was written with.
+    /// The version it was written with: its kind's [`FileKind::version`] in the build that
+    /// wrote it. Readers of payloads that changed (maps) pick the layout by it.
     pub format_version: u32,
     /// The crate and version that wrote it, e.g. "egomap-quantise 0.1.0".
     pub producer: String,
@@ -315,7 +337,7 @@ impl<R: Serialize> StreamWriter<R> {
         let mut head = Vec::with_capacity(PREFIX_LEN + body.len() + 4);
         head.extend_from_slice(&MAGIC);
         head.extend_from_slice(&kind.tag().to_le_bytes());
-        head.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        head.extend_from_slice(&kind.version().to_le_bytes());
         head.extend_from_slice(&(body.len() as u32).to_le_bytes());
         head.extend_from_slice(&body);
         let crc = crc32fast::hash(&head);
@@ -514,11 +536,12 @@ impl<R: DeserializeOwned> StreamReader<R> {
             path: path.clone(),
             tag,
         })?;
-        if version > FORMAT_VERSION {
+        if version > kind.version() {
             return Err(Error::NewerVersion {
                 path,
+                kind,
                 found: version,
-                supported: FORMAT_VERSION,
+                supported: kind.version(),
             });
         }
         let body: HeaderBody = if version < 2 {
@@ -588,6 +611,12 @@ impl<R: DeserializeOwned> StreamReader<R> {
     /// Decode the preamble.
     pub fn preamble<P: DeserializeOwned>(&self) -> Result<P> {
         decode(&self.path, self.preamble_offset, &self.preamble)
+    }
+
+    /// The preamble's bytes, undecoded (checksum checked): for a payload whose layout
+    /// depends on [`Header::format_version`], decoded by the crate that defines it (maps).
+    pub fn preamble_bytes(&self) -> &[u8] {
+        &self.preamble
     }
 
     /// Records read so far.

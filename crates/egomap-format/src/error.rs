@@ -40,11 +40,13 @@ pub enum Error {
         /// The tag found.
         tag: u16,
     },
-    /// The file was written with a newer format version than this build reads.
-    #[error("{path}: format version {found} is newer than this build supports ({supported}); upgrade egomap")]
+    /// The file was written with a newer version of its kind than this build reads.
+    #[error("{path}: {kind} file version {found} is newer than this build supports ({supported}); upgrade egomap")]
     NewerVersion {
         /// The file concerned.
         path: PathBuf,
+        /// Its kind (versions are per kind, [`FileKind::version`]).
+        kind: FileKind,
         /// Version in the file.
         found: u32,
         /// Highest version this build reads.

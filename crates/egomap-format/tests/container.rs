@@ -281,8 +281,9 @@ fn wrong_magic_kind_version_and_dims_are_named() {
         matches!(
             e,
             Error::NewerVersion {
+                kind: FileKind::Frames,
                 found: 7,
-                supported: egomap_format::FORMAT_VERSION,
+                supported: 2,
                 ..
             }
         ),
@@ -416,4 +417,80 @@ fn version_1_files_read_without_a_fingerprint() {
         })
         .is_err());
     assert_eq!(read_all(&v1).unwrap(), read_all(&p).unwrap());
+}
+
+/// `path` with the version in its prefix replaced by `version` (checksum redone).
+fn with_version(path: &Path, version: u32, out: &Path) {
+    let mut b = std::fs::read(path).unwrap();
+    b[10..14].copy_from_slice(&version.to_le_bytes());
+    let body_len = u32::from_le_bytes([b[14], b[15], b[16], b[17]]) as usize;
+    let crc = crc32fast::hash(&b[..18 + body_len]);
+    b[18 + body_len..22 + body_len].copy_from_slice(&crc.to_le_bytes());
+    std::fs::write(out, &b).unwrap();
+}
+
+#[test]
+fn versions_are_per_kind() {
+    // Maps are at 3 (their payload changed), every other kind stays at 2, so that older
+    // builds still read this build's vocabularies, frames and segmentations.
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("f.egq");
+    write_small(&frames, 2);
+    let map = dir.path().join("m.egm");
+    write_object(&map, FileKind::Map, "test 0", DIMS, &vec![1u8, 2, 3]).unwrap();
+    let version =
+        |p: &Path| u32::from_le_bytes(std::fs::read(p).unwrap()[10..14].try_into().unwrap());
+    assert_eq!(version(&frames), 2);
+    assert_eq!(version(&map), 3);
+    for kind in FileKind::ALL {
+        let want = if kind == FileKind::Map { 3 } else { 2 };
+        assert_eq!(kind.version(), want, "{kind}");
+    }
+    let (h, payload): (_, Vec<u8>) = read_object(&map, FileKind::Map).unwrap();
+    assert_eq!((h.format_version, payload), (3, vec![1, 2, 3]));
+    // The preamble's raw bytes are what the writer encoded.
+    let r = StreamReader::<()>::open(&map, FileKind::Map).unwrap();
+    assert_eq!(r.preamble_bytes(), [3u8, 1, 2, 3]);
+
+    // A map's version 3 is refused for frames; a map claiming 4 is refused, named.
+    let frames3 = dir.path().join("f3.egq");
+    with_version(&frames, 3, &frames3);
+    let e = read_all(&frames3).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::NewerVersion {
+                kind: FileKind::Frames,
+                found: 3,
+                supported: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let map4 = dir.path().join("m4.egm");
+    with_version(&map, 4, &map4);
+    let e = StreamReader::<()>::open(&map4, FileKind::Map).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::NewerVersion {
+                kind: FileKind::Map,
+                found: 4,
+                supported: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("m4.egm") && msg.contains("map file version 4"),
+        "{msg}"
+    );
+    // Older maps (versions 1 and 2 of the container) still open; the map crate converts them.
+    let map2 = dir.path().join("m2.egm");
+    with_version(&map, 2, &map2);
+    let r = StreamReader::<()>::open(&map2, FileKind::Map).unwrap();
+    assert_eq!(r.header().format_version, 2);
 }

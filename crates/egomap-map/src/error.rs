@@ -78,6 +78,14 @@ pub enum Error {
     /// A saved map could not be decoded.
     #[error("cannot decode the map")]
     Decode(#[from] bincode::error::DecodeError),
+    /// A saved map's layout version is not one this build reads (newer, or not a version).
+    #[error("map file version {found} is not one this build reads (1 to {supported}); a newer egomap wrote it?")]
+    MapVersion {
+        /// The version the file declares.
+        found: u32,
+        /// The newest version this build reads ([`crate::MAP_FILE_VERSION`]).
+        supported: u32,
+    },
     /// A decoded map is internally inconsistent.
     #[error("corrupt map: {0}")]
     CorruptMap(String),

@@ -59,8 +59,8 @@ pub use map::{
     StationScore, ViewId, VisitDecision, VisitRecord,
 };
 pub use params::{MapParams, NewStationThreshold, Revise, WeightStorage};
-pub use persist::{MapSummary, StationSummary, ViewSummary};
-pub use revise::{Revision, VisitMove, MAX_REVISION_PASSES};
+pub use persist::{MapSummary, StationSummary, ViewSummary, MAP_FILE_VERSION};
+pub use revise::{FinalVisit, Revision, VisitMove, MAX_REVISION_PASSES};
 pub use stream::{
     run_stream, Event, FrameCsvWriter, FrameRow, StreamPosition, StreamRunner, StreamSummary,
     VisitCsvWriter, VisitRow,

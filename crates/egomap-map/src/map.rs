@@ -499,11 +499,15 @@ impl Map {
                 return bad(format!("station {i} has a view id beyond its counter"));
             }
         }
+        // A revising map logs every visit from its first (revision relearns the whole map
+        // from the log, so a partial log would drop visits); any other map logs none.
         let visits: usize = data.stations.iter().map(|s| s.history.len()).sum();
-        if !data.log.is_empty() && data.log.len() != visits {
+        let logs = data.params.revise != Revise::Off;
+        if (logs && data.log.len() != visits) || (!logs && !data.log.is_empty()) {
             return bad(format!(
-                "{} logged visits for {visits} in the stations' histories",
-                data.log.len()
+                "{} logged visits for {visits} in the stations' histories (revision {:?})",
+                data.log.len(),
+                data.params.revise
             ));
         }
         for (i, v) in data.log.iter().enumerate() {

@@ -1,10 +1,27 @@
 //! Saving and loading a map (bincode, serde), and the JSON export for people.
+//!
+//! The map is the payload (the container's preamble) of a `.egm` file, and its layout is
+//! numbered by the file's version, [`egomap_format::FileKind::version`] for maps, which the
+//! container writes in the header. Version 3 (issue #8) added [`MapParams::revise`],
+//! [`MapParams::margin_growth`] and the visit log; versions 1 and 2 (the container's own
+//! changes) hold the layout before it, read by [`Map::from_payload`] as a map that behaves
+//! exactly as it did: revision off, no margin growth, no visit log.
 
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Serialize, Serializer};
 
 use crate::counts::Counts;
-use crate::map::{MapData, StationId, ViewId, VisitRecord};
-use crate::{Error, Map, MapParams, Result};
+use crate::map::{Appearance, MapData, Previous, Station, StationId, ViewId, VisitRecord};
+use crate::{Error, Map, MapParams, NewStationThreshold, Result, Revise, WeightStorage};
+
+/// The map file version this build writes ([`Map::to_bytes`], and the container for
+/// [`egomap_format::FileKind::Map`]) and the newest [`Map::from_payload`] reads.
+pub const MAP_FILE_VERSION: u32 = 3;
+
+// The container writes maps with its version for the kind; the payload must be that layout.
+const _: () = assert!(
+    MAP_FILE_VERSION == egomap_format::FileKind::Map.version(),
+    "the container's map version and the map payload's layout disagree"
+);
 
 /// Decoding refuses to allocate beyond this: 16 GiB is far above any real map (a map with
 /// 10,000 views at D = 10,000 is 800 MB) and stops a corrupt length from exhausting memory.
@@ -14,9 +31,84 @@ fn config() -> impl bincode::config::Config {
     bincode::config::standard().with_limit::<DECODE_LIMIT>()
 }
 
+/// [`MapParams`] as map file versions 1 and 2 saved them (bincode is not self-describing:
+/// the fields and their order are the layout).
+#[derive(Deserialize)]
+struct MapParamsV2 {
+    p_detect: f64,
+    p_reject: f64,
+    new_station: NewStationThreshold,
+    transition_prior_count: f64,
+    min_view_updates: u64,
+    one_view_per_station: bool,
+    storage: WeightStorage,
+    top_k: usize,
+}
+
+/// The saved map of versions 1 and 2: [`MapData`] without the visit log. The stations,
+/// counts and appearances are the current types: their layout has not changed since (a
+/// change to them needs its own copy here; `fixtures/map-v2` holds a real file to check).
+#[derive(Deserialize)]
+struct MapDataV2 {
+    params: MapParamsV2,
+    vocab_size: usize,
+    fingerprint: u64,
+    marginals: Vec<f64>,
+    stations: Vec<Station>,
+    station_counts: Counts,
+    global_mean: Appearance,
+    video: Option<String>,
+    previous: Option<Previous>,
+}
+
+impl MapDataV2 {
+    /// The same map in the current layout, with the parameters that reproduce the old
+    /// behaviour: revision off (so no log is kept or needed) and no margin growth.
+    fn upgrade(self) -> MapData {
+        let p = self.params;
+        MapData {
+            params: MapParams {
+                p_detect: p.p_detect,
+                p_reject: p.p_reject,
+                new_station: p.new_station,
+                transition_prior_count: p.transition_prior_count,
+                min_view_updates: p.min_view_updates,
+                one_view_per_station: p.one_view_per_station,
+                storage: p.storage,
+                top_k: p.top_k,
+                revise: Revise::Off,
+                margin_growth: 0.0,
+            },
+            vocab_size: self.vocab_size,
+            fingerprint: self.fingerprint,
+            marginals: self.marginals,
+            stations: self.stations,
+            station_counts: self.station_counts,
+            global_mean: self.global_mean,
+            video: self.video,
+            previous: self.previous,
+            log: Vec::new(),
+        }
+    }
+}
+
+/// Decode one value that fills `bytes` exactly.
+fn decode_all<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T> {
+    let (value, used): (T, usize) = bincode::serde::decode_from_slice(bytes, config())?;
+    if used != bytes.len() {
+        return Err(Error::CorruptMap(format!(
+            "{} trailing bytes after the map",
+            bytes.len() - used
+        )));
+    }
+    Ok(value)
+}
+
 impl Serialize for Map {
-    /// Serialises the saved part of the map. Fails while a visit is in progress: maps are
-    /// saved at visit boundaries.
+    /// Serialises the saved part of the map, in the layout of [`MAP_FILE_VERSION`]. There is
+    /// no `Deserialize`: the layout depends on the file's version, so maps are read with
+    /// [`Map::from_payload`]. Fails while a visit is in progress: maps are saved at visit
+    /// boundaries.
     fn serialize<S: Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
         if self.in_visit() {
             return Err(serde::ser::Error::custom(
@@ -27,15 +119,9 @@ impl Serialize for Map {
     }
 }
 
-impl<'de> Deserialize<'de> for Map {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> std::result::Result<Map, D::Error> {
-        let data = MapData::deserialize(deserializer)?;
-        Map::from_checked_data(data).map_err(serde::de::Error::custom)
-    }
-}
-
 impl Map {
-    /// The map as bincode bytes (the lead's file container adds the header).
+    /// The map as bincode bytes, layout [`MAP_FILE_VERSION`] (the lead's file container adds
+    /// the header, which records the version).
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         if self.in_visit() {
             return Err(Error::VisitState(
@@ -45,15 +131,28 @@ impl Map {
         Ok(bincode::serde::encode_to_vec(self.data(), config())?)
     }
 
-    /// A map from [`Map::to_bytes`] output, checked for consistency.
+    /// A map from [`Map::to_bytes`] output (this build's layout), checked for consistency.
     pub fn from_bytes(bytes: &[u8]) -> Result<Map> {
-        let (data, used): (MapData, usize) = bincode::serde::decode_from_slice(bytes, config())?;
-        if used != bytes.len() {
-            return Err(Error::CorruptMap(format!(
-                "{} trailing bytes after the map",
-                bytes.len() - used
-            )));
-        }
+        Map::from_payload(MAP_FILE_VERSION, bytes)
+    }
+
+    /// A map from the payload of a map file of `version` (its header's
+    /// [`egomap_format::Header::format_version`]), checked for consistency. Versions 1 and 2
+    /// are converted with revision off, margin growth 0 and no visit log, so that the map
+    /// continues exactly as the build that saved it would have; such a map can never be
+    /// revised, since the words of its past visits were not kept. Other versions (newer
+    /// than [`MAP_FILE_VERSION`], or 0) are refused with [`Error::MapVersion`].
+    pub fn from_payload(version: u32, bytes: &[u8]) -> Result<Map> {
+        let data = match version {
+            1 | 2 => decode_all::<MapDataV2>(bytes)?.upgrade(),
+            MAP_FILE_VERSION => decode_all::<MapData>(bytes)?,
+            found => {
+                return Err(Error::MapVersion {
+                    found,
+                    supported: MAP_FILE_VERSION,
+                })
+            }
+        };
         Map::from_checked_data(data)
     }
 

@@ -18,7 +18,7 @@ use egomap_format::FrameObservation;
 
 use crate::counts::{argmax, Counts};
 use crate::map::{Appearance, LoggedVisit, MapData, Previous, Station};
-use crate::{Error, Hypothesis, Map, MapParams, Result, Revise, StationId};
+use crate::{Error, Hypothesis, Map, MapParams, Result, Revise, StationId, VisitRecord};
 
 /// At most this many passes over the visits per revision. A pass that moves nothing ends
 /// the revision; moves are not guaranteed to converge (each is decided against a map the
@@ -52,7 +52,49 @@ pub struct Revision {
     pub stations_after: usize,
 }
 
+/// One visit of a map's final assignment ([`Map::final_visits`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FinalVisit {
+    /// The visit as the map records it: its video, and its first and last *observed*
+    /// frames (a segment's frames before its first observation or after its last are
+    /// not in it).
+    pub record: VisitRecord,
+    /// Its station in the map as it is now.
+    pub station: StationId,
+    /// It is its station's first visit.
+    pub is_new: bool,
+}
+
 impl Map {
+    /// Every visit of a map that revises ([`MapParams::revise`]), in the order they
+    /// happened, with its station in the map as it is now: after revisions, where the
+    /// online decisions (the [`crate::VisitRow`]s reported as each visit ended) may differ.
+    /// `None` for a map without revision, whose online decisions are final (and which keeps
+    /// no order of the visits across stations).
+    pub fn final_visits(&self) -> Option<Vec<FinalVisit>> {
+        if self.data.params.revise == Revise::Off {
+            return None;
+        }
+        let mut seen = vec![false; self.data.stations.len()];
+        Some(
+            self.data
+                .log
+                .iter()
+                .map(|v| {
+                    let first = seen
+                        .get_mut(v.station as usize)
+                        .map(|s| !std::mem::replace(s, true))
+                        .unwrap_or(false);
+                    FinalVisit {
+                        record: v.record.clone(),
+                        station: v.station,
+                        is_new: first,
+                    }
+                })
+                .collect(),
+        )
+    }
+
     /// Revise past decisions as [`MapParams::revise`] says (which also keeps every visit's
     /// words; an error with [`Revise::Off`]).
     ///

@@ -126,7 +126,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             p_reject: None,
             one_view: false,
             f32_weights: false,
-            revise: crate::mapargs::ReviseArg::Off,
+            revise: None,
             margin_growth: None,
         },
     };

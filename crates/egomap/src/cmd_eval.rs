@@ -44,7 +44,7 @@ pub fn run(cmd: &EvalCmd) -> Result<()> {
 }
 
 /// The pooled evaluation of every video given.
-fn evaluate(cmd: &EvalCmd) -> Result<egomap_eval::EvalReport> {
+pub(crate) fn evaluate(cmd: &EvalCmd) -> Result<egomap_eval::EvalReport> {
     let pairs = pair_videos(cmd)?;
     let mut matching = egomap_eval::Matching::default();
     for (predicted, gt) in &pairs {

@@ -40,6 +40,11 @@ pub struct MapCmd {
     /// Per-frame localisation CSV [default: OUTPUT with .frames.csv].
     #[arg(long)]
     pub localisation: Option<PathBuf>,
+    /// With revision (--revise, or a continued map that revises): every visit of the map
+    /// with its final station, for `egomap eval --assignments` [default: OUTPUT with
+    /// .final-visits.csv].
+    #[arg(long)]
+    pub final_visits: Option<PathBuf>,
     /// Also write the map as JSON for people.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -82,6 +87,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     let mut map = match (&cmd.map, &vocab) {
         (Some(p), _) => {
             let m = files::load_map(p)?;
+            cmd.model.check_continuing(&m, p)?;
             eprintln!(
                 "egomap: continuing {} ({} stations); its model parameters are kept",
                 p.display(),
@@ -153,6 +159,11 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     csv.end_video();
     csv.commit().context("writing the CSV outputs")?;
     files::save_map(&cmd.output, &map)?;
+    let final_path = cmd
+        .final_visits
+        .clone()
+        .unwrap_or_else(|| sibling(&cmd.output, ".final-visits.csv"));
+    let wrote_final = files::write_final_visits(&final_path, &map)?;
     if let Some(j) = &cmd.json {
         let mut f = AtomicFile::create(j)?;
         map.write_json(&mut f)?;
@@ -170,10 +181,15 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         map.num_stations()
     );
     println!(
-        "wrote {}, {}, {}",
+        "wrote {}, {}, {}{}",
         cmd.output.display(),
         visits_path.display(),
-        frames_path.display()
+        frames_path.display(),
+        if wrote_final {
+            format!(", {} (revised assignment)", final_path.display())
+        } else {
+            String::new()
+        }
     );
     Ok(())
 }

@@ -132,9 +132,19 @@ pub fn save_map(path: &Path, map: &Map) -> Result<()> {
     Ok(())
 }
 
-/// Read a map file.
+/// Read a map file of any map file version this build knows (older layouts are converted,
+/// `egomap_map::Map::from_payload`).
 pub fn load_map(path: &Path) -> Result<Map> {
-    let (h, map): (_, Map) = read_object(path, FileKind::Map)?;
+    let mut r = StreamReader::<()>::open(path, FileKind::Map)?;
+    r.skip_to_end()?;
+    let h = r.header().clone();
+    let map = Map::from_payload(h.format_version, r.preamble_bytes()).with_context(|| {
+        format!(
+            "{}: cannot read the map (map file version {})",
+            path.display(),
+            h.format_version
+        )
+    })?;
     if h.dims.vocab_size as usize != map.vocab_size() {
         bail!(
             "{}: header says {} words, the map holds {}",
@@ -144,6 +154,33 @@ pub fn load_map(path: &Path) -> Result<Map> {
         );
     }
     Ok(map)
+}
+
+/// For a map that revises its past decisions, write every visit of it, in the order they
+/// happened, with its station in the map as it is now, as an assignments CSV that `egomap
+/// eval --assignments` reads (`visits.csv` keeps the decisions as they were made). Returns
+/// false, writing nothing, for a map without revision: its online decisions are final.
+pub fn write_final_visits(path: &Path, map: &Map) -> Result<bool> {
+    let Some(visits) = map.final_visits() else {
+        return Ok(false);
+    };
+    let rows: Vec<egomap_eval::VisitAssignment> = visits
+        .iter()
+        .enumerate()
+        .map(|(i, v)| egomap_eval::VisitAssignment {
+            video: v.record.video_id.clone(),
+            visit: i as u64,
+            start_frame: v.record.start_frame,
+            end_frame: v.record.end_frame,
+            start_time: v.record.start_time,
+            end_time: v.record.end_time,
+            station: v.station.to_string(),
+            is_new: v.is_new,
+        })
+        .collect();
+    egomap_eval::write_assignments(path, &rows)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(true)
 }
 
 /// Segments from a motion file (its end summary) or a ground-truth annotation CSV.

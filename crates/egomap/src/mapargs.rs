@@ -1,8 +1,10 @@
 //! Map-model flags shared by `map`, `run` and `sweep`.
 
-use anyhow::Result;
+use std::path::Path;
+
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use egomap_map::{MapParams, NewStationThreshold, Revise, WeightStorage};
+use egomap_map::{Map, MapParams, NewStationThreshold, Revise, WeightStorage};
 
 /// Which form the new-station threshold (paper eq 18) takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -56,16 +58,68 @@ pub struct MapArgs {
     pub f32_weights: bool,
     /// Beyond the paper: at the end of every video, revise past decisions by the model's own
     /// rule, leave-one-out (MapParams::revise, docs/model.md); the map keeps every visit's
-    /// words.
-    #[arg(long, value_enum, default_value_t = ReviseArg::Off)]
-    pub revise: ReviseArg,
+    /// words [default: off]. A map continued with --map keeps its own setting: asking for
+    /// another is refused (a map made without revision has no log to revise).
+    #[arg(long, value_enum)]
+    pub revise: Option<ReviseArg>,
     /// Beyond the paper: the mean-field margin grows with the map by VALUE × √(2 ln M) nats
     /// per present word, M stations (MapParams::margin_growth) [default: 0, constant margin].
     #[arg(long)]
     pub margin_growth: Option<f64>,
 }
 
+impl ReviseArg {
+    /// The flag's value as typed.
+    fn name(self) -> &'static str {
+        match self {
+            ReviseArg::Off => "off",
+            ReviseArg::Visits => "visits",
+            ReviseArg::Stations => "stations",
+        }
+    }
+
+    fn mode(self) -> Revise {
+        match self {
+            ReviseArg::Off => Revise::Off,
+            ReviseArg::Visits => Revise::Visits,
+            ReviseArg::Stations => Revise::Stations,
+        }
+    }
+}
+
 impl MapArgs {
+    /// Refuse a `--revise` the map at `path`, being continued, does not have. A continued
+    /// map keeps all its parameters (the other flags are ignored, as `egomap map` says), but
+    /// this one cannot be honoured later either: revision relearns the map from every
+    /// visit's words, which a map made without it never kept (nor did any map saved before
+    /// map file version 3), so a revision covering only the visits from now on would drop the
+    /// others from the map.
+    pub fn check_continuing(&self, map: &Map, path: &Path) -> Result<()> {
+        let Some(want) = self.revise else {
+            return Ok(());
+        };
+        let have = map.params().revise;
+        if want.mode() == have {
+            return Ok(());
+        }
+        if have == Revise::Off {
+            bail!(
+                "--revise {}: {} was made without revision, so the words of its past visits \
+                 were not kept and it cannot be revised (a continued map keeps its \
+                 parameters; maps saved before map file version 3 never revise); start a new \
+                 map with --revise to use it",
+                want.name(),
+                path.display()
+            );
+        }
+        bail!(
+            "--revise {}: {} was made with revision {have:?} and a continued map keeps its \
+             parameters; drop --revise, or start a new map",
+            want.name(),
+            path.display()
+        );
+    }
+
     /// The threshold these flags describe.
     pub fn threshold(&self) -> NewStationThreshold {
         let v = self.threshold.unwrap_or(match self.threshold_kind {
@@ -91,11 +145,7 @@ impl MapArgs {
             p_reject: self.p_reject.unwrap_or(d.p_reject),
             new_station: self.threshold(),
             one_view_per_station: self.one_view,
-            revise: match self.revise {
-                ReviseArg::Off => Revise::Off,
-                ReviseArg::Visits => Revise::Visits,
-                ReviseArg::Stations => Revise::Stations,
-            },
+            revise: self.revise.map_or(d.revise, ReviseArg::mode),
             margin_growth: self.margin_growth.unwrap_or(d.margin_growth),
             storage: if self.f32_weights {
                 WeightStorage::F32

@@ -160,6 +160,8 @@ struct Outputs {
     state: PathBuf,
     visits: PathBuf,
     frames: PathBuf,
+    /// With revision: every visit's final station (`files::write_final_visits`).
+    final_visits: PathBuf,
 }
 
 impl Outputs {
@@ -171,15 +173,17 @@ impl Outputs {
             state: dir.join(STATE_FILE),
             visits: dir.join("visits.csv"),
             frames: dir.join("localisation.csv"),
+            final_visits: dir.join("final-visits.csv"),
         }
     }
 
-    /// Save CSVs, map and state, in that order (the state is the commit point), and start
-    /// the CSVs afresh from the saved rows.
+    /// Save CSVs, map (and with revision its final assignment) and state, in that order
+    /// (the state is the commit point), and start the CSVs afresh from the saved rows.
     fn checkpoint(&self, sink: CsvSink, map: &Map, state: &mut RunState) -> Result<CsvSink> {
         state.rows = sink.rows();
         sink.commit()?;
         files::save_map(&self.map, map)?;
+        files::write_final_visits(&self.final_visits, map)?;
         crate::atomic::write_file(&self.state, &serde_json::to_vec_pretty(state)?)?;
         CsvSink::create(&self.visits, &self.frames, Some(state.rows))
     }
@@ -267,9 +271,13 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     state.recordings = names.clone();
     let mut map = if resuming && out.map.exists() {
         reporter.info(&format!("resuming from {}", out.map.display()));
-        files::load_map(&out.map)?
+        let m = files::load_map(&out.map)?;
+        cmd.model.check_continuing(&m, &out.map)?;
+        m
     } else if let Some(p) = &cmd.map {
-        files::load_map(p)?
+        let m = files::load_map(p)?;
+        cmd.model.check_continuing(&m, p)?;
+        m
     } else {
         if let Some(w) = files::dense_vocabulary_warning(&vocab) {
             reporter.warn(&w);

@@ -95,7 +95,7 @@ fn model() -> MapArgs {
         p_reject: None,
         one_view: false,
         f32_weights: false,
-        revise: crate::mapargs::ReviseArg::Off,
+        revise: None,
         margin_growth: None,
     }
 }
@@ -203,6 +203,8 @@ fn intermediates_of_run_equal_the_stages_one_by_one() {
         #[command(subcommand)]
         c: Sub,
     }
+    // Three values parsed once each: the variants' sizes do not matter.
+    #[allow(clippy::large_enum_variant)]
     #[derive(clap::Subcommand)]
     enum Sub {
         Quantise(crate::cmd_quantise::QuantiseCmd),
@@ -744,4 +746,92 @@ fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
     c.gt = vec![f.gt.clone(), f.gt.clone()];
     let e = run_with(&c, &Faults::default(), &quiet()).unwrap_err();
     assert!(format!("{e:#}").contains("one --gt"), "{e:#}");
+}
+
+#[test]
+fn a_revising_run_writes_its_final_assignment_for_eval() {
+    let f = fixture();
+    let out = out_dir("revise-final");
+    let again = out.join("again.mp4");
+    std::fs::copy(&f.video, &again).unwrap();
+    let mut c = cmd(vec![f.video.clone(), again.clone()], &out);
+    c.model.revise = Some(crate::mapargs::ReviseArg::Visits);
+    run_deadline(c, Faults::default()).unwrap();
+
+    // Every visit of both videos, in order, each with its station in the saved map.
+    let final_path = out.join("final-visits.csv");
+    let rows = egomap_eval::read_assignment_rows(&final_path).unwrap();
+    let map = files_map(&out.join("map.egm"));
+    let fin = map.final_visits().expect("the map revises");
+    assert_eq!(rows.len(), fin.len());
+    for (r, v) in rows.iter().zip(&fin) {
+        assert_eq!(
+            (&r.video, r.start_frame, r.end_frame, &r.station, r.is_new),
+            (
+                &v.record.video_id,
+                v.record.start_frame,
+                v.record.end_frame,
+                &v.station.to_string(),
+                v.is_new
+            )
+        );
+    }
+    // The same visits as the online visits.csv, one for one: each final row lies inside the
+    // segment of the online row of the same place.
+    let online = egomap_eval::read_assignment_rows(out.join("visits.csv")).unwrap();
+    assert_eq!(online.len(), rows.len());
+    for (o, r) in online.iter().zip(&rows) {
+        assert_eq!(o.video, r.video);
+        assert!(
+            o.start_frame <= r.start_frame && r.end_frame <= o.end_frame,
+            "{o:?} {r:?}"
+        );
+    }
+    assert!(rows.iter().any(|r| r.video == "again"));
+
+    // `egomap eval` takes it as it is, pooling both videos against their annotations.
+    let report = crate::cmd_eval::evaluate(&crate::cmd_eval::EvalCmd {
+        assignments: vec![final_path.clone()],
+        gt: vec![f.gt.clone(), f.gt.clone()],
+        max_columns: 30,
+        figures: None,
+    })
+    .unwrap();
+    assert_eq!(report.matching.predicted_visits, rows.len());
+    assert_eq!(report.matching.videos(), 2);
+    let mut stations: Vec<String> = rows.iter().map(|r| r.station.clone()).collect();
+    stations.sort_by_key(|s| s.parse::<u32>().unwrap());
+    stations.dedup();
+    assert_eq!(report.learned_stations, stations);
+
+    // Without revision there is no final assignment file: visits.csv is final.
+    assert!(!reference().join("final-visits.csv").exists());
+
+    // `egomap map` writes it beside its output, from the run's intermediates.
+    let name = crate::cmd_map::video_name(&f.video.display().to_string());
+    let inter = out.join("intermediates");
+    let stage = out.join("stage");
+    std::fs::create_dir_all(&stage).unwrap();
+    let mut model = model();
+    model.revise = Some(crate::mapargs::ReviseArg::Visits);
+    crate::cmd_map::run(&crate::cmd_map::MapCmd {
+        frames: inter.join(format!("{name}.egq")),
+        segments: Some(inter.join(format!("{name}.egs"))),
+        gt: None,
+        map: None,
+        vocab: Some(f.vocab.clone()),
+        output: stage.join("m.egm"),
+        visits: None,
+        localisation: None,
+        final_visits: None,
+        json: None,
+        figures: None,
+        video_id: None,
+        quiet: true,
+        model,
+    })
+    .unwrap();
+    let staged = egomap_eval::read_assignment_rows(stage.join("m.final-visits.csv")).unwrap();
+    let first = rows.iter().filter(|r| r.video == name).count();
+    assert_eq!(staged.len(), first);
 }

@@ -6,3 +6,4 @@ mod input;
 mod numerics;
 mod output;
 mod revise;
+mod versions;

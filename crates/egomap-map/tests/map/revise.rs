@@ -16,7 +16,7 @@ fn revising_by(revise: Revise) -> MapParams {
     MapParams { revise, ..params() }
 }
 
-fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
+pub fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
     let mut visits = Vec::new();
     run_stream(
         map,
@@ -93,7 +93,20 @@ fn revision_merges_a_station_split_by_an_unseen_side() {
             "{how:?}: final assignment {fin:?}"
         );
         assert_eq!(ami(&truth, &fin), 1.0, "{how:?}: final assignment {fin:?}");
+        // The final assignment as the driver writes it (final-visits.csv): the same, in the
+        // order the visits happened, each station new at its first visit only.
+        let fv = revised
+            .final_visits()
+            .expect("a revising map has a final assignment");
+        let stations: Vec<usize> = fv.iter().map(|v| v.station as usize).collect();
+        assert_eq!(stations, fin, "{how:?}");
+        let news: Vec<bool> = fv.iter().map(|v| v.is_new).collect();
+        let firsts: Vec<bool> = (0..fin.len())
+            .map(|i| !fin[..i].contains(&fin[i]))
+            .collect();
+        assert_eq!(news, firsts, "{how:?}");
     }
+    assert!(online.final_visits().is_none());
 }
 
 #[test]
@@ -115,6 +128,13 @@ fn revision_keeps_distinct_stations_apart() {
         let fin: Vec<usize> = final_stations(&map).iter().map(|x| x.2 as usize).collect();
         assert_eq!(map.num_stations(), 4);
         assert_eq!(fin, online, "revision moved a visit");
+        let fv: Vec<usize> = map
+            .final_visits()
+            .unwrap()
+            .iter()
+            .map(|v| v.station as usize)
+            .collect();
+        assert_eq!(fv, online);
         assert_eq!(ami(&order, &fin), 1.0);
         // A further revision is a no-op.
         let r = map.revise().unwrap();
