@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release -p egomap-surf --example surf_dump -- [--threshold T] [--upright] [--haar]
-//!     [--no-extended] [--msurf] [--gauss] [--gauss-ori] [--gauss-desc] [--max N] [--repeat R] IMAGE OUT
+//!     [--no-extended] [--msurf] [--gauss | --gauss2x] [--gauss-ori] [--gauss-desc] [--max N] [--repeat R] IMAGE OUT
 //! ```
 //! OUT layout (little endian): `b"SURFDUMP"`, `u32` n, `u32` dim, n records of 7 `f32`
 //! (x, y, size, angle, response, octave, laplacian), then `n * dim` `f32` descriptors.
@@ -31,6 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--no-extended" => p.extended = false,
             "--msurf" => p.descriptor = egomap_surf::Descriptor::MSurf,
             "--gauss" => p.detector = egomap_surf::Detector::GaussianHessian,
+            "--gauss2x" => p.detector = egomap_surf::Detector::GaussianHessianDoubled,
             "--gauss-ori" => p.orientation = egomap_surf::Orientation::Gaussian,
             "--gauss-desc" => p.descriptor = egomap_surf::Descriptor::Gaussian,
             "--max" => p.max_keypoints = Some(args.next().ok_or("--max needs a value")?.parse()?),

@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p egomap-surf --example surf_phases -- [--max N] [--repeat R] [--surf|--msurf]
-//!     [--gauss] [--threshold T] [--only none|hessian|orientation|all] IMAGE
+//!     [--gauss | --gauss2x] [--threshold T] [--only none|hessian|orientation|all] IMAGE
 //! ```
 //! Threads: `RAYON_NUM_THREADS`. `--only` runs one call once and prints nothing, for
 //! instruction counts per phase by difference under callgrind (`none`: decoding only).
@@ -25,6 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--msurf" => p.descriptor = egomap_surf::Descriptor::MSurf,
             "--surf" => p.descriptor = egomap_surf::Descriptor::Surf,
             "--gauss" => p.detector = egomap_surf::Detector::GaussianHessian,
+            "--gauss2x" => p.detector = egomap_surf::Detector::GaussianHessianDoubled,
             "--threshold" => {
                 p.hessian_threshold = args.next().ok_or("--threshold needs a value")?.parse()?
             }

@@ -11,13 +11,17 @@
 //! by 2x2 means. A Gaussian's derivatives are rotation covariant, where SURF's box filters
 //! are not (docs/surf.md).
 //!
+//! With [`Detector::GaussianHessianDoubled`](crate::Detector) the pyramid starts from the
+//! input enlarged 2x (SIFT's doubled base), with every σ doubled in octave pixels: the same
+//! scales, sampled twice as finely (octave `o` steps `2^(o - 1)` input pixels).
+//!
 //! The layers can be kept ([`ScaleSpace`]) for the Gaussian orientation and descriptor,
 //! which read interpolated gradients from them at any position and blur ([`Gradients`]).
 
 use rayon::prelude::*;
 
 use crate::hessian::{interpolate, keypoint_greater, laplacian_sign};
-use crate::{GrayImage, KeyPoint, SurfParams};
+use crate::{Detector, GrayImage, KeyPoint, SurfParams};
 
 /// Scale of the first layer of each octave, in the octave's pixels (Lowe 2004). With three
 /// layers per octave the first searched layer is `1.6 · 2^(1/3) = 2.0`, the scale of SURF's
@@ -69,6 +73,50 @@ impl Plane {
         &self.px[y * self.w..(y + 1) * self.w]
     }
 
+    /// Double size by bilinear interpolation with OpenCV's `INTER_LINEAR` pixel-centre
+    /// mapping (output pixel `i` samples input coordinate `i / 2 - 1/4`, so each output pair
+    /// weighs its input pixel 3/4 and the neighbour on its side 1/4) and replicated borders,
+    /// as SIFT doubles its base image. Separable: along rows, then along columns.
+    fn doubled(&self) -> Self {
+        let (w, h) = (self.w, self.h);
+        // An input position's two outputs along one axis: `(3 c + before) / 4` and
+        // `(3 c + after) / 4`, the neighbours clamped to the edge.
+        let pair =
+            |before: f32, c: f32, after: f32| (0.75 * c + 0.25 * before, 0.75 * c + 0.25 * after);
+        let mut wide = vec![0.0f32; 2 * w * h];
+        wide.par_chunks_mut(2 * w)
+            .with_min_len(MIN_ROWS)
+            .enumerate()
+            .for_each(|(y, out)| {
+                let row = self.row(y);
+                for (x, o) in out.chunks_exact_mut(2).enumerate() {
+                    let (a, b) = pair(row[x.saturating_sub(1)], row[x], row[(x + 1).min(w - 1)]);
+                    o[0] = a;
+                    o[1] = b;
+                }
+            });
+        let w2 = 2 * w;
+        let mut px = vec![0.0f32; w2 * 2 * h];
+        px.par_chunks_mut(2 * w2)
+            .with_min_len(MIN_ROWS)
+            .enumerate()
+            .for_each(|(y, out)| {
+                let at = |yy: usize| &wide[yy * w2..(yy + 1) * w2];
+                let (up, c, down) = (at(y.saturating_sub(1)), at(y), at((y + 1).min(h - 1)));
+                let (top, bottom) = out.split_at_mut(w2);
+                for i in 0..w2 {
+                    let (a, b) = pair(up[i], c[i], down[i]);
+                    top[i] = a;
+                    bottom[i] = b;
+                }
+            });
+        Self {
+            w: w2,
+            h: 2 * h,
+            px,
+        }
+    }
+
     /// Half size by 2x2 means: pixel `(x, y)` of the result covers `[2x, 2x + 2) x [2y, 2y + 2)`
     /// (an odd last row or column is dropped). Means rather than every second pixel so that a
     /// turn by a multiple of 90° of an even-sided image maps the blocks onto each other.
@@ -88,8 +136,9 @@ impl Plane {
 /// One blurred layer of the pyramid, kept for the Gaussian orientation and descriptor.
 #[derive(Debug, Clone)]
 pub(crate) struct Layer {
-    /// Octave: the plane's pixels are `2^octave` full-resolution pixels wide.
-    octave: usize,
+    /// Full-resolution pixels per plane pixel: `2^octave`, or `2^(octave - 1)` on a doubled
+    /// base (a power of two, so exact in `f32`).
+    step: f32,
     /// The layer's blur in full-resolution pixels.
     sigma: f32,
     plane: Plane,
@@ -121,7 +170,7 @@ struct Sampler<'a> {
 
 impl<'a> Sampler<'a> {
     fn new(layer: &'a Layer) -> Self {
-        let f = (1usize << layer.octave) as f32;
+        let f = layer.step;
         Sampler {
             plane: &layer.plane,
             inv_f: 1.0 / f,
@@ -197,11 +246,11 @@ impl ScaleSpace {
                 .filter(|l| l.plane.w >= 4 && l.plane.h >= 4)
         };
         let finer =
-            |a: &&Layer, b: &&Layer| a.sigma.total_cmp(&b.sigma).then(b.octave.cmp(&a.octave));
+            |a: &&Layer, b: &&Layer| a.sigma.total_cmp(&b.sigma).then(b.step.total_cmp(&a.step));
         let lo = usable().filter(|l| l.sigma <= sigma).max_by(finer);
         let hi = usable()
             .filter(|l| l.sigma >= sigma)
-            .min_by(|a, b| a.sigma.total_cmp(&b.sigma).then(a.octave.cmp(&b.octave)));
+            .min_by(|a, b| a.sigma.total_cmp(&b.sigma).then(a.step.total_cmp(&b.step)));
         let (lo, hi) = match (lo, hi) {
             (Some(lo), Some(hi)) => (lo, hi),
             (Some(one), None) | (None, Some(one)) => (one, one),
@@ -530,17 +579,29 @@ fn pyramid(
 ) -> (Vec<KeyPoint>, Option<ScaleSpace>) {
     let nl = p.n_octave_layers;
     let threshold = p.hessian_threshold as f32;
+    // On a doubled base every octave's pixels are half as wide, so the same scales are twice
+    // as many of its pixels: `zoom` octave pixels per `2^o` full-resolution pixels. (1.0
+    // otherwise, which leaves every value below as it was without the option.)
+    let doubled = p.detector == Detector::GaussianHessianDoubled;
+    let zoom: f32 = if doubled { 2.0 } else { 1.0 };
+    // Full-resolution pixels per pixel of octave `o`.
+    let pitch = |o: usize| (1usize << o) as f32 / zoom;
+    // Layer blurs in octave pixels (the same in every octave).
     let sigmas: Vec<f32> = (0..nl + 2)
-        .map(|k| SIGMA0 * (k as f32 / nl as f32).exp2())
+        .map(|k| zoom * SIGMA0 * (k as f32 / nl as f32).exp2())
         .collect();
     let simd = avx2();
     let mut pool = Pool::default();
+    let input = Plane::from_gray(img);
+    let input = if doubled { input.doubled() } else { input };
+    let sigma_in = zoom * SIGMA_IN;
     let mut base = blur(
-        &Plane::from_gray(img),
-        (SIGMA0 * SIGMA0 - SIGMA_IN * SIGMA_IN).sqrt(),
+        &input,
+        (sigmas[0] * sigmas[0] - sigma_in * sigma_in).sqrt(),
         simd,
         &mut pool,
     );
+    drop(input);
     let mut kps = Vec::new();
     let mut kept = keep.then(ScaleSpace::default);
     // Hands a finished layer back: to the scale space if it is kept, else to the pool.
@@ -548,8 +609,8 @@ fn pyramid(
         |kept: &mut Option<ScaleSpace>, layer: Plane, o: usize, k: usize, pool: &mut Pool| {
             match kept.as_mut() {
                 Some(ss) => ss.layers.push(Layer {
-                    octave: o,
-                    sigma: sigmas[k] * (1usize << o) as f32,
+                    step: pitch(o),
+                    sigma: sigmas[k] * pitch(o),
                     plane: layer,
                 }),
                 None => pool.give(layer.px),
@@ -579,7 +640,9 @@ fn pyramid(
                     let found: Vec<KeyPoint> = (m..h - m)
                         .into_par_iter()
                         .with_min_len(MIN_ROWS)
-                        .flat_map_iter(|y| maxima_in_row(&prev, r, o, c, y, m, threshold, p))
+                        .flat_map_iter(|y| {
+                            maxima_in_row(&prev, r, (o, pitch(o)), c, y, m, threshold, p)
+                        })
                         .collect();
                     kps.extend(found);
                 }
@@ -611,12 +674,13 @@ fn pyramid(
 }
 
 /// Maxima of response layer `k` (`r[1]`, with `r[0]` below and `r[2]` above) in row `y`,
-/// at least `m` from the sides.
+/// at least `m` from the sides, in octave `octave.0` whose pixels are `octave.1`
+/// full-resolution pixels wide.
 #[allow(clippy::too_many_arguments)]
 fn maxima_in_row(
     layer: &Plane,
     r: [&[f32]; 3],
-    octave: usize,
+    octave: (usize, f32),
     k: usize,
     y: usize,
     m: usize,
@@ -652,7 +716,7 @@ fn maxima_in_row(
 fn maximum_at(
     layer: &Plane,
     r: [&[f32]; 3],
-    octave: usize,
+    (octave, step): (usize, f32),
     k: usize,
     x: usize,
     y: usize,
@@ -677,7 +741,7 @@ fn maximum_at(
     }
     let off = interpolate(&n)?;
     // Octave pixel `x` covers full-resolution pixels `[f x, f (x + 1))`.
-    let f = (1usize << octave) as f64;
+    let f = f64::from(step);
     let centre = (f - 1.0) / 2.0;
     let level = octave as f64 + (k as f64 + off[2]) / p.n_octave_layers as f64;
     let sigma = f64::from(SIGMA0) * level.exp2();
@@ -769,8 +833,10 @@ mod tests {
     }
 
     /// A dark Gaussian blob of scale `sb` is found at its centre with `σ ≈ sb`, the maximum
-    /// of the scale-normalised determinant (Lindeberg 1998), and a positive Laplacian. (The
-    /// centres avoid the middle between two octave pixels, where the maximum is a tie.)
+    /// of the scale-normalised determinant (Lindeberg 1998), and a positive Laplacian, by
+    /// both Gaussian detectors: the doubled base reports full-resolution positions, sizes and
+    /// octaves. (The centres avoid the middle between two octave pixels, where the maximum
+    /// is a tie.)
     #[test]
     fn finds_a_gaussian_blob_at_its_scale() {
         for (sb, cx, cy) in [
@@ -778,6 +844,17 @@ mod tests {
             (6.0, 63.6, 64.2),
             (11.0, 64.0, 63.2),
         ] {
+            let found = [Detector::GaussianHessian, Detector::GaussianHessianDoubled]
+                .map(|detector| blob_keypoint(sb, cx, cy, detector));
+            // The same scale range either way: the same octave, σ within a few percent.
+            let [a, b] = found;
+            assert_eq!(a.octave, b.octave, "{sb}: {a:?} {b:?}");
+            assert!((a.size / b.size - 1.0).abs() < 0.06, "{sb}: {a:?} {b:?}");
+        }
+    }
+
+    fn blob_keypoint(sb: f32, cx: f32, cy: f32, detector: Detector) -> KeyPoint {
+        {
             let (w, h) = (128, 128);
             let px: Vec<u8> = (0..w * h)
                 .map(|i| {
@@ -786,25 +863,30 @@ mod tests {
                 })
                 .collect();
             let img = GrayImage::new(&px, w, h, w).unwrap();
-            let (kps, _) = find_keypoints(&img, &SurfParams::default(), false);
+            let p = SurfParams {
+                detector,
+                ..SurfParams::default()
+            };
+            let (kps, _) = find_keypoints(&img, &p, false);
             let k = kps.first().unwrap_or_else(|| panic!("{sb}: no keypoint"));
             let sigma = k.size / SIZE_PER_SIGMA;
             // Within a tenth of the octave's pixel (at least 0.3 px): the quadratic fit of
-            // a peak sampled 2^octave pixels apart.
+            // a peak sampled 2^octave pixels apart (half that on the doubled base).
             let tol = 0.3f32.max(0.1 * (1u32 << k.octave) as f32);
             assert!(
                 (k.x - cx).abs() < tol && (k.y - cy).abs() < tol,
-                "{sb}: {k:?}"
+                "{sb} {detector:?}: {k:?}"
             );
             // The pyramid takes the input to be blurred by 0.5 already; this blob is not, so
             // the maximum is at σ² = sb² - 0.25.
             let expected = (sb * sb - SIGMA_IN * SIGMA_IN).sqrt();
             assert!(
                 (sigma / expected - 1.0).abs() < 0.12,
-                "{sb}: σ {sigma}, {k:?}"
+                "{sb} {detector:?}: σ {sigma}, {k:?}"
             );
             assert_eq!(k.laplacian, 1);
             assert!(kps.windows(2).all(|p| p[0].response >= p[1].response));
+            *k
         }
     }
 
@@ -825,11 +907,59 @@ mod tests {
                 (220.0 - 150.0 * (-(x * x + y * y) / (2.0 * sb * sb)).exp()).round() as u8
             })
             .collect();
-        let p = SurfParams::default();
-        let ramp_ss = scale_space(&GrayImage::new(&ramp, w, h, w).unwrap(), &p);
-        let blob_ss = scale_space(&GrayImage::new(&blob, w, h, w).unwrap(), &p);
-        // Octaves 0 to 3 and blends between layers (2.2, 5, 9.7) as well as exact layers.
-        assert!(ramp_ss.layers.iter().any(|l| l.octave == 3));
+        let spaces = |detector| {
+            let p = SurfParams {
+                detector,
+                ..SurfParams::default()
+            };
+            let ramp_ss = scale_space(&GrayImage::new(&ramp, w, h, w).unwrap(), &p);
+            let blob_ss = scale_space(&GrayImage::new(&blob, w, h, w).unwrap(), &p);
+            (ramp_ss, blob_ss)
+        };
+        let plain = spaces(Detector::GaussianHessian);
+        let doubled = spaces(Detector::GaussianHessianDoubled);
+        // Octaves 0 to 3: steps 1 to 8, or 0.5 to 4 on the doubled base.
+        let steps = |ss: &ScaleSpace| {
+            let s: Vec<f32> = ss.layers.iter().map(|l| l.step).collect();
+            (
+                s.iter().copied().fold(f32::MAX, f32::min),
+                s.iter().copied().fold(0.0, f32::max),
+            )
+        };
+        assert_eq!(steps(&plain.0), (1.0, 8.0));
+        assert_eq!(steps(&doubled.0), (0.5, 4.0));
+        check_gradients(&plain.0, &plain.1, (cx, cy));
+        check_gradients(&doubled.0, &doubled.1, (cx, cy));
+        // Against the exact gradient of the blob blurred by σ (beyond the input's assumed
+        // 0.5): central differences `h` pixels apart read `f' + h²/6 f'''`, so the coarse
+        // octaves of the plain pyramid read up to a tenth low (σ = 20 from octave 3, h = 8),
+        // and the doubled base, with half the step in every octave, about a quarter of that.
+        for sigma in [1.6f32, 2.2, 3.2, 5.0, 9.7, 20.0] {
+            let (a, b) = (
+                plain.1.gradients(sigma).unwrap(),
+                doubled.1.gradients(sigma).unwrap(),
+            );
+            let s2 = sb * sb + sigma * sigma - SIGMA_IN * SIGMA_IN;
+            for (x, y) in [(cx + 6.0, cy), (cx - 3.3, cy + 7.1), (cx + 11.8, cy - 9.4)] {
+                let (dx, dy) = (x - cx, y - cy);
+                let k = 150.0 * sb * sb / (s2 * s2) * (-(dx * dx + dy * dy) / (2.0 * s2)).exp();
+                let exact = (k * dx, k * dy);
+                let err =
+                    |g: (f32, f32)| (g.0 - exact.0).hypot(g.1 - exact.1) / exact.0.hypot(exact.1);
+                let (e_plain, e_doubled) = (err(a.at(x, y)), err(b.at(x, y)));
+                assert!(
+                    e_doubled < 0.025 && e_plain < 0.12 && e_doubled <= e_plain + 1e-3,
+                    "σ {sigma} at ({x}, {y}): relative error {e_plain} plain, {e_doubled} doubled"
+                );
+            }
+        }
+        // Nothing to read without layers.
+        assert!(ScaleSpace::default().gradients(2.0).is_none());
+    }
+
+    /// [`gradients_are_in_full_resolution_units_and_positions`] on one pyramid.
+    fn check_gradients(ramp_ss: &ScaleSpace, blob_ss: &ScaleSpace, (cx, cy): (f32, f32)) {
+        // Blends between layers (2.2, 5, 9.7) as well as exact layers.
         for sigma in [1.6f32, 2.2, 3.2, 5.0, 9.7, 12.8, 20.0] {
             let g = ramp_ss.gradients(sigma).unwrap();
             let (gx, gy) = g.at(128.4, 96.7);
@@ -853,7 +983,5 @@ mod tests {
         // the blur grows.
         let slope = |s: f32| blob_ss.gradients(s).unwrap().at(cx + 6.0, cy).0;
         assert!(slope(4.0) > slope(4.5) && slope(4.5) > slope(5.0));
-        // Nothing to read without layers.
-        assert!(ScaleSpace::default().gradients(2.0).is_none());
     }
 }

@@ -78,7 +78,9 @@ pub struct KeyPoint {
     /// Approximated Hessian determinant at the maximum (the detector's score; for
     /// [`Detector::GaussianHessian`] the scale-normalised determinant in the same units).
     pub response: f32,
-    /// Octave (0-based) in which it was found.
+    /// Octave (0-based) in which it was found: the range of scales (octave `o` of the
+    /// Gaussian detectors searches σ = `2.0 · 2^o ..= 3.2 · 2^o`, also on the doubled base,
+    /// whose octave `o` samples every `2^(o - 1)` pixels).
     pub octave: i32,
     /// Sign of the Laplacian (trace of the Hessian): 1 for dark blobs on light background,
     /// -1 for light on dark, 0 if zero. Matching only like signs is a cheap speed-up.
@@ -175,7 +177,9 @@ fn detect_on(
             hessian::find_keypoints(ii, p),
             keep.then(|| gauss::scale_space(img, p)),
         ),
-        Detector::GaussianHessian => gauss::find_keypoints(img, p, keep),
+        Detector::GaussianHessian | Detector::GaussianHessianDoubled => {
+            gauss::find_keypoints(img, p, keep)
+        }
     };
     let src = Source {
         ii,

@@ -95,6 +95,15 @@ pub enum Detector {
     /// [`Descriptor::Gaussian`] the matching score at 15–135° keeps 0.83–0.87 (building) and
     /// 0.94 (graf1) of its 0° value, at about 2.5x Fast-Hessian's CPU time.
     GaussianHessian,
+    /// [`Detector::GaussianHessian`] on a doubled base image, as SIFT's (Lowe 2004, §3.3):
+    /// the pyramid is built on the input enlarged 2x (bilinear, OpenCV's `INTER_LINEAR`
+    /// pixel-centre mapping; the input's assumed blur 0.5 becomes 1.0 doubled pixels), so
+    /// every octave samples its layers twice as finely (octave `o` has a step of `2^(o-1)`
+    /// input pixels) while searching the same scales (σ = 2.0–25.6 input pixels with the
+    /// defaults), and keypoints come back in input coordinates and sizes with the same
+    /// meaning. The Gaussian orientation and descriptor then read the finer layers too.
+    /// About 4x the detector's pixels and kept layers (docs/surf.md, "Session 7").
+    GaussianHessianDoubled,
 }
 
 /// Parameters of the detector and descriptor.
@@ -134,7 +143,8 @@ pub struct SurfParams {
     /// The descriptor layout. Default [`Descriptor::Surf`].
     pub descriptor: Descriptor,
     /// The detector. Default [`Detector::FastHessian`] (SURF's and OpenCV's keypoints);
-    /// [`Detector::GaussianHessian`] is much more repeatable under rotation.
+    /// [`Detector::GaussianHessian`] is much more repeatable under rotation,
+    /// [`Detector::GaussianHessianDoubled`] the same on a doubled base image.
     pub detector: Detector,
 }
 
@@ -239,14 +249,16 @@ mod tests {
     #[test]
     fn defaults_validate_and_bad_values_are_named() {
         assert!(SurfParams::default().validate().is_ok());
-        // No box-filter bound for the Gaussian pyramid.
-        assert!(SurfParams {
-            n_octaves: 12,
-            detector: Detector::GaussianHessian,
-            ..Default::default()
+        // No box-filter bound for the Gaussian pyramids.
+        for detector in [Detector::GaussianHessian, Detector::GaussianHessianDoubled] {
+            assert!(SurfParams {
+                n_octaves: 12,
+                detector,
+                ..Default::default()
+            }
+            .validate()
+            .is_ok());
         }
-        .validate()
-        .is_ok());
         for (p, name) in [
             (
                 SurfParams {

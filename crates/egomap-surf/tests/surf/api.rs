@@ -1,8 +1,8 @@
 //! The public API's contracts, on a real image (graf1, halved).
 
 use egomap_surf::{
-    describe, detect, detect_and_describe, Descriptor, Detector, Error, GrayImage, KeyPoint,
-    Orientation, SurfParams,
+    describe, detect, detect_and_describe, Descriptor, Detector, Error, Features, GrayImage,
+    KeyPoint, Orientation, SurfParams,
 };
 
 use crate::common::{load, resize, Img};
@@ -157,11 +157,18 @@ fn bad_inputs_are_errors() {
 /// The Gaussian-Hessian detector keeps the contracts of the default one: stride-independent,
 /// deterministic, strongest first above the threshold, caps and higher thresholds keep a
 /// prefix, `describe` reproduces `detect_and_describe`; and any octave or layer count runs.
+/// The same on the doubled base, whose keypoints are other ones in the same ranges.
 #[test]
 fn gaussian_hessian_contracts() {
     let img = image();
+    let plain = gaussian_hessian_contracts_for(&img, Detector::GaussianHessian);
+    let doubled = gaussian_hessian_contracts_for(&img, Detector::GaussianHessianDoubled);
+    assert_ne!(plain.keypoints, doubled.keypoints);
+}
+
+fn gaussian_hessian_contracts_for(img: &Img, detector: Detector) -> Features {
     let p = SurfParams {
-        detector: Detector::GaussianHessian,
+        detector,
         ..Default::default()
     };
     let f = detect_and_describe(&img.view(), &p).unwrap();
@@ -233,6 +240,7 @@ fn gaussian_hessian_contracts() {
             .unwrap()
             .is_empty());
     }
+    f
 }
 
 /// The Gaussian orientation and descriptor keep the same contracts with either detector:
@@ -243,7 +251,11 @@ fn gaussian_hessian_contracts() {
 #[test]
 fn gaussian_orientation_and_descriptor_contracts() {
     let img = image();
-    for detector in [Detector::FastHessian, Detector::GaussianHessian] {
+    for detector in [
+        Detector::FastHessian,
+        Detector::GaussianHessian,
+        Detector::GaussianHessianDoubled,
+    ] {
         let boxes = SurfParams {
             detector,
             max_keypoints: Some(300),
@@ -335,5 +347,87 @@ fn gaussian_orientation_and_descriptor_contracts() {
         );
         assert_eq!(d.descriptor(0), f.descriptor(0));
         assert!(d.descriptors.iter().all(|v| v.is_finite()));
+    }
+}
+
+/// The Gaussian orientation and descriptor read the layers of whichever pyramid the
+/// detector builds: on a smooth image (nothing finer than the layers' sampling), the same
+/// keypoints described from the doubled base's layers (half the pixel step, so the planes
+/// and their interpolation differ) give about the same angles and descriptors as from the
+/// plain pyramid's: the layers record their step, and the gradients map full-resolution
+/// positions into them.
+#[test]
+fn gaussian_descriptors_agree_between_plain_and_doubled_pyramids() {
+    let (w, h) = (240usize, 200usize);
+    // Broad bumps and a slow wave: smooth at every searched scale.
+    let bumps = [
+        (112.3f32, 87.1f32, 9.0f32, 90.0f32),
+        (131.6, 110.2, 13.0, -70.0),
+        (108.0, 116.4, 6.5, 60.0),
+    ];
+    let px: Vec<u8> = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            let v = bumps.iter().fold(
+                110.0 + 20.0 * (0.05 * x + 0.03 * y).sin(),
+                |v, &(cx, cy, s, a)| {
+                    v + a * (-((x - cx).powi(2) + (y - cy).powi(2)) / (2.0 * s * s)).exp()
+                },
+            );
+            v.round().clamp(0.0, 255.0) as u8
+        })
+        .collect();
+    let img = GrayImage::new(&px, w, h, w).unwrap();
+    // Windows (20s wide, turned: up to 14.2 s from the centre, s = 1.2 size / 9) inside the
+    // image, so that neither pyramid reads its border.
+    let kps: Vec<KeyPoint> = [
+        (110.0f32, 90.0f32, 15.0f32),
+        (125.5, 106.3, 30.0),
+        (110.2, 110.7, 22.5),
+        (120.0, 100.0, 45.0),
+    ]
+    .into_iter()
+    .map(|(x, y, size)| KeyPoint {
+        x,
+        y,
+        size,
+        angle: -1.0,
+        response: 1.0,
+        octave: 0,
+        laplacian: 1,
+    })
+    .collect();
+    let p = |detector| SurfParams {
+        detector,
+        orientation: Orientation::Gaussian,
+        descriptor: Descriptor::Gaussian,
+        ..Default::default()
+    };
+    let a = describe(&img, &kps, &p(Detector::GaussianHessian)).unwrap();
+    let b = describe(&img, &kps, &p(Detector::GaussianHessianDoubled)).unwrap();
+    assert_eq!((a.len(), b.len()), (kps.len(), kps.len()));
+    assert_ne!(
+        a.descriptors, b.descriptors,
+        "the doubled base reads other layers"
+    );
+    for i in 0..a.len() {
+        let (ka, kb) = (a.keypoints[i], b.keypoints[i]);
+        let turn = ((ka.angle - kb.angle + 540.0) % 360.0 - 180.0).abs();
+        let d: f32 = a
+            .descriptor(i)
+            .iter()
+            .zip(b.descriptor(i))
+            .map(|(u, v)| (u - v) * (u - v))
+            .sum::<f32>()
+            .sqrt();
+        eprintln!(
+            "keypoint {i}: angles {} / {} ({turn}°), descriptor distance {d}",
+            ka.angle, kb.angle
+        );
+        // Measured 0.04-0.3° and 0.001-0.007 (unit-length descriptors).
+        assert!(
+            turn < 0.6 && d < 0.02,
+            "keypoint {i}: {turn}° apart, distance {d}"
+        );
     }
 }

@@ -441,3 +441,53 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
         }
     }
 }
+
+/// The doubled base against the plain pyramid, both with the Gaussian orientation and
+/// descriptor, under rotation (strongest 800 each) on building and graf1: the matching
+/// score at 30° and 45° as a fraction of the shifted 0° score, which the doubled base keeps
+/// whole (issue 4's "within a few percent of the 0° score").
+#[test]
+fn doubled_base_under_rotation() {
+    let plain = SurfParams {
+        detector: Detector::GaussianHessian,
+        orientation: Orientation::Gaussian,
+        descriptor: Descriptor::Gaussian,
+        ..params()
+    };
+    let doubled = SurfParams {
+        detector: Detector::GaussianHessianDoubled,
+        ..plain.clone()
+    };
+    // (image, floor of the doubled base's ratio to 0° at 30° and 45°, its least gain in
+    // ratio over the plain pyramid). Measured, plain / doubled, matching score at 0°, 30°,
+    // 45°: building 0.869 0.763 0.759 / 0.835 0.836 0.856 (ratios 0.88 0.87 / 1.00 1.02);
+    // graf1 0.932 0.901 0.905 / 0.946 0.947 0.942 (0.97 0.97 / 1.00 1.00).
+    for (name, img, floor, gain) in [
+        ("building", photo(), 0.95, 0.08),
+        ("graf1", load("photos/opencv/graf1.png"), 0.96, 0.01),
+    ] {
+        let (mut p0, mut d0) = (0.0, 0.0);
+        for (deg, s, t) in
+            against_under_rotation(name, &img, ("plain", &plain), ("doubled", &doubled))
+        {
+            if deg == 0.0 {
+                // At 0° it gives up little (building -0.03, graf1 +0.01).
+                assert!(
+                    t.matching_score > s.matching_score - 0.06,
+                    "{name}: doubled {t:?}, plain {s:?}"
+                );
+                (p0, d0) = (s.matching_score, t.matching_score);
+                continue;
+            }
+            let (rp, rd) = (s.matching_score / p0, t.matching_score / d0);
+            eprintln!("{name} {deg}°: ratio to 0° plain {rp:.3}, doubled {rd:.3}");
+            assert!(rd >= floor, "{name} {deg}°: ratio {rd:.3} < {floor}");
+            // Above the plain pyramid's ratio (measured +0.12-0.15 and +0.03-0.04) and its
+            // absolute score (+0.07-0.10 and +0.04-0.05).
+            assert!(
+                rd > rp + gain && t.matching_score > s.matching_score,
+                "{name} {deg}°: doubled {t:?} ({rd:.3}), plain {s:?} ({rp:.3})"
+            )
+        }
+    }
+}
