@@ -121,6 +121,9 @@ impl FeatureParams {
             p.detector = match detector {
                 SurfDetector::FastHessian => egomap_surf::Detector::FastHessian,
                 SurfDetector::GaussianHessian => egomap_surf::Detector::GaussianHessian,
+                SurfDetector::GaussianHessianDoubled => {
+                    egomap_surf::Detector::GaussianHessianDoubled
+                }
                 SurfDetector::GaussianHessianV1 => return Err(Error::RetiredKind(kind)),
                 _ => return Err(Error::UnsupportedKind(kind)),
             };
@@ -402,6 +405,35 @@ mod tests {
         let mut asks_fast = FeatureParams::default();
         asks_fast.surf.detector = egomap_surf::Detector::FastHessian;
         assert_eq!(extract(gauss_kind, &asks_fast, img.view()).unwrap(), gauss);
+        // The doubled-base kind runs egomap-surf's doubled-base detector (other keypoints
+        // than the undoubled one's), whatever the params ask for.
+        let doubled_kind = DescriptorKind::surf(
+            true,
+            false,
+            SurfOrientation::Gaussian,
+            SurfLayout::Gaussian,
+            SurfDetector::GaussianHessianDoubled,
+        );
+        let doubled = extract(doubled_kind, &asks_fast, img.view()).unwrap();
+        let all_gaussian = |detector| SurfParams {
+            detector,
+            orientation: egomap_surf::Orientation::Gaussian,
+            descriptor: egomap_surf::Descriptor::Gaussian,
+            ..SurfParams::default()
+        };
+        let direct = egomap_surf::detect_and_describe(
+            &surf_image(&img),
+            &all_gaussian(egomap_surf::Detector::GaussianHessianDoubled),
+        )
+        .unwrap();
+        assert!(doubled.n > 100, "{} doubled-base keypoints", doubled.n);
+        assert_eq!(direct.descriptors, doubled.data);
+        let undoubled = egomap_surf::detect_and_describe(
+            &surf_image(&img),
+            &all_gaussian(egomap_surf::Detector::GaussianHessian),
+        )
+        .unwrap();
+        assert_ne!(undoubled.keypoints, direct.keypoints);
     }
 
     #[test]

@@ -50,6 +50,11 @@ pub enum SurfDetector {
     /// keypoints at the same threshold, weaker under blur (docs/surf.md, "The detector").
     /// (Index 2: index 1 is the retired first version.)
     GaussianHessian,
+    /// [`SurfDetector::GaussianHessian`] on the image doubled first (SIFT's doubled base):
+    /// the same scales sampled twice as finely, other keypoints, more rotation invariant on
+    /// natively rotated images, ~4x the detector's pixels (docs/surf.md, "Session 7").
+    /// Index 3, named "-gauss2x".
+    GaussianHessianDoubled,
 }
 
 /// Which local descriptor a vocabulary (and so every frame quantised with it) uses. Frames
@@ -212,6 +217,7 @@ impl DescriptorKind {
                     SurfDetector::FastHessian => "",
                     SurfDetector::GaussianHessian => "-gauss",
                     SurfDetector::GaussianHessianV1 => "-gauss1",
+                    SurfDetector::GaussianHessianDoubled => "-gauss2x",
                 }
             ),
             None => "sift".to_string(),
@@ -679,9 +685,9 @@ mod tests {
             Some(SurfDetector::GaussianHessianV1)
         );
         assert_eq!(old.name(), "surf128-haar-msurf-gauss1");
-        // A detector this build does not know (index 3) is a decode error, not a wrong kind.
+        // A detector this build does not know (index 4) is a decode error, not a wrong kind.
         assert!(
-            bincode::serde::decode_from_slice::<DescriptorKind, _>(&[3, 1, 0, 1, 1, 3], cfg)
+            bincode::serde::decode_from_slice::<DescriptorKind, _>(&[3, 1, 0, 1, 1, 4], cfg)
                 .is_err()
         );
     }
@@ -718,6 +724,43 @@ mod tests {
         assert_eq!(
             DescriptorKind::surf(true, true, O::Gaussian, L::Gaussian, D::FastHessian).name(),
             "surf128-upright-gaussdesc"
+        );
+    }
+
+    /// The doubled-base detector came after every file so far: it takes the next detector
+    /// index (3), so index 2 keeps meaning the undoubled one, and it is named "-gauss2x".
+    #[test]
+    fn the_doubled_base_detector_takes_the_next_index_and_a_name() {
+        use SurfDetector as D;
+        use SurfLayout as L;
+        use SurfOrientation as O;
+        let cfg = bincode::config::standard();
+        let doubled = DescriptorKind::surf(
+            true,
+            false,
+            O::Gaussian,
+            L::Gaussian,
+            D::GaussianHessianDoubled,
+        );
+        assert!(matches!(doubled, DescriptorKind::SurfDetected { .. }));
+        assert_eq!(doubled.name(), "surf128-gaussori-gaussdesc-gauss2x");
+        assert_eq!(doubled.len(), 128);
+        let bytes = bincode::serde::encode_to_vec(doubled, cfg).unwrap();
+        assert_eq!(bytes, [3, 1, 0, 2, 2, 3]);
+        let (back, used): (DescriptorKind, usize) =
+            bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+        assert_eq!((back, used), (doubled, bytes.len()));
+        // Another kind than the undoubled detector's, by value, name and bytes.
+        let plain = DescriptorKind::surf(true, false, O::Gaussian, L::Gaussian, D::GaussianHessian);
+        assert_ne!(doubled, plain);
+        assert_ne!(doubled.name(), plain.name());
+        assert_eq!(
+            bincode::serde::encode_to_vec(plain, cfg).unwrap(),
+            [3, 1, 0, 2, 2, 2]
+        );
+        assert_eq!(
+            DescriptorKind::surf(false, true, O::Haar, L::Surf, D::GaussianHessianDoubled).name(),
+            "surf64-upright-gauss2x"
         );
     }
 }

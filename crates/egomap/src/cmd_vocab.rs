@@ -64,6 +64,10 @@ pub enum DetectorArg {
     /// 0.42-0.55 on building and graf1 (docs/surf.md), at ~1.4x the CPU, about half the
     /// keypoints at the same --hessian-threshold, and weaker under blur.
     GaussianHessian,
+    /// Gaussian-derivative Hessian on the image doubled first (SIFT's doubled base): the
+    /// same scales sampled twice as finely; with --orientation gaussian --layout gaussian
+    /// the most rotation invariant (docs/surf.md, "Session 7"), at ~4x the detector's pixels.
+    GaussianHessianDoubled,
 }
 
 impl Descriptor {
@@ -88,6 +92,7 @@ impl Descriptor {
         let d = match detector {
             DetectorArg::FastHessian => SurfDetector::FastHessian,
             DetectorArg::GaussianHessian => SurfDetector::GaussianHessian,
+            DetectorArg::GaussianHessianDoubled => SurfDetector::GaussianHessianDoubled,
         };
         match self {
             Descriptor::Surf128 => DescriptorKind::surf(true, false, o, l, d),
@@ -352,6 +357,24 @@ mod tests {
             ])
             .name(),
             "surf128-gaussori-gaussdesc-gauss"
+        );
+        assert_eq!(
+            kind_of(&[
+                "--orientation",
+                "gaussian",
+                "--layout",
+                "gaussian",
+                "--detector",
+                "gaussian-hessian-doubled"
+            ])
+            .name(),
+            "surf128-gaussori-gaussdesc-gauss2x"
+        );
+        assert_eq!(
+            kind_of(&["--detector", "gaussian-hessian-doubled"])
+                .surf_settings()
+                .map(|s| s.4),
+            Some(SurfDetector::GaussianHessianDoubled)
         );
         // SIFT has no SURF detector: the flag changes nothing.
         assert_eq!(
