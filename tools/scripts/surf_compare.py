@@ -252,17 +252,19 @@ def main():
     methods = [Ours(exe, args.threads), Sift(args.threads), Mahotas()]
 
     # OpenCV's orientation (Haar wavelets), the M-SURF descriptor option, the Gaussian-Hessian
-    # detector option (alone, with M-SURF, and with the Gaussian orientation and descriptor)
-    # beside our default, for the quality tables.
+    # detector option (alone, with M-SURF, and with the Gaussian orientation and descriptor,
+    # also on the doubled base) beside our default, for the quality tables.
     quality_methods = methods[:1] + [Ours(exe, args.threads, ["--haar"]), Ours(exe, args.threads, ["--msurf"]),
                                      Ours(exe, args.threads, ["--gauss"]),
                                      Ours(exe, args.threads, ["--gauss", "--msurf"]),
-                                     Ours(exe, args.threads, ["--gauss", "--gauss-ori", "--gauss-desc"])] + methods[1:]
+                                     Ours(exe, args.threads, ["--gauss", "--gauss-ori", "--gauss-desc"]),
+                                     Ours(exe, args.threads, ["--gauss2x", "--gauss-ori", "--gauss-desc"])] + methods[1:]
     quality_methods[1].name = "egomap-surf (Haar orientation)"
     quality_methods[2].name = "egomap-surf (M-SURF)"
     quality_methods[3].name = "egomap-surf (Gaussian Hessian)"
     quality_methods[4].name = "egomap-surf (Gaussian Hessian, M-SURF)"
     quality_methods[5].name = "egomap-surf (all Gaussian)"
+    quality_methods[6].name = "egomap-surf (all Gaussian, doubled base)"
     if args.only:
         quality_methods = [m for m in quality_methods if any(o in m.name for o in args.only)]
     results = {"quality": [], "speed": []}
