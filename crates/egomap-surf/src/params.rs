@@ -102,7 +102,10 @@ pub enum Detector {
     /// input pixels) while searching the same scales (σ = 2.0–25.6 input pixels with the
     /// defaults), and keypoints come back in input coordinates and sizes with the same
     /// meaning. The Gaussian orientation and descriptor then read the finer layers too.
-    /// About 4x the detector's pixels and kept layers (docs/surf.md, "Session 7").
+    /// With [`Orientation::Gaussian`] and [`Descriptor::Gaussian`] the matching score at
+    /// 15–135° keeps 0.95–0.99 of its 0° value on natively rotated building.jpg (0.87–0.89
+    /// on the plain pyramid), at 4x the kept layers' memory and about 2.5x the all-Gaussian
+    /// CPU time (docs/surf.md, "Session 7").
     GaussianHessianDoubled,
 }
 
