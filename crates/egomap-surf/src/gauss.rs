@@ -601,6 +601,8 @@ fn pyramid(
         simd,
         &mut pool,
     );
+    // The unblurred (perhaps doubled) input is not read again: free it before the octaves'
+    // buffers are allocated.
     drop(input);
     let mut kps = Vec::new();
     let mut kept = keep.then(ScaleSpace::default);
