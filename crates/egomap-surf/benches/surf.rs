@@ -2,7 +2,8 @@
 //! 640x360, 1280x720 and 1920x1080, all keypoints and capped at the strongest 500, with the
 //! default descriptor and with M-SURF at 500, and the Gaussian-Hessian detector at 500
 //! (threshold 1, so that it finds 500 at 640x360 too), with the box-filter orientation and
-//! descriptor and with the Gaussian ones.
+//! descriptor and with the Gaussian ones, and the doubled-base Gaussian detector with the
+//! Gaussian orientation and descriptor (the most rotation invariant, docs/surf.md).
 //!
 //! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
 //! from `tools/scripts/fetch-data.sh`.
@@ -65,13 +66,20 @@ fn bench(c: &mut Criterion) {
                 Descriptor::Gaussian,
                 Detector::GaussianHessian,
             ),
+            (
+                "allgauss2x-max500",
+                Some(500),
+                Orientation::Gaussian,
+                Descriptor::Gaussian,
+                Detector::GaussianHessianDoubled,
+            ),
         ] {
             let p = SurfParams {
                 max_keypoints: cap,
                 orientation,
                 descriptor,
                 detector,
-                hessian_threshold: if detector == Detector::GaussianHessian {
+                hessian_threshold: if detector != Detector::FastHessian {
                     1.0
                 } else {
                     100.0
