@@ -874,7 +874,11 @@ mod tests {
             let sigma = k.size / SIZE_PER_SIGMA;
             // Within a tenth of the octave's pixel (at least 0.3 px): the quadratic fit of
             // a peak sampled 2^octave pixels apart (half that on the doubled base).
-            let tol = 0.3f32.max(0.1 * (1u32 << k.octave) as f32);
+            let spacing = match detector {
+                Detector::GaussianHessianDoubled => (1u32 << k.octave) as f32 / 2.0,
+                _ => (1u32 << k.octave) as f32,
+            };
+            let tol = 0.3f32.max(0.1 * spacing);
             assert!(
                 (k.x - cx).abs() < tol && (k.y - cy).abs() < tol,
                 "{sb} {detector:?}: {k:?}"
