@@ -224,8 +224,16 @@ impl MapParams {
         if !self.new_station.value().is_finite() {
             return Err(bad("new_station", "the threshold must be finite"));
         }
-        if !self.margin_growth.is_finite() {
-            return Err(bad("margin_growth", "must be finite"));
+        // A growth of the margin with the map: a negative one would shrink it below the
+        // new-station threshold's own margin as stations are added.
+        if !(self.margin_growth.is_finite() && self.margin_growth >= 0.0) {
+            return Err(bad(
+                "margin_growth",
+                format!(
+                    "must be finite and at least 0 (a growth of the margin), got {}",
+                    self.margin_growth
+                ),
+            ));
         }
         if !(self.transition_prior_count > 0.0 && self.transition_prior_count.is_finite()) {
             return Err(bad(
@@ -240,5 +248,30 @@ impl MapParams {
             return Err(bad("top_k", "must be at least 1"));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_negative_or_infinite_margin_growth_is_refused() {
+        let with = |g: f64| MapParams {
+            margin_growth: g,
+            ..MapParams::default()
+        };
+        for g in [0.0, 0.5] {
+            with(g).validate().unwrap();
+        }
+        let e = with(-0.01).validate().unwrap_err().to_string();
+        assert!(
+            e.contains("margin_growth") && e.contains("at least 0") && e.contains("-0.01"),
+            "{e}"
+        );
+        for g in [f64::INFINITY, f64::NAN] {
+            let e = with(g).validate().unwrap_err().to_string();
+            assert!(e.contains("margin_growth"), "{e}");
+        }
     }
 }
