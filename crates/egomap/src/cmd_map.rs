@@ -112,6 +112,16 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
                 )
             })?;
     }
+    if let Some(p) = &cmd.final_visits {
+        if map.params().revise == egomap_map::Revise::Off {
+            bail!(
+                "--final-visits {}: this map does not revise its decisions (no --revise, or a \
+                 continued map made without revision), so there is no final assignment to \
+                 write; its visits CSV is final",
+                p.display()
+            );
+        }
+    }
     reader
         .expect_dims(&files::map_dims(&map))
         .context("the frames were quantised with another vocabulary than the map's")?;
@@ -158,12 +168,14 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     progress.finish();
     csv.end_video();
     csv.commit().context("writing the CSV outputs")?;
-    files::save_map(&cmd.output, &map)?;
+    // The final assignment before the map: it needs only the map in memory, and a failure
+    // writing it then leaves no map that already holds this video.
     let final_path = cmd
         .final_visits
         .clone()
         .unwrap_or_else(|| sibling(&cmd.output, ".final-visits.csv"));
     let wrote_final = files::write_final_visits(&final_path, &map)?;
+    files::save_map(&cmd.output, &map)?;
     if let Some(j) = &cmd.json {
         let mut f = AtomicFile::create(j)?;
         map.write_json(&mut f)?;

@@ -177,13 +177,16 @@ impl Outputs {
         }
     }
 
-    /// Save CSVs, map (and with revision its final assignment) and state, in that order
-    /// (the state is the commit point), and start the CSVs afresh from the saved rows.
+    /// Save CSVs, with revision the map's final assignment, the map and the state, in that
+    /// order (the state is the commit point), and start the CSVs afresh from the saved rows.
+    /// The final assignment goes before the map (it needs only the map in memory): a failure
+    /// writing it must not leave a map.egm that holds the video while the state does not,
+    /// or `--resume` would map the video twice.
     fn checkpoint(&self, sink: CsvSink, map: &Map, state: &mut RunState) -> Result<CsvSink> {
         state.rows = sink.rows();
         sink.commit()?;
-        files::save_map(&self.map, map)?;
         files::write_final_visits(&self.final_visits, map)?;
+        files::save_map(&self.map, map)?;
         crate::atomic::write_file(&self.state, &serde_json::to_vec_pretty(state)?)?;
         CsvSink::create(&self.visits, &self.frames, Some(state.rows))
     }
@@ -285,6 +288,21 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         Map::new(&vocab, cmd.model.params()?)?
     };
     map.check_vocabulary(vocab.k as usize, egomap_map::vocabulary_fingerprint(&vocab))?;
+    if !resuming && map.params().revise == egomap_map::Revise::Off {
+        // Without revision visits.csv is final and no final-visits.csv is written: one left
+        // here by an earlier revising run would be taken for this run's.
+        match std::fs::remove_file(&out.final_visits) {
+            Ok(()) => reporter.info(&format!(
+                "removed {} of an earlier run (this run does not revise)",
+                out.final_visits.display()
+            )),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(anyhow::Error::new(e)
+                    .context(format!("removing the stale {}", out.final_visits.display())))
+            }
+        }
+    }
     let mut sink = Some(CsvSink::create(
         &out.visits,
         &out.frames,
@@ -463,7 +481,21 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     summary.stations = map.num_stations();
     crate::figures::map_figures(&map, &out.dir)?;
     if !cmd.gt.is_empty() {
-        evaluate(cmd, &names, &out.visits, &out.dir, &mut summary)?;
+        // With revision, stations may be renumbered at the end of each video, so the
+        // rows of visits.csv are comparable only within a video: score the map's final
+        // assignment (written at the last checkpoint) instead.
+        let scored = if map.params().revise == egomap_map::Revise::Off {
+            Scored {
+                path: &out.visits,
+                what: "the online decisions",
+            }
+        } else {
+            Scored {
+                path: &out.final_visits,
+                what: "the map's final assignment after revision",
+            }
+        };
+        evaluate(cmd, &names, &scored, &out.dir, &mut summary)?;
     }
     if !cmd.keep_intermediates {
         let _ = std::fs::remove_dir_all(&out.inter);
@@ -592,15 +624,22 @@ fn gopro_join_warning(videos: &[PathBuf]) -> Option<String> {
         })
 }
 
-/// AMI and the matching figure against the ground truth of every recording.
+/// The assignments file a run with ground truth scores, and what it holds.
+struct Scored<'a> {
+    path: &'a Path,
+    what: &'static str,
+}
+
+/// AMI and the matching figure of the assignments in `scored` against the ground truth of
+/// every recording; eval.txt says which assignments were scored.
 fn evaluate(
     cmd: &RunCmd,
     names: &[Vec<String>],
-    visits: &Path,
+    scored: &Scored<'_>,
     dir: &Path,
     summary: &mut RunSummary,
 ) -> Result<()> {
-    let predicted = egomap_eval::read_assignments(visits)?;
+    let predicted = egomap_eval::read_assignments(scored.path)?;
     let by_video = egomap_eval::group_by_video(predicted);
     let mut matching: Option<egomap_eval::Matching> = None;
     for (vi, files) in names.iter().enumerate() {
@@ -616,7 +655,15 @@ fn evaluate(
         let report = egomap_eval::evaluate_matching(m)?;
         summary.ami = Some(report.ami());
         summary.true_stations = Some(report.truth_station_count());
-        let text = format!("{report}\n{}\n", report.contingency_table(30));
+        let name = scored.path.file_name().map_or_else(
+            || scored.path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        let text = format!(
+            "scored: {name} ({})\n{report}\n{}\n",
+            scored.what,
+            report.contingency_table(30)
+        );
         crate::atomic::write_file(&dir.join("eval.txt"), text.as_bytes())?;
         crate::figures::matching_figures(&report, dir)?;
     }

@@ -756,7 +756,8 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     std::fs::copy(&f.video, &again).unwrap();
     let mut c = cmd(vec![f.video.clone(), again.clone()], &out);
     c.model.revise = Some(crate::mapargs::ReviseArg::Visits);
-    run_deadline(c, Faults::default()).unwrap();
+    c.gt = vec![f.gt.clone(), f.gt.clone()];
+    let summary = run_deadline(c, Faults::default()).unwrap();
 
     // Every visit of both videos, in order, each with its station in the saved map.
     let final_path = out.join("final-visits.csv");
@@ -803,6 +804,15 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     stations.sort_by_key(|s| s.parse::<u32>().unwrap());
     stations.dedup();
     assert_eq!(report.learned_stations, stations);
+    // The run's own evaluation scored that final assignment, not the pooled online rows
+    // (numbered before and after a revision), and says so.
+    assert_eq!(summary.ami, Some(report.ami()));
+    let eval_txt = String::from_utf8(bytes(&out.join("eval.txt"))).unwrap();
+    assert!(
+        eval_txt.starts_with("scored: final-visits.csv (the map's final assignment"),
+        "{eval_txt}"
+    );
+    assert!(eval_txt.contains(&report.to_string()), "{eval_txt}");
 
     // Without revision there is no final assignment file: visits.csv is final.
     assert!(!reference().join("final-visits.csv").exists());
@@ -834,4 +844,38 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     let staged = egomap_eval::read_assignment_rows(stage.join("m.final-visits.csv")).unwrap();
     let first = rows.iter().filter(|r| r.video == name).count();
     assert_eq!(staged.len(), first);
+
+    // `egomap map --final-visits` for a map that does not revise is refused, naming the
+    // option, before anything is written.
+    let asked = stage.join("none.final-visits.csv");
+    let e = crate::cmd_map::run(&crate::cmd_map::MapCmd {
+        frames: inter.join(format!("{name}.egq")),
+        segments: Some(inter.join(format!("{name}.egs"))),
+        gt: None,
+        map: None,
+        vocab: Some(f.vocab.clone()),
+        output: stage.join("none.egm"),
+        visits: None,
+        localisation: None,
+        final_visits: Some(asked.clone()),
+        json: None,
+        figures: None,
+        video_id: None,
+        quiet: true,
+        model: self::model(),
+    })
+    .unwrap_err();
+    let e = format!("{e:#}");
+    assert!(
+        e.contains("--final-visits") && e.contains("does not revise"),
+        "{e}"
+    );
+    assert!(!asked.exists() && !stage.join("none.egm").exists());
+
+    // A run started afresh here without revision removes the earlier run's
+    // final-visits.csv, which is not this run's.
+    assert!(final_path.exists());
+    run_deadline(cmd(vec![f.video.clone()], &out), Faults::default()).unwrap();
+    assert!(!final_path.exists());
+    assert!(out.join("visits.csv").exists());
 }
