@@ -27,7 +27,8 @@ pub fn world() -> World {
     World::new(7, 1500, &[3, 3, 3, 3], 60)
 }
 
-fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
+/// The visit rows of one video streamed through `map` (also used by revise.rs, versions.rs).
+pub fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
     let mut visits = Vec::new();
     run_stream(
         map,

@@ -1,11 +1,9 @@
 //! Revising past decisions (`MapParams::revise`, issue #8): merges a station split
 //! by what its first visit did not see, and leaves distinct stations apart.
 
-use std::convert::Infallible;
+use egomap_map::{Error, Map, MapParams, Revise, StationId};
 
-use egomap_map::{run_stream, Error, Event, Map, MapParams, Revise, StationId, VisitRow};
-
-use crate::behaviour::{params, world};
+use crate::behaviour::{params, run, world};
 use crate::gen::{ami, plan, video, Plan, Video};
 
 fn revising() -> MapParams {
@@ -14,23 +12,6 @@ fn revising() -> MapParams {
 
 fn revising_by(revise: Revise) -> MapParams {
     MapParams { revise, ..params() }
-}
-
-pub fn run(map: &mut Map, v: &Video, id: &str) -> Vec<VisitRow> {
-    let mut visits = Vec::new();
-    run_stream(
-        map,
-        v.frames.iter().cloned().map(Ok::<_, Infallible>),
-        &v.segments,
-        id,
-        &mut |e| {
-            if let Event::Visit(r) = e {
-                visits.push(r)
-            }
-        },
-    )
-    .expect("stream runs");
-    visits
 }
 
 /// Every visit's station in the final map, in the order the visits happened.

@@ -9,8 +9,8 @@ use egomap_map::{
     Error, Map, MapParams, NewStationThreshold, Revise, WeightStorage, MAP_FILE_VERSION,
 };
 
+use crate::behaviour::run;
 use crate::gen::{plan, video};
-use crate::revise::run;
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
