@@ -201,7 +201,7 @@ pub(crate) struct MapData {
     pub(crate) log: Vec<LoggedVisit>,
 }
 
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 struct Cache {
     detector: Detector,
     post1: Vec<f64>,
@@ -474,6 +474,108 @@ impl Map {
             cache,
             visit: None,
         }
+    }
+
+    /// A map to localise visits against during a revision (`revise.rs`): this map's stations
+    /// with station `s` left out, or, with `fresh`, replaced by an empty station of the same
+    /// id (at the same position, to be learnt again from some of its visits); `global_mean`
+    /// as the global mean field; no transition counts, no log, no previous visit, no
+    /// revision. Returns the map and the station id of each of its positions.
+    ///
+    /// The likelihood table is a copy of this map's with only the changed columns rewritten.
+    /// A column is a function of its appearance alone, so this is the table
+    /// [`Map::from_data`] would build, without its 2·D logarithms per view: at D = 10,000
+    /// that rebuild was most of a leave-one-out decision's cost.
+    pub(crate) fn leave_out(
+        &self,
+        s: StationId,
+        fresh: bool,
+        global_mean: Appearance,
+    ) -> (Map, Vec<StationId>) {
+        let mut cache = self.cache.clone();
+        let n = self.data.stations.len();
+        let mut stations = Vec::with_capacity(n);
+        let mut slots = Vec::with_capacity(n);
+        let mut ids = Vec::with_capacity(n);
+        for (st, sl) in self.data.stations.iter().zip(&self.cache.slots) {
+            if st.id != s {
+                stations.push(st.clone());
+                slots.push(sl.clone());
+                ids.push(st.id);
+                continue;
+            }
+            cache.table.remove(sl.0);
+            for &v in &sl.1 {
+                cache.table.remove(v);
+            }
+            if fresh {
+                let mean_field = Appearance {
+                    p: self.data.marginals.clone(),
+                    updates: 0,
+                };
+                slots.push((
+                    cache.table.insert(&cache.detector, &mean_field.p),
+                    Vec::new(),
+                ));
+                stations.push(Station {
+                    id: st.id,
+                    mean_field,
+                    views: Vec::new(),
+                    view_counts: Counts::default(),
+                    next_view_id: 0,
+                    history: Vec::new(),
+                });
+                ids.push(st.id);
+            }
+        }
+        cache.slots = slots;
+        cache
+            .table
+            .set(cache.global_slot, &cache.detector, &global_mean.p);
+        let data = MapData {
+            params: MapParams {
+                revise: Revise::Off,
+                ..self.data.params.clone()
+            },
+            vocab_size: self.data.vocab_size,
+            fingerprint: self.data.fingerprint,
+            marginals: self.data.marginals.clone(),
+            stations,
+            station_counts: Counts::default(),
+            global_mean,
+            video: None,
+            previous: None,
+            log: Vec::new(),
+        };
+        (
+            Map {
+                data,
+                cache,
+                visit: None,
+            },
+            ids,
+        )
+    }
+
+    /// Put `station` at position `k` in place of the station there, with table columns for
+    /// its mean field and views (a revision's remembered leave-one-out station).
+    pub(crate) fn replace_station(&mut self, k: usize, station: Station) {
+        let cache = &mut self.cache;
+        let (Some(old), Some(slots)) = (self.data.stations.get_mut(k), cache.slots.get_mut(k))
+        else {
+            return;
+        };
+        cache.table.remove(slots.0);
+        for &v in &slots.1 {
+            cache.table.remove(v);
+        }
+        slots.0 = cache.table.insert(&cache.detector, &station.mean_field.p);
+        slots.1 = station
+            .views
+            .iter()
+            .map(|v| cache.table.insert(&cache.detector, &v.appearance.p))
+            .collect();
+        *old = station;
     }
 
     /// Check a decoded map for consistency before use.

@@ -1,4 +1,4 @@
-//! Revising past decisions (issue #8, [`MapParams::revise`]): every visit (or every station)
+//! Revising past decisions (issue #8, [`MapParams::revise`](crate::MapParams::revise)): every visit (or every station)
 //! is decided again, leave-one-out, by the model's own end-of-visit rule, and the map is
 //! relearnt from the visits' words when one moves.
 //!
@@ -18,7 +18,7 @@ use egomap_format::FrameObservation;
 
 use crate::counts::{argmax, Counts};
 use crate::map::{Appearance, LoggedVisit, MapData, Previous, Station};
-use crate::{Error, Hypothesis, Map, MapParams, Result, Revise, StationId, VisitRecord};
+use crate::{Error, Hypothesis, Map, Result, Revise, StationId, VisitRecord};
 
 /// At most this many passes over the visits per revision. A pass that moves nothing ends
 /// the revision; moves are not guaranteed to converge (each is decided against a map the
@@ -66,7 +66,7 @@ pub struct FinalVisit {
 }
 
 impl Map {
-    /// Every visit of a map that revises ([`MapParams::revise`]), in the order they
+    /// Every visit of a map that revises ([`MapParams::revise`](crate::MapParams::revise)), in the order they
     /// happened, with its station in the map as it is now: after revisions, where the
     /// online decisions (the [`crate::VisitRow`]s reported as each visit ended) may differ.
     /// `None` for a map without revision, whose online decisions are final (and which keeps
@@ -95,7 +95,7 @@ impl Map {
         )
     }
 
-    /// Revise past decisions as [`MapParams::revise`] says (which also keeps every visit's
+    /// Revise past decisions as [`MapParams::revise`](crate::MapParams::revise) says (which also keeps every visit's
     /// words; an error with [`Revise::Off`]).
     ///
     /// [`Revise::Visits`]: for each visit in chronological order: its station is relearnt from its other visits
@@ -138,11 +138,12 @@ impl Map {
             rev.stations_after = self.data.stations.len();
             return Ok(rev);
         }
+        let mut memo = vec![None; self.data.log.len()];
         for _ in 0..MAX_REVISION_PASSES {
             rev.passes += 1;
             let mut moved = false;
             for i in 0..self.data.log.len() {
-                let Some(to) = self.redecide(i)? else {
+                let Some(to) = self.redecide(i, &mut memo)? else {
                     continue;
                 };
                 let v = &self.data.log[i];
@@ -157,7 +158,11 @@ impl Map {
                     Hypothesis::Known(t) => t,
                     Hypothesis::New => self.data.stations.len() as StationId,
                 };
-                self.relearn(&assign);
+                // The station the visit left is the leave-one-out station just decided
+                // against, remembered in `memo`.
+                let known: Vec<(&[usize], &Station)> =
+                    memo[i].iter().map(|(p, st)| (p.as_slice(), st)).collect();
+                self.relearn(&assign, &known);
                 moved = true;
             }
             if !moved {
@@ -196,7 +201,7 @@ impl Map {
                 }
                 // Stations are renumbered by first visit; the one at index `a` is now the
                 // next one (or an earlier station absorbed it), so `a` is not advanced.
-                self.relearn(&assign);
+                self.relearn(&assign, &[]);
                 moved = true;
             }
             if !moved {
@@ -212,16 +217,10 @@ impl Map {
         let visits: Vec<usize> = (0..self.data.log.len())
             .filter(|&j| self.data.log[j].station == a)
             .collect();
-        let mut ids = Vec::with_capacity(self.data.stations.len());
-        let mut stations = Vec::with_capacity(self.data.stations.len());
-        for st in self.data.stations.iter().filter(|s| s.id != a) {
-            stations.push(st.clone());
-            ids.push(st.id);
-        }
-        if ids.is_empty() || visits.is_empty() {
+        if visits.is_empty() || self.data.stations.len() < 2 {
             return Ok(None);
         }
-        let mut scratch = self.scratch(stations, self.global_mean_without(&visits));
+        let (mut scratch, ids) = self.leave_out(a, false, self.global_mean_without(&visits));
         let mut total = vec![0.0; ids.len() + 1];
         for &i in &visits {
             let lp = scratch.localise(&self.data.log[i].frames)?;
@@ -230,26 +229,6 @@ impl Map {
             }
         }
         Ok(ids.get(argmax(&total)).copied())
-    }
-
-    /// A map of these stations (ids kept, positions renumbered) with this global mean field,
-    /// no transition counts and no revision, to localise visits against.
-    fn scratch(&self, stations: Vec<Station>, global_mean: Appearance) -> Map {
-        Map::from_data(MapData {
-            params: MapParams {
-                revise: Revise::Off,
-                ..self.data.params.clone()
-            },
-            vocab_size: self.data.vocab_size,
-            fingerprint: self.data.fingerprint,
-            marginals: self.data.marginals.clone(),
-            stations,
-            station_counts: Counts::default(),
-            global_mean,
-            video: None,
-            previous: None,
-            log: Vec::new(),
-        })
     }
 
     /// Localise `frames` as one visit (a scratch map has no previous visit, so the station
@@ -275,31 +254,39 @@ impl Map {
     }
 
     /// Visit `i` decided against the map without it: None if it stays where it is.
-    fn redecide(&self, i: usize) -> Result<Option<Hypothesis>> {
+    ///
+    /// `memo[i]` remembers the station learnt without visit `i` and the visits it was
+    /// learnt from: a later pass whose station `s` has the same other visits takes it
+    /// instead of learning it again (the same visits in the same order give the same
+    /// station, [`Map::learn_station`]). Learning those visits is most of a decision's cost.
+    fn redecide(
+        &self,
+        i: usize,
+        memo: &mut [Option<(Vec<usize>, Station)>],
+    ) -> Result<Option<Hypothesis>> {
         let log = &self.data.log;
         let s = log[i].station;
         let others: Vec<usize> = (0..log.len())
             .filter(|&j| j != i && log[j].station == s)
             .collect();
-        let mut ids = Vec::with_capacity(self.data.stations.len());
-        let mut stations = Vec::with_capacity(self.data.stations.len());
-        let mut relearnt = None;
-        for st in &self.data.stations {
-            if st.id == s {
-                if others.is_empty() {
-                    continue;
+        // Station `s` without visit `i`: relearnt from its other visits, or gone.
+        let (mut scratch, ids) =
+            self.leave_out(s, !others.is_empty(), self.global_mean_without(&[i]));
+        if let Some(k) = ids.iter().position(|&id| id == s) {
+            match memo.get_mut(i) {
+                Some(Some((visits, st))) if *visits == others => {
+                    let mut st = st.clone();
+                    st.id = s;
+                    scratch.replace_station(k, st);
                 }
-                relearnt = Some(stations.len());
-                stations.push(self.fresh_station(st.id));
-            } else {
-                stations.push(st.clone());
-            }
-            ids.push(st.id);
-        }
-        let mut scratch = self.scratch(stations, self.global_mean_without(&[i]));
-        if let Some(k) = relearnt {
-            for &j in &others {
-                scratch.learn_station(k, &log[j].frames);
+                slot => {
+                    for &j in &others {
+                        scratch.learn_station(k, &log[j].frames);
+                    }
+                    if let Some(slot) = slot {
+                        *slot = Some((others.clone(), scratch.data.stations[k].clone()));
+                    }
+                }
             }
         }
         let best = argmax(&scratch.localise(&log[i].frames)?);
@@ -368,19 +355,74 @@ impl Map {
     /// stations are renumbered by first visit): stations, histories and station transition
     /// counts. The global mean field is kept; the previous visit's posterior (if any)
     /// becomes certain on the last visit's station.
-    pub(crate) fn relearn(&mut self, assign: &[StationId]) {
+    ///
+    /// A station depends only on its visits' frames in order ([`Map::learn_station`]), so a
+    /// station is not learnt from scratch when a station learnt from a prefix of its visits
+    /// is at hand: a station of the map (kept as it is when its visits are unchanged, as
+    /// most are after one move), or one of `known` (stations learnt from the listed logged
+    /// visits, such as a revision's leave-one-out station). The longest prefix is taken and
+    /// only the visits after it are learnt; the result is the same to the bit.
+    pub(crate) fn relearn(&mut self, assign: &[StationId], known: &[(&[usize], &Station)]) {
         let mut relabel: BTreeMap<StationId, StationId> = BTreeMap::new();
         for &a in assign {
             let next = relabel.len() as StationId;
             relabel.entry(a).or_insert(next);
         }
+        let new_id: Vec<usize> = assign
+            .iter()
+            .map(|a| relabel.get(a).copied().unwrap_or(0) as usize)
+            .collect();
+        let mut groups: Vec<Vec<usize>> = vec![Vec::new(); relabel.len()];
+        for (i, &g) in new_id.iter().enumerate() {
+            groups[g].push(i);
+        }
+        let mut old_groups: Vec<Vec<usize>> = vec![Vec::new(); self.data.stations.len()];
+        for (i, v) in self.data.log.iter().enumerate() {
+            if let Some(g) = old_groups.get_mut(v.station as usize) {
+                g.push(i);
+            }
+        }
+        let mut old: Vec<Option<Station>> = std::mem::take(&mut self.data.stations)
+            .into_iter()
+            .map(Some)
+            .collect();
+        // Per new station: where it starts, and how many of its visits that start covers.
+        let mut stations = Vec::with_capacity(groups.len());
+        let mut learnt_from = vec![0usize; groups.len()];
+        for (id, g) in groups.iter().enumerate() {
+            let is_prefix = |p: &[usize]| !p.is_empty() && g.starts_with(p);
+            // Only the old station of the group's first visit can be a prefix of it.
+            let own = g
+                .first()
+                .map(|&i| self.data.log[i].station as usize)
+                .filter(|&b| old_groups.get(b).is_some_and(|p| is_prefix(p)));
+            let own_len = own.map_or(0, |b| old_groups[b].len());
+            let other = known
+                .iter()
+                .filter(|(p, _)| is_prefix(p) && p.len() > own_len)
+                .max_by_key(|(p, _)| p.len());
+            let start = match (other, own) {
+                (Some((p, st)), _) => Some(((*st).clone(), p.len())),
+                (None, Some(b)) => old
+                    .get_mut(b)
+                    .and_then(Option::take)
+                    .map(|st| (st, own_len)),
+                (None, None) => None,
+            };
+            let (mut st, n) = start.unwrap_or_else(|| (self.fresh_station(0), 0));
+            st.id = id as StationId;
+            st.history.clear();
+            stations.push(st);
+            learnt_from[id] = n;
+        }
+        let mut seen = vec![0usize; groups.len()];
         let log = std::mem::take(&mut self.data.log);
         let data = MapData {
             params: self.data.params.clone(),
             vocab_size: self.data.vocab_size,
             fingerprint: self.data.fingerprint,
             marginals: self.data.marginals.clone(),
-            stations: Vec::new(),
+            stations,
             station_counts: Counts::default(),
             global_mean: self.data.global_mean.clone(),
             video: self.data.video.clone(),
@@ -389,19 +431,17 @@ impl Map {
         };
         let mut map = Map::from_data(data);
         let mut prev: Option<StationId> = None;
-        for (v, a) in log.into_iter().zip(assign) {
-            let id = relabel.get(a).copied().unwrap_or(0);
-            while map.data.stations.len() <= id as usize {
-                map.add_station();
+        for (v, &g) in log.into_iter().zip(&new_id) {
+            let id = g as StationId;
+            seen[g] += 1;
+            if seen[g] > learnt_from[g] {
+                map.learn_station(g, &v.frames);
             }
-            map.learn_station(id as usize, &v.frames);
             if let (true, Some(p)) = (v.follows_previous, prev) {
                 map.data.station_counts.inc(p, id);
             }
             prev = Some(id);
-            map.data.stations[id as usize]
-                .history
-                .push(v.record.clone());
+            map.data.stations[g].history.push(v.record.clone());
             map.data.log.push(LoggedVisit { station: id, ..v });
         }
         if let (Some(_), Some(p)) = (&self.data.previous, prev) {
@@ -419,7 +459,7 @@ impl Map {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::NewStationThreshold;
+    use crate::{MapParams, NewStationThreshold};
 
     fn frame(i: u64, words: Vec<u32>) -> FrameObservation {
         FrameObservation {
@@ -439,8 +479,8 @@ mod tests {
         map.end_visit().unwrap().station
     }
 
-    #[test]
-    fn relearning_the_same_assignment_reproduces_the_map() {
+    /// Five visits of three rooms (one seen from two sides), decided online, with revision on.
+    fn three_rooms() -> Map {
         let params = MapParams {
             p_detect: 0.8,
             p_reject: 0.99,
@@ -467,12 +507,120 @@ mod tests {
         visit(&mut map, &room(0, 20, 0));
         visit(&mut map, &room(30, 20, 0));
         visit(&mut map, &room(0, 20, 3));
-        let before = map.data.clone();
+        visit(&mut map, &room(44, 16, 0));
+        visit(&mut map, &room(30, 24, 5));
+        map
+    }
+
+    /// The map relearnt the plain way: every station from scratch, every visit in order.
+    fn from_scratch(map: &Map, assign: &[StationId]) -> MapData {
+        let mut relabel: BTreeMap<StationId, StationId> = BTreeMap::new();
+        for &a in assign {
+            let next = relabel.len() as StationId;
+            relabel.entry(a).or_insert(next);
+        }
+        let mut data = map.data.clone();
+        data.stations.clear();
+        data.station_counts = Counts::default();
+        let log = std::mem::take(&mut data.log);
+        let mut fresh = Map::from_data(data);
+        let mut prev = None;
+        for (v, a) in log.into_iter().zip(assign) {
+            let id = relabel[a];
+            while fresh.data.stations.len() <= id as usize {
+                fresh.add_station();
+            }
+            fresh.learn_station(id as usize, &v.frames);
+            if let (true, Some(p)) = (v.follows_previous, prev) {
+                fresh.data.station_counts.inc(p, id);
+            }
+            prev = Some(id);
+            fresh.data.stations[id as usize]
+                .history
+                .push(v.record.clone());
+            fresh.data.log.push(LoggedVisit { station: id, ..v });
+        }
+        fresh.data
+    }
+
+    fn assert_same(a: &MapData, b: &MapData) {
+        assert_eq!(a.stations, b.stations);
+        assert_eq!(a.station_counts, b.station_counts);
+        assert_eq!(a.log, b.log);
+        assert_eq!(a.global_mean, b.global_mean);
+    }
+
+    #[test]
+    fn relearning_the_same_assignment_reproduces_the_map() {
+        let map = three_rooms();
         let assign: Vec<StationId> = map.data.log.iter().map(|v| v.station).collect();
-        map.relearn(&assign);
-        assert_eq!(map.data.stations, before.stations);
-        assert_eq!(map.data.station_counts, before.station_counts);
-        assert_eq!(map.data.log, before.log);
-        assert_eq!(map.data.global_mean, before.global_mean);
+        assert!(
+            map.data.stations.len() >= 2,
+            "the fixture must make stations"
+        );
+        // The online decisions learnt each station as a replay from scratch would.
+        assert_same(&from_scratch(&map, &assign), &map.data);
+        let mut again = Map::from_data(map.data.clone());
+        again.relearn(&assign, &[]);
+        assert_same(&again.data, &map.data);
+    }
+
+    #[test]
+    fn relearning_from_kept_and_known_stations_matches_learning_from_scratch() {
+        let map = three_rooms();
+        let n = map.data.log.len();
+        let m = map.data.stations.len() as StationId;
+        let base: Vec<StationId> = map.data.log.iter().map(|v| v.station).collect();
+        let mut checked = 0;
+        for i in 0..n {
+            for to in 0..=m {
+                if to == base[i] {
+                    continue;
+                }
+                let mut assign = base.clone();
+                assign[i] = to;
+                let want = from_scratch(&map, &assign);
+                let mut kept = Map::from_data(map.data.clone());
+                kept.relearn(&assign, &[]);
+                assert_same(&kept.data, &want);
+                // The station visit i left, learnt from its other visits, as a revision
+                // remembers it.
+                let others: Vec<usize> = (0..n).filter(|&j| j != i && base[j] == base[i]).collect();
+                if others.is_empty() {
+                    continue;
+                }
+                let (mut scratch, ids) = map.leave_out(base[i], true, map.data.global_mean.clone());
+                let k = ids.iter().position(|&id| id == base[i]).unwrap();
+                for &j in &others {
+                    scratch.learn_station(k, &map.data.log[j].frames);
+                }
+                let mut known = Map::from_data(map.data.clone());
+                known.relearn(&assign, &[(&others, &scratch.data.stations[k])]);
+                assert_same(&known.data, &want);
+                checked += 1;
+            }
+        }
+        assert!(
+            checked > 0,
+            "some move must leave a station with other visits"
+        );
+    }
+
+    #[test]
+    fn a_leave_out_map_scores_as_a_map_built_from_its_data() {
+        let map = three_rooms();
+        let gm = map.global_mean_without(&[2]);
+        for s in 0..map.data.stations.len() as StationId {
+            for fresh in [false, true] {
+                let (mut scratch, ids) = map.leave_out(s, fresh, gm.clone());
+                assert_eq!(ids.contains(&s), fresh);
+                let mut built = Map::from_data(scratch.data.clone());
+                for v in &map.data.log {
+                    let a = scratch.localise(&v.frames).unwrap();
+                    let b = built.localise(&v.frames).unwrap();
+                    assert_eq!(a, b, "station {s} left out (fresh {fresh})");
+                }
+            }
+        }
     }
 }
