@@ -33,10 +33,28 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("egomap: error: {err:#}");
+            eprintln!("egomap: error: {}", error_report(&err));
             ExitCode::from(1)
         }
     }
+}
+
+/// The error and its causes, outermost first, joined by ": ". A cause whose text the message
+/// before it already quotes is left out: the library errors name their file and include
+/// the operating system's reason in their own text, so `{:#}` printed that reason twice.
+fn error_report(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
 
 /// A closed pipe (`egomap vocab info FILE | head`) ends the process quietly, as it does for

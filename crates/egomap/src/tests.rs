@@ -879,3 +879,19 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     assert!(!final_path.exists());
     assert!(out.join("visits.csv").exists());
 }
+
+#[test]
+fn a_quoted_cause_is_printed_once() {
+    let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");
+    let err = egomap_format::Error::Io {
+        path: "m.egm".into(),
+        source: io,
+    };
+    let err = anyhow::Error::new(err).context("loading the map");
+    assert_eq!(
+        crate::error_report(&err),
+        "loading the map: m.egm: No such file or directory"
+    );
+    let plain = anyhow::anyhow!("inner").context("outer");
+    assert_eq!(crate::error_report(&plain), "outer: inner");
+}
