@@ -21,7 +21,7 @@ use egomap_eval::{
     Matching, PredictedVisit, SweepFigure, SweepPoint, SweepSeries,
 };
 use egomap_format::{FrameObservation, Segment, SegmentKind, Vocabulary};
-use egomap_map::{run_stream, Event, Map, MapParams, NewStationThreshold};
+use egomap_map::{run_stream, Event, FinalVisit, Map, MapParams, NewStationThreshold};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
@@ -446,8 +446,8 @@ fn run_model(
         progress.inc(n % BATCH);
         per_video.push(predicted);
     }
-    if map.params().revise != egomap_map::Revise::Off {
-        final_assignments(&map, &mut per_video)?;
+    if let Some(fin) = map.final_visits() {
+        final_assignments(&fin, &mut per_video)?;
     }
     let mut matching = Matching::default();
     let mut visits = 0;
@@ -463,30 +463,24 @@ fn run_model(
     Ok((visits, Some(views), evaluate_matching(matching).ok()))
 }
 
-/// Replace the online decisions by the map's final assignment of every visit (its
-/// stations' histories), for a map that revises past decisions: the visit whose first
-/// observed frame lies in the predicted visit's segment.
-fn final_assignments(map: &Map, per_video: &mut [Vec<PredictedVisit>]) -> Result<()> {
-    let mut records = Vec::new();
-    for s in 0..map.num_stations() as egomap_map::StationId {
-        for r in map.history(s)? {
-            records.push((r.video_id.as_str(), r.start_frame, s));
-        }
-    }
+/// Replace the online decisions by the map's final assignment of every visit
+/// ([`Map::final_visits`], for a map that revises past decisions): the final visit of the
+/// same video whose first observed frame lies in the predicted visit's segment.
+fn final_assignments(fin: &[FinalVisit], per_video: &mut [Vec<PredictedVisit>]) -> Result<()> {
     for predicted in per_video.iter_mut() {
         for p in predicted.iter_mut() {
             let video = p.video.as_deref().unwrap_or_default();
-            let Some(&(_, _, s)) = records
-                .iter()
-                .find(|(v, f, _)| *v == video && (p.start_frame..=p.end_frame).contains(f))
-            else {
+            let Some(v) = fin.iter().find(|v| {
+                v.record.video_id == video
+                    && (p.start_frame..=p.end_frame).contains(&v.record.start_frame)
+            }) else {
                 bail!(
                     "no visit of the final map starts in frames {}–{} of {video}",
                     p.start_frame,
                     p.end_frame
                 );
             };
-            p.station = s.to_string();
+            p.station = v.station.to_string();
         }
     }
     Ok(())
@@ -1120,6 +1114,55 @@ fn summary(rows: &[Outcome], segs: &[&'static str], true_count: usize) -> String
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_revised_map_is_scored_on_its_final_assignment() {
+        let visit = |video: &str, start: u64, station: egomap_map::StationId| FinalVisit {
+            record: egomap_map::VisitRecord {
+                video_id: video.into(),
+                start_frame: start,
+                end_frame: start + 20,
+                start_time: 0.0,
+                end_time: 1.0,
+                duration: 1.0,
+                frames: 5,
+            },
+            station,
+            is_new: false,
+        };
+        let predicted = |video: &str, start: u64, station: &str| PredictedVisit {
+            video: Some(video.into()),
+            start_frame: start,
+            end_frame: start + 30,
+            station: station.into(),
+        };
+        // Online: a b a | b c. Final: the second video's first visit moved to station 0;
+        // both videos have a visit starting in frames 0–30, told apart by video.
+        let fin = [
+            visit("a", 2, 0),
+            visit("a", 102, 1),
+            visit("a", 202, 0),
+            visit("b", 5, 0),
+            visit("b", 105, 2),
+        ];
+        let mut per_video = vec![
+            vec![
+                predicted("a", 0, "0"),
+                predicted("a", 100, "1"),
+                predicted("a", 200, "0"),
+            ],
+            vec![predicted("b", 0, "1"), predicted("b", 100, "2")],
+        ];
+        final_assignments(&fin, &mut per_video).unwrap();
+        let got: Vec<Vec<&str>> = per_video
+            .iter()
+            .map(|v| v.iter().map(|p| p.station.as_str()).collect())
+            .collect();
+        assert_eq!(got, vec![vec!["0", "1", "0"], vec!["0", "2"]]);
+        // A predicted visit with no final visit in its segment is an error, not a guess.
+        let mut stray = vec![vec![predicted("a", 400, "3")]];
+        assert!(final_assignments(&fin, &mut stray).is_err());
+    }
 
     #[test]
     fn ranges_parse() {
