@@ -335,7 +335,30 @@ fn appearance_ok(p: &[f64], d: usize) -> bool {
     p.len() == d && p.iter().all(|x| (0.0..=1.0).contains(x))
 }
 
+/// Eq 16: v′ ← γ·m + (1 − γ)·v′ with γ = 1/(visits folded in so far + 1), for a visit's
+/// mean posterior `m`: the running mean over visits of a station's mean field and of the
+/// map's global mean field.
+fn fold_visit_mean(a: &mut Appearance, mean: &[f64]) {
+    a.updates += 1;
+    let g = 1.0 / a.updates as f64;
+    for (v, m) in a.p.iter_mut().zip(mean) {
+        *v = (g * m + (1.0 - g) * *v).clamp(0.0, 1.0);
+    }
+}
+
 impl Cache {
+    /// A visit's mean detector posterior per word, mean_t P(e_d = 1 | z_t): a word present in
+    /// n of the visit's t frames has (n·P(e=1|z=1) + (t−n)·P(e=1|z=0)) / t.
+    fn visit_mean_posterior(&self, frames: &[Vec<u32>]) -> Vec<f64> {
+        let t = frames.len() as f64;
+        let present = word_presence(frames, self.post1.len());
+        present
+            .iter()
+            .zip(self.post1.iter().zip(&self.post0))
+            .map(|(&n, (p1, p0))| (n as f64 * p1 + (t - n as f64) * p0) / t)
+            .collect()
+    }
+
     fn build(data: &MapData) -> Cache {
         let det = Detector {
             p_detect: data.params.p_detect,
@@ -1033,30 +1056,16 @@ impl Map {
     /// The global mean-field view gets the same running-mean update (eq 16) as a station's
     /// mean field, over every visit of the map.
     pub(crate) fn update_global_mean(&mut self, frames: &[Vec<u32>]) {
-        let cache = &mut self.cache;
-        let t = frames.len() as f64;
-        let present = word_presence(frames, cache.post1.len());
+        let mean = self.cache.visit_mean_posterior(frames);
         let gm = &mut self.data.global_mean;
-        gm.updates += 1;
-        let g = 1.0 / gm.updates as f64;
-        for (d, v) in gm.p.iter_mut().enumerate() {
-            let n = present[d] as f64;
-            let mean = (n * cache.post1[d] + (t - n) * cache.post0[d]) / t;
-            *v = (g * mean + (1.0 - g) * *v).clamp(0.0, 1.0);
-        }
+        fold_visit_mean(gm, &mean);
+        let cache = &mut self.cache;
         cache.table.set(cache.global_slot, &cache.detector, &gm.p);
     }
 
     /// A visit's mean detector posterior, mean_t P(e_d = 1 | z_t) (what eq 16 folds in).
     pub(crate) fn visit_mean_posterior(&self, frames: &[Vec<u32>]) -> Vec<f64> {
-        let cache = &self.cache;
-        let t = frames.len() as f64;
-        let present = word_presence(frames, cache.post1.len());
-        present
-            .iter()
-            .zip(cache.post1.iter().zip(&cache.post0))
-            .map(|(&n, (p1, p0))| (n as f64 * p1 + (t - n as f64) * p0) / t)
-            .collect()
+        self.cache.visit_mean_posterior(frames)
     }
 
     /// Station update (§6.3): mean field (eq 16), then replay with view updates (eq 12) and
@@ -1070,17 +1079,8 @@ impl Map {
         let cache = &mut self.cache;
         let station = &mut self.data.stations[s];
 
-        // Eq 16: v′ ← γ·mean_t P(e | z_t) + (1 − γ)·v′, γ = 1/(visits used so far + 1).
-        let t = frames.len() as f64;
-        let present = word_presence(frames, cache.post1.len());
         let mf = &mut station.mean_field;
-        mf.updates += 1;
-        let g = 1.0 / mf.updates as f64;
-        for (d, v) in mf.p.iter_mut().enumerate() {
-            let n = present[d] as f64;
-            let mean = (n * cache.post1[d] + (t - n) * cache.post0[d]) / t;
-            *v = (g * mean + (1.0 - g) * *v).clamp(0.0, 1.0);
-        }
+        fold_visit_mean(mf, &cache.visit_mean_posterior(frames));
         let mf_slot = cache.slots[s].0;
         cache.table.set(mf_slot, &cache.detector, &mf.p);
 
