@@ -63,6 +63,13 @@ pub enum Error {
     /// An API call that needs a visit in progress (or none) came at the wrong time.
     #[error("{0}")]
     VisitState(&'static str),
+    /// A revising map was given a new video under an id it already has visits of: its final
+    /// assignment tells visits apart by video and frame, so the two would mix.
+    #[error(
+        "video id {0:?} already has visits in this map, and a revising map tells visits apart \
+         by video and frame: give each video its own id (rename the file, or egomap map --video-id)"
+    )]
+    RepeatedVideo(String),
     /// The detector rates cannot be estimated from these frames (`calibrate`).
     #[error("detector calibration: {0}")]
     Calibration(String),

@@ -805,6 +805,13 @@ impl Map {
                 "cannot begin a video while a visit is in progress",
             ));
         }
+        // A revising map's final assignment (`final_visits`, final-visits.csv) tells visits
+        // apart by video and frame: a second video of the same id would mix with the first.
+        if self.data.params.revise != Revise::Off
+            && self.data.log.iter().any(|v| v.record.video_id == video_id)
+        {
+            return Err(Error::RepeatedVideo(video_id.to_string()));
+        }
         self.data.video = Some(video_id.to_string());
         self.data.previous = None;
         Ok(())

@@ -251,7 +251,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     };
     let resuming = cmd.resume && out.state.exists();
     // Each recording's files by name; a recording is known by its first file's.
-    let names: Vec<Vec<String>> = recordings
+    let mut names: Vec<Vec<String>> = recordings
         .iter()
         .map(|r| {
             r.iter()
@@ -259,6 +259,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 .collect()
         })
         .collect();
+    unique_video_names(&mut names);
     if resuming && !state.recordings.is_empty() && !names.starts_with(&state.recordings) {
         // Done and partial videos are known by their first file's name only: with other
         // chapters, or --join given or dropped, a video would be skipped or mapped twice.
@@ -670,6 +671,29 @@ fn evaluate(
     Ok(())
 }
 
+/// Give every recording its own video id: a recording is known by its first file's name
+/// (its video id in the map, its intermediates `{name}.egq`, and what `--resume` skips as
+/// done), and cameras restart their file numbers on every card (two days' `GOPR0001.MP4`).
+/// A later recording whose name an earlier one has gets `-2`, `-3`, …; the same inputs
+/// always give the same names, so a resumed run finds its videos again.
+fn unique_video_names(names: &mut [Vec<String>]) {
+    let mut used = std::collections::BTreeSet::new();
+    for r in names.iter_mut() {
+        let Some(first) = r.first_mut() else {
+            continue;
+        };
+        if !used.insert(first.clone()) {
+            let base = first.clone();
+            let mut k = 2;
+            while used.contains(&format!("{base}-{k}")) {
+                k += 1;
+            }
+            *first = format!("{base}-{k}");
+            used.insert(first.clone());
+        }
+    }
+}
+
 #[cfg(test)]
 mod chapter_name_tests {
     use super::*;
@@ -723,5 +747,38 @@ mod chapter_name_tests {
         }
         // Other names: nothing to check.
         assert!(gopro_join_warning(&v(&["part2.mp4", "part1.mp4"])).is_none());
+    }
+
+    #[test]
+    fn repeated_recording_names_are_made_unique_the_same_way_every_time() {
+        let n = |v: &[&[&str]]| -> Vec<Vec<String>> {
+            v.iter()
+                .map(|r| r.iter().map(|s| s.to_string()).collect())
+                .collect()
+        };
+        let mut names = n(&[
+            &["GOPR0001"],
+            &["GOPR0001", "GP010001"],
+            &["GOPR0001-2"],
+            &["GOPR0001"],
+        ]);
+        unique_video_names(&mut names);
+        let firsts: Vec<&str> = names.iter().map(|r| r[0].as_str()).collect();
+        assert_eq!(
+            firsts,
+            ["GOPR0001", "GOPR0001-2", "GOPR0001-2-2", "GOPR0001-3"]
+        );
+        assert_eq!(
+            names[1][1], "GP010001",
+            "chapters after the first keep their names"
+        );
+        let mut again = n(&[
+            &["GOPR0001"],
+            &["GOPR0001", "GP010001"],
+            &["GOPR0001-2"],
+            &["GOPR0001"],
+        ]);
+        unique_video_names(&mut again);
+        assert_eq!(again, names);
     }
 }

@@ -177,3 +177,26 @@ fn margin_growth_raises_the_new_station_score_with_the_number_of_stations() {
     let want = 0.05 * (2.0 * 3f64.ln()).sqrt() * words.len() as f64;
     assert!((gap(&flat, &growing) - want).abs() < 1e-9 * want.max(1.0));
 }
+
+#[test]
+fn a_revising_map_refuses_a_video_id_it_already_has() {
+    let w = world();
+    let (day1, _) = split_room();
+    let mut map = Map::from_marginals(w.marginals.clone(), 1, revising()).unwrap();
+    run(&mut map, &day1, "day1");
+    let before = map.to_bytes().unwrap();
+    match map.begin_video("day1") {
+        Err(Error::RepeatedVideo(id)) => assert_eq!(id, "day1"),
+        other => panic!("expected RepeatedVideo, got {other:?}"),
+    }
+    assert_eq!(
+        map.to_bytes().unwrap(),
+        before,
+        "a refused video must not touch the map"
+    );
+    map.begin_video("day1-again").unwrap();
+    // A map that does not revise keeps no visit log to confuse, and accepts the id.
+    let mut plain = Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
+    run(&mut plain, &day1, "day1");
+    plain.begin_video("day1").unwrap();
+}
