@@ -635,10 +635,21 @@ impl Map {
                 data.params.revise
             ));
         }
+        // Each station's history is its logged visits in order: revision relearns from the
+        // log and `final_visits` reports it, so the two must tell the same story.
+        let mut next = vec![0usize; data.stations.len()];
         for (i, v) in data.log.iter().enumerate() {
             if v.station as usize >= data.stations.len() || v.frames.is_empty() {
                 return bad(format!("logged visit {i} has no frames or no station"));
             }
+            let k = &mut next[v.station as usize];
+            if data.stations[v.station as usize].history.get(*k) != Some(&v.record) {
+                return bad(format!(
+                    "logged visit {i} ({} frame {}) is not the next visit in station {}'s history",
+                    v.record.video_id, v.record.start_frame, v.station
+                ));
+            }
+            *k += 1;
             for f in &v.frames {
                 if check_words(v.record.start_frame, f, d).is_err() {
                     return bad(format!(

@@ -471,10 +471,12 @@ mod tests {
         }
     }
 
+    /// One visit; the n-th visit of the map starts at frame 1000·n, so records differ.
     fn visit(map: &mut Map, frames: &[Vec<u32>]) -> StationId {
+        let start = 1000 * map.data.log.len() as u64;
         map.begin_visit().unwrap();
         for (i, w) in frames.iter().enumerate() {
-            map.observe(&frame(i as u64, w.clone())).unwrap();
+            map.observe(&frame(start + i as u64, w.clone())).unwrap();
         }
         map.end_visit().unwrap().station
     }
@@ -622,5 +624,39 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_map_whose_log_disagrees_with_its_histories_is_refused() {
+        let map = three_rooms();
+        assert!(Map::from_checked_data(map.data.clone()).is_ok());
+        let s0 = map.data.log[0].station;
+        let j = map
+            .data
+            .log
+            .iter()
+            .position(|v| v.station != s0)
+            .expect("two stations");
+        let mut moved = map.data.clone();
+        moved.log[0].station = moved.log[j].station;
+        assert!(matches!(
+            Map::from_checked_data(moved),
+            Err(Error::CorruptMap(m)) if m.contains("logged visit 0")
+        ));
+        let mut reordered = map.data.clone();
+        reordered.log.swap(0, j);
+        assert!(
+            Map::from_checked_data(reordered).is_ok(),
+            "stations differ, order within each is kept"
+        );
+        let mut shuffled = map.data.clone();
+        let k = (j + 1..shuffled.log.len())
+            .find(|&k| shuffled.log[k].station == s0)
+            .expect("station 0 has a second visit");
+        shuffled.log.swap(0, k);
+        assert!(
+            Map::from_checked_data(shuffled).is_err(),
+            "a station's visits out of order"
+        );
     }
 }
