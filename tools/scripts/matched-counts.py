@@ -16,19 +16,21 @@ map of many more stations than the world has is not a map anyone would keep.
 Standard library only; prints Markdown.
 """
 import csv
+import importlib.util
 import sys
 from pathlib import Path
 
 
-def true_stations(sweep_dir: Path) -> int:
-    stations = set()
-    for gt in sorted(sweep_dir.parent.glob("video_*.gt.csv")):
-        with open(gt, newline="") as f:
-            lines = [l for l in f if not l.lstrip().startswith("#")]
-        for r in csv.DictReader(lines):
-            if r["kind"].strip().lower() == "visit":
-                stations.add(r["station"].strip())
-    return len(stations)
+def _summarise_sweeps():
+    """summarise-sweeps.py beside this script (its true_stations reads the ground truth)."""
+    path = Path(__file__).with_name("summarise-sweeps.py")
+    spec = importlib.util.spec_from_file_location("summarise_sweeps", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+true_stations = _summarise_sweeps().true_stations
 
 
 def curve(spec: str):
