@@ -67,7 +67,8 @@ pub enum Error {
     /// assignment tells visits apart by video and frame, so the two would mix.
     #[error(
         "video id {0:?} already has visits in this map, and a revising map tells visits apart \
-         by video and frame: give each video its own id (rename the file, or egomap map --video-id)"
+         by video and frame: give each video its own id (egomap map --video-id; egomap run names a \
+         repeated file name NAME-2); if a run stopped just after saving its map, start it afresh"
     )]
     RepeatedVideo(String),
     /// The detector rates cannot be estimated from these frames (`calibrate`).

@@ -60,7 +60,7 @@ pub use map::{
 };
 pub use params::{MapParams, NewStationThreshold, Revise, WeightStorage};
 pub use persist::{MapSummary, StationSummary, ViewSummary, MAP_FILE_VERSION};
-pub use revise::{FinalVisit, Revision, VisitMove, MAX_REVISION_PASSES};
+pub use revise::{FinalVisit, Revision, VisitMove, MAX_REVISION_PASSES, REVISION_MEMO_BYTES};
 pub use stream::{
     run_stream, Event, FrameCsvWriter, FrameRow, StreamPosition, StreamRunner, StreamSummary,
     VisitCsvWriter, VisitRow,

@@ -643,7 +643,21 @@ impl Map {
                 return bad(format!("logged visit {i} has no frames or no station"));
             }
             let k = &mut next[v.station as usize];
-            if data.stations[v.station as usize].history.get(*k) != Some(&v.record) {
+            let same = |r: &VisitRecord| {
+                // The visit's identity; timestamps are f64 and a NaN is never equal to itself.
+                (&r.video_id, r.start_frame, r.end_frame, r.frames)
+                    == (
+                        &v.record.video_id,
+                        v.record.start_frame,
+                        v.record.end_frame,
+                        v.record.frames,
+                    )
+            };
+            if !data.stations[v.station as usize]
+                .history
+                .get(*k)
+                .is_some_and(same)
+            {
                 return bad(format!(
                     "logged visit {i} ({} frame {}) is not the next visit in station {}'s history",
                     v.record.video_id, v.record.start_frame, v.station
@@ -801,6 +815,15 @@ impl Map {
                 reference_ll + (margin + growth) * words.len() as f64
             }
         }
+    }
+
+    /// The ids of the videos the map has visits of (as given to [`Map::begin_video`]).
+    pub fn video_ids(&self) -> std::collections::BTreeSet<String> {
+        self.data
+            .stations
+            .iter()
+            .flat_map(|s| s.history.iter().map(|r| r.video_id.clone()))
+            .collect()
     }
 
     /// The video in progress (as given to [`Map::begin_video`]), if any.
@@ -1089,7 +1112,9 @@ impl Map {
     /// Station update (§6.3): mean field (eq 16), then replay with view updates (eq 12) and
     /// creation (§6.2), view transition counts (§6.5), then deletion of rare views. Depends
     /// only on the station and the frames, so relearning a station from its visits in order
-    /// reproduces it exactly.
+    /// reproduces it exactly. Revision relies on this to keep a saved map's stations instead
+    /// of relearning them (`revise.rs`, `relearn`): a change to what this computes must bump
+    /// the map file version (`persist.rs`), or old maps would mix two learning rules.
     pub(crate) fn learn_station(&mut self, s: usize, frames: &[Vec<u32>]) -> (u32, u32) {
         let prior = self.data.params.transition_prior_count;
         let one_view = self.data.params.one_view_per_station;

@@ -26,6 +26,50 @@ use crate::{Error, Hypothesis, Map, Result, Revise, StationId, VisitRecord};
 /// pass rarely moves anything (`docs/results.md`).
 pub const MAX_REVISION_PASSES: u32 = 3;
 
+/// At most this many bytes of remembered leave-one-out stations per revision (`Memo`): a
+/// station is (views + 1) · D f64s, so a long map at D = 10,000 could otherwise hold a
+/// station per visit (about 1 GB at 500 visits of 30-view stations). Beyond it, stations are
+/// learnt again instead of remembered: slower, the same result.
+pub const REVISION_MEMO_BYTES: usize = 512 << 20;
+
+/// Per visit, the station learnt without it and the visits it was learnt from (logged visit
+/// indices, which relearning keeps), within [`REVISION_MEMO_BYTES`].
+struct Memo {
+    entries: Vec<Option<(Vec<usize>, Station)>>,
+    bytes: usize,
+}
+
+impl Memo {
+    fn new(visits: usize) -> Memo {
+        Memo {
+            entries: vec![None; visits],
+            bytes: 0,
+        }
+    }
+
+    fn size(st: &Station) -> usize {
+        (st.views.len() + 1) * st.mean_field.p.len() * std::mem::size_of::<f64>()
+    }
+
+    fn get(&self, i: usize) -> Option<&(Vec<usize>, Station)> {
+        self.entries.get(i)?.as_ref()
+    }
+
+    fn put(&mut self, i: usize, visits: Vec<usize>, st: &Station) {
+        let Some(slot) = self.entries.get_mut(i) else {
+            return;
+        };
+        if let Some((_, old)) = slot.take() {
+            self.bytes -= Memo::size(&old);
+        }
+        let size = Memo::size(st);
+        if self.bytes + size <= REVISION_MEMO_BYTES {
+            self.bytes += size;
+            *slot = Some((visits, st.clone()));
+        }
+    }
+}
+
 /// One visit moved by a revision.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VisitMove {
@@ -138,7 +182,7 @@ impl Map {
             rev.stations_after = self.data.stations.len();
             return Ok(rev);
         }
-        let mut memo = vec![None; self.data.log.len()];
+        let mut memo = Memo::new(self.data.log.len());
         for _ in 0..MAX_REVISION_PASSES {
             rev.passes += 1;
             let mut moved = false;
@@ -161,7 +205,7 @@ impl Map {
                 // The station the visit left is the leave-one-out station just decided
                 // against, remembered in `memo`.
                 let known: Vec<(&[usize], &Station)> =
-                    memo[i].iter().map(|(p, st)| (p.as_slice(), st)).collect();
+                    memo.get(i).iter().map(|e| (e.0.as_slice(), &e.1)).collect();
                 self.relearn(&assign, &known);
                 moved = true;
             }
@@ -255,15 +299,11 @@ impl Map {
 
     /// Visit `i` decided against the map without it: None if it stays where it is.
     ///
-    /// `memo[i]` remembers the station learnt without visit `i` and the visits it was
-    /// learnt from: a later pass whose station `s` has the same other visits takes it
-    /// instead of learning it again (the same visits in the same order give the same
-    /// station, [`Map::learn_station`]). Learning those visits is most of a decision's cost.
-    fn redecide(
-        &self,
-        i: usize,
-        memo: &mut [Option<(Vec<usize>, Station)>],
-    ) -> Result<Option<Hypothesis>> {
+    /// `memo` remembers the station learnt without visit `i` and the visits it was learnt
+    /// from: a later pass whose station `s` has the same other visits takes it instead of
+    /// learning it again (the same visits in the same order give the same station,
+    /// [`Map::learn_station`]). Learning those visits is most of a decision's cost.
+    fn redecide(&self, i: usize, memo: &mut Memo) -> Result<Option<Hypothesis>> {
         let log = &self.data.log;
         let s = log[i].station;
         let others: Vec<usize> = (0..log.len())
@@ -273,19 +313,17 @@ impl Map {
         let (mut scratch, ids) =
             self.leave_out(s, !others.is_empty(), self.global_mean_without(&[i]));
         if let Some(k) = ids.iter().position(|&id| id == s) {
-            match memo.get_mut(i) {
-                Some(Some((visits, st))) if *visits == others => {
+            match memo.get(i) {
+                Some((visits, st)) if *visits == others => {
                     let mut st = st.clone();
                     st.id = s;
                     scratch.replace_station(k, st);
                 }
-                slot => {
+                _ => {
                     for &j in &others {
                         scratch.learn_station(k, &log[j].frames);
                     }
-                    if let Some(slot) = slot {
-                        *slot = Some((others.clone(), scratch.data.stations[k].clone()));
-                    }
+                    memo.put(i, others.clone(), &scratch.data.stations[k]);
                 }
             }
         }

@@ -11,6 +11,7 @@
 //! come back from the interrupted run's frames file, and the map picks up at the boundary,
 //! giving the same result as an uninterrupted run.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -251,6 +252,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     };
     let resuming = cmd.resume && out.state.exists();
     // Each recording's files by name; a recording is known by its first file's.
+    // The map this run continues (--map), loaded first: its videos' ids are taken.
+    let input_map = cmd.map.as_deref().map(files::load_map).transpose()?;
     let mut names: Vec<Vec<String>> = recordings
         .iter()
         .map(|r| {
@@ -259,7 +262,10 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 .collect()
         })
         .collect();
-    unique_video_names(&mut names);
+    unique_video_names(
+        &mut names,
+        input_map.as_ref().map(Map::video_ids).unwrap_or_default(),
+    );
     if resuming && !state.recordings.is_empty() && !names.starts_with(&state.recordings) {
         // Done and partial videos are known by their first file's name only: with other
         // chapters, or --join given or dropped, a video would be skipped or mapped twice.
@@ -278,8 +284,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         let m = files::load_map(&out.map)?;
         cmd.model.check_continuing(&m, &out.map)?;
         m
-    } else if let Some(p) = &cmd.map {
-        let m = files::load_map(p)?;
+    } else if let (Some(m), Some(p)) = (input_map, &cmd.map) {
         cmd.model.check_continuing(&m, p)?;
         m
     } else {
@@ -674,10 +679,11 @@ fn evaluate(
 /// Give every recording its own video id: a recording is known by its first file's name
 /// (its video id in the map, its intermediates `{name}.egq`, and what `--resume` skips as
 /// done), and cameras restart their file numbers on every card (two days' `GOPR0001.MP4`).
-/// A later recording whose name an earlier one has gets `-2`, `-3`, …; the same inputs
-/// always give the same names, so a resumed run finds its videos again.
-fn unique_video_names(names: &mut [Vec<String>]) {
-    let mut used = std::collections::BTreeSet::new();
+/// A recording whose name an earlier one has, or a video of the continued map (`taken`),
+/// gets `-2`, `-3`, …; the same inputs always give the same names, so a resumed run finds
+/// its videos again.
+fn unique_video_names(names: &mut [Vec<String>], taken: BTreeSet<String>) {
+    let mut used = taken;
     for r in names.iter_mut() {
         let Some(first) = r.first_mut() else {
             continue;
@@ -762,7 +768,7 @@ mod chapter_name_tests {
             &["GOPR0001-2"],
             &["GOPR0001"],
         ]);
-        unique_video_names(&mut names);
+        unique_video_names(&mut names, BTreeSet::new());
         let firsts: Vec<&str> = names.iter().map(|r| r[0].as_str()).collect();
         assert_eq!(
             firsts,
@@ -778,7 +784,11 @@ mod chapter_name_tests {
             &["GOPR0001-2"],
             &["GOPR0001"],
         ]);
-        unique_video_names(&mut again);
+        unique_video_names(&mut again, BTreeSet::new());
         assert_eq!(again, names);
+        // Continuing a map that already has a GOPR0001 (yesterday's card).
+        let mut today = n(&[&["GOPR0001"], &["GOPR0002"]]);
+        unique_video_names(&mut today, BTreeSet::from(["GOPR0001".to_string()]));
+        assert_eq!(today, n(&[&["GOPR0001-2"], &["GOPR0002"]]));
     }
 }
