@@ -346,6 +346,29 @@ fn fold_visit_mean(a: &mut Appearance, mean: &[f64]) {
     }
 }
 
+/// Columns for a station's mean field and views, in that order: the station's slots.
+fn insert_station(
+    table: &mut LikelihoodTable,
+    det: &Detector,
+    st: &Station,
+) -> (usize, Vec<usize>) {
+    let mf = table.insert(det, &st.mean_field.p);
+    let vs = st
+        .views
+        .iter()
+        .map(|v| table.insert(det, &v.appearance.p))
+        .collect();
+    (mf, vs)
+}
+
+/// Free a station's slots (its mean field's and its views').
+fn remove_station(table: &mut LikelihoodTable, slots: &(usize, Vec<usize>)) {
+    table.remove(slots.0);
+    for &v in &slots.1 {
+        table.remove(v);
+    }
+}
+
 impl Cache {
     /// A visit's mean detector posterior per word, mean_t P(e_d = 1 | z_t): a word present in
     /// n of the visit's t frames has (n·P(e=1|z=1) + (t−n)·P(e=1|z=0)) / t.
@@ -389,15 +412,7 @@ impl Cache {
         let slots = data
             .stations
             .iter()
-            .map(|s| {
-                let mf = table.insert(&det, &s.mean_field.p);
-                let vs = s
-                    .views
-                    .iter()
-                    .map(|v| table.insert(&det, &v.appearance.p))
-                    .collect();
-                (mf, vs)
-            })
+            .map(|s| insert_station(&mut table, &det, s))
             .collect();
         let expected_prior_ll = data
             .marginals
@@ -527,27 +542,11 @@ impl Map {
                 ids.push(st.id);
                 continue;
             }
-            cache.table.remove(sl.0);
-            for &v in &sl.1 {
-                cache.table.remove(v);
-            }
+            remove_station(&mut cache.table, sl);
             if fresh {
-                let mean_field = Appearance {
-                    p: self.data.marginals.clone(),
-                    updates: 0,
-                };
-                slots.push((
-                    cache.table.insert(&cache.detector, &mean_field.p),
-                    Vec::new(),
-                ));
-                stations.push(Station {
-                    id: st.id,
-                    mean_field,
-                    views: Vec::new(),
-                    view_counts: Counts::default(),
-                    next_view_id: 0,
-                    history: Vec::new(),
-                });
+                let empty = self.empty_station(st.id);
+                slots.push(insert_station(&mut cache.table, &cache.detector, &empty));
+                stations.push(empty);
                 ids.push(st.id);
             }
         }
@@ -588,16 +587,8 @@ impl Map {
         else {
             return;
         };
-        cache.table.remove(slots.0);
-        for &v in &slots.1 {
-            cache.table.remove(v);
-        }
-        slots.0 = cache.table.insert(&cache.detector, &station.mean_field.p);
-        slots.1 = station
-            .views
-            .iter()
-            .map(|v| cache.table.insert(&cache.detector, &v.appearance.p))
-            .collect();
+        remove_station(&mut cache.table, slots);
+        *slots = insert_station(&mut cache.table, &cache.detector, &station);
         *old = station;
     }
 
@@ -1077,21 +1068,28 @@ impl Map {
     }
 
     pub(crate) fn add_station(&mut self) {
-        let id = self.data.stations.len() as StationId;
-        let mean_field = Appearance {
-            p: self.data.marginals.clone(),
-            updates: 0,
-        };
-        let slot = self.cache.table.insert(&self.cache.detector, &mean_field.p);
-        self.cache.slots.push((slot, Vec::new()));
-        self.data.stations.push(Station {
+        let st = self.empty_station(self.data.stations.len() as StationId);
+        let cache = &mut self.cache;
+        cache
+            .slots
+            .push(insert_station(&mut cache.table, &cache.detector, &st));
+        self.data.stations.push(st);
+    }
+
+    /// A station with no visits yet: its mean field at the training marginals (§6.2), no
+    /// views, no counts, no history.
+    pub(crate) fn empty_station(&self, id: StationId) -> Station {
+        Station {
             id,
-            mean_field,
+            mean_field: Appearance {
+                p: self.data.marginals.clone(),
+                updates: 0,
+            },
             views: Vec::new(),
             view_counts: Counts::default(),
             next_view_id: 0,
             history: Vec::new(),
-        });
+        }
     }
 
     /// The global mean-field view gets the same running-mean update (eq 16) as a station's

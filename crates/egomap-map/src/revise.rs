@@ -375,20 +375,6 @@ impl Map {
         }
     }
 
-    fn fresh_station(&self, id: StationId) -> Station {
-        Station {
-            id,
-            mean_field: Appearance {
-                p: self.data.marginals.clone(),
-                updates: 0,
-            },
-            views: Vec::new(),
-            view_counts: Counts::default(),
-            next_view_id: 0,
-            history: Vec::new(),
-        }
-    }
-
     /// Relearn the map from the logged visits with station labels `assign` (any numbers; the
     /// stations are renumbered by first visit): stations, histories and station transition
     /// counts. The global mean field is kept; the previous visit's posterior (if any)
@@ -447,7 +433,7 @@ impl Map {
                     .map(|st| (st, own_len)),
                 (None, None) => None,
             };
-            let (mut st, n) = start.unwrap_or_else(|| (self.fresh_station(0), 0));
+            let (mut st, n) = start.unwrap_or_else(|| (self.empty_station(0), 0));
             st.id = id as StationId;
             st.history.clear();
             stations.push(st);
