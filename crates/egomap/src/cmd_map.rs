@@ -79,6 +79,22 @@ pub fn video_name(source: &str) -> String {
         .unwrap_or_else(|| source.to_string())
 }
 
+/// `name`, or, if `used` has it already, `name-2`, `name-3`, … (the first free one); the
+/// result is added to `used`. Video ids must be distinct within a map, and cameras restart
+/// their file numbers on every card (two days' `GOPR0001.MP4`).
+pub fn unique_video_name(used: &mut std::collections::BTreeSet<String>, name: String) -> String {
+    let unique = if used.contains(&name) {
+        (2..)
+            .map(|k| format!("{name}-{k}"))
+            .find(|n| !used.contains(n))
+            .unwrap_or(name)
+    } else {
+        name
+    };
+    used.insert(unique.clone());
+    unique
+}
+
 /// Run `egomap map`.
 pub fn run(cmd: &MapCmd) -> Result<()> {
     let mut reader = StreamReader::<FrameObservation>::open(&cmd.frames, FileKind::Frames)?;

@@ -816,6 +816,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     // Inputs, read once.
     let vocab = files::load_vocab(&cmd.vocab)?;
     let mut videos = Vec::new();
+    let mut names = BTreeSet::new();
     for (i, (fp, gp)) in cmd.frames.iter().zip(&cmd.gt).enumerate() {
         let (source, _, frames) = files::read_frames(fp, Some(&vocab))?;
         let name = video_name(&source.source);
@@ -827,11 +828,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
         };
         videos.push(Video {
             // Two files of one source still need distinct names in the map's history.
-            name: if videos.iter().any(|v: &Video| v.name == name) {
-                format!("{name}#{i}")
-            } else {
-                name
-            },
+            name: crate::cmd_map::unique_video_name(&mut names, name),
             frames,
             truth,
             auto,

@@ -682,21 +682,9 @@ fn evaluate(
 /// A recording whose name an earlier one has, or a video of the continued map (`taken`),
 /// gets `-2`, `-3`, …; the same inputs always give the same names, so a resumed run finds
 /// its videos again.
-fn unique_video_names(names: &mut [Vec<String>], taken: BTreeSet<String>) {
-    let mut used = taken;
-    for r in names.iter_mut() {
-        let Some(first) = r.first_mut() else {
-            continue;
-        };
-        if !used.insert(first.clone()) {
-            let base = first.clone();
-            let mut k = 2;
-            while used.contains(&format!("{base}-{k}")) {
-                k += 1;
-            }
-            *first = format!("{base}-{k}");
-            used.insert(first.clone());
-        }
+fn unique_video_names(names: &mut [Vec<String>], mut used: BTreeSet<String>) {
+    for first in names.iter_mut().filter_map(|r| r.first_mut()) {
+        *first = crate::cmd_map::unique_video_name(&mut used, std::mem::take(first));
     }
 }
 
@@ -762,12 +750,13 @@ mod chapter_name_tests {
                 .map(|r| r.iter().map(|s| s.to_string()).collect())
                 .collect()
         };
-        let mut names = n(&[
+        let input = n(&[
             &["GOPR0001"],
             &["GOPR0001", "GP010001"],
             &["GOPR0001-2"],
             &["GOPR0001"],
         ]);
+        let mut names = input.clone();
         unique_video_names(&mut names, BTreeSet::new());
         let firsts: Vec<&str> = names.iter().map(|r| r[0].as_str()).collect();
         assert_eq!(
@@ -778,12 +767,7 @@ mod chapter_name_tests {
             names[1][1], "GP010001",
             "chapters after the first keep their names"
         );
-        let mut again = n(&[
-            &["GOPR0001"],
-            &["GOPR0001", "GP010001"],
-            &["GOPR0001-2"],
-            &["GOPR0001"],
-        ]);
+        let mut again = input;
         unique_video_names(&mut again, BTreeSet::new());
         assert_eq!(again, names);
         // Continuing a map that already has a GOPR0001 (yesterday's card).

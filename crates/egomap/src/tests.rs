@@ -822,25 +822,26 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     let inter = out.join("intermediates");
     let stage = out.join("stage");
     std::fs::create_dir_all(&stage).unwrap();
-    let mut model = model();
-    model.revise = Some(crate::mapargs::ReviseArg::Visits);
-    crate::cmd_map::run(&crate::cmd_map::MapCmd {
+    // `egomap map` on the run's first video, into `output`.
+    let map_cmd = |output: &str, final_visits: Option<PathBuf>, model| crate::cmd_map::MapCmd {
         frames: inter.join(format!("{name}.egq")),
         segments: Some(inter.join(format!("{name}.egs"))),
         gt: None,
         map: None,
         vocab: Some(f.vocab.clone()),
-        output: stage.join("m.egm"),
+        output: stage.join(output),
         visits: None,
         localisation: None,
-        final_visits: None,
+        final_visits,
         json: None,
         figures: None,
         video_id: None,
         quiet: true,
         model,
-    })
-    .unwrap();
+    };
+    let mut revising = model();
+    revising.revise = Some(crate::mapargs::ReviseArg::Visits);
+    crate::cmd_map::run(&map_cmd("m.egm", None, revising)).unwrap();
     let staged = egomap_eval::read_assignment_rows(stage.join("m.final-visits.csv")).unwrap();
     let first = rows.iter().filter(|r| r.video == name).count();
     assert_eq!(staged.len(), first);
@@ -848,23 +849,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     // `egomap map --final-visits` for a map that does not revise is refused, naming the
     // option, before anything is written.
     let asked = stage.join("none.final-visits.csv");
-    let e = crate::cmd_map::run(&crate::cmd_map::MapCmd {
-        frames: inter.join(format!("{name}.egq")),
-        segments: Some(inter.join(format!("{name}.egs"))),
-        gt: None,
-        map: None,
-        vocab: Some(f.vocab.clone()),
-        output: stage.join("none.egm"),
-        visits: None,
-        localisation: None,
-        final_visits: Some(asked.clone()),
-        json: None,
-        figures: None,
-        video_id: None,
-        quiet: true,
-        model: self::model(),
-    })
-    .unwrap_err();
+    let e = crate::cmd_map::run(&map_cmd("none.egm", Some(asked.clone()), model())).unwrap_err();
     let e = format!("{e:#}");
     assert!(
         e.contains("--final-visits") && e.contains("does not revise"),
