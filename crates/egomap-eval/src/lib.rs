@@ -34,8 +34,8 @@ pub use csvio::{
 };
 pub use error::{Error, Result};
 pub use figures::{
-    map_graph_dot, FigureOptions, Heatmap, MapGraph, MatchingCircle, SweepFigure, SweepPoint,
-    SweepSeries,
+    map_graph_dot, FigureOptions, Heatmap, MapGraph, MatchingCircle, SweepFigure, SweepMarker,
+    SweepPoint, SweepSeries,
 };
 pub use kmeans::{
     kmeans, kmeans_baseline, predicted_from_labels, visit_mean_vectors, KMeansParams, KMeansResult,

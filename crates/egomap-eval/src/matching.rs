@@ -23,7 +23,7 @@ pub struct PredictedVisit {
 }
 
 /// One co-occurrence: a predicted visit overlapping a ground-truth visit.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct MatchedPair {
     /// Which `match_visits` call (video) it came from, counting from 0.
     pub video: usize,

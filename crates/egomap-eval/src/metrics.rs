@@ -315,7 +315,7 @@ pub fn purity(c: &Contingency) -> f64 {
 }
 
 /// One value per normalisation.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct PerAverage {
     /// min(H(L), H(G)).
     pub min: f64,
@@ -349,7 +349,7 @@ impl PerAverage {
 }
 
 /// Every score of one contingency table (rows: ground truth, columns: prediction).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Scores {
     /// Samples (co-occurrences).
     pub n: u64,

@@ -56,6 +56,43 @@ pub fn evaluate_matching(matching: Matching) -> Result<EvalReport> {
 }
 
 impl EvalReport {
+    /// Everything, for programs: every score at full precision, the counts, the contingency
+    /// table (rows: ground-truth stations, columns: learned) and the matched pairs.
+    pub fn to_json(&self) -> serde_json::Value {
+        let m = &self.matching;
+        serde_json::json!({
+            "ami": self.scores.ami.max,
+            "scores": self.scores,
+            "truth_stations": self.truth_stations,
+            "learned_stations": self.learned_stations,
+            "learned_station_count": self.learned_station_count(),
+            "truth_station_count": self.truth_station_count(),
+            // Rows: truth_stations, columns: learned_stations.
+            "contingency": self.contingency.dense(),
+            "matched_pairs": m.pairs,
+            "predicted_visits": m.predicted_visits,
+            "truth_visits": m.truth_visits,
+            "unmatched_predicted": m.unmatched_predicted,
+            "missed_truth": m.missed_truth,
+            "degenerate": self.degenerate(),
+        })
+    }
+
+    /// Why the scores mean little, if they do: a table with one row or one column (one
+    /// station on either side) scores by convention, not by agreement.
+    pub fn degenerate(&self) -> Option<String> {
+        let (r, c) = (self.contingency.rows(), self.contingency.cols());
+        if r < 2 || c < 2 {
+            Some(format!(
+                "{} matched pair(s) over {r} ground-truth and {c} learned station(s): with one \
+                 station on either side the scores are conventions, not a result",
+                self.matching.pairs.len()
+            ))
+        } else {
+            None
+        }
+    }
+
     /// The paper's score: AMI with max(H(L), H(G)) normalisation (eq 20).
     pub fn ami(&self) -> f64 {
         self.scores.ami.max

@@ -102,12 +102,13 @@ impl FileKind {
     /// The version this build writes for files of this kind, and the newest it reads: the
     /// container layout ([`FORMAT_VERSION`]) and the kind's payload numbered together, per kind
     /// so that a payload change leaves the other kinds' files readable by older builds.
-    /// Maps are at 3: version 3 added the map's visit log and two parameters (the map crate
-    /// reads versions 1 and 2 by converting them); every other kind is at 2.
+    /// Maps are at 4: version 3 added the map's visit log and two parameters, version 4 where
+    /// the detector rates come from (the map crate reads versions 1 to 3 by converting
+    /// them); every other kind is at 2.
     pub const fn version(self) -> u32 {
         match self {
             FileKind::Vocabulary | FileKind::Frames | FileKind::Motion => FORMAT_VERSION,
-            FileKind::Map => 3,
+            FileKind::Map => 4,
         }
     }
 

@@ -111,18 +111,38 @@ impl WindowHistogram {
     /// Adds one visit's observations in consecutive windows of `window` observations; a
     /// last incomplete window is left out.
     pub fn add_visit(&mut self, frames: &[FrameObservation]) -> Result<()> {
+        self.add_frames(frames, |f| (f.frame_index, &f.words))
+    }
+
+    /// [`WindowHistogram::add_visit`] for a visit given as its frames' word lists (frame
+    /// indices, for errors, count from 0).
+    pub fn add_visit_words(&mut self, frames: &[Vec<u32>]) -> Result<()> {
+        let indexed: Vec<(u64, &[u32])> = frames
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (i as u64, w.as_slice()))
+            .collect();
+        self.add_frames(&indexed, |&(i, w)| (i, w))
+    }
+
+    fn add_frames<T>(
+        &mut self,
+        frames: &[T],
+        frame: impl for<'a> Fn(&'a T) -> (u64, &'a [u32]),
+    ) -> Result<()> {
         for chunk in frames.chunks_exact(self.window) {
             let mut touched = Vec::new();
             let mut words = 0u64;
             for f in chunk {
-                for &w in &f.words {
+                let (frame_index, f_words) = frame(f);
+                for &w in f_words {
                     let Some(c) = self.scratch.get_mut(w as usize) else {
                         // Leave the scratch clean for the caller's next visit.
                         for &t in &touched {
                             self.scratch[t as usize] = 0;
                         }
                         return Err(Error::WordOutOfRange {
-                            frame_index: f.frame_index,
+                            frame_index,
                             word: w,
                             vocab_size: self.vocab_size,
                         });
@@ -132,7 +152,7 @@ impl WindowHistogram {
                     }
                     *c += 1;
                 }
-                words += f.words.len() as u64;
+                words += f_words.len() as u64;
             }
             for &w in &touched {
                 let c = &mut self.scratch[w as usize];

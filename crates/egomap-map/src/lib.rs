@@ -56,9 +56,9 @@ pub use error::{Error, Result};
 pub use kernel::{dense_log_likelihood, Detector, LikelihoodTable};
 pub use map::{
     vocabulary_fingerprint, FrameLocalisation, Hypothesis, Map, StationContext, StationId,
-    StationScore, ViewId, VisitDecision, VisitRecord,
+    StationScore, ViewId, VisitDecision, VisitRecord, VisitScores, CLOSE_SHARE,
 };
-pub use params::{MapParams, NewStationThreshold, Revise, WeightStorage};
+pub use params::{DetectorRates, MapParams, NewStationThreshold, Revise, WeightStorage};
 pub use persist::{MapSummary, StationSummary, ViewSummary, MAP_FILE_VERSION};
 pub use revise::{FinalVisit, Revision, VisitMove, MAX_REVISION_PASSES, REVISION_MEMO_BYTES};
 pub use stream::{

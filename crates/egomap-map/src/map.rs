@@ -7,7 +7,7 @@ use egomap_format::{FrameObservation, Vocabulary};
 
 use crate::counts::{argmax, log_sum_exp, Counts, SparseTrans};
 use crate::kernel::{check_words, Detector, LikelihoodTable};
-use crate::{Error, MapParams, NewStationThreshold, Result, Revise};
+use crate::{DetectorRates, Error, MapParams, NewStationThreshold, Result, Revise};
 
 /// A station's stable id (its creation order, from 0).
 pub type StationId = u32;
@@ -91,6 +91,16 @@ pub struct VisitDecision {
     /// The decision's final log posterior minus the new-station hypothesis's, in nats (how
     /// clearly a known station beat "new"); None when the visit made a new station.
     pub log_odds_new: Option<f64>,
+    /// With [`NewStationThreshold::OwnStation`]: the known station's gain over the global mean
+    /// field as a share of the visit's own-station gain, G_m / G_own (`docs/model.md`), for
+    /// the station the visit went to, or, when it made a new one, for the best known station.
+    /// A known station wins when this (plus its log prior over G_own) is above the fraction.
+    /// None with another threshold, with no known station, or when G_own ≤ 0.
+    pub own_share: Option<f64>,
+    /// True when the decision was close: `own_share` within [`CLOSE_SHARE`] of the fraction
+    /// (a known station explained between about a third and two thirds of what the visit
+    /// explains of itself).
+    pub close: bool,
     /// Frames the visit observed.
     pub frames: u64,
     /// Views created while replaying the visit (before deletion).
@@ -98,6 +108,12 @@ pub struct VisitDecision {
     /// Views deleted for having fewer than `min_view_updates` updates.
     pub views_deleted: u32,
 }
+
+/// How far from the own-station fraction a decision's `own_share` may be and still count as
+/// close ([`VisitDecision::close`]): 0.15, a share of the visit's own gain, so 0.35–0.65 at
+/// the default fraction 0.5. On the tuning worlds clear decisions sit at 0.75 and above
+/// (revisits) or 0.43 and below (first visits).
+pub const CLOSE_SHARE: f64 = 0.15;
 
 /// One visit in a station's history.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -291,11 +307,111 @@ struct StationState {
     last_map: usize,
 }
 
+/// The visit's own station for [`NewStationThreshold::OwnStation`]: a station learnt online
+/// from the visit's frames as they come, each frame scored before it is learnt (a
+/// prequential score). Views start at the training marginals and learn by eq 12, as in
+/// [`Map::learn_station`]; the unmodelled state is the prior view (the training marginals),
+/// so the score depends on the visit's frames alone. Its views live in the likelihood table
+/// for the visit's duration and are freed when the visit ends.
+#[derive(Debug)]
+struct OwnStation {
+    views: Vec<(Appearance, usize)>,
+    counts: Counts,
+    filter: ViewFilter,
+    prev: Option<ViewId>,
+    /// Σ_t s_t so far: the visit's log-likelihood under its own station, prequentially.
+    score: f64,
+}
+
+impl OwnStation {
+    fn new() -> OwnStation {
+        OwnStation {
+            views: Vec::new(),
+            counts: Counts::default(),
+            filter: ViewFilter::new(0),
+            prev: None,
+            score: 0.0,
+        }
+    }
+
+    /// Score a frame (`buf`: the table's log-likelihoods for it), then learn it. Returns s_t.
+    fn step(
+        &mut self,
+        cache: &mut Cache,
+        buf: &[f64],
+        words: &[u32],
+        marginals: &[f64],
+        prior: f64,
+    ) -> f64 {
+        let mut ll: Vec<f64> = self.views.iter().map(|(_, slot)| buf[*slot]).collect();
+        ll.push(buf[cache.prior_slot]);
+        let ids: Vec<u32> = (0..self.views.len() as u32).collect();
+        let trans = self.counts.sparse(&ids, prior);
+        let (s, map) = self.filter.step(&trans, &ll);
+        let cur = if map < self.views.len() {
+            let (a, slot) = &mut self.views[map];
+            cache.update_view(a, *slot, words);
+            map
+        } else {
+            let mut a = Appearance {
+                p: marginals.to_vec(),
+                updates: 0,
+            };
+            let slot = cache.table.insert(&cache.detector, &a.p);
+            cache.update_view(&mut a, slot, words);
+            self.views.push((a, slot));
+            self.filter.add_view();
+            self.views.len() - 1
+        } as ViewId;
+        if let Some(p) = self.prev {
+            self.counts.inc(p, cur);
+        }
+        self.prev = Some(cur);
+        self.score += s;
+        s
+    }
+
+    /// Free the station's table columns.
+    fn free(self, cache: &mut Cache) {
+        for (_, slot) in self.views {
+            cache.table.remove(slot);
+        }
+    }
+}
+
+/// What a visit's decision was made from, summed over its frames so far (nats): for
+/// diagnostics and for studying the new-station rule (`examples/decision_stats.rs`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VisitScores {
+    /// Per known station: log P(z_τ:t | station), the product of its eq 14 normalisers.
+    pub station_log_likelihood: Vec<f64>,
+    /// Per known station: its log prior for this visit (eq 8).
+    pub station_log_prior: Vec<f64>,
+    /// The new-station hypothesis's score (eq 18 or its variant).
+    pub new_score: f64,
+    /// Σ_t log P(z_t | global mean-field view).
+    pub mean_field: f64,
+    /// Σ_t log P(z_t | prior view), every word at its training marginal.
+    pub prior_view: f64,
+    /// Σ_t s_t under the visit's own station (only with `OwnStation`; else None).
+    pub own_station: Option<f64>,
+    /// Frames observed.
+    pub frames: u64,
+    /// Present words summed over the frames.
+    pub words: u64,
+}
+
 #[derive(Debug)]
 struct Visit {
     log_prior: Vec<f64>,
     stations: Vec<StationState>,
     new_score: f64,
+    own: Option<OwnStation>,
+    /// The own station's total score, kept when the station is freed at the visit's end.
+    own_score: Option<f64>,
+    mean_field_ll: f64,
+    prior_ll: f64,
+    words: u64,
     frames: Vec<Vec<u32>>,
     first: Option<(u64, f64)>,
     last: Option<(u64, f64)>,
@@ -781,7 +897,7 @@ impl Map {
                     .log_likelihood_slot(words, self.cache.prior_slot);
                 self.frame_threshold(words, ll)
             }
-            NewStationThreshold::MeanField { .. } => {
+            NewStationThreshold::MeanField { .. } | NewStationThreshold::OwnStation { .. } => {
                 let ll = self
                     .cache
                     .table
@@ -799,6 +915,8 @@ impl Map {
             NewStationThreshold::LogPerFrame(v) => v,
             NewStationThreshold::LogPerVocabularyWord(v) => v * self.data.vocab_size as f64,
             NewStationThreshold::ExpectedPrior { offset } => self.cache.expected_prior_ll + offset,
+            // Needs the visit's own station (`observe`); outside a visit, the reference alone.
+            NewStationThreshold::OwnStation { .. } => reference_ll,
             NewStationThreshold::RelativeToPrior { margin }
             | NewStationThreshold::MeanField { margin } => {
                 let m = self.data.stations.len().max(1) as f64;
@@ -877,10 +995,20 @@ impl Map {
                 }
             })
             .collect();
+        let own = matches!(
+            self.data.params.new_station,
+            NewStationThreshold::OwnStation { .. }
+        )
+        .then(OwnStation::new);
         self.visit = Some(Visit {
             log_prior,
             stations,
             new_score: 0.0,
+            own,
+            own_score: None,
+            mean_field_ll: 0.0,
+            prior_ll: 0.0,
+            words: 0,
             frames: Vec::new(),
             first: None,
             last: None,
@@ -910,12 +1038,26 @@ impl Map {
             st.loglik += c;
             st.last_map = map;
         }
-        let reference_ll = match self.data.params.new_station {
-            NewStationThreshold::MeanField { .. } => buf[cache.global_slot],
-            _ => buf[cache.prior_slot],
+        let (g, prior_ll) = (buf[cache.global_slot], buf[cache.prior_slot]);
+        visit.mean_field_ll += g;
+        visit.prior_ll += prior_ll;
+        visit.words += frame.words.len() as u64;
+        let own_ll = match visit.own.as_mut() {
+            Some(own) => Some(own.step(
+                cache,
+                &buf,
+                &frame.words,
+                &self.data.marginals,
+                self.data.params.transition_prior_count,
+            )),
+            None => None,
         };
         cache.buf = buf;
-        let thr = self.frame_threshold(&frame.words, reference_ll);
+        let thr = match (self.data.params.new_station, own_ll) {
+            (NewStationThreshold::OwnStation { fraction }, Some(s)) => g + fraction * (s - g),
+            (NewStationThreshold::MeanField { .. }, _) => self.frame_threshold(&frame.words, g),
+            _ => self.frame_threshold(&frame.words, prior_ll),
+        };
         let Some(visit) = self.visit.as_mut() else {
             return Err(Error::VisitState("observe called outside a visit"));
         };
@@ -977,7 +1119,24 @@ impl Map {
     /// Discard the visit in progress (if any) without learning: the map stays as it was at
     /// the last visit boundary.
     pub fn abort_visit(&mut self) {
-        self.visit = None;
+        if let Some(own) = self.visit.take().and_then(|v| v.own) {
+            own.free(&mut self.cache);
+        }
+    }
+
+    /// What the visit in progress is being decided from (None outside a visit).
+    pub fn visit_scores(&self) -> Option<VisitScores> {
+        let v = self.visit.as_ref()?;
+        Some(VisitScores {
+            station_log_likelihood: v.stations.iter().map(|s| s.loglik).collect(),
+            station_log_prior: v.log_prior.clone(),
+            new_score: v.new_score,
+            mean_field: v.mean_field_ll,
+            prior_view: v.prior_ll,
+            own_station: v.own.as_ref().map(|o| o.score),
+            frames: v.frames.len() as u64,
+            words: v.words,
+        })
     }
 
     /// First and last observed timestamps of the visit in progress.
@@ -994,14 +1153,53 @@ impl Map {
     /// End the visit: MAP decision (eq 15) or a new station, then learning (§6.1–6.3, 6.5).
     /// An empty visit (no frames) is discarded with [`Error::EmptyVisit`]; the map is unchanged.
     pub fn end_visit(&mut self) -> Result<VisitDecision> {
-        let Some(visit) = self.visit.take() else {
+        self.end_visit_with(None)
+    }
+
+    /// End the visit with the station the caller gives instead of the MAP decision
+    /// (`Hypothesis::New` makes a station): for corrections by a person, and for
+    /// experiments that build a map from ground truth. Learning is the same as
+    /// [`Map::end_visit`]'s; an unknown station is refused.
+    pub fn end_visit_as(&mut self, decision: Hypothesis) -> Result<VisitDecision> {
+        if let Hypothesis::Known(s) = decision {
+            if s as usize >= self.data.stations.len() {
+                return Err(Error::VisitState(
+                    "end_visit_as names a station not in the map",
+                ));
+            }
+        }
+        self.end_visit_with(Some(decision))
+    }
+
+    fn end_visit_with(&mut self, decision: Option<Hypothesis>) -> Result<VisitDecision> {
+        let Some(mut visit) = self.visit.take() else {
             return Err(Error::VisitState("end_visit called outside a visit"));
         };
+        if let Some(own) = visit.own.take() {
+            visit.own_score = Some(own.score);
+            own.free(&mut self.cache);
+        }
         let (Some(first), Some(last)) = (visit.first, visit.last) else {
             return Err(Error::EmptyVisit);
         };
+        if self.data.params.detector == DetectorRates::FitFirstVisit
+            && self.data.stations.is_empty()
+        {
+            self.fit_detector(&visit.frames);
+        }
         let m = self.data.stations.len();
-        let best = argmax(&visit.log_posterior);
+        let best = match decision {
+            None => argmax(&visit.log_posterior),
+            Some(Hypothesis::New) => m,
+            Some(Hypothesis::Known(s)) => s as usize,
+        };
+        let own_share = self.own_share(&visit, best);
+        let close = match (self.data.params.new_station, own_share) {
+            (NewStationThreshold::OwnStation { fraction }, Some(r)) => {
+                (r - fraction).abs() <= CLOSE_SHARE
+            }
+            _ => false,
+        };
         let is_new = best == m;
         let station = best as StationId;
         if is_new {
@@ -1061,10 +1259,61 @@ impl Map {
             runner_up: runner.map(|r| Hypothesis::at(r, m)),
             log_odds: runner.map(|r| lp[best] - lp[r]),
             log_odds_new: (!is_new).then(|| lp[best] - lp[m]),
+            own_share,
+            close,
             frames,
             views_created: created,
             views_deleted: deleted,
         })
+    }
+
+    /// G_m / G_own for the station at `best` (or the best-scoring known one when `best` is
+    /// "new"); see [`VisitDecision::own_share`].
+    fn own_share(&self, visit: &Visit, best: usize) -> Option<f64> {
+        let own = visit.own_score? - visit.mean_field_ll;
+        let m = visit.stations.len();
+        if m == 0 || own <= 0.0 {
+            return None;
+        }
+        let k = if best < m {
+            best
+        } else {
+            let scores: Vec<f64> = visit
+                .stations
+                .iter()
+                .zip(&visit.log_prior)
+                .map(|(s, p)| s.loglik + p)
+                .collect();
+            argmax(&scores)
+        };
+        Some((visit.stations[k].loglik - visit.mean_field_ll) / own)
+    }
+
+    /// [`DetectorRates::FitFirstVisit`]: fit the rates to the map's first visit (nothing is
+    /// learnt yet, so only the prior and global columns are rebuilt). A visit too short to
+    /// fit, or frames the fit cannot use, leave the given rates, fixed.
+    fn fit_detector(&mut self, frames: &[Vec<u32>]) {
+        let cp = crate::CalibrationParams::default();
+        let fit = crate::WindowHistogram::new(self.data.vocab_size, cp.window)
+            .and_then(|mut h| h.add_visit_words(frames).map(|()| h))
+            .and_then(|h| {
+                if h.windows() < DetectorRates::MIN_FIT_WINDOWS {
+                    return Err(Error::Calibration("too few windows".into()));
+                }
+                crate::estimate_detector(&h, &cp)
+            });
+        let p = &mut self.data.params;
+        match fit {
+            // Keep the rates inside the open interval the model needs, away from the edges
+            // where one contradicting word would cost a likelihood of nearly zero.
+            Ok(e) => {
+                p.p_detect = e.p_detect.clamp(0.05, 0.95);
+                p.p_reject = e.p_reject.clamp(0.5, 0.9999);
+                p.detector = DetectorRates::Fitted { windows: e.windows };
+            }
+            Err(_) => p.detector = DetectorRates::Fixed,
+        }
+        self.cache = Cache::build(&self.data);
     }
 
     pub(crate) fn add_station(&mut self) {

@@ -35,6 +35,32 @@ pub enum Revise {
     Stations,
 }
 
+/// Where the detector rates ([`MapParams::p_detect`], [`MapParams::p_reject`]) come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum DetectorRates {
+    /// As given.
+    Fixed,
+    /// Fitted to the user's own frames: by EM on the first visit of the map
+    /// ([`crate::estimate_detector`], the model of `egomap calibrate`), at its end and before
+    /// anything is learnt from it, so every station is learnt with the fitted rates. Until
+    /// then, and if that visit has fewer than [`DetectorRates::MIN_FIT_WINDOWS`] windows, the
+    /// given rates are used (and the map stays `Fixed`).
+    FitFirstVisit,
+    /// Fitted on the first visit, from this many windows of observations (what a map records
+    /// once [`DetectorRates::FitFirstVisit`] has run; the rates are then fixed).
+    Fitted {
+        /// Windows of [`crate::CalibrationParams::default`]'s length the fit used.
+        windows: u64,
+    },
+}
+
+impl DetectorRates {
+    /// Fewest windows (of 10 observations: 20 s at 5 per second) a fit is made from; the
+    /// segmenter keeps no visit shorter than 10 s, so nearly every first visit has them.
+    pub const MIN_FIT_WINDOWS: u64 = 3;
+}
+
 /// The score of the "new station" hypothesis per frame (eq 18 and variants).
 ///
 /// The paper's hypothesis scores `(t − τ + 1) · log T_new_station`; every variant here adds
@@ -73,23 +99,43 @@ pub enum NewStationThreshold {
         /// Nats per present word added to the mean-field view's log-likelihood.
         margin: f64,
     },
+    /// Beyond the paper: the visit is compared with the station it would make on its own.
+    /// Frame by frame, "new" scores `g_t + fraction · (s_t − g_t)`: `g_t` is the frame's
+    /// log-likelihood under the global mean-field view, `s_t` its eq 14 normaliser under the
+    /// visit's *own station*, learnt online from the visit's earlier frames (each frame scored
+    /// before it is learnt). A known station wins only when it explains the visit, beyond the
+    /// mean field, at least `fraction` as well as the visit explains itself: a ratio of two
+    /// scores made by the same likelihood, so the word count, density, vocabulary size and
+    /// detector rates cancel out of it (the normalisation of DBoW2's score by the frame's own
+    /// recent past). `docs/model.md`, "A new station from the footage itself".
+    OwnStation {
+        /// The share of the visit's own-station gain a known station must reach, in [0, 1).
+        fraction: f64,
+    },
 }
 
 impl NewStationThreshold {
     /// The authors' value −6900 nats per frame at 11,000 words, as nats per vocabulary word.
     pub const AUTHORS_PER_VOCABULARY_WORD: f64 = -6900.0 / 11000.0;
 
-    /// The mean-field margin of the default threshold, nats per present word, for the default
-    /// detector rates ([`MapParams::DEFAULT_P_DETECT`], [`MapParams::DEFAULT_P_REJECT`]; the
-    /// margin's scale moves with them). From the grid sweeps of `docs/results.md` on hard-8
-    /// and easy-5 (seed 1): the true station count lies at margins 0.065–0.08 (hard-8) and
-    /// 0.08–0.19 (easy-5); 0.08 is the one value in both. Below it look-alike stations merge,
-    /// above it the hard world's stations split.
+    /// The mean-field margin `--threshold-kind mean-field` starts from, nats per present word,
+    /// for the fixed detector rates ([`MapParams::DEFAULT_P_DETECT`],
+    /// [`MapParams::DEFAULT_P_REJECT`]; the margin's scale moves with them) and the k = 1,000
+    /// vocabulary it was chosen for: on hard-8 and easy-5 (seed 1) the true station count lies
+    /// at margins 0.065–0.08 and 0.08–0.19 (`docs/results.md`). At k = 10,000 the true counts
+    /// need 0.16–0.35: the reason it is no longer the default.
     pub const DEFAULT_MEAN_FIELD_MARGIN: f64 = 0.08;
 
-    /// The default new-station threshold: `MeanField` at [`Self::DEFAULT_MEAN_FIELD_MARGIN`].
-    pub const DEFAULT: NewStationThreshold = NewStationThreshold::MeanField {
-        margin: Self::DEFAULT_MEAN_FIELD_MARGIN,
+    /// The share of its own-station gain a visit must see a known station reach: one half,
+    /// "closer to the place than to the visit itself". Not swept on the reported worlds: on
+    /// the tuning worlds (`docs/results.md`) revisits reach 0.75–2.4 of their own gain and
+    /// first visits at most 0.43 (one look-alike pair 0.97), at both vocabulary sizes.
+    pub const DEFAULT_OWN_STATION_FRACTION: f64 = 0.5;
+
+    /// The default new-station hypothesis: `OwnStation` at
+    /// [`Self::DEFAULT_OWN_STATION_FRACTION`].
+    pub const DEFAULT: NewStationThreshold = NewStationThreshold::OwnStation {
+        fraction: Self::DEFAULT_OWN_STATION_FRACTION,
     };
 
     /// The single number a sweep varies.
@@ -99,6 +145,7 @@ impl NewStationThreshold {
             NewStationThreshold::ExpectedPrior { offset } => offset,
             NewStationThreshold::RelativeToPrior { margin }
             | NewStationThreshold::MeanField { margin } => margin,
+            NewStationThreshold::OwnStation { fraction } => fraction,
         }
     }
 
@@ -116,6 +163,9 @@ impl NewStationThreshold {
                 NewStationThreshold::RelativeToPrior { margin: v }
             }
             NewStationThreshold::MeanField { .. } => NewStationThreshold::MeanField { margin: v },
+            NewStationThreshold::OwnStation { .. } => {
+                NewStationThreshold::OwnStation { fraction: v }
+            }
         }
     }
 }
@@ -125,18 +175,21 @@ impl NewStationThreshold {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapParams {
-    /// Detector true-positive rate P(z_d = 1 | e_d = 1), in (0, 1). Default
+    /// Detector true-positive rate P(z_d = 1 | e_d = 1), in (0, 1). Fitted to the first visit
+    /// by default ([`MapParams::detector`]); before that, or when fixed, default
     /// [`MapParams::DEFAULT_P_DETECT`] = 0.45, chosen by the grid sweeps of `docs/results.md`
-    /// (the authors' code used 0.68, [`MapParams::AUTHORS_DETECTOR_RATE`]; FAB-MAP 0.39).
+    /// for the k = 1,000 vocabulary (the authors' code used 0.68,
+    /// [`MapParams::AUTHORS_DETECTOR_RATE`]; FAB-MAP 0.39).
     pub p_detect: f64,
-    /// Detector true-negative rate P(z_d = 0 | e_d = 0), in (0, 1). Default
-    /// [`MapParams::DEFAULT_P_REJECT`] = 0.9 (the authors' code: 0.68; FAB-MAP's
-    /// false-positive rate ≈ 0 means a value close to 1).
+    /// Detector true-negative rate P(z_d = 0 | e_d = 0), in (0, 1). Fitted like `p_detect`;
+    /// fixed default [`MapParams::DEFAULT_P_REJECT`] = 0.9 (the authors' code: 0.68;
+    /// FAB-MAP's false-positive rate ≈ 0 means a value close to 1).
     pub p_reject: f64,
-    /// The new-station hypothesis (eq 18). Default `MeanField { margin: 0.08 }`
-    /// ([`NewStationThreshold::DEFAULT`]): chosen by the sweeps of `docs/results.md` on the
-    /// synthetic worlds, where the paper's constant form (`ExpectedPrior`, T as §6.4 defines it)
-    /// scored AMI ≤ 0.43 (the mean-field form 0.89–1.00 at the true station count), and the
+    /// The new-station hypothesis (eq 18). Default `OwnStation { fraction: 0.5 }`
+    /// ([`NewStationThreshold::DEFAULT`]): a ratio of two scores of the same likelihood, so
+    /// nothing in it depends on the vocabulary, the feature density or the detector rates
+    /// (`docs/model.md`, "A new station from the footage itself"). The paper's constant form
+    /// (`ExpectedPrior`, T as §6.4 defines it) and the mean-field margin stay as options; the
     /// authors' −6900 does not transfer to our likelihood (`docs/model.md`, "The scale
     /// problem").
     pub new_station: NewStationThreshold,
@@ -166,6 +219,10 @@ pub struct MapParams {
     /// synthetic worlds grows with their size (`docs/results.md`). Default 0 (a constant
     /// margin, as chosen on the tuning worlds); ignored by the constant threshold forms.
     pub margin_growth: f64,
+    /// Where the detector rates come from. Default [`DetectorRates::FitFirstVisit`]: they
+    /// describe the user's camera and features, not the places, so the map reads them off
+    /// its first visit; `p_detect` and `p_reject` then hold the fitted values.
+    pub detector: DetectorRates,
 }
 
 impl MapParams {
@@ -198,6 +255,7 @@ impl Default for MapParams {
             top_k: 3,
             revise: Revise::Off,
             margin_growth: 0.0,
+            detector: DetectorRates::FitFirstVisit,
         }
     }
 }
@@ -223,6 +281,16 @@ impl MapParams {
         }
         if !self.new_station.value().is_finite() {
             return Err(bad("new_station", "the threshold must be finite"));
+        }
+        if let NewStationThreshold::OwnStation { fraction } = self.new_station {
+            // At 1 or above a known station can never match a visit's own station on its own
+            // frames; below 0 the mean field alone would beat "new".
+            if !(0.0..1.0).contains(&fraction) {
+                return Err(bad(
+                    "new_station",
+                    format!("the own-station fraction must lie in [0, 1), got {fraction}"),
+                ));
+            }
         }
         // A growth of the margin with the map: a negative one would shrink it below the
         // new-station threshold's own margin as stations are added.

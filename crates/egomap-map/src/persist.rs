@@ -2,20 +2,26 @@
 //!
 //! The map is the payload (the container's preamble) of a `.egm` file, and its layout is
 //! numbered by the file's version, [`egomap_format::FileKind::version`] for maps, which the
-//! container writes in the header. Version 3 (issue #8) added [`MapParams::revise`],
+//! container writes in the header. Version 3 added [`MapParams::revise`],
 //! [`MapParams::margin_growth`] and the visit log; versions 1 and 2 (the container's own
 //! changes) hold the layout before it, read by [`Map::from_payload`] as a map that behaves
-//! exactly as it did: revision off, no margin growth, no visit log.
+//! exactly as it did: revision off, no margin growth, no visit log. Version 4 added
+//! [`MapParams::detector`] (where the detector rates come from); version 3 maps read as
+//! `Fixed`, the rates they were made with.
 
 use serde::{Deserialize, Serialize, Serializer};
 
 use crate::counts::Counts;
-use crate::map::{Appearance, MapData, Previous, Station, StationId, ViewId, VisitRecord};
-use crate::{Error, Map, MapParams, NewStationThreshold, Result, Revise, WeightStorage};
+use crate::map::{
+    Appearance, LoggedVisit, MapData, Previous, Station, StationId, ViewId, VisitRecord,
+};
+use crate::{
+    DetectorRates, Error, Map, MapParams, NewStationThreshold, Result, Revise, WeightStorage,
+};
 
 /// The map file version this build writes ([`Map::to_bytes`], and the container for
 /// [`egomap_format::FileKind::Map`]) and the newest [`Map::from_payload`] reads.
-pub const MAP_FILE_VERSION: u32 = 3;
+pub const MAP_FILE_VERSION: u32 = 4;
 
 // The container writes maps with its version for the kind; the payload must be that layout.
 const _: () = assert!(
@@ -78,6 +84,7 @@ impl MapDataV2 {
                 top_k: p.top_k,
                 revise: Revise::Off,
                 margin_growth: 0.0,
+                detector: DetectorRates::Fixed,
             },
             vocab_size: self.vocab_size,
             fingerprint: self.fingerprint,
@@ -88,6 +95,67 @@ impl MapDataV2 {
             video: self.video,
             previous: self.previous,
             log: Vec::new(),
+        }
+    }
+}
+
+/// [`MapParams`] as map file version 3 saved them: without [`MapParams::detector`].
+#[derive(Deserialize)]
+struct MapParamsV3 {
+    p_detect: f64,
+    p_reject: f64,
+    new_station: NewStationThreshold,
+    transition_prior_count: f64,
+    min_view_updates: u64,
+    one_view_per_station: bool,
+    storage: WeightStorage,
+    top_k: usize,
+    revise: Revise,
+    margin_growth: f64,
+}
+
+/// The saved map of version 3: [`MapData`] with [`MapParamsV3`].
+#[derive(Deserialize)]
+struct MapDataV3 {
+    params: MapParamsV3,
+    vocab_size: usize,
+    fingerprint: u64,
+    marginals: Vec<f64>,
+    stations: Vec<Station>,
+    station_counts: Counts,
+    global_mean: Appearance,
+    video: Option<String>,
+    previous: Option<Previous>,
+    log: Vec<LoggedVisit>,
+}
+
+impl MapDataV3 {
+    /// The same map with its rates fixed: they are the ones it was made with.
+    fn upgrade(self) -> MapData {
+        let p = self.params;
+        MapData {
+            params: MapParams {
+                p_detect: p.p_detect,
+                p_reject: p.p_reject,
+                new_station: p.new_station,
+                transition_prior_count: p.transition_prior_count,
+                min_view_updates: p.min_view_updates,
+                one_view_per_station: p.one_view_per_station,
+                storage: p.storage,
+                top_k: p.top_k,
+                revise: p.revise,
+                margin_growth: p.margin_growth,
+                detector: DetectorRates::Fixed,
+            },
+            vocab_size: self.vocab_size,
+            fingerprint: self.fingerprint,
+            marginals: self.marginals,
+            stations: self.stations,
+            station_counts: self.station_counts,
+            global_mean: self.global_mean,
+            video: self.video,
+            previous: self.previous,
+            log: self.log,
         }
     }
 }
@@ -140,11 +208,13 @@ impl Map {
     /// [`egomap_format::Header::format_version`]), checked for consistency. Versions 1 and 2
     /// are converted with revision off, margin growth 0 and no visit log, so that the map
     /// continues exactly as the build that saved it would have; such a map can never be
-    /// revised, since the words of its past visits were not kept. Other versions (newer
+    /// revised, since the words of its past visits were not kept. Version 3 is converted
+    /// with its detector rates fixed (they are the ones it was made with). Other versions (newer
     /// than [`MAP_FILE_VERSION`], or 0) are refused with [`Error::MapVersion`].
     pub fn from_payload(version: u32, bytes: &[u8]) -> Result<Map> {
         let data = match version {
             1 | 2 => decode_all::<MapDataV2>(bytes)?.upgrade(),
+            3 => decode_all::<MapDataV3>(bytes)?.upgrade(),
             MAP_FILE_VERSION => decode_all::<MapData>(bytes)?,
             found => {
                 return Err(Error::MapVersion {

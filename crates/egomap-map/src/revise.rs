@@ -512,6 +512,7 @@ mod tests {
             p_reject: 0.99,
             new_station: NewStationThreshold::MeanField { margin: 0.05 },
             revise: Revise::Visits,
+            detector: crate::DetectorRates::Fixed,
             ..MapParams::default()
         };
         let mut map = Map::from_marginals(vec![0.05; 60], 7, params).unwrap();

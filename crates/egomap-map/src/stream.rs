@@ -59,6 +59,11 @@ pub struct VisitRow {
     pub log_odds_new: Option<f64>,
     /// The segment's label (ground-truth segments carry one), for evaluation.
     pub label: Option<String>,
+    /// The winning (or best) known station's share of the visit's own-station gain
+    /// ([`crate::VisitDecision::own_share`]).
+    pub own_share: Option<f64>,
+    /// The decision was close ([`crate::VisitDecision::close`]).
+    pub close: bool,
 }
 
 /// What [`run_stream`] reports as it goes.
@@ -278,6 +283,8 @@ impl<'a> StreamRunner<'a> {
             log_odds: d.log_odds,
             log_odds_new: d.log_odds_new,
             label: seg.label.clone(),
+            own_share: d.own_share,
+            close: d.close,
         }));
         self.summary.visits += 1;
         self.summary.new_stations += d.is_new as usize;
@@ -569,6 +576,8 @@ impl<W: Write> VisitCsvWriter<W> {
             "runner_up",
             "log_odds",
             "log_odds_new",
+            "own_share",
+            "close",
         ])?;
         Ok(VisitCsvWriter { w })
     }
@@ -591,6 +600,8 @@ impl<W: Write> VisitCsvWriter<W> {
             row.runner_up.map(|h| h.to_string()).unwrap_or_default(),
             row.log_odds.map(f).unwrap_or_default(),
             row.log_odds_new.map(f).unwrap_or_default(),
+            row.own_share.map(f).unwrap_or_default(),
+            row.close.to_string(),
         ])?;
         Ok(())
     }
@@ -599,7 +610,7 @@ impl<W: Write> VisitCsvWriter<W> {
     /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
     /// interrupted one. Returns the rows copied.
     pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
-        copy_csv_rows(&mut self.w, earlier, 15, max_rows)
+        copy_csv_rows(&mut self.w, earlier, 17, max_rows)
     }
 
     /// Flush and return the writer.

@@ -120,7 +120,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         quiet: cmd.quiet,
         log_json: false,
         model: MapArgs {
-            threshold_kind: ThresholdKind::MeanField,
+            threshold_kind: ThresholdKind::OwnStation,
             threshold: None,
             p_detect: None,
             p_reject: None,

@@ -25,13 +25,33 @@ pub struct EvalCmd {
     /// into this folder (created).
     #[arg(long)]
     pub figures: Option<PathBuf>,
+    /// Also write every score at full precision, the counts, the contingency table and the
+    /// matched pairs as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Print nothing but errors and warnings (with --json or --figures).
+    #[arg(short, long)]
+    pub quiet: bool,
 }
 
 /// Run `egomap eval`.
 pub fn run(cmd: &EvalCmd) -> Result<()> {
     let report = evaluate(cmd)?;
-    println!("{report}");
-    println!("{}", report.contingency_table(cmd.max_columns));
+    if !cmd.quiet {
+        println!("{report}");
+        println!("{}", report.contingency_table(cmd.max_columns));
+    }
+    if let Some(why) = report.degenerate() {
+        eprintln!("eval: warning: {why}");
+    }
+    if let Some(path) = &cmd.json {
+        let text = serde_json::to_string_pretty(&report.to_json())
+            .context("encoding the evaluation as JSON")?;
+        let mut f = crate::atomic::AtomicFile::create(path)?;
+        std::io::Write::write_all(&mut f, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+        f.commit()?;
+    }
     if let Some(dir) = &cmd.figures {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         crate::figures::matching_figures(&report, dir)?;
@@ -114,6 +134,8 @@ mod tests {
             gt,
             max_columns: 30,
             figures: None,
+            json: None,
+            quiet: false,
         }
     }
 

@@ -183,6 +183,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             .with_context(|| format!("mapping {}", cmd.frames.display()))?;
     progress.finish();
     csv.end_video();
+    let confidence = csv.video_confidence();
     csv.commit().context("writing the CSV outputs")?;
     // The final assignment before the map: it needs only the map in memory, and a failure
     // writing it then leaves no map that already holds this video.
@@ -202,11 +203,12 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         crate::figures::map_figures(&map, dir)?;
     }
     println!(
-        "{video_id}: {} frames, {} visits ({} new stations); map now has {} stations",
+        "{video_id}: {} frames, {} visits ({} new stations); map now has {} stations; {}",
         summary.frames,
         summary.visits,
         summary.new_stations,
-        map.num_stations()
+        map.num_stations(),
+        crate::outputs::confidence_line(&confidence)
     );
     println!(
         "wrote {}, {}, {}{}",

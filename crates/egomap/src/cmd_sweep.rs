@@ -18,10 +18,12 @@ use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, ValueEnum};
 use egomap_eval::{
     evaluate_matching, kmeans_baseline, visit_mean_vectors, EvalReport, FigureOptions, Heatmap,
-    Matching, PredictedVisit, SweepFigure, SweepPoint, SweepSeries,
+    Matching, PredictedVisit, SweepFigure, SweepMarker, SweepPoint, SweepSeries,
 };
 use egomap_format::{FrameObservation, Segment, SegmentKind, Vocabulary};
-use egomap_map::{run_stream, Event, FinalVisit, Map, MapParams, NewStationThreshold};
+use egomap_map::{
+    run_stream, DetectorRates, Event, FinalVisit, Map, MapParams, NewStationThreshold,
+};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
@@ -69,6 +71,7 @@ impl SweepParam {
                 ThresholdKind::PerWord => "log T / D (nats/word)".into(),
                 ThresholdKind::Relative => "margin over prior view (nats/word)".into(),
                 ThresholdKind::MeanField => "margin over mean field (nats/word)".into(),
+                ThresholdKind::OwnStation => "share of the visit's own-station gain".into(),
             },
             SweepParam::PDetect => "P(z=1|e=1)".into(),
             SweepParam::PReject => "P(z=0|e=0)".into(),
@@ -92,8 +95,14 @@ impl SweepParam {
         let mut p = base.clone();
         match self {
             SweepParam::Threshold => p.new_station = p.new_station.with_value(v),
-            SweepParam::PDetect => p.p_detect = v,
-            SweepParam::PReject => p.p_reject = v,
+            SweepParam::PDetect => {
+                p.p_detect = v;
+                p.detector = DetectorRates::Fixed;
+            }
+            SweepParam::PReject => {
+                p.p_reject = v;
+                p.detector = DetectorRates::Fixed;
+            }
             SweepParam::PriorCount => p.transition_prior_count = v,
             SweepParam::MarginGrowth => p.margin_growth = v,
             SweepParam::MinViewUpdates => {
@@ -119,6 +128,9 @@ pub enum Method {
     OneView,
     /// Offline k-means on per-visit mean binary word vectors, over k.
     Kmeans,
+    /// The map's default decision, what `egomap map` does with no model flag: one run per
+    /// segmentation, a row of sweep.csv and a labelled cross on the figure.
+    Default,
 }
 
 impl Method {
@@ -127,6 +139,7 @@ impl Method {
             Method::Full => "full",
             Method::OneView => "one-view",
             Method::Kmeans => "kmeans",
+            Method::Default => "default",
         }
     }
 
@@ -135,6 +148,7 @@ impl Method {
             Method::Full => "full model",
             Method::OneView => "one view per station",
             Method::Kmeans => "k-means",
+            Method::Default => "default decision",
         }
     }
 }
@@ -181,7 +195,7 @@ pub struct SweepCmd {
     #[arg(long, allow_hyphen_values = true)]
     pub grid: Option<String>,
     /// Methods to run.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Method::Full, Method::OneView, Method::Kmeans])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Method::Full, Method::OneView, Method::Kmeans, Method::Default])]
     pub methods: Vec<Method>,
     /// Segmentations to run [default: both with --segments, else manual].
     #[arg(long, value_enum)]
@@ -346,12 +360,17 @@ fn default_values(param: SweepParam, kind: ThresholdKind, stats: &FrameStats) ->
         SweepParam::Threshold if kind == ThresholdKind::MeanField => {
             (0..=50).map(|i| tidy(0.005 * i as f64)).collect()
         }
+        SweepParam::Threshold if kind == ThresholdKind::OwnStation => {
+            (0..=19).map(|i| tidy(0.05 * i as f64)).collect()
+        }
         SweepParam::Threshold => DEFAULT_MARGINS
             .iter()
             .map(|&m| {
                 let log_t = stats.prior_ll + m * stats.words;
                 match kind {
-                    ThresholdKind::Relative | ThresholdKind::MeanField => m,
+                    ThresholdKind::Relative
+                    | ThresholdKind::MeanField
+                    | ThresholdKind::OwnStation => m,
                     ThresholdKind::PerFrame => tidy(log_t),
                     ThresholdKind::PerWord => tidy(log_t / stats.d.max(1) as f64),
                     ThresholdKind::ExpectedPrior => tidy(log_t - stats.expected_prior),
@@ -580,6 +599,9 @@ fn write_csv(
     for r in rows {
         let (pname, p2) = if r.method == Method::Kmeans {
             ("k", None)
+        } else if r.method == Method::Default {
+            // The default's own threshold number (its kind need not be the swept one).
+            ("default", None)
         } else {
             (param.name(), grid)
         };
@@ -903,10 +925,14 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     let model_methods: Vec<Method> = methods
         .iter()
         .copied()
-        .filter(|m| *m != Method::Kmeans)
+        .filter(|m| !matches!(m, Method::Kmeans | Method::Default))
         .collect();
     let mut jobs: Vec<(&Segmentation, Method, f64, Option<f64>, MapParams)> = Vec::new();
     for seg in &segs {
+        if methods.contains(&Method::Default) {
+            let d = MapParams::default();
+            jobs.push((seg, Method::Default, d.new_station.value(), None, d));
+        }
         for &m in &model_methods {
             for (v, v2, p) in &settings {
                 let p = MapParams {
@@ -1025,6 +1051,24 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
             series.clone(),
         );
         fig.true_stations = Some(true_count as f64);
+        fig.markers = rows
+            .iter()
+            .filter(|r| r.method == Method::Default)
+            .filter_map(|r| {
+                let label = if seg_names.len() > 1 {
+                    format!("default ({})", r.segmentation)
+                } else {
+                    "default".to_string()
+                };
+                r.scores.map(|s| SweepMarker {
+                    label,
+                    point: SweepPoint {
+                        stations: r.stations as f64,
+                        ami: s.ami,
+                    },
+                })
+            })
+            .collect();
         for ext in ["png", "svg"] {
             let p = cmd.output.join(format!("sweep.{ext}"));
             fig.render(&p, &opts)
@@ -1075,7 +1119,12 @@ fn summary(rows: &[Outcome], segs: &[&'static str], true_count: usize) -> String
         "method", "segmentation", "runs", "best AMI (stations)", "AMI at true count"
     );
     for &seg in segs {
-        for method in [Method::Full, Method::OneView, Method::Kmeans] {
+        for method in [
+            Method::Full,
+            Method::OneView,
+            Method::Kmeans,
+            Method::Default,
+        ] {
             let rs: Vec<&Outcome> = rows
                 .iter()
                 .filter(|r| r.method == method && r.segmentation == seg)

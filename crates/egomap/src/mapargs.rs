@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use egomap_map::{Map, MapParams, NewStationThreshold, Revise, WeightStorage};
+use egomap_map::{DetectorRates, Map, MapParams, NewStationThreshold, Revise, WeightStorage};
 
 /// Which form the new-station threshold (paper eq 18) takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -19,6 +19,9 @@ pub enum ThresholdKind {
     Relative,
     /// This frame's likelihood under the map's mean-field view plus VALUE nats per present word.
     MeanField,
+    /// The visit against the station it would make on its own: a known station must reach
+    /// VALUE (in [0, 1)) of the visit's own-station gain over the mean field.
+    OwnStation,
 }
 
 /// Revision of past decisions (`MapParams::revise`).
@@ -36,18 +39,21 @@ pub enum ReviseArg {
 #[derive(Clone, Debug, Args)]
 pub struct MapArgs {
     /// Form of the new-station threshold T_new_station (paper eq 18).
-    #[arg(long, value_enum, default_value_t = ThresholdKind::MeanField)]
+    #[arg(long, value_enum, default_value_t = ThresholdKind::OwnStation)]
     pub threshold_kind: ThresholdKind,
-    /// The threshold's number (see --threshold-kind); the main free parameter: it sets how
-    /// many stations the map gets. Default by kind: mean-field 0.08 (docs/results.md),
-    /// expected-prior 0, per-frame -6900 and per-word -0.627 (the authors'), relative 0.
+    /// The threshold's number (see --threshold-kind). The default needs none: own-station
+    /// 0.5 is a share, the same for any footage and vocabulary. The paper's forms need one
+    /// swept against ground truth (it sets how many stations the map gets): mean-field 0.08
+    /// (fits k = 1,000 only), expected-prior 0, per-frame -6900 and per-word -0.627 (the
+    /// authors'), relative 0.
     #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
-    /// Detector true-positive rate P(z=1|e=1) [default: 0.45, docs/results.md; the authors'
-    /// code used 0.68; `egomap calibrate` fits it to your frames].
+    /// Detector true-positive rate P(z=1|e=1) [default: fitted to the map's first visit, as
+    /// `egomap calibrate` fits it; giving either rate fixes both, the other at its fixed
+    /// default (0.45 and 0.9); the authors' code used 0.68 for both].
     #[arg(long)]
     pub p_detect: Option<f64>,
-    /// Detector true-negative rate P(z=0|e=0) [default: 0.9; the authors' code used 0.68].
+    /// Detector true-negative rate P(z=0|e=0) [default: fitted, see --p-detect].
     #[arg(long)]
     pub p_reject: Option<f64>,
     /// Ablation (paper §7.4): at most one view per station.
@@ -127,6 +133,7 @@ impl MapArgs {
             ThresholdKind::PerFrame => -6900.0,
             ThresholdKind::PerWord => NewStationThreshold::AUTHORS_PER_VOCABULARY_WORD,
             ThresholdKind::ExpectedPrior | ThresholdKind::Relative => 0.0,
+            ThresholdKind::OwnStation => NewStationThreshold::DEFAULT_OWN_STATION_FRACTION,
         });
         match self.threshold_kind {
             ThresholdKind::ExpectedPrior => NewStationThreshold::ExpectedPrior { offset: v },
@@ -134,6 +141,7 @@ impl MapArgs {
             ThresholdKind::PerWord => NewStationThreshold::LogPerVocabularyWord(v),
             ThresholdKind::Relative => NewStationThreshold::RelativeToPrior { margin: v },
             ThresholdKind::MeanField => NewStationThreshold::MeanField { margin: v },
+            ThresholdKind::OwnStation => NewStationThreshold::OwnStation { fraction: v },
         }
     }
 
@@ -147,6 +155,11 @@ impl MapArgs {
             one_view_per_station: self.one_view,
             revise: self.revise.map_or(d.revise, ReviseArg::mode),
             margin_growth: self.margin_growth.unwrap_or(d.margin_growth),
+            detector: if self.p_detect.is_some() || self.p_reject.is_some() {
+                DetectorRates::Fixed
+            } else {
+                d.detector
+            },
             storage: if self.f32_weights {
                 WeightStorage::F32
             } else {

@@ -35,6 +35,39 @@ pub struct CsvSink {
     /// A row failed to write: the files are incomplete and must not be committed.
     broken: bool,
     faults: Faults,
+    /// Since the last [`CsvSink::video_confidence`]: close decisions, visits, and the
+    /// stations a close decision made or joined (flagged, not hidden).
+    confidence: Confidence,
+}
+
+/// How sure one video's decisions were.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Confidence {
+    /// Close decisions ([`egomap_map::VisitDecision::close`]).
+    pub close: u64,
+    /// Decisions.
+    pub visits: u64,
+    /// Stations a close decision made or joined.
+    pub stations: std::collections::BTreeSet<u32>,
+}
+
+/// A line on how sure a video's decisions were: how many were close
+/// ([`egomap_map::VisitDecision::close`]) and what close means.
+pub fn confidence_line(c: &Confidence) -> String {
+    let (close, visits) = (c.close, c.visits);
+    let band = (
+        egomap_map::NewStationThreshold::DEFAULT_OWN_STATION_FRACTION - egomap_map::CLOSE_SHARE,
+        egomap_map::NewStationThreshold::DEFAULT_OWN_STATION_FRACTION + egomap_map::CLOSE_SHARE,
+    );
+    if close == 0 {
+        format!("none of its {visits} decisions was close")
+    } else {
+        format!(
+            "{close} of its {visits} decisions close: a known station explained {:.0}-{:.0} % of              what the visit explains of itself (column `close` of the visits CSV; check those              visits first)",
+            band.0 * 100.0,
+            band.1 * 100.0
+        )
+    }
 }
 
 impl CsvSink {
@@ -82,6 +115,7 @@ impl CsvSink {
             error: None,
             broken: false,
             faults: Faults::none(),
+            confidence: Confidence::default(),
         })
     }
 
@@ -111,6 +145,11 @@ impl CsvSink {
 
     fn write_visit(&mut self, row: &VisitRow) {
         self.rows.visits += 1;
+        self.confidence.visits += 1;
+        if row.close {
+            self.confidence.close += 1;
+            self.confidence.stations.insert(row.station);
+        }
         if let Err(e) = self.visits.write(row) {
             let path = self.paths.0.display().to_string();
             self.keep_first(StageError::new(
@@ -159,6 +198,11 @@ impl CsvSink {
     pub fn stop_video(&mut self, next_segment: usize) {
         self.flush_before(next_segment);
         self.pending.clear();
+    }
+
+    /// How sure the decisions since the last call were: one video's, called when it ends.
+    pub fn video_confidence(&mut self) -> Confidence {
+        std::mem::take(&mut self.confidence)
     }
 
     /// Rows written so far (held-back rows not counted).

@@ -395,6 +395,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 summary.visits += s2.visits;
                 state.done.push(name.clone());
                 state.partial = None;
+                let confidence = s.video_confidence();
                 sink = Some(out.checkpoint(s, &map, &mut state)?);
                 if let Some(s) = sink.as_mut() {
                     s.set_faults(faults.clone());
@@ -414,10 +415,11 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                     info.fps,
                 )?;
                 reporter.info(&format!(
-                    "{name}: {} frames, {} visits, map has {} stations",
+                    "{name}: {} frames, {} visits, map has {} stations; {}",
                     run.frames,
                     s2.visits,
-                    map.num_stations()
+                    map.num_stations(),
+                    crate::outputs::confidence_line(&confidence)
                 ));
                 reporter.event(
                     "video",

@@ -91,8 +91,8 @@ fn model() -> MapArgs {
     MapArgs {
         threshold_kind: ThresholdKind::MeanField,
         threshold: Some(0.05),
-        p_detect: None,
-        p_reject: None,
+        p_detect: Some(0.45),
+        p_reject: Some(0.9),
         one_view: false,
         f32_weights: false,
         revise: None,
@@ -796,6 +796,8 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
         gt: vec![f.gt.clone(), f.gt.clone()],
         max_columns: 30,
         figures: None,
+        json: None,
+        quiet: false,
     })
     .unwrap();
     assert_eq!(report.matching.predicted_visits, rows.len());

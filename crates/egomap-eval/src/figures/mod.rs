@@ -24,7 +24,7 @@ mod sweep;
 pub use graph::{map_graph_dot, MapGraph};
 pub use heatmap::Heatmap;
 pub use matching::MatchingCircle;
-pub use sweep::{SweepFigure, SweepPoint, SweepSeries};
+pub use sweep::{SweepFigure, SweepMarker, SweepPoint, SweepSeries};
 
 /// The font used when neither the options nor `EGOMAP_FONT` name one.
 pub const DEFAULT_FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";

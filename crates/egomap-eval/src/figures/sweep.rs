@@ -26,6 +26,16 @@ pub struct SweepSeries {
     pub points: Vec<SweepPoint>,
 }
 
+/// One labelled run drawn over the curves as a cross (the map's default decision, so a
+/// reader sees where it falls on each curve).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepMarker {
+    /// Text beside the cross.
+    pub label: String,
+    /// Where it is drawn.
+    pub point: SweepPoint,
+}
+
 /// AMI against station count for several methods.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepFigure {
@@ -37,6 +47,8 @@ pub struct SweepFigure {
     pub true_stations: Option<f64>,
     /// y-axis label. Default "AMI (max normalisation)".
     pub y_label: String,
+    /// Single runs drawn as labelled crosses. Default none.
+    pub markers: Vec<SweepMarker>,
 }
 
 impl SweepFigure {
@@ -47,6 +59,7 @@ impl SweepFigure {
             series,
             true_stations: None,
             y_label: "AMI (max normalisation)".into(),
+            markers: Vec::new(),
         }
     }
 
@@ -96,6 +109,7 @@ impl Draw for SweepFigure {
         };
         let x_max = pts()
             .map(|p| p.stations)
+            .chain(self.markers.iter().map(|m| m.point.stations))
             .chain(self.true_stations)
             .fold(1.0, f64::max);
         let y_min = pts().map(|p| p.ami).fold(0.0, f64::min);
@@ -186,6 +200,23 @@ impl Draw for SweepFigure {
                 }
             }
         }
+        for m in &self.markers {
+            let xy = (m.point.stations, m.point.ami);
+            if !(xy.0.is_finite() && xy.1.is_finite()) {
+                continue;
+            }
+            let ink = RGBColor(20, 20, 20);
+            chart.draw_series(std::iter::once(Cross::new(
+                xy,
+                marker * 2,
+                ink.stroke_width(stroke + 1),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!("  {}", m.label),
+                xy,
+                ("sans-serif", font * 0.8).into_font().color(&ink),
+            )))?;
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
@@ -232,6 +263,13 @@ mod tests {
             ],
         );
         f.true_stations = Some(9.0);
+        f.markers.push(SweepMarker {
+            label: "default".into(),
+            point: SweepPoint {
+                stations: 9.0,
+                ami: 0.8,
+            },
+        });
         f
     }
 

@@ -3,7 +3,8 @@
 use std::convert::Infallible;
 
 use egomap_map::{
-    run_stream, Event, Hypothesis, Map, MapParams, NewStationThreshold, VisitRow, WeightStorage,
+    run_stream, DetectorRates, Event, Hypothesis, Map, MapParams, NewStationThreshold, VisitRow,
+    WeightStorage,
 };
 
 use crate::gen::{ami, plan, video, Plan, Video, World};
@@ -18,6 +19,7 @@ pub fn params() -> MapParams {
         p_detect: 0.8,
         p_reject: 0.99,
         new_station: NewStationThreshold::MeanField { margin: 0.05 },
+        detector: DetectorRates::Fixed,
         ..MapParams::default()
     }
 }

@@ -6,4 +6,5 @@ mod input;
 mod numerics;
 mod output;
 mod revise;
+mod untuned;
 mod versions;

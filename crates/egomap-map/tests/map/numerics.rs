@@ -2,7 +2,7 @@
 //! sum to 1 within 1e-9, decisions deterministic.
 
 use egomap_format::FrameObservation;
-use egomap_map::{Map, MapParams, NewStationThreshold, WeightStorage};
+use egomap_map::{DetectorRates, Map, MapParams, NewStationThreshold, WeightStorage};
 use proptest::prelude::*;
 
 fn frame(i: u64, words: Vec<u32>) -> FrameObservation {
@@ -103,6 +103,7 @@ proptest! {
             one_view_per_station: one_view,
             storage: if f32_storage { WeightStorage::F32 } else { WeightStorage::F64 },
             min_view_updates: 2,
+            detector: DetectorRates::Fixed,
             ..MapParams::default()
         };
         let a = run(&params, &marginals, &visits);

@@ -78,7 +78,14 @@ fn run_stream_reports_every_frame_and_visit_and_writes_csv() {
     let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
     assert_eq!(
         &header[11..],
-        ["label", "runner_up", "log_odds", "log_odds_new"]
+        [
+            "label",
+            "runner_up",
+            "log_odds",
+            "log_odds_new",
+            "own_share",
+            "close"
+        ]
     );
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
     // The decision's margins. The first visit had only "new" to choose: no runner-up.

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use egomap_format::{write_object, Dims, FileKind, StreamReader};
 use egomap_map::{
-    Error, Map, MapParams, NewStationThreshold, Revise, WeightStorage, MAP_FILE_VERSION,
+    DetectorRates, Error, Map, MapParams, NewStationThreshold, Revise, WeightStorage,
+    MAP_FILE_VERSION,
 };
 
 use crate::behaviour::run;
@@ -59,17 +60,18 @@ fn the_version_2_fixture_loads_with_the_counts_it_was_saved_with() {
             top_k: 3,
             revise: Revise::Off,
             margin_growth: 0.0,
+            detector: DetectorRates::Fixed,
         }
     );
 
     // Everything else the old build exported is unchanged, to the digit: its map.json, but
-    // for the two parameters it did not have. (Compared as text: serde_json's float parsing
+    // for the three parameters it did not have. (Compared as text: serde_json's float parsing
     // is not exact to the last digit.)
     let old = std::fs::read_to_string(fixture("map.json")).unwrap();
     let mut now = Vec::new();
     map.write_json(&mut now).unwrap();
     let now = String::from_utf8(now).unwrap();
-    let added = "\"top_k\": 3,\n    \"revise\": \"Off\",\n    \"margin_growth\": 0.0\n";
+    let added = "\"top_k\": 3,\n    \"revise\": \"Off\",\n    \"margin_growth\": 0.0,\n    \"detector\": \"Fixed\"\n";
     assert!(now.contains(added), "{now}");
     assert_eq!(now.replace(added, "\"top_k\": 3\n"), old);
 

@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""The table of benches/panel.sh: per world and vocabulary, the true and learned station
+counts, the AMI of the default decision, the oracle (best AMI any mean-field margin reaches
+at the true count) and k-means at the true k; then the targets over the panel.
+
+    tools/scripts/panel-table.py OUT WORLD/SEED/VIDEOS/MINUTES ... --vocabs k1000 k10000 [--size 320x180]
+"""
+import argparse
+import csv
+import json
+import statistics
+import sys
+from pathlib import Path
+
+
+def true_count(world_dir, videos):
+    labels = set()
+    for k in range(videos):
+        with open(world_dir / f"video_{k}.gt.csv") as f:
+            for row in csv.DictReader(f):
+                if row["kind"] == "visit" and row["station"]:
+                    labels.add(row["station"])
+    return len(labels)
+
+
+def sweep_rows(path):
+    if not path.exists():
+        return []
+    with open(path) as f:
+        return [r for r in csv.DictReader(f) if r["segmentation"] == "auto"]
+
+
+def within(learned, truth):
+    """The count target: within ±1, or ±15 % above 8 stations."""
+    tol = max(1.0, 0.15 * truth) if truth > 8 else 1.0
+    return abs(learned - truth) <= tol + 1e-9
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out")
+    ap.add_argument("worlds", nargs="+")
+    ap.add_argument("--vocabs", nargs="+", required=True)
+    ap.add_argument("--size", default="320x180")
+    ap.add_argument("--label", default="default")
+    a = ap.parse_args()
+    out = Path(a.out)
+    rows = []
+    for spec in a.worlds:
+        world, seed, videos, minutes = spec.split("/")
+        wdir = out / f"{world}-seed{seed}-{a.size}"
+        if not (wdir / f"video_{int(videos) - 1}.gt.csv").exists():
+            continue
+        t = true_count(wdir, int(videos))
+        for voc in a.vocabs:
+            o = wdir / voc
+            ev = o / a.label / "eval.json"
+            if not ev.exists():
+                continue
+            e = json.loads(ev.read_text())
+            sw = sweep_rows(o / "sweep" / "sweep.csv")
+            at_true = [float(r["ami"]) for r in sw
+                       if r["method"] == "full" and r["ami"] and int(r["stations"]) == t]
+            km = [float(r["ami"]) for r in sw
+                  if r["method"] == "kmeans" and r["ami"] and int(float(r["value"])) == t]
+            rows.append({
+                "world": f"{world} s{seed}", "videos": f"{videos}x{minutes}", "vocab": voc,
+                "true": t, "learned": e["learned_station_count"], "ami": e["ami"],
+                "oracle": max(at_true) if at_true else None,
+                "kmeans": km[0] if km else None,
+            })
+    if not rows:
+        print("no results yet", file=sys.stderr)
+        return
+    f = lambda v: "—" if v is None else f"{v:.3f}"
+    print("| world | videos × min | vocabulary | true | learned | AMI (default) | oracle at true count | k-means at true k |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    for r in rows:
+        ok = "" if within(r["learned"], r["true"]) else " ✗"
+        print(f"| {r['world']} | {r['videos']} | {r['vocab']} | {r['true']} | {r['learned']}{ok} | "
+              f"{f(r['ami'])} | {f(r['oracle'])} | {f(r['kmeans'])} |")
+    print()
+    for voc in a.vocabs:
+        rs = [r for r in rows if r["vocab"] == voc]
+        if not rs:
+            continue
+        n = len(rs)
+        counts = sum(within(r["learned"], r["true"]) for r in rs)
+        med = statistics.median(r["ami"] for r in rs)
+        km = [r["kmeans"] for r in rs if r["kmeans"] is not None]
+        below = [r["world"] for r in rs if r["oracle"] is not None and r["ami"] < r["oracle"] - 0.10]
+        print(f"- {voc}: {n} worlds; count within tolerance on {counts}/{n} ({100 * counts / n:.0f} %); "
+              f"median AMI {med:.3f}; median k-means at true k {statistics.median(km):.3f}" if km else
+              f"- {voc}: {n} worlds; count within tolerance on {counts}/{n}; median AMI {med:.3f}")
+        print(f"  worlds more than 0.10 below their oracle: {', '.join(below) if below else 'none'}")
+
+
+if __name__ == "__main__":
+    main()
