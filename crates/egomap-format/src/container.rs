@@ -28,7 +28,7 @@
 //! a number above every kind's version, for every kind.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufReader, Read, Seek, SeekFrom, Write};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
@@ -36,6 +36,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::safety::AtomicFile;
 
 /// The first eight bytes of every egomap intermediate file. The trailing `\x1a` (as in PNG)
 /// makes text-mode transfers and `cat`-ing fail visibly.
@@ -291,15 +292,15 @@ fn block_crc(tag: u8, payload: &[u8]) -> u32 {
     h.finalize()
 }
 
-/// Writes a stream file atomically: everything goes to a temporary file beside the target,
-/// which is fsync'ed and renamed over the target only by [`StreamWriter::finish`] (or
-/// [`StreamWriter::finish_stopped`]). Dropped unfinished, the temporary file is removed and
-/// the target is untouched.
+/// Writes a stream file atomically ([`crate::AtomicFile`]): everything goes to a temporary
+/// file beside the target, which is fsync'ed and renamed over the target only by
+/// [`StreamWriter::finish`]; [`StreamWriter::finish_stopped`] puts a stopped run's file
+/// under [`crate::partial_path`] instead, leaving the target as it was. Dropped unfinished,
+/// the temporary file is removed and the target is untouched.
 #[derive(Debug)]
 pub struct StreamWriter<R> {
     path: PathBuf,
-    tmp: PathBuf,
-    out: Option<BufWriter<File>>,
+    out: Option<AtomicFile>,
     records: u64,
     _record: PhantomData<fn(&R)>,
 }
@@ -314,16 +315,10 @@ impl<R: Serialize> StreamWriter<R> {
         preamble: &P,
     ) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
-        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-        let file = File::create(&tmp).map_err(io_err(&tmp))?;
+        let file = AtomicFile::create(&path)?;
         let mut w = StreamWriter {
             path,
-            tmp,
-            out: Some(BufWriter::with_capacity(1 << 16, file)),
+            out: Some(file),
             records: 0,
             _record: PhantomData,
         };
@@ -352,7 +347,7 @@ impl<R: Serialize> StreamWriter<R> {
         let out = self.out.as_mut().ok_or_else(|| Error::Closed {
             path: self.path.clone(),
         })?;
-        out.write_all(bytes).map_err(io_err(&self.tmp))
+        out.write_all(bytes).map_err(io_err(&self.path))
     }
 
     fn block(&mut self, tag: u8, payload: &[u8]) -> Result<()> {
@@ -391,20 +386,28 @@ impl<R: Serialize> StreamWriter<R> {
 
     /// Close a complete run: write the end block with `summary`, fsync, rename into place.
     pub fn finish<S: Serialize + ?Sized>(self, summary: &S) -> Result<()> {
-        self.end(summary, EndStatus::Complete)
+        self.end(summary, EndStatus::Complete)?.commit()
     }
 
     /// Close a run that stopped early: the records so far stay valid and the file says why.
-    pub fn finish_stopped<S: Serialize + ?Sized>(self, summary: &S, reason: &str) -> Result<()> {
-        self.end(
+    /// It goes under [`crate::partial_path`] of the target, which keeps what it held (an
+    /// earlier complete file is not replaced by a partial one); returns that path.
+    pub fn finish_stopped<S: Serialize + ?Sized>(
+        self,
+        summary: &S,
+        reason: &str,
+    ) -> Result<PathBuf> {
+        let file = self.end(
             summary,
             EndStatus::Stopped {
                 reason: reason.to_string(),
             },
-        )
+        )?;
+        file.commit_partial()
     }
 
-    fn end<S: Serialize + ?Sized>(mut self, summary: &S, status: EndStatus) -> Result<()> {
+    /// Write the end block; the file is then ready to commit.
+    fn end<S: Serialize + ?Sized>(mut self, summary: &S, status: EndStatus) -> Result<AtomicFile> {
         let trailer = Trailer {
             records: self.records,
             status,
@@ -412,36 +415,9 @@ impl<R: Serialize> StreamWriter<R> {
         };
         let bytes = encode(&self.path, &trailer)?;
         self.block(TAG_END, &bytes)?;
-        let out = self.out.take().ok_or_else(|| Error::Closed {
+        self.out.take().ok_or_else(|| Error::Closed {
             path: self.path.clone(),
-        })?;
-        let file = out.into_inner().map_err(|e| Error::Io {
-            path: self.tmp.clone(),
-            source: e.into_error(),
-        })?;
-        file.sync_all().map_err(io_err(&self.tmp))?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.path).map_err(io_err(&self.path))?;
-        // Make the rename itself durable; not every platform can open a directory.
-        if let Some(dir) = self.path.parent() {
-            let dir = if dir.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                dir
-            };
-            if let Ok(d) = File::open(dir) {
-                let _ = d.sync_all();
-            }
-        }
-        Ok(())
-    }
-}
-
-impl<R> Drop for StreamWriter<R> {
-    fn drop(&mut self) {
-        if self.out.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+        })
     }
 }
 

@@ -104,6 +104,41 @@ pub enum Error {
         #[source]
         source: bincode::error::EncodeError,
     },
+    /// An input of a command is missing or cannot be read.
+    #[error("{role} {path}: {source}")]
+    Input {
+        /// The flag (or argument) that names it.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An output of a command cannot be written where it was asked for.
+    #[error("{role} {path}: {reason}")]
+    Output {
+        /// The flag (or argument) that names it.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// Why not.
+        reason: String,
+    },
+    /// An output of a command is the same file as another of its paths.
+    #[error(
+        "{role} {path} is the same file as {other_role} {other_path}: refusing to write over it"
+    )]
+    SameFile {
+        /// The output's flag.
+        role: String,
+        /// The output's path.
+        path: PathBuf,
+        /// The other path's flag.
+        other_role: String,
+        /// The other path.
+        other_path: PathBuf,
+    },
     /// The writer was used after a failure or after it finished.
     #[error("{path}: writer is closed")]
     Closed {

@@ -31,6 +31,7 @@
 
 mod container;
 mod error;
+mod safety;
 mod types;
 
 pub use container::{
@@ -38,6 +39,7 @@ pub use container::{
     StreamWriter, Trailer, FORMAT_VERSION, MAGIC,
 };
 pub use error::{Error, Result};
+pub use safety::{clean_stale_temps, partial_path, write_atomic, AtomicFile, PathPlan};
 pub use types::{
     DescriptorKind, FrameObservation, MotionFrame, MotionSummary, Segment, SegmentKind,
     SkippedImage, SourceInfo, SurfDetector, SurfLayout, SurfOrientation, TrainingStats, Vocabulary,

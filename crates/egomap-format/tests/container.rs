@@ -86,10 +86,14 @@ fn stopped_runs_stay_readable_and_say_why() {
         }],
         fallback_frames: 2,
     };
-    w.finish_stopped(&summary, "decoder failed at frame 10")
+    let at = w
+        .finish_stopped(&summary, "decoder failed at frame 10")
         .unwrap();
+    // A stopped file goes beside the target, under a name that says so.
+    assert_eq!(at, dir.path().join("m.partial.egs"));
+    assert!(!p.exists());
     let (_, _, recs, trailer, s): (_, SourceInfo, Vec<FrameObservation>, _, MotionSummary) =
-        read_stream(&p, FileKind::Motion).unwrap();
+        read_stream(&at, FileKind::Motion).unwrap();
     assert_eq!(recs.len(), 1);
     assert_eq!(s, summary);
     assert_eq!(
