@@ -2,10 +2,9 @@
 //! assignments. Schemas are in `docs/evaluation.md`.
 
 use std::fs::File;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use egomap_format::{Segment, SegmentKind};
+use egomap_format::{AtomicFile, Segment, SegmentKind};
 use serde::{Deserialize, Serialize};
 
 use crate::{Error, PredictedVisit, Result};
@@ -267,34 +266,26 @@ pub fn write_assignments(path: impl AsRef<Path>, rows: &[VisitAssignment]) -> Re
     })
 }
 
+/// Write a CSV atomically with the format crate's writer ([`egomap_format::AtomicFile`]):
+/// the target is replaced only when the whole file is written.
 fn atomic_csv(
     path: &Path,
-    body: impl FnOnce(&mut csv::Writer<&mut File>) -> std::result::Result<(), csv::Error>,
+    body: impl FnOnce(&mut csv::Writer<&mut AtomicFile>) -> std::result::Result<(), csv::Error>,
 ) -> Result<()> {
-    let tmp = tmp_path(path);
-    let io = |p: &Path| {
-        let p = p.to_path_buf();
-        move |source| Error::Io { path: p, source }
+    let fmt = |e: egomap_format::Error| Error::Format {
+        path: path.to_path_buf(),
+        source: e,
     };
-    let mut file = File::create(&tmp).map_err(io(&tmp))?;
+    let mut file = AtomicFile::create(path).map_err(fmt)?;
     {
         let mut w = csv::Writer::from_writer(&mut file);
         body(&mut w).map_err(csv_err(path))?;
-        w.flush().map_err(io(&tmp))?;
+        w.flush().map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
     }
-    file.flush().map_err(io(&tmp))?;
-    file.sync_all().map_err(io(&tmp))?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(io(path))
-}
-
-fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
-    name.push(format!(".tmp{}", std::process::id()));
-    path.with_file_name(name)
+    file.commit().map_err(fmt)
 }
 
 /// Splits predicted visits by their `video` column (visits without one go under "").

@@ -15,6 +15,16 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// Writing a file through the format crate's atomic writer failed (the message names
+    /// the file).
+    #[error("{source}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: egomap_format::Error,
+    },
     /// A CSV file could not be parsed or written (bad header, bad field, ...).
     #[error("{}: {source}", path.display())]
     Csv {

@@ -414,20 +414,25 @@ impl PathPlan {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
+        // Each output against every input and every output declared before it: linear in
+        // the inputs, which may be thousands of images.
         for (i, a) in self.entries.iter().enumerate() {
-            for b in &self.entries[i + 1..] {
-                let (out, other) = match (a.usage, b.usage) {
-                    (Use::Input, Use::Input) | (Use::OutputFolder, Use::OutputFolder) => continue,
-                    (Use::Input, _) => (b, a),
-                    _ => (a, b),
-                };
-                let same = a.canonical == b.canonical || (a.id.is_some() && a.id == b.id);
-                if same {
+            if a.usage == Use::Input {
+                continue;
+            }
+            for (j, b) in self.entries.iter().enumerate() {
+                let earlier_output = b.usage != Use::Input && j < i;
+                if !(b.usage == Use::Input || earlier_output)
+                    || (a.usage == Use::OutputFolder && b.usage == Use::OutputFolder)
+                {
+                    continue;
+                }
+                if a.canonical == b.canonical || (a.id.is_some() && a.id == b.id) {
                     return Err(Error::SameFile {
-                        role: out.role.clone(),
-                        path: out.path.clone(),
-                        other_role: other.role.clone(),
-                        other_path: other.path.clone(),
+                        role: a.role.clone(),
+                        path: a.path.clone(),
+                        other_role: b.role.clone(),
+                        other_path: b.path.clone(),
                     });
                 }
             }
@@ -555,7 +560,7 @@ mod tests {
         // Two outputs not there yet, the same.
         let new = d.join("new.egm");
         let e = err(PathPlan::new().output("-o", &new).output("--json", &new));
-        assert!(e.contains("--json") && e.contains("-o"), "{e}");
+        assert!(e.starts_with("--json") && e.contains("-o"), "{e}");
         // Distinct paths are fine.
         PathPlan::new()
             .input("--gt", &gt)

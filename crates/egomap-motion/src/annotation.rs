@@ -46,25 +46,12 @@ pub fn write_segments_to(out: impl Write, segments: &[Segment], path: &Path) -> 
     w.flush().map_err(io)
 }
 
-/// Writes `segments` to the CSV file `path`, atomically (a temporary file in the same
-/// folder, then a rename).
+/// Writes `segments` to the CSV file `path`, atomically ([`egomap_format::AtomicFile`]:
+/// the target is replaced only by the whole new file).
 pub fn write_segments(path: &Path, segments: &[Segment]) -> Result<()> {
-    let io = |e: std::io::Error| Error::Io {
-        path: path.to_path_buf(),
-        source: e,
-    };
     let mut buf = Vec::new();
     write_segments_to(&mut buf, segments, path)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, &buf).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io(e)
-    })
+    Ok(egomap_format::write_atomic(path, &buf)?)
 }
 
 /// Reads annotation CSV from `input`; `path` names the source in errors.

@@ -98,7 +98,7 @@ pub fn run() -> Result<ExitCode> {
             let s = crate::pipeline::run(&cmd)?;
             if cmd.log_json {
                 return Ok(if s.interrupted {
-                    ExitCode::from(130)
+                    ExitCode::from(crate::interrupt::exit_status().unwrap_or(130))
                 } else {
                     ExitCode::SUCCESS
                 });
@@ -119,7 +119,7 @@ pub fn run() -> Result<ExitCode> {
                 );
             }
             if s.interrupted {
-                return Ok(ExitCode::from(130));
+                return Ok(ExitCode::from(crate::interrupt::exit_status().unwrap_or(130)));
             }
         }
         Command::Demo(cmd) => crate::cmd_demo::run(&cmd)?,

@@ -26,7 +26,7 @@ pub struct QuantiseCmd {
     #[arg(short, long)]
     pub output: PathBuf,
     /// Frames per second to quantise (0: every frame).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = crate::options::rate)]
     pub rate: f64,
     /// Shrink frames so that the long side is at most this many pixels (0: native size).
     #[arg(long, default_value_t = 640)]
@@ -35,7 +35,7 @@ pub struct QuantiseCmd {
     /// video's declared rate is used; this only for a video that declares none). The
     /// frames' timestamps and --rate are in seconds, so give the rate the images were
     /// taken or extracted at, the same as for `egomap segment`.
-    #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
+    #[arg(long, default_value_t = 25.0, value_parser = crate::options::positive_fps)]
     pub folder_fps: f64,
     /// Keep at most this many strongest features per frame (0: all).
     #[arg(long, default_value_t = 0)]

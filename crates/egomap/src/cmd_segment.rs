@@ -39,10 +39,10 @@ pub struct SegmentCmd {
     /// video's declared rate is used; this only for a video that declares none). The
     /// smoothing and the minimum visit and transition durations are in seconds, so give
     /// the rate the images were taken or extracted at.
-    #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
+    #[arg(long, default_value_t = 25.0, value_parser = crate::options::positive_fps)]
     pub folder_fps: f64,
     /// Transition threshold on β̂ (paper: 1.008).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::options::finite)]
     pub threshold: Option<f64>,
     /// No progress bar.
     #[arg(short, long)]

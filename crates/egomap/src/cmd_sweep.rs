@@ -619,7 +619,7 @@ fn write_csv(
     let mut f = AtomicFile::create(path)?;
     f.write_all(out.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
-    f.commit()
+    Ok(f.commit()?)
 }
 
 fn seg_legend(name: &str) -> &'static str {

@@ -141,7 +141,7 @@ pub struct TrainCmd {
     #[arg(long, default_value_t = 0)]
     pub max_images: usize,
     /// SURF hessian threshold (OpenCV's default 100).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::options::non_negative)]
     pub hessian_threshold: Option<f64>,
     /// k-means iteration cap.
     #[arg(long)]

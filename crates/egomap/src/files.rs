@@ -223,16 +223,6 @@ pub fn decode_params(max_side: u32, folder_fps: f64) -> egomap_opencv::reader::R
     }
 }
 
-/// `--folder-fps`: a finite frame rate above zero.
-pub fn positive_fps(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!(
-            "{s:?} is not a frame rate (frames per second, above 0)"
-        )),
-    }
-}
-
 /// The preamble of a per-frame intermediate: the source as the reader yields it (output
 /// size, the rate of the frames it hands on).
 pub fn source_info(info: &egomap_opencv::reader::VideoInfo) -> SourceInfo {

@@ -17,6 +17,7 @@ mod files;
 mod inspect;
 mod interrupt;
 mod mapargs;
+mod options;
 mod outputs;
 mod pipeline;
 mod progress;
@@ -30,11 +31,15 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     default_sigpipe();
-    match cli::run() {
-        Ok(code) => code,
+    let res = cli::run();
+    // A command a signal stopped reports it in its status (130 SIGINT, 143 SIGTERM), after
+    // saving what it could, whether it then returned normally or with an error.
+    let stopped = interrupt::exit_status();
+    match res {
+        Ok(code) => stopped.map_or(code, ExitCode::from),
         Err(err) => {
             eprintln!("egomap: error: {}", error_report(&err));
-            ExitCode::from(1)
+            ExitCode::from(stopped.unwrap_or(1))
         }
     }
 }

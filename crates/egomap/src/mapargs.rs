@@ -41,14 +41,14 @@ pub struct MapArgs {
     /// The threshold's number (see --threshold-kind); the main free parameter: it sets how
     /// many stations the map gets. Default by kind: mean-field 0.08 (docs/results.md),
     /// expected-prior 0, per-frame -6900 and per-word -0.627 (the authors'), relative 0.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::options::finite)]
     pub threshold: Option<f64>,
     /// Detector true-positive rate P(z=1|e=1) [default: 0.45, docs/results.md; the authors'
     /// code used 0.68; `egomap calibrate` fits it to your frames].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::options::probability)]
     pub p_detect: Option<f64>,
     /// Detector true-negative rate P(z=0|e=0) [default: 0.9; the authors' code used 0.68].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::options::probability)]
     pub p_reject: Option<f64>,
     /// Ablation (paper §7.4): at most one view per station.
     #[arg(long)]
@@ -64,7 +64,7 @@ pub struct MapArgs {
     pub revise: Option<ReviseArg>,
     /// Beyond the paper: the mean-field margin grows with the map by VALUE × √(2 ln M) nats
     /// per present word, M stations (MapParams::margin_growth) [default: 0, constant margin].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::options::non_negative)]
     pub margin_growth: Option<f64>,
 }
 
@@ -95,6 +95,7 @@ impl MapArgs {
     /// map file version 3), so a revision covering only the visits from now on would drop the
     /// others from the map.
     pub fn check_continuing(&self, map: &Map, path: &Path) -> Result<()> {
+        self.check_same_model(map, path)?;
         let Some(want) = self.revise else {
             return Ok(());
         };
@@ -118,6 +119,45 @@ impl MapArgs {
             want.name(),
             path.display()
         );
+    }
+
+    /// Refuse model flags given with a continued map (`--map`, `--resume`) that differ from
+    /// the map's own settings: a continued map keeps its parameters, so such a flag would be
+    /// silently dropped. The same value as the map's is accepted (a resumed command line).
+    fn check_same_model(&self, map: &Map, path: &Path) -> Result<()> {
+        let have = map.params();
+        let mut differ: Vec<String> = Vec::new();
+        if self.threshold.is_some() && self.threshold() != have.new_station {
+            differ.push(format!(
+                "--threshold {} (the map's threshold: {:?})",
+                self.threshold.unwrap_or_default(),
+                have.new_station
+            ));
+        }
+        for (flag, given, its) in [
+            ("--p-detect", self.p_detect, have.p_detect),
+            ("--p-reject", self.p_reject, have.p_reject),
+            ("--margin-growth", self.margin_growth, have.margin_growth),
+        ] {
+            if let Some(v) = given.filter(|v| *v != its) {
+                differ.push(format!("{flag} {v} (the map's: {its})"));
+            }
+        }
+        if self.one_view && !have.one_view_per_station {
+            differ.push("--one-view (the map allows several views per station)".into());
+        }
+        if self.f32_weights && have.storage != WeightStorage::F32 {
+            differ.push("--f32-weights (the map stores f64 weights)".into());
+        }
+        if !differ.is_empty() {
+            bail!(
+                "{}: a continued map keeps its own model settings, and these differ from them: \
+                 {}; drop them (the map's settings are used), or start a new map",
+                path.display(),
+                differ.join(", ")
+            );
+        }
+        Ok(())
     }
 
     /// The threshold these flags describe.

@@ -63,8 +63,8 @@ pub struct RunCmd {
     /// Use the ground-truth segments instead of motion segmentation (manual segmentation).
     #[arg(long, requires = "gt")]
     pub manual_segmentation: bool,
-    /// Bag-of-words rate, frames per second (motion runs on every frame).
-    #[arg(long, default_value_t = 5.0)]
+    /// Bag-of-words rate, frames per second (0: every frame; motion runs on every frame).
+    #[arg(long, default_value_t = 5.0, value_parser = crate::options::rate)]
     pub rate: f64,
     /// Decode frames with the long side capped at this many pixels.
     #[arg(long, default_value_t = 640)]
@@ -73,7 +73,7 @@ pub struct RunCmd {
     /// video's declared rate is used; this only for a video that declares none). Times are
     /// in seconds throughout (the motion smoothing, the minimum visit and transition
     /// durations, --rate), so give the rate the images were taken or extracted at.
-    #[arg(long, default_value_t = 25.0, value_parser = crate::files::positive_fps)]
+    #[arg(long, default_value_t = 25.0, value_parser = crate::options::positive_fps)]
     pub folder_fps: f64,
     /// Keep every stage's intermediate file in OUTPUT/intermediates.
     #[arg(long)]
