@@ -236,6 +236,8 @@ pub struct Selector {
     stride: Stride,
     /// For [`Stride::TargetFps`]: the rate bin of the last kept frame.
     last_bin: Option<i64>,
+    /// The bin before the last kept frame's, for [`Selector::undo`].
+    prev_bin: Option<i64>,
 }
 
 impl Selector {
@@ -244,7 +246,15 @@ impl Selector {
         Selector {
             stride,
             last_bin: None,
+            prev_bin: None,
         }
+    }
+
+    /// Forget the last kept frame: it did not decode. The next frame then gets its place,
+    /// as for a consumer that only ever sees decoded frames, so a damaged image is skipped
+    /// the same way whether the reader or its consumer picks the frames.
+    pub fn undo(&mut self) {
+        self.last_bin = self.prev_bin;
     }
 
     /// Whether the frame with source `index` and `timestamp` (seconds) is kept. Frames must
@@ -259,6 +269,7 @@ impl Selector {
                 if self.last_bin.is_some_and(|b| bin <= b) {
                     false
                 } else {
+                    self.prev_bin = self.last_bin;
                     self.last_bin = Some(bin);
                     true
                 }
@@ -660,6 +671,9 @@ impl FrameReader {
                     height: img.height,
                     data: img.data,
                 });
+                if item.is_err() {
+                    selector.undo();
+                }
                 let item = item.map_err(|e| Error::FrameSkipped {
                     path: file.clone(),
                     index,

@@ -37,6 +37,9 @@ pub struct RunReport {
     /// Chapters of a recording ([`QuantiseRun::open_chapters`]) whose decoder failed
     /// part-way; the run went on with the next chapter.
     pub cut_chapters: Vec<SkippedFrame>,
+    /// A video whose decoder failed part-way (a truncated or damaged file): the run ended
+    /// there with what decoded, as `egomap run` does, so both give the same frames.
+    pub truncated: Option<SkippedFrame>,
     /// Frame index of the last observation handed to the sink.
     pub last_frame: Option<u64>,
     /// Its timestamp, seconds.
@@ -165,9 +168,10 @@ impl QuantiseRun {
     /// thread reads ahead; memory stays bounded whatever the video's length.
     ///
     /// Folder images that fail to decode are skipped and listed in the report, and so are
-    /// chapters of a recording whose decoder fails part-way (the next chapter goes on). The
-    /// run stops at the first other error (a decoder failure part-way, an extraction error, or
-    /// an error from the sink) with a [`RunFailure`] carrying the report so far.
+    /// chapters of a recording whose decoder fails part-way (the next chapter goes on); a
+    /// decoder failure part-way through the (last) video ends the run with what decoded
+    /// ([`RunReport::truncated`]). The run stops at the first other error (an extraction
+    /// error, or an error from the sink) with a [`RunFailure`] carrying the report so far.
     pub fn run<F, E>(self, mut sink: F) -> std::result::Result<RunReport, RunFailure>
     where
         F: FnMut(FrameObservation) -> std::result::Result<(), E>,
@@ -217,6 +221,19 @@ impl QuantiseRun {
                         path,
                         reason,
                     }),
+                    Some(Err(egomap_opencv::Error::DecoderFailed {
+                        path,
+                        frame,
+                        reason,
+                    })) => {
+                        report.truncated = Some(SkippedFrame {
+                            index: frame,
+                            path,
+                            reason,
+                        });
+                        ended = true;
+                        break;
+                    }
                     Some(Err(e)) => {
                         stop = Some(e.into());
                         break;

@@ -297,29 +297,24 @@ fn truncated_video_gives_every_observation_before_the_failure() {
         ..Default::default()
     };
     let (obs, r) = collect(&cut, &params);
-    let fail = r.unwrap_err();
-    let frame = match &fail.error {
-        Error::Video(egomap_opencv::Error::DecoderFailed { path, frame, .. }) => {
-            assert_eq!(path, &cut);
-            *frame
-        }
-        other => panic!("expected a decoder failure, got {other}"),
-    };
+    // The run ends at the damage with what decoded, as `egomap run` does, and says where.
+    let report = r.unwrap();
+    let t = report
+        .truncated
+        .clone()
+        .expect("the truncation is reported");
+    assert_eq!(t.path, cut);
+    let frame = t.index;
     // Everything decoded before the failure was quantised and handed over, in order.
     assert!(
         !obs.is_empty() && obs.len() < 25,
         "{} observations",
         obs.len()
     );
-    assert_eq!(fail.report.frames_processed, obs.len() as u64);
-    assert_eq!(fail.report.last_frame, obs.last().map(|o| o.frame_index));
+    assert_eq!(report.frames_processed, obs.len() as u64);
+    assert_eq!(report.last_frame, obs.last().map(|o| o.frame_index));
     let want: Vec<u64> = (0..frame).step_by(10).collect();
     assert_eq!(obs.iter().map(|o| o.frame_index).collect::<Vec<_>>(), want);
-    let msg = fail.to_string();
-    assert!(
-        msg.contains("bikes-truncated.mp4") && msg.contains(&format!("frame {frame}")),
-        "{msg}"
-    );
 }
 
 #[test]

@@ -119,7 +119,9 @@ pub fn run() -> Result<ExitCode> {
                 );
             }
             if s.interrupted {
-                return Ok(ExitCode::from(crate::interrupt::exit_status().unwrap_or(130)));
+                return Ok(ExitCode::from(
+                    crate::interrupt::exit_status().unwrap_or(130),
+                ));
             }
         }
         Command::Demo(cmd) => crate::cmd_demo::run(&cmd)?,

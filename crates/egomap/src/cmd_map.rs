@@ -97,6 +97,41 @@ pub fn unique_video_name(used: &mut std::collections::BTreeSet<String>, name: St
 
 /// Run `egomap map`.
 pub fn run(cmd: &MapCmd) -> Result<()> {
+    let visits_path = cmd
+        .visits
+        .clone()
+        .unwrap_or_else(|| sibling(&cmd.output, ".visits.csv"));
+    let frames_path = cmd
+        .localisation
+        .clone()
+        .unwrap_or_else(|| sibling(&cmd.output, ".frames.csv"));
+    let final_path = cmd
+        .final_visits
+        .clone()
+        .unwrap_or_else(|| sibling(&cmd.output, ".final-visits.csv"));
+    let mut plan = egomap_format::PathPlan::new();
+    plan.input("--frames", &cmd.frames);
+    for (flag, p) in [
+        ("--segments", &cmd.segments),
+        ("--gt", &cmd.gt),
+        ("--map", &cmd.map),
+        ("--vocab", &cmd.vocab),
+    ] {
+        if let Some(p) = p {
+            plan.input(flag, p);
+        }
+    }
+    plan.output("-o", &cmd.output)
+        .output("--visits", &visits_path)
+        .output("--localisation", &frames_path)
+        .output("--final-visits", &final_path);
+    if let Some(j) = &cmd.json {
+        plan.output("--json", j);
+    }
+    if let Some(d) = &cmd.figures {
+        plan.output_folder("--figures", d);
+    }
+    plan.check()?;
     let mut reader = StreamReader::<FrameObservation>::open(&cmd.frames, FileKind::Frames)?;
     let source: SourceInfo = reader.preamble()?;
     let vocab = cmd.vocab.as_deref().map(files::load_vocab).transpose()?;
@@ -152,14 +187,6 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         .clone()
         .unwrap_or_else(|| video_name(&source.source));
 
-    let visits_path = cmd
-        .visits
-        .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".visits.csv"));
-    let frames_path = cmd
-        .localisation
-        .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".frames.csv"));
     let mut csv = CsvSink::create(&visits_path, &frames_path, None)?;
 
     let expected = source
@@ -186,10 +213,6 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     csv.commit().context("writing the CSV outputs")?;
     // The final assignment before the map: it needs only the map in memory, and a failure
     // writing it then leaves no map that already holds this video.
-    let final_path = cmd
-        .final_visits
-        .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".final-visits.csv"));
     let wrote_final = files::write_final_visits(&final_path, &map)?;
     files::save_map(&cmd.output, &map)?;
     if let Some(j) = &cmd.json {

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use egomap_format::{FileKind, FrameObservation, StreamWriter};
+use egomap_format::{FileKind, FrameObservation, PathPlan, StreamWriter};
 use egomap_opencv::reader::{ReaderParams, Stride};
 use egomap_quantise::{QuantiseParams, QuantiseRun};
 
@@ -91,6 +91,11 @@ pub fn quantise_params(
 /// Run `egomap quantise`.
 pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     crate::interrupt::install();
+    let mut plan = PathPlan::new();
+    files::video_inputs(&mut plan, "VIDEO", &cmd.videos);
+    plan.input("--vocab", &cmd.vocab)
+        .output("-o", &cmd.output)
+        .check()?;
     let vocab = files::load_vocab_for_quantising(&cmd.vocab)?;
     let run = QuantiseRun::open_chapters(&cmd.videos, &vocab, &cmd.params())?;
     let info = files::source_info(run.info());
@@ -105,7 +110,7 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     let result = run.run(
         |obs| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
             if crate::interrupt::requested() {
-                return Err("interrupted by the user".into());
+                return Err("interrupted by a signal".into());
             }
             writer.write(&obs)?;
             progress.inc(1);
@@ -130,12 +135,14 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
             warn_skipped(&failure.report);
             let n = writer.records();
             let reason = failure.error.to_string();
-            writer
+            let partial = writer
                 .finish_stopped(&(), &reason)
                 .context("closing the partial output")?;
             Err(anyhow::Error::new(failure.error).context(format!(
-                "quantising {} stopped after {n} frames; {} holds them and says where it stopped",
+                "quantising {} stopped after {n} frames; {} holds them and says where it \
+                 stopped ({} is untouched); run the same command again to redo it",
                 cmd.videos[0].display(),
+                partial.display(),
                 cmd.output.display()
             )))
         }
@@ -147,6 +154,15 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
 fn warn_skipped(report: &egomap_quantise::RunReport) {
     for s in &report.skipped {
         eprintln!("egomap: warning: skipped frame {}: {}", s.index, s.reason);
+    }
+    if let Some(t) = &report.truncated {
+        eprintln!(
+            "egomap: warning: {}: decoder failed at frame {} ({}); the video ends at the last \
+             decoded frame",
+            t.path.display(),
+            t.index,
+            t.reason
+        );
     }
     for s in &report.cut_chapters {
         eprintln!(

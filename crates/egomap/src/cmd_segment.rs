@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use egomap_format::{FileKind, MotionFrame, StreamWriter};
+use egomap_format::{FileKind, MotionFrame, PathPlan, StreamWriter};
 use egomap_motion::MotionParams;
 use egomap_opencv::reader::FrameReader;
 
@@ -51,11 +51,39 @@ pub struct SegmentCmd {
 
 /// Run `egomap segment`.
 pub fn run(cmd: &SegmentCmd) -> Result<()> {
+    crate::interrupt::install();
     let mut params = MotionParams::default();
     if let Some(t) = cmd.threshold {
         params.threshold = t;
     }
     params.validate()?;
+    if let (Some(gt), None) = (&cmd.gt, &cmd.plot) {
+        anyhow::bail!(
+            "--gt {}: the ground truth is only drawn on the plot; give --plot too, or drop --gt",
+            gt.display()
+        );
+    }
+    let mut plan = PathPlan::new();
+    crate::files::video_inputs(&mut plan, "VIDEO", &cmd.videos);
+    if let Some(gt) = &cmd.gt {
+        plan.input("--gt", gt);
+    }
+    plan.output("-o", &cmd.output);
+    if let Some(csv) = &cmd.csv {
+        plan.output("--csv", csv);
+    }
+    if let Some(p) = &cmd.plot {
+        for p in crate::files::plot_paths(p) {
+            plan.output("--plot", &p);
+        }
+    }
+    plan.check()?;
+    // The annotation is read before the first frame: a bad one fails at once.
+    let truth = cmd
+        .gt
+        .as_deref()
+        .map(egomap_motion::annotation::read_segments)
+        .transpose()?;
     let reader = FrameReader::open_chapters(
         &cmd.videos,
         &crate::files::decode_params(cmd.max_side, cmd.folder_fps),
@@ -74,11 +102,20 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
     let mut frames = Vec::new();
     let mut failure: Option<anyhow::Error> = None;
     for item in reader {
+        if crate::interrupt::requested() {
+            failure = Some(anyhow::anyhow!("interrupted by a signal"));
+            break;
+        }
         let f = match item {
             Ok(f) => f,
             Err(e) if e.is_recoverable() => {
                 eprintln!("egomap: warning: {e}");
                 continue;
+            }
+            Err(e @ egomap_opencv::Error::DecoderFailed { .. }) => {
+                // As `egomap run` and `quantise`: a truncated or damaged file ends there.
+                eprintln!("egomap: warning: {e}; the video ends at the last decoded frame");
+                break;
             }
             Err(e) => {
                 failure = Some(e.into());
@@ -108,10 +145,12 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
     let n = seg.frames();
     let summary = seg.finish();
     if let Some(e) = failure {
-        writer.finish_stopped(&summary, &e.to_string())?;
+        let partial = writer.finish_stopped(&summary, &e.to_string())?;
         return Err(e.context(format!(
-            "segmenting {} stopped after {n} frames; {} holds them",
+            "segmenting {} stopped after {n} frames; {} holds them ({} is untouched); run \
+             the same command again to redo it",
             cmd.videos[0].display(),
+            partial.display(),
             cmd.output.display()
         )));
     }
@@ -126,11 +165,6 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         egomap_motion::annotation::write_segments(csv, &summary.segments)?;
     }
     if let Some(p) = &cmd.plot {
-        let truth = cmd
-            .gt
-            .as_deref()
-            .map(egomap_motion::annotation::read_segments)
-            .transpose()?;
         draw_plot(
             p,
             &frames,
@@ -176,15 +210,7 @@ pub fn draw_plot(
         threshold: params.threshold,
         title,
     };
-    let paths: Vec<PathBuf> = match path.extension().and_then(|e| e.to_str()) {
-        Some("png") | Some("svg") => vec![path.to_path_buf()],
-        // No known extension: both formats, keeping any dots in the name ("video.beta").
-        _ => vec![
-            PathBuf::from(format!("{}.png", path.display())),
-            PathBuf::from(format!("{}.svg", path.display())),
-        ],
-    };
-    for p in paths {
+    for p in crate::files::plot_paths(path) {
         egomap_motion::plot::plot(&p, &input, 1400, 500)
             .with_context(|| format!("drawing {}", p.display()))?;
     }

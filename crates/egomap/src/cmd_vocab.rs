@@ -208,6 +208,13 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     if cmd.max_images > 0 {
         images.truncate(cmd.max_images);
     }
+    // Before any work: the output's folder is there and writable, and the output is none
+    // of the training images (it may lie in a training folder).
+    egomap_format::PathPlan::new()
+        .inputs("FOLDER", &cmd.folders)
+        .inputs("FOLDER", &images)
+        .output("-o", &cmd.output)
+        .check()?;
     let kind = cmd
         .descriptor
         .kind(cmd.orientation, cmd.layout, cmd.detector);
@@ -283,6 +290,20 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     let vocab = train_vocabulary(training, kind, &params, &mut on_iter)
         .with_context(|| "training the vocabulary")?;
     km.finish();
+    if crate::interrupt::requested() {
+        // A stopped k-means is a usable vocabulary, but not the one asked for: it goes
+        // under a name that says so, and an earlier vocabulary at the output stays.
+        let partial = egomap_format::partial_path(&cmd.output);
+        files::save_vocab(&partial, &vocab)?;
+        eprintln!(
+            "egomap: stopped after {} k-means iterations: saved to {} ({} is untouched); run \
+             the same command again to train fully",
+            vocab.stats.iterations,
+            partial.display(),
+            cmd.output.display()
+        );
+        return Ok(vocab);
+    }
     files::save_vocab(&cmd.output, &vocab)?;
     let s = &vocab.stats;
     println!(

@@ -1,11 +1,11 @@
 //! Loading and saving the intermediates the commands share, with messages that name files.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use egomap_format::{
     read_object, write_object, Dims, FileKind, FrameObservation, MotionFrame, MotionSummary,
-    Segment, SourceInfo, StreamReader, Vocabulary,
+    PathPlan, Segment, SourceInfo, StreamReader, Vocabulary,
 };
 use egomap_map::Map;
 
@@ -220,6 +220,32 @@ pub fn decode_params(max_side: u32, folder_fps: f64) -> egomap_opencv::reader::R
         stride: Stride::All,
         folder_fps,
         ..ReaderParams::default()
+    }
+}
+
+/// Declare the videos of a command as its inputs: each file, and for an image-sequence
+/// folder each image the reader takes from it (so no output may be one of them; other
+/// files in the folder may be written).
+pub fn video_inputs(plan: &mut PathPlan, role: &str, videos: &[PathBuf]) {
+    for v in videos {
+        plan.input(role, v);
+        if v.is_dir() {
+            if let Ok(images) = egomap_opencv::reader::list_images(v) {
+                plan.inputs(role, &images);
+            }
+        }
+    }
+}
+
+/// The files a plot path stands for: itself with a .png or .svg extension, else both
+/// (keeping any dots in the name, "video.beta").
+pub fn plot_paths(path: &Path) -> Vec<PathBuf> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("png") | Some("svg") => vec![path.to_path_buf()],
+        _ => vec![
+            PathBuf::from(format!("{}.png", path.display())),
+            PathBuf::from(format!("{}.svg", path.display())),
+        ],
     }
 }
 

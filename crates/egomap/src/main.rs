@@ -16,6 +16,7 @@ mod figures;
 mod files;
 mod inspect;
 mod interrupt;
+mod manifest;
 mod mapargs;
 mod options;
 mod outputs;

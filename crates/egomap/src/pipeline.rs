@@ -25,8 +25,9 @@ use egomap_quantise::Quantiser;
 use serde_json::json;
 
 use crate::atomic::AtomicFile;
-use crate::faults::Faults;
+use crate::faults::{Faults, Stage};
 use crate::files;
+use crate::manifest::Manifest;
 use crate::mapargs::MapArgs;
 use crate::outputs::{CsvRows, CsvSink};
 use crate::report::{Counters, LogMode, Reporter};
@@ -231,10 +232,24 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         reporter.warn(&w);
     }
     let out = Outputs::new(&cmd.output);
-    for d in [&out.dir, &out.inter] {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
+    check_paths(cmd, &out, &recordings)?;
+    // Everything read before the first frame is decoded: a bad vocabulary or annotation
+    // fails now, not after the video.
     let vocab = files::load_vocab_for_quantising(&cmd.vocab)?;
+    let truths: Vec<Vec<Segment>> = cmd
+        .gt
+        .iter()
+        .map(|p| egomap_eval::read_annotation(p).with_context(|| format!("--gt {}", p.display())))
+        .collect::<Result<_>>()?;
+    if !out.dir.is_dir() {
+        std::fs::create_dir(&out.dir).with_context(|| format!("creating {}", out.dir.display()))?;
+    }
+    let mut manifest = Manifest::load(&out.dir)?;
+    if !out.inter.is_dir() {
+        manifest.record(&out.inter)?;
+        std::fs::create_dir(&out.inter)
+            .with_context(|| format!("creating {}", out.inter.display()))?;
+    }
     let mut state: RunState = if cmd.resume && out.state.exists() {
         serde_json::from_slice(
             &std::fs::read(&out.state)
@@ -297,17 +312,20 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     if !resuming && map.params().revise == egomap_map::Revise::Off {
         // Without revision visits.csv is final and no final-visits.csv is written: one left
         // here by an earlier revising run would be taken for this run's.
-        match std::fs::remove_file(&out.final_visits) {
-            Ok(()) => reporter.info(&format!(
+        if manifest.remove_file(&out.final_visits)? {
+            reporter.info(&format!(
                 "removed {} of an earlier run (this run does not revise)",
                 out.final_visits.display()
-            )),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => {
-                return Err(anyhow::Error::new(e)
-                    .context(format!("removing the stale {}", out.final_visits.display())))
-            }
+            ));
+        } else if out.final_visits.exists() {
+            reporter.warn(&format!(
+                "{} was not written by a run here, so it stays; this run does not revise, \
+                 and it is not this run's",
+                out.final_visits.display()
+            ));
         }
+    } else {
+        manifest.record(&out.final_visits)?;
     }
     let mut sink = Some(CsvSink::create(
         &out.visits,
@@ -348,8 +366,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 r.start_frame, r.position.next_segment, r.position.summary.visits
             ));
         }
-        let manual: Option<Vec<Segment>> = if cmd.manual_segmentation {
-            Some(egomap_eval::read_annotation(&cmd.gt[vi])?)
+        let manual: Option<&[Segment]> = if cmd.manual_segmentation {
+            truths.get(vi).map(Vec::as_slice)
         } else {
             None
         };
@@ -361,6 +379,10 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         let info = reader.info().clone();
         let frames_file = out.inter.join(format!("{name}.egq"));
         let motion_file = out.inter.join(format!("{name}.egs"));
+        for f in [&frames_file, &motion_file] {
+            manifest.record(f)?;
+            manifest.record(&egomap_format::partial_path(f))?;
+        }
         let job = VideoJob {
             name: &name,
             source: files::source_info(&info),
@@ -370,7 +392,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
             motion: &motion_params,
             frames_file: &frames_file,
             motion_file: &motion_file,
-            manual: manual.as_deref(),
+            manual,
             resume,
             faults,
         };
@@ -399,17 +421,16 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 if let Some(s) = sink.as_mut() {
                     s.set_faults(faults.clone());
                 }
-                let truth = cmd
-                    .gt
-                    .get(vi)
-                    .map(egomap_eval::read_annotation)
-                    .transpose()?;
+                // The stopped run's partial intermediates this video superseded.
+                for f in [&frames_file, &motion_file] {
+                    manifest.remove_file(&egomap_format::partial_path(f))?;
+                }
                 draw_beta_plot(
                     &out.dir,
                     &name,
                     &motion_file,
                     &motion,
-                    truth.as_deref(),
+                    truths.get(vi).map(Vec::as_slice),
                     &motion_params,
                     info.fps,
                 )?;
@@ -438,15 +459,30 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                     video: name.clone(),
                     resume: r,
                 });
-                let saved = match out.checkpoint(s, &map, &mut state) {
-                    Ok(_) => format!(
-                        "the map and outputs are saved at the last visit boundary (frame {at} of \
-                         {name}); run again with --resume to continue"
-                    ),
+                let checkpoint = out.checkpoint(s, &map, &mut state);
+                let saved = match &checkpoint {
+                    Ok(_) => {
+                        let unreadable = error.as_ref().is_some_and(|e| e.stage == Stage::Decoder);
+                        format!(
+                            "the map and outputs are saved in {} at the last visit boundary \
+                             (frame {at} of {name}, {} visits); {}: {}",
+                            out.dir.display(),
+                            state.rows.visits,
+                            if unreadable {
+                                "the video could not be read there: repair or replace it, then"
+                            } else {
+                                "to continue"
+                            },
+                            resume_command()
+                        )
+                    }
                     Err(ce) => {
                         format!("the checkpoint could not be saved ({ce:#}); the last one stays")
                     }
                 };
+                if checkpoint.is_ok() {
+                    summary.visits = state.rows.visits as usize;
+                }
                 match error {
                     Some(e) => {
                         reporter.event("stage_error", json!({ "video": name, "stage": e.stage.to_string(), "message": format!("{:#}", e.cause) }));
@@ -504,11 +540,93 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         evaluate(cmd, &names, &scored, &out.dir, &mut summary)?;
     }
     if !cmd.keep_intermediates {
-        let _ = std::fs::remove_dir_all(&out.inter);
+        // Only what this invocation wrote: a no-op --resume of a run that kept its
+        // intermediates keeps them, and files of the user's in the folder stay.
+        for chapters in names.iter() {
+            for ext in ["egq", "egs"] {
+                let f = out.inter.join(format!("{}.{ext}", chapters[0]));
+                if manifest.recorded_now(&f) {
+                    manifest.remove_file(&f)?;
+                }
+            }
+        }
+        manifest.remove_empty_folder(&out.inter);
     }
     summary.wall_seconds = t0.elapsed().as_secs_f64();
     report_summary(reporter, &summary);
     Ok(summary)
+}
+
+/// Every path of the run checked before any work ([`egomap_format::PathPlan`]): the
+/// inputs exist and are readable, the output folder can be written, and no file the run
+/// writes in it is one of the inputs (`--map OUT/map.egm` without `--resume`, a video in
+/// `OUT`).
+fn check_paths(cmd: &RunCmd, out: &Outputs, recordings: &[Vec<PathBuf>]) -> Result<()> {
+    let mut plan = egomap_format::PathPlan::new();
+    for r in recordings {
+        files::video_inputs(&mut plan, "VIDEO", r);
+    }
+    plan.input("--vocab", &cmd.vocab);
+    if let Some(m) = &cmd.map {
+        plan.input("--map", m);
+    }
+    plan.inputs("--gt", &cmd.gt);
+    plan.output_folder("-o", &out.dir);
+    if out.dir.is_dir() {
+        let mut written = vec![
+            out.state.clone(),
+            out.visits.clone(),
+            out.frames.clone(),
+            out.final_visits.clone(),
+            out.dir.join("map.json"),
+            out.dir.join("eval.txt"),
+            out.dir.join(crate::manifest::MANIFEST_FILE),
+        ];
+        for f in [
+            "map.png",
+            "map.svg",
+            "map.dot",
+            "matching.png",
+            "matching.svg",
+        ] {
+            written.push(out.dir.join(f));
+        }
+        for r in recordings {
+            let name = crate::cmd_map::video_name(&r[0].display().to_string());
+            written.extend(files::plot_paths(&out.dir.join(format!("{name}.beta"))));
+        }
+        // The map is an output unless this run continues it (--resume reads and rewrites
+        // its own checkpoint).
+        if !(cmd.resume && out.state.exists()) {
+            written.push(out.map.clone());
+        }
+        for f in &written {
+            plan.output("-o", f);
+        }
+    }
+    Ok(plan.check()?)
+}
+
+/// The command line that continues this run: this one, with `--resume`.
+fn resume_command() -> String {
+    let quote = |a: String| {
+        if !a.is_empty()
+            && a.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b"-_./=:,+@".contains(&b))
+        {
+            a
+        } else {
+            format!("'{}'", a.replace('\'', "'\\''"))
+        }
+    };
+    let mut args: Vec<String> = std::env::args().map(quote).collect();
+    if let Some(first) = args.first_mut() {
+        *first = "egomap".into();
+    }
+    if !args.iter().any(|a| a == "--resume") {
+        args.push("--resume".into());
+    }
+    args.join(" ")
 }
 
 fn report_summary(reporter: &Reporter, s: &RunSummary) {

@@ -180,11 +180,10 @@ where
         &bow_source,
     )?;
     // On resume, the observations before the boundary come from the interrupted run's
-    // frames file, streamed record by record (the new file goes to a temporary name until
-    // it is finished, so the old one is still there to read).
+    // frames file (its partial form, `NAME.partial.egq`), streamed record by record.
     let copied_through = match &job.resume {
         Some(_) => copy_earlier(
-            job.frames_file,
+            &egomap_format::partial_path(job.frames_file),
             job.vocab,
             start_frame,
             &mut frames_out,
