@@ -33,6 +33,10 @@ pub fn run(cmd: &CalibrateCmd) -> Result<()> {
             cmd.segments.len()
         );
     }
+    egomap_format::PathPlan::new()
+        .inputs("--frames", &cmd.frames)
+        .inputs("--segments", &cmd.segments)
+        .check()?;
     let mut hist: Option<WindowHistogram> = None;
     let mut vocab_size = 0;
     for (fp, sp) in cmd.frames.iter().zip(&cmd.segments) {

@@ -29,6 +29,13 @@ pub struct EvalCmd {
 
 /// Run `egomap eval`.
 pub fn run(cmd: &EvalCmd) -> Result<()> {
+    let mut plan = egomap_format::PathPlan::new();
+    plan.inputs("--assignments", &cmd.assignments)
+        .inputs("--gt", &cmd.gt);
+    if let Some(dir) = &cmd.figures {
+        plan.output_folder("--figures", dir);
+    }
+    plan.check()?;
     let report = evaluate(cmd)?;
     println!("{report}");
     println!("{}", report.contingency_table(cmd.max_columns));

@@ -798,6 +798,18 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     );
     let methods: BTreeSet<Method> = cmd.methods.iter().copied().collect();
     ensure!(!methods.is_empty(), "no method to run");
+    let mut plan = egomap_format::PathPlan::new();
+    plan.inputs("--frames", &cmd.frames)
+        .inputs("--gt", &cmd.gt)
+        .inputs("--segments", &cmd.segments)
+        .input("--vocab", &cmd.vocab)
+        .output_folder("-o", &cmd.output);
+    if cmd.output.is_dir() {
+        for f in ["sweep.csv", "sweep.png", "sweep.svg"] {
+            plan.output("-o", &cmd.output.join(f));
+        }
+    }
+    plan.check()?;
     let grid = match &cmd.grid {
         None => None,
         Some(g) => {

@@ -1,0 +1,860 @@
+//! What egomap promises about the user's files (docs/usage.md, "What egomap guarantees
+//! about your files"), checked on the binary: every mistake of the kind a new user makes
+//! (an output path that is an input, a missing or read-only folder, a symlink or hard link
+//! to an input), stale temporary files, options that cannot apply, a damaged image, and
+//! SIGINT/SIGTERM sent to running commands. After each, the inputs are byte-identical, an
+//! output is either the old complete file or a new complete one, and no temporary file is
+//! left.
+//!
+//! The inputs are small image folders drawn here (a textured scene panning by a pixel a
+//! frame) and a vocabulary of random words, so the whole file runs in seconds.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use egomap_format::{write_object, DescriptorKind, Dims, FileKind, TrainingStats, Vocabulary};
+
+fn egomap() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_egomap"))
+}
+
+/// Run egomap with `args` (quiet progress), returning its output.
+fn run(args: &[&str]) -> Output {
+    egomap().args(args).output().expect("egomap starts")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A deterministic texture of `w` x `h` with blobs, so SURF finds features.
+fn texture(w: usize, h: usize, seed: u64) -> Vec<u8> {
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 33) as u32
+    };
+    let mut img = vec![128u8; w * h];
+    for _ in 0..(w * h / 60) {
+        let (cx, cy) = ((next() as usize) % w, (next() as usize) % h);
+        let r = 2 + (next() as usize) % 5;
+        let v = (next() % 256) as u8;
+        for y in cy.saturating_sub(r)..(cy + r).min(h) {
+            for x in cx.saturating_sub(r)..(cx + r).min(w) {
+                img[y * w + x] = v;
+            }
+        }
+    }
+    img
+}
+
+/// An image folder of `n` PGM frames of `w` x `h`, panning over a texture.
+fn image_folder(dir: &Path, n: usize, w: usize, h: usize) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let big_w = w + n;
+    let tex = texture(big_w, h, 7);
+    for i in 0..n {
+        let mut f = std::fs::File::create(dir.join(format!("f{i:04}.pgm"))).unwrap();
+        write!(f, "P5\n{w} {h}\n255\n").unwrap();
+        for y in 0..h {
+            f.write_all(&tex[y * big_w + i..y * big_w + i + w]).unwrap();
+        }
+    }
+    dir.to_path_buf()
+}
+
+/// A vocabulary of `k` random SURF-128 words.
+fn vocabulary(path: &Path, k: u32) {
+    let mut x = 1u32;
+    let centroids = (0..k * 128)
+        .map(|_| {
+            x = x.wrapping_mul(1664525).wrapping_add(1013904223);
+            ((x >> 8) % 1000) as f32 / 10_000.0
+        })
+        .collect();
+    let v = Vocabulary {
+        kind: DescriptorKind::PAPER,
+        dim: 128,
+        k,
+        centroids,
+        marginals: vec![0.3; k as usize],
+        seed: 1,
+        stats: TrainingStats::default(),
+    };
+    let dims = Dims {
+        descriptor_len: 128,
+        vocab_size: k,
+        vocab_fingerprint: v.fingerprint(),
+    };
+    write_object(path, FileKind::Vocabulary, "reliability test", dims, &v).unwrap();
+}
+
+/// Every file under `dir` (recursively, symlinks not followed) with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let t = e.file_type().unwrap();
+            if t.is_dir() {
+                todo.push(e.path());
+            } else if t.is_file() {
+                out.insert(e.path(), std::fs::read(e.path()).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// No temporary file (`.NAME.tmp-PID`) anywhere under `dir`.
+fn assert_no_temps(dir: &Path) {
+    let temps: Vec<_> = snapshot(dir)
+        .into_keys()
+        .filter(|p| p.file_name().unwrap().to_string_lossy().contains(".tmp-"))
+        .collect();
+    assert!(temps.is_empty(), "temporary files left: {temps:?}");
+}
+
+/// The small world most cases use: an image folder, an annotation, a vocabulary, and the
+/// files `segment`, `quantise` and `map` made of them.
+struct World {
+    _tmp: tempfile::TempDir,
+    root: PathBuf,
+    seq: PathBuf,
+    gt: PathBuf,
+    vocab: PathBuf,
+    egs: PathBuf,
+    egq: PathBuf,
+    egm: PathBuf,
+}
+
+impl World {
+    fn new() -> World {
+        let tmp = tempfile::tempdir().unwrap();
+        let root = tmp.path().canonicalize().unwrap();
+        let seq = image_folder(&root.join("seq"), 30, 96, 64);
+        let gt = root.join("ann.csv");
+        std::fs::write(
+            &gt,
+            "start_frame,end_frame,kind,station\n0,14,visit,a\n15,19,transition,\n20,29,visit,b\n",
+        )
+        .unwrap();
+        let vocab = root.join("v.egv");
+        vocabulary(&vocab, 16);
+        let egs = root.join("seq.egs");
+        let egq = root.join("seq.egq");
+        let egm = root.join("m.egm");
+        let s = |p: &Path| p.display().to_string();
+        let ok = |o: Output| assert!(o.status.success(), "{}", stderr(&o));
+        ok(run(&[
+            "segment",
+            &s(&seq),
+            "-o",
+            &s(&egs),
+            "--folder-fps",
+            "10",
+            "-q",
+        ]));
+        ok(run(&[
+            "quantise",
+            &s(&seq),
+            "--vocab",
+            &s(&vocab),
+            "-o",
+            &s(&egq),
+            "--rate",
+            "0",
+            "--folder-fps",
+            "10",
+            "-q",
+        ]));
+        ok(run(&[
+            "map",
+            "--frames",
+            &s(&egq),
+            "--segments",
+            &s(&egs),
+            "--vocab",
+            &s(&vocab),
+            "-o",
+            &s(&egm),
+            "-q",
+        ]));
+        World {
+            _tmp: tmp,
+            root,
+            seq,
+            gt,
+            vocab,
+            egs,
+            egq,
+            egm,
+        }
+    }
+
+    fn p(&self, name: &str) -> String {
+        self.root.join(name).display().to_string()
+    }
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// Run `args` in `w`, expecting a refusal whose message has every one of `needles`, with
+/// every file of the world unchanged and no temporary file left.
+fn refused(w: &World, args: &[String], needles: &[&str]) {
+    let before = snapshot(&w.root);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = run(&args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{args:?} was not refused: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: the message lacks {n:?}: {err}");
+    }
+    assert!(snapshot(&w.root) == before, "{args:?} changed files: {err}");
+    assert_no_temps(&w.root);
+}
+
+fn args(v: &[&str]) -> Vec<String> {
+    v.iter().map(|a| a.to_string()).collect()
+}
+
+/// The cases of the report that started this suite, one by one.
+#[test]
+fn an_output_onto_an_input_is_refused_before_any_work() {
+    let w = World::new();
+    let video = w.root.join("a.mp4");
+    std::fs::write(&video, b"not decoded: refused before it is opened").unwrap();
+    refused(
+        &w,
+        &args(&["segment", &s(&video), "-o", &s(&video)]),
+        &["-o", "same file as VIDEO", "a.mp4"],
+    );
+    refused(
+        &w,
+        &args(&[
+            "quantise",
+            &s(&w.seq),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &s(&w.vocab),
+        ]),
+        &["-o", "--vocab", "same file"],
+    );
+    refused(
+        &w,
+        &args(&[
+            "map",
+            "--frames",
+            &s(&w.egq),
+            "--segments",
+            &s(&w.egs),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &s(&w.egq),
+        ]),
+        &["-o", "--frames", "same file"],
+    );
+    refused(
+        &w,
+        &args(&[
+            "map",
+            "--frames",
+            &s(&w.egq),
+            "--segments",
+            &s(&w.egs),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &s(&w.egm),
+            "--json",
+            &s(&w.egm),
+        ]),
+        &["--json", "same file as -o", "m.egm"],
+    );
+    refused(
+        &w,
+        &args(&[
+            "segment",
+            &s(&w.seq),
+            "-o",
+            &w.p("new.egs"),
+            "--gt",
+            &s(&w.gt),
+            "--csv",
+            &s(&w.gt),
+            "--plot",
+            &w.p("beta.png"),
+        ]),
+        &["--csv", "ann.csv is the same file as --gt", "ann.csv"],
+    );
+    refused(
+        &w,
+        &args(&[
+            "vocab",
+            "train",
+            &s(&w.seq),
+            "-o",
+            &s(&w.seq.join("f0003.pgm")),
+            "-k",
+            "2",
+        ]),
+        &["-o", "f0003.pgm", "same file"],
+    );
+    // A video named in the output folder's place, and an image of the folder read.
+    refused(
+        &w,
+        &args(&[
+            "quantise",
+            &s(&w.seq),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &s(&w.seq.join("f0000.pgm")),
+        ]),
+        &["-o", "same file as VIDEO"],
+    );
+    refused(
+        &w,
+        &args(&["run", &s(&w.seq), "--vocab", &s(&w.vocab), "-o", &s(&w.gt)]),
+        &["-o", "not a folder"],
+    );
+}
+
+#[test]
+fn missing_inputs_and_folders_fail_at_once_naming_them() {
+    let w = World::new();
+    refused(
+        &w,
+        &args(&[
+            "vocab",
+            "train",
+            &s(&w.seq),
+            "-o",
+            &w.p("nodir/x.egv"),
+            "-k",
+            "2",
+        ]),
+        &["-o", "nodir"],
+    );
+    let out = w.root.join("out");
+    refused(
+        &w,
+        &args(&[
+            "run",
+            &s(&w.seq),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &s(&out),
+            "--gt",
+            &w.p("missing.csv"),
+        ]),
+        &["--gt", "missing.csv"],
+    );
+    assert!(!out.exists(), "nothing is made before the check");
+    // An annotation that is there but wrong fails before the first frame too.
+    let bad = w.root.join("bad.csv");
+    std::fs::write(&bad, "this,is\nnot,an annotation\n").unwrap();
+    let o = run(&[
+        "run",
+        &s(&w.seq),
+        "--vocab",
+        &s(&w.vocab),
+        "-o",
+        &s(&out),
+        "--gt",
+        &s(&bad),
+        "--folder-fps",
+        "10",
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("bad.csv"), "{}", stderr(&o));
+    let inter = out.join("intermediates");
+    let written = if inter.exists() {
+        snapshot(&inter).len()
+    } else {
+        0
+    };
+    assert_eq!(written, 0, "no frame was processed");
+    // A vocabulary that is not one.
+    let o = run(&[
+        "quantise",
+        &s(&w.seq),
+        "--vocab",
+        &s(&w.gt),
+        "-o",
+        &w.p("x.egq"),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("ann.csv"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!w.root.join("x.egq").exists());
+}
+
+#[test]
+fn numbers_and_options_that_cannot_apply_are_refused() {
+    let w = World::new();
+    for bad in ["-1", "NaN", "inf"] {
+        let o = run(&[
+            "quantise",
+            &s(&w.seq),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &w.p("x.egq"),
+            &format!("--rate={bad}"),
+        ]);
+        let e = stderr(&o);
+        assert!(!o.status.success() && e.contains("--rate"), "{bad}: {e}");
+        let o = run(&[
+            "run",
+            &s(&w.seq),
+            "--vocab",
+            &s(&w.vocab),
+            "-o",
+            &w.p("o"),
+            &format!("--rate={bad}"),
+        ]);
+        assert!(
+            !o.status.success() && stderr(&o).contains("--rate"),
+            "{bad}"
+        );
+    }
+    let o = run(&[
+        "map",
+        "--frames",
+        &s(&w.egq),
+        "--segments",
+        &s(&w.egs),
+        "--map",
+        &s(&w.egm),
+        "-o",
+        &w.p("m2.egm"),
+        "--threshold",
+        "0.5",
+        "-q",
+    ]);
+    let e = stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("--threshold 0.5") && e.contains("map's settings"),
+        "{e}"
+    );
+    assert!(!w.root.join("m2.egm").exists());
+    // --gt of segment only shades the plot: without --plot it cannot apply.
+    let o = run(&[
+        "segment",
+        &s(&w.seq),
+        "-o",
+        &w.p("y.egs"),
+        "--gt",
+        &s(&w.gt),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--plot"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Every subcommand x every output role x {the same file as an input (by name, by
+/// symlink, by hard link), in a missing folder, in a read-only folder}: refused, nothing
+/// changed.
+#[test]
+fn every_output_role_is_checked_against_every_mistake() {
+    let w = World::new();
+    let member = w.seq.join("f0005.pgm");
+    // (subcommand, its inputs by role, its outputs by role with a fresh default path).
+    type Roles = Vec<(&'static str, PathBuf)>;
+    let commands: Vec<(Vec<&str>, Roles, Roles)> = vec![
+        (
+            vec!["segment"],
+            vec![
+                ("VIDEO", w.seq.clone()),
+                ("--gt", w.gt.clone()),
+                ("VIDEO", member.clone()),
+            ],
+            vec![
+                ("-o", w.root.join("n.egs")),
+                ("--csv", w.root.join("n.csv")),
+                ("--plot", w.root.join("n.png")),
+            ],
+        ),
+        (
+            vec!["quantise"],
+            vec![
+                ("VIDEO", w.seq.clone()),
+                ("--vocab", w.vocab.clone()),
+                ("VIDEO", member.clone()),
+            ],
+            vec![("-o", w.root.join("n.egq"))],
+        ),
+        (
+            vec!["map"],
+            vec![
+                ("--frames", w.egq.clone()),
+                ("--segments", w.egs.clone()),
+                ("--vocab", w.vocab.clone()),
+            ],
+            vec![
+                ("-o", w.root.join("n.egm")),
+                ("--visits", w.root.join("n.v.csv")),
+                ("--localisation", w.root.join("n.l.csv")),
+                ("--json", w.root.join("n.json")),
+            ],
+        ),
+        (
+            vec!["vocab", "train"],
+            vec![("FOLDER", w.seq.clone()), ("FOLDER", member.clone())],
+            vec![("-o", w.root.join("n.egv"))],
+        ),
+    ];
+    let command_line = |cmd: &[&str], inputs: &Roles, outputs: &Roles| -> Vec<String> {
+        let mut a: Vec<String> = cmd.iter().map(|c| c.to_string()).collect();
+        for (role, p) in inputs {
+            if *role == "VIDEO" || *role == "FOLDER" {
+                if p.is_dir() {
+                    a.push(s(p));
+                }
+            } else {
+                a.extend([role.to_string(), s(p)]);
+            }
+        }
+        for (role, p) in outputs {
+            a.extend([role.to_string(), s(p)]);
+        }
+        if cmd[0] == "segment" && !outputs.iter().any(|(r, _)| *r == "--plot") {
+            a.extend(["--plot".into(), w.p("n.png")]);
+        }
+        if cmd[0] == "vocab" {
+            a.extend(["-k".into(), "2".into()]);
+        }
+        a
+    };
+    let links = w.root.join("links");
+    std::fs::create_dir(&links).unwrap();
+    let readonly = w.root.join("readonly");
+    std::fs::create_dir(&readonly).unwrap();
+    let mut perms = std::fs::metadata(&readonly).unwrap().permissions();
+    use std::os::unix::fs::PermissionsExt;
+    perms.set_mode(0o555);
+    std::fs::set_permissions(&readonly, perms).unwrap();
+    // Root writes anywhere: then a read-only folder is no mistake to catch.
+    let readonly_blocks = std::fs::File::create(readonly.join("probe")).is_err();
+    let mut cases = 0;
+    for (cmd, inputs, outputs) in &commands {
+        for (oi, (role, _)) in outputs.iter().enumerate() {
+            let with = |p: PathBuf| {
+                let mut o = outputs.clone();
+                o[oi].1 = p;
+                command_line(cmd, inputs, &o)
+            };
+            // --plot names a base: `--plot ann.csv` draws ann.csv.png and ann.csv.svg,
+            // other files than the one named; only its folder can be a mistake.
+            let base_only = *role == "--plot";
+            for (irole, input) in inputs {
+                if input.is_dir() || base_only {
+                    continue;
+                }
+                refused(&w, &with(input.clone()), &[role, "same file as", irole]);
+                let link = links.join(format!("{cases}.lnk"));
+                std::os::unix::fs::symlink(input, &link).unwrap();
+                refused(&w, &with(link.clone()), &[role, "same file as", irole]);
+                let hard = links.join(format!("{cases}.hard"));
+                std::fs::hard_link(input, &hard).unwrap();
+                refused(&w, &with(hard), &[role, "same file as", irole]);
+                cases += 3;
+            }
+            for (other_role, other) in outputs
+                .iter()
+                .filter(|(r, _)| r != role && !base_only && *r != "--plot")
+            {
+                refused(&w, &with(other.clone()), &["same file as", other_role]);
+                cases += 1;
+            }
+            refused(&w, &with(w.root.join("nodir/x.out")), &[role, "nodir"]);
+            cases += 1;
+            if readonly_blocks {
+                refused(&w, &with(readonly.join("x.out")), &[role, "readonly"]);
+                cases += 1;
+            }
+        }
+    }
+    assert!(cases > 50, "{cases} cases");
+}
+
+#[test]
+fn a_run_removes_only_what_it_created() {
+    let w = World::new();
+    let out = w.root.join("out");
+    let inter = out.join("intermediates");
+    std::fs::create_dir_all(&inter).unwrap();
+    let kept = inter.join("my-video.mp4");
+    std::fs::write(&kept, b"a video the user keeps here").unwrap();
+    // Stale temporary files of a process that died (no PID is above Linux's 2^22).
+    let stale = [
+        out.join(".map.egm.tmp-999999999"),
+        inter.join(".seq.egq.tmp-999999998"),
+    ];
+    for f in &stale {
+        std::fs::write(f, b"left by a kill").unwrap();
+    }
+    let base = [
+        "run".to_string(),
+        s(&w.seq),
+        "--vocab".into(),
+        s(&w.vocab),
+        "-o".into(),
+        s(&out),
+        "--folder-fps".into(),
+        "10".into(),
+        "-q".into(),
+    ];
+    let go = |extra: &[&str]| {
+        let mut a: Vec<String> = base.to_vec();
+        a.extend(extra.iter().map(|e| e.to_string()));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let o = run(&a);
+        assert!(o.status.success(), "{a:?}: {}", stderr(&o));
+    };
+    go(&[]);
+    assert_eq!(
+        std::fs::read(&kept).unwrap(),
+        b"a video the user keeps here"
+    );
+    assert!(
+        !inter.join("seq.egq").exists(),
+        "its own intermediates are removed"
+    );
+    for f in &stale {
+        assert!(!f.exists(), "{} was not cleaned", f.display());
+    }
+    assert_no_temps(&w.root);
+    // A finished run that kept its intermediates; a --resume with nothing to do keeps them.
+    go(&["--keep-intermediates"]);
+    let egq = inter.join("seq.egq");
+    let before = std::fs::read(&egq).unwrap();
+    go(&["--resume"]);
+    assert_eq!(std::fs::read(&egq).unwrap(), before);
+    assert!(kept.exists());
+    // The intermediates equal the stage-by-stage files.
+    assert_eq!(records(&egq), records(&w.egq_at_rate(5.0)));
+}
+
+impl World {
+    /// The frames of the world's folder quantised by `egomap quantise` at `rate`.
+    fn egq_at_rate(&self, rate: f64) -> PathBuf {
+        let p = self.root.join(format!("rate{rate}.egq"));
+        let o = run(&[
+            "quantise",
+            &s(&self.seq),
+            "--vocab",
+            &s(&self.vocab),
+            "-o",
+            &s(&p),
+            "--rate",
+            &rate.to_string(),
+            "--folder-fps",
+            "10",
+            "-q",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        p
+    }
+}
+
+fn records(p: &Path) -> Vec<egomap_format::FrameObservation> {
+    let (_, _, r, _, ()): (_, egomap_format::SourceInfo, _, _, ()) =
+        egomap_format::read_stream(p, FileKind::Frames).unwrap();
+    r
+}
+
+fn motion_records(
+    p: &Path,
+) -> (
+    Vec<egomap_format::MotionFrame>,
+    egomap_format::MotionSummary,
+) {
+    let (_, _, r, _, m): (_, egomap_format::SourceInfo, _, _, _) =
+        egomap_format::read_stream(p, FileKind::Motion).unwrap();
+    (r, m)
+}
+
+/// A damaged image at a sampled position is skipped alike by `run`, `quantise` and
+/// `segment`: the next image takes its place, and `--keep-intermediates` equals the
+/// stage-by-stage files.
+#[test]
+fn a_damaged_image_is_skipped_alike_by_every_command() {
+    let w = World::new();
+    // At 10 frames/s sampled at 5/s, frame 4 is sampled: break it.
+    std::fs::write(w.seq.join("f0004.pgm"), b"P5\nthis is not an image").unwrap();
+    let egq = w.egq_at_rate(5.0);
+    let frames: Vec<u64> = records(&egq).iter().map(|o| o.frame_index).collect();
+    assert!(frames.contains(&5) && !frames.contains(&4), "{frames:?}");
+    let egs = w.root.join("broken.egs");
+    let o = run(&[
+        "segment",
+        &s(&w.seq),
+        "-o",
+        &s(&egs),
+        "--folder-fps",
+        "10",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = w.root.join("out");
+    let o = run(&[
+        "run",
+        &s(&w.seq),
+        "--vocab",
+        &s(&w.vocab),
+        "-o",
+        &s(&out),
+        "--folder-fps",
+        "10",
+        "--keep-intermediates",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let inter = out.join("intermediates");
+    assert_eq!(records(&inter.join("seq.egq")), records(&egq));
+    assert_eq!(motion_records(&inter.join("seq.egs")), motion_records(&egs));
+}
+
+/// Send `sig` to a running egomap once `ready` says its work is under way; returns its
+/// output.
+fn signal_when(mut cmd: Command, sig: i32, ready: impl Fn() -> bool) -> Output {
+    let child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id() as i32;
+    // No timing: wait for the sign of work (a temporary output file), however long.
+    let mut waited = 0u64;
+    while !ready() {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        waited += 1;
+        assert!(waited < 300_000, "the command never started its work");
+    }
+    // SAFETY: a signal to our own child.
+    unsafe {
+        libc::kill(pid, sig);
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn has_temp(dir: &Path, prefix: &str) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|rd| {
+        rd.flatten().any(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with(prefix) && n.contains(".tmp-")
+        })
+    })
+}
+
+/// A signal during `quantise -o exist.egq` or `segment -o exist.egs` leaves the complete
+/// earlier file as it was, puts what was done under NAME.partial.EXT, and exits 128 +
+/// signal.
+#[test]
+fn a_signal_never_replaces_a_complete_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let seq = image_folder(&root.join("long"), 600, 200, 150);
+    let vocab = root.join("v.egv");
+    vocabulary(&vocab, 16);
+    for (sig, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        for which in ["quantise", "segment"] {
+            let ext = if which == "quantise" { "egq" } else { "egs" };
+            let out = root.join(format!("exist.{ext}"));
+            let partial = root.join(format!("exist.partial.{ext}"));
+            std::fs::write(&out, b"an earlier complete output").unwrap();
+            let _ = std::fs::remove_file(&partial);
+            let inputs = snapshot(&seq);
+            let mut c = egomap();
+            c.arg(which).arg(&seq).arg("-o").arg(&out);
+            c.args(["--folder-fps", "10", "-q"]);
+            if which == "quantise" {
+                c.arg("--vocab").arg(&vocab).args(["--rate", "0"]);
+            }
+            let o = signal_when(c, sig, || has_temp(root, ".exist."));
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(code), "{which} {sig}: {err}");
+            assert_eq!(std::fs::read(&out).unwrap(), b"an earlier complete output");
+            assert!(partial.exists(), "{which}: {err}");
+            assert!(
+                err.contains("exist.partial"),
+                "the message says where: {err}"
+            );
+            assert!(snapshot(&seq) == inputs);
+            assert_no_temps(root);
+        }
+    }
+}
+
+/// SIGINT or SIGTERM during `egomap run` saves a checkpoint and exits 130/143 with the
+/// command that continues; `--resume` then gives the uninterrupted result.
+#[test]
+fn a_signalled_run_resumes_to_the_uninterrupted_result() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let seq = image_folder(&root.join("long"), 600, 200, 150);
+    let vocab = root.join("v.egv");
+    vocabulary(&vocab, 16);
+    let base = |out: &Path| {
+        let mut c = egomap();
+        c.arg("run")
+            .arg(&seq)
+            .arg("--vocab")
+            .arg(&vocab)
+            .arg("-o")
+            .arg(out);
+        c.args(["--folder-fps", "10", "--keep-intermediates", "-q"]);
+        c
+    };
+    let whole = root.join("whole");
+    let o = base(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (sig, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        let out = root.join(format!("sig{sig}"));
+        let inter = out.join("intermediates");
+        let o = signal_when(base(&out), sig, || has_temp(&inter, ".long."));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(code), "{err}");
+        assert!(
+            err.contains("--resume"),
+            "the message says how to continue: {err}"
+        );
+        assert!(out.join("run-state.json").exists(), "{err}");
+        assert_no_temps(root);
+        let o = base(&out).arg("--resume").output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        for f in ["visits.csv", "localisation.csv", "map.egm"] {
+            assert!(
+                std::fs::read(out.join(f)).unwrap() == std::fs::read(whole.join(f)).unwrap(),
+                "{f} differs after resume ({sig})"
+            );
+        }
+        assert_eq!(
+            records(&inter.join("long.egq")),
+            records(&whole.join("intermediates/long.egq"))
+        );
+        assert!(
+            !inter.join("long.partial.egq").exists(),
+            "the superseded partial file is removed"
+        );
+        assert_no_temps(root);
+    }
+}
