@@ -517,7 +517,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     if let Some(s) = sink.take() {
         s.commit()?;
     }
-    let mut jf = AtomicFile::create(&out.dir.join("map.json"))?;
+    let mut jf = AtomicFile::create(out.dir.join("map.json"))?;
     map.write_json(&mut jf)?;
     jf.commit()?;
     summary.stations = map.num_stations();
