@@ -205,9 +205,24 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         }
         csv.event(&e);
     };
-    let summary =
-        egomap_map::run_stream(&mut map, reader.by_ref(), &segments, &video_id, &mut sink)
-            .with_context(|| format!("mapping {}", cmd.frames.display()))?;
+    // A signal ends the frames with an error: nothing is written (the outputs stay as
+    // they were) and the command exits 130 or 143.
+    crate::interrupt::install();
+    let frames_path = cmd.frames.clone();
+    let frames = reader.by_ref().map(|r| {
+        if crate::interrupt::requested() {
+            return Err(egomap_format::Error::Io {
+                path: frames_path.clone(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::Interrupted,
+                    "stopped by a signal; no output written",
+                ),
+            });
+        }
+        r
+    });
+    let summary = egomap_map::run_stream(&mut map, frames, &segments, &video_id, &mut sink)
+        .with_context(|| format!("mapping {}", cmd.frames.display()))?;
     progress.finish();
     csv.end_video();
     csv.commit().context("writing the CSV outputs")?;

@@ -1021,6 +1021,20 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
 
     // Outputs.
     let p2 = grid.as_ref().map(|g| g.0);
+    if skipped > 0 {
+        // Stopped: the runs that finished go under a name that says so; an earlier
+        // complete sweep's CSV and figures stay as they were.
+        let csv = egomap_format::partial_path(&cmd.output.join("sweep.csv"));
+        write_csv(&csv, &rows, cmd.param, p2)?;
+        print!("{}", summary(&rows, &seg_names, true_count));
+        println!(
+            "interrupted: {skipped} run(s) not made; {} holds the runs that finished (no \
+             figures drawn; an earlier sweep.csv is untouched); run the same command again \
+             for the whole sweep",
+            csv.display()
+        );
+        return Ok(());
+    }
     let csv = cmd.output.join("sweep.csv");
     write_csv(&csv, &rows, cmd.param, p2)?;
     let mut written = vec![csv];
@@ -1058,9 +1072,6 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
         )?);
     }
     print!("{}", summary(&rows, &seg_names, true_count));
-    if skipped > 0 {
-        println!("interrupted: {skipped} run(s) not made; the outputs hold the runs that finished");
-    }
     println!(
         "wrote {}",
         written
