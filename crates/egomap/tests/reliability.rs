@@ -226,7 +226,7 @@ fn args(v: &[&str]) -> Vec<String> {
     v.iter().map(|a| a.to_string()).collect()
 }
 
-/// The cases of the report that started this suite, one by one.
+/// Each way an earlier build wrote over an input, one by one.
 #[test]
 fn an_output_onto_an_input_is_refused_before_any_work() {
     let w = World::new();
