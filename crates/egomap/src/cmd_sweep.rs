@@ -641,7 +641,7 @@ fn write_csv(
     let mut f = AtomicFile::create(path)?;
     f.write_all(out.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
-    f.commit()
+    Ok(f.commit()?)
 }
 
 fn seg_legend(name: &str) -> &'static str {
@@ -820,6 +820,18 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     );
     let methods: BTreeSet<Method> = cmd.methods.iter().copied().collect();
     ensure!(!methods.is_empty(), "no method to run");
+    let mut plan = egomap_format::PathPlan::new();
+    plan.inputs("--frames", &cmd.frames)
+        .inputs("--gt", &cmd.gt)
+        .inputs("--segments", &cmd.segments)
+        .input("--vocab", &cmd.vocab)
+        .output_folder("-o", &cmd.output);
+    if cmd.output.is_dir() {
+        for f in ["sweep.csv", "sweep.png", "sweep.svg"] {
+            plan.output("-o", &cmd.output.join(f));
+        }
+    }
+    plan.check()?;
     let grid = match &cmd.grid {
         None => None,
         Some(g) => {
@@ -1035,6 +1047,20 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
 
     // Outputs.
     let p2 = grid.as_ref().map(|g| g.0);
+    if skipped > 0 {
+        // Stopped: the runs that finished go under a name that says so; an earlier
+        // complete sweep's CSV and figures stay as they were.
+        let csv = egomap_format::partial_path(&cmd.output.join("sweep.csv"));
+        write_csv(&csv, &rows, cmd.param, p2)?;
+        print!("{}", summary(&rows, &seg_names, true_count));
+        println!(
+            "interrupted: {skipped} run(s) not made; {} holds the runs that finished (no \
+             figures drawn; an earlier sweep.csv is untouched); run the same command again \
+             for the whole sweep",
+            csv.display()
+        );
+        return Ok(());
+    }
     let csv = cmd.output.join("sweep.csv");
     write_csv(&csv, &rows, cmd.param, p2)?;
     let mut written = vec![csv];
@@ -1090,9 +1116,6 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
         )?);
     }
     print!("{}", summary(&rows, &seg_names, true_count));
-    if skipped > 0 {
-        println!("interrupted: {skipped} run(s) not made; the outputs hold the runs that finished");
-    }
     println!(
         "wrote {}",
         written
