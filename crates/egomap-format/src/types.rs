@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[non_exhaustive]
 pub enum SurfOrientation {
-    /// Scharr-weighted gradients at s/2 (egomap-surf's default since session 2; more
+    /// Scharr-weighted gradients at s/2 (egomap-surf's default; more
     /// rotation invariant than OpenCV's, docs/surf.md).
     #[default]
     Isotropic,

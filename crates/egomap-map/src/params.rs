@@ -15,7 +15,7 @@ pub enum WeightStorage {
     F32,
 }
 
-/// Revising past decisions at the end of every video (beyond the paper, issue #8). Every
+/// Revising past decisions at the end of every video (beyond the paper). Every
 /// decision is asked again by the model's own end-of-visit rule (eq 15 against the eq 18
 /// score, flat station prior), leave-one-out, with the rest of the map as it stands now.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -204,13 +204,13 @@ pub struct MapParams {
     pub storage: WeightStorage,
     /// How many stations a frame's localisation reports. Default 3 (our choice).
     pub top_k: usize,
-    /// Beyond the paper (issue #8): revise past decisions at the end of every video
+    /// Beyond the paper: revise past decisions at the end of every video
     /// ([`Revise`]; see [`crate::Map::revise`]). The map then keeps every visit's words (about
     /// 4 bytes per word per frame, saved with the map). Default [`Revise::Off`]: the paper's
     /// model decides each visit once; both revisions measured in `docs/results.md`, where
     /// neither wins on every world.
     pub revise: Revise,
-    /// Beyond the paper (issue #8): the mean-field (or prior-relative) margin grows with the
+    /// Beyond the paper: the mean-field (or prior-relative) margin grows with the
     /// map, margin + `margin_growth` · √(2 ln M) nats per present word with M stations at the
     /// start of the visit (no growth with one station or none). Rationale: "new" competes with
     /// the best of M stations, and the best of M chance scores grows like √(2 ln M) standard

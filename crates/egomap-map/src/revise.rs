@@ -1,4 +1,4 @@
-//! Revising past decisions (issue #8, [`MapParams::revise`](crate::MapParams::revise)): every visit (or every station)
+//! Revising past decisions ([`MapParams::revise`](crate::MapParams::revise)): every visit (or every station)
 //! is decided again, leave-one-out, by the model's own end-of-visit rule, and the map is
 //! relearnt from the visits' words when one moves.
 //!

@@ -88,7 +88,7 @@ pub enum Detector {
     /// `hessian_threshold` and quadratic interpolation. Responses are scaled to
     /// Fast-Hessian's units (`(6.25 σ²)² det`), sizes to its convention (`size = 9 σ / 1.2`,
     /// not rounded); with the defaults it searches σ = 2.0–25.6, about Fast-Hessian's
-    /// 2.0–26. The Hessian's finite differences have rotation-covariant errors (session 6).
+    /// 2.0–26. The Hessian's finite differences have rotation-covariant errors.
     /// Repeatability 0.83–0.86 at 15–135° against 0.90 at 0° on building and graf1
     /// (docs/surf.md); fewer keypoints at the same threshold (about half), and not OpenCV's;
     /// 1.4x Fast-Hessian's CPU time per frame. With [`Orientation::Gaussian`] and

@@ -14,17 +14,14 @@ use crate::mapargs::{MapArgs, ThresholdKind};
 pub struct DemoCmd {
     /// Synthetic world to render (easy-N or hard-N, N = 3..=15). The default, easy-4 seed 5
     /// for 3 minutes, is a short plan with revisits (office, 3d-lab, lab, office, 3d-lab), so
-    /// the demo shows recognition, not only new stations: the map finds 3 stations in 5
-    /// visits, AMI 1.00 (the earlier default, easy-5 seed 1 for 2 minutes, had two visits,
-    /// one per station).
+    /// the demo shows recognition, not only new stations.
     #[arg(long, default_value = "easy-4")]
     pub world: String,
     /// Seed of the world.
     #[arg(long, default_value_t = 5)]
     pub seed: u64,
-    /// Minutes of video (3: a warm run, vocabulary and video cached, takes about 45 s on two
-    /// shared cores, inside the "under a minute warm" target of issue #9; longer videos give
-    /// more visits).
+    /// Minutes of video (3 takes under a minute once the vocabulary and the video are cached;
+    /// longer videos give more visits).
     #[arg(long, default_value_t = 3.0)]
     pub minutes: f64,
     /// Output folder.
@@ -59,7 +56,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
 
     // 1. The vocabulary, cached by its size and descriptor. The name says `isotropic`: files
-    // written before vocabularies recorded the orientation method (session 1, OpenCV's Haar
+    // written before vocabularies recorded the orientation method (OpenCV's Haar
     // angles) read as plain SURF, so the name, not the file, tells them apart.
     let vocab_path = cache.join(format!("demo-vocab-surf128-isotropic-k{}.egv", cmd.k));
     if !vocab_path.exists() {

@@ -208,11 +208,11 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     // A signal ends the frames with an error: nothing is written (the outputs stay as
     // they were) and the command exits 130 or 143.
     crate::interrupt::install();
-    let frames_path = cmd.frames.clone();
+    let input_path = cmd.frames.clone();
     let frames = reader.by_ref().map(|r| {
         if crate::interrupt::requested() {
             return Err(egomap_format::Error::Io {
-                path: frames_path.clone(),
+                path: input_path.clone(),
                 source: std::io::Error::new(
                     std::io::ErrorKind::Interrupted,
                     "stopped by a signal; no output written",

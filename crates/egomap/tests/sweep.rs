@@ -1,4 +1,4 @@
-//! `egomap sweep` end to end (issue 8 item 5): quantised frames generated with known
+//! `egomap sweep` end to end: quantised frames generated with known
 //! stations and views, written as real .egv/.egq/.egs/.csv files, swept through the binary.
 
 use std::path::{Path, PathBuf};

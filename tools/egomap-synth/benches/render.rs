@@ -1,4 +1,4 @@
-//! Rendering speed (no encoding): frames per second at 640×360 (issue #3 target: at least
+//! Rendering speed (no encoding): frames per second at 640×360 (target: at least
 //! 100) and 1920×1080, for visit frames, walking frames and a mixed stretch of hard-8 seed
 //! 1 (200 frames of each kind spread over a 10-minute video).
 //!

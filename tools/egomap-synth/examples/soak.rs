@@ -1,6 +1,6 @@
 //! Streams a long video from the in-memory [`FrameSource`] and prints the process's resident
-//! memory every 10 minutes of video: it must stay flat however long the video (issue #3,
-//! item 7). Small frames by default so that hours stream in a reasonable time.
+//! memory every 10 minutes of video: it must stay flat however long the video. Small frames
+//! by default so that hours stream in a reasonable time.
 //!
 //! ```sh
 //! cargo run --release -p egomap-synth --example soak -- [HOURS] [WIDTH] [WORLD]

@@ -26,9 +26,9 @@ pub(crate) const RENDER_VERSION: u32 = 2;
 /// How to render: output size and rate, duration, which video, nuisances, codec.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderParams {
-    /// Frame width, pixels. Default 640 (issue #3).
+    /// Frame width, pixels. Default 640.
     pub width: u32,
-    /// Frame height, pixels. Default 360 (issue #3).
+    /// Frame height, pixels. Default 360.
     pub height: u32,
     /// Frames per second. Default 25 (the paper's GoPro footage, SPEC §4).
     pub fps: f64,
@@ -126,7 +126,7 @@ impl RenderParams {
 }
 
 /// Distance from the camera at which a station's view fills the frame, metres: the view
-/// surface is "a few metres away" (issue #3), and the corridor's cross-section is sized so
+/// surface is "a few metres away", and the corridor's cross-section is sized so
 /// its end wall fills the frame from there.
 const VIEW_DISTANCE_M: f64 = 2.7;
 

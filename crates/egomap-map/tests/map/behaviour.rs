@@ -1,4 +1,4 @@
-//! Behaviour on observation streams generated with known stations and views (issue 7 item 7).
+//! Behaviour on observation streams generated with known stations and views.
 
 use std::convert::Infallible;
 

@@ -1,4 +1,4 @@
-//! Bad input gives clear errors (issue 7 item 8).
+//! Bad input gives clear errors.
 
 use std::convert::Infallible;
 

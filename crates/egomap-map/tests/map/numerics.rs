@@ -1,4 +1,4 @@
-//! Numerics under any input (issue 7 item 6): no −inf or NaN in any posterior, posteriors
+//! Numerics under any input: no −inf or NaN in any posterior, posteriors
 //! sum to 1 within 1e-9, decisions deterministic.
 
 use egomap_format::FrameObservation;

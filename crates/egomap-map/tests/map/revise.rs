@@ -1,4 +1,4 @@
-//! Revising past decisions (`MapParams::revise`, issue #8): merges a station split
+//! Revising past decisions (`MapParams::revise`): merges a station split
 //! by what its first visit did not see, and leaves distinct stations apart.
 
 use egomap_map::{Error, Map, MapParams, Revise, StationId};

@@ -445,7 +445,7 @@ fn gaussian_orientation_and_descriptor_under_rotation() {
 /// The doubled base against the plain pyramid, both with the Gaussian orientation and
 /// descriptor, under rotation (strongest 800 each) on building and graf1: the matching
 /// score at 30° and 45° as a fraction of the shifted 0° score, which the doubled base keeps
-/// whole (issue 4's "within a few percent of the 0° score").
+/// whole ("within a few percent of the 0° score").
 #[test]
 fn doubled_base_under_rotation() {
     let plain = SurfParams {
