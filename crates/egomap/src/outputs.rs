@@ -52,22 +52,25 @@ pub struct Confidence {
 }
 
 /// A line on how sure a video's decisions were: how many were close
-/// ([`egomap_map::VisitDecision::close`]) and what close means.
+/// ([`egomap_map::VisitDecision::close`]), what close means, and which stations a close
+/// decision made or joined.
 pub fn confidence_line(c: &Confidence) -> String {
-    let (close, visits) = (c.close, c.visits);
-    let band = (
-        egomap_map::NewStationThreshold::DEFAULT_OWN_STATION_FRACTION - egomap_map::CLOSE_SHARE,
-        egomap_map::NewStationThreshold::DEFAULT_OWN_STATION_FRACTION + egomap_map::CLOSE_SHARE,
-    );
-    if close == 0 {
-        format!("none of its {visits} decisions was close")
-    } else {
-        format!(
-            "{close} of its {visits} decisions close: a known station explained {:.0}-{:.0} % of              what the visit explains of itself (column `close` of the visits CSV; check those              visits first)",
-            band.0 * 100.0,
-            band.1 * 100.0
-        )
+    let f = egomap_map::NewStationThreshold::DEFAULT_OWN_STATION_FRACTION;
+    let band = (f - egomap_map::CLOSE_SHARE, f + egomap_map::CLOSE_SHARE);
+    if c.close == 0 {
+        return format!("none of its {} decisions was close", c.visits);
     }
+    let stations: Vec<String> = c.stations.iter().map(u32::to_string).collect();
+    format!(
+        "{} of its {} decisions close: a known station explained {:.0}-{:.0} % of what the \
+         visit explains of itself (column `close` of the visits CSV; check those visits \
+         first); low-confidence station(s): {}",
+        c.close,
+        c.visits,
+        band.0 * 100.0,
+        band.1 * 100.0,
+        stations.join(", ")
+    )
 }
 
 impl CsvSink {
