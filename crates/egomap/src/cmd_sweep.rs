@@ -1304,7 +1304,11 @@ mod tests {
             p.new_station,
             NewStationThreshold::MeanField { margin: 0.3 }
         );
-        assert_eq!(SweepParam::PDetect.apply(&b, 0.9).unwrap().p_detect, 0.9);
+        let fixed = SweepParam::PDetect.apply(&b, 0.9).unwrap();
+        assert_eq!(fixed.p_detect, 0.9);
+        // A swept rate is used as given, not refitted on the first visit.
+        assert_eq!(fixed.detector, DetectorRates::Fixed);
+        assert_eq!(b.detector, DetectorRates::FitFirstVisit);
         assert!(SweepParam::PReject.apply(&b, 1.0).is_err());
         assert!(SweepParam::MinViewUpdates.apply(&b, 2.5).is_err());
         assert_eq!(

@@ -444,12 +444,12 @@ fn numbers_and_options_that_cannot_apply_are_refused() {
         "-o",
         &w.p("m2.egm"),
         "--threshold",
-        "0.5",
+        "0.3",
         "-q",
     ]);
     let e = stderr(&o);
     assert!(
-        !o.status.success() && e.contains("--threshold 0.5") && e.contains("map's settings"),
+        !o.status.success() && e.contains("--threshold 0.3") && e.contains("map's settings"),
         "{e}"
     );
     assert!(!w.root.join("m2.egm").exists());

@@ -349,8 +349,18 @@ fn sweep_of_the_threshold_with_both_segmentations() {
     let stdout = ok(&out);
     let dir = fx.root.join("out");
     let rows = rows(&dir.join("sweep.csv"));
-    // 5 values × (full, one-view) + k = 1..6, for each segmentation.
-    assert_eq!(rows.len(), 2 * (5 + 5 + 6), "{rows:?}");
+    // 5 values × (full, one-view) + k = 1..6 + the default decision, for each segmentation.
+    assert_eq!(rows.len(), 2 * (5 + 5 + 6 + 1), "{rows:?}");
+    for s in ["auto", "manual"] {
+        let d: Vec<_> = rows
+            .iter()
+            .filter(|r| r["method"] == "default" && r["segmentation"] == s)
+            .collect();
+        assert_eq!(d.len(), 1, "{rows:?}");
+        assert_eq!(d[0]["param"], "default");
+        assert_eq!(d[0]["value"], "0.5");
+        assert!(!d[0]["ami"].is_empty(), "{d:?}");
+    }
     let pick = |m: &str, s: &str| -> Vec<&std::collections::HashMap<String, String>> {
         rows.iter()
             .filter(|r| r["method"] == m && r["segmentation"] == s)
