@@ -22,7 +22,9 @@ test: data
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
-	$(CARGO) test --workspace
+	$(CARGO) test --workspace --exclude egomap
+	# The driver's tests run whole pipelines that use both cores: one at a time.
+	$(CARGO) test -p egomap -- --test-threads=1
 
 bench: data
 	$(CARGO) bench --workspace

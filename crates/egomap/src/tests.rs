@@ -245,6 +245,10 @@ fn intermediates_of_run_equal_the_stages_one_by_one() {
         "mean-field".into(),
         "--threshold".into(),
         "0.05".into(),
+        "--p-detect".into(),
+        "0.45".into(),
+        "--p-reject".into(),
+        "0.9".into(),
         "-q".into(),
     ]);
     for c in [q, g, m] {

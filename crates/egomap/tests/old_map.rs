@@ -55,22 +55,32 @@ fn an_old_map_continues_as_the_old_build_continued_it() {
     let out = continue_map(&fixture("map.egm"), dir.path(), &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    // The same decisions, posteriors and log odds, to the digit, as the build that saved it.
-    assert_eq!(
-        text(&dir.path().join("continued.visits.csv")),
-        text(&fixture("continued.visits.csv"))
-    );
-    // The same map: its JSON is the old build's but for the two new parameters.
-    let added = "\"top_k\": 3,\n    \"revise\": \"Off\",\n    \"margin_growth\": 0.0\n";
+    // The same decisions, posteriors and log odds, to the digit, as the build that saved it
+    // (whose CSV had no own-station share: the old map's threshold has none, and its
+    // decisions are never close).
+    let old_rows = text(&fixture("continued.visits.csv"))
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("{l},own_share,close\n")
+            } else {
+                format!("{l},,false\n")
+            }
+        })
+        .collect::<String>();
+    assert_eq!(text(&dir.path().join("continued.visits.csv")), old_rows);
+    // The same map: its JSON is the old build's but for the three new parameters.
+    let added = "\"top_k\": 3,\n    \"revise\": \"Off\",\n    \"margin_growth\": 0.0,\n    \"detector\": \"Fixed\"\n";
     let json = text(&dir.path().join("continued.json"));
     assert!(json.contains(added), "{json}");
     assert_eq!(
         json.replace(added, "\"top_k\": 3\n"),
         text(&fixture("continued.json"))
     );
-    // Saved by this build: version 3, no final assignment (revision is off).
+    // Saved by this build: version 4, no final assignment (revision is off).
     let saved = dir.path().join("continued.egm");
-    assert_eq!(file_version(&saved), 3);
+    assert_eq!(file_version(&saved), 4);
     assert!(!dir.path().join("continued.final-visits.csv").exists());
 
     // The version-3 map reads back (inspect) and continues in turn.
@@ -128,7 +138,7 @@ fn revising_an_old_map_is_refused() {
 fn a_map_of_a_newer_version_is_refused_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let mut b = std::fs::read(fixture("map.egm")).unwrap();
-    b[10..14].copy_from_slice(&4u32.to_le_bytes());
+    b[10..14].copy_from_slice(&5u32.to_le_bytes());
     let body_len = u32::from_le_bytes([b[14], b[15], b[16], b[17]]) as usize;
     let crc = crc32fast::hash(&b[..18 + body_len]);
     b[18 + body_len..22 + body_len].copy_from_slice(&crc.to_le_bytes());
@@ -141,7 +151,7 @@ fn a_map_of_a_newer_version_is_refused_naming_the_file() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success());
         assert!(
-            err.contains("newer.egm") && err.contains("map file version 4 is newer"),
+            err.contains("newer.egm") && err.contains("map file version 5 is newer"),
             "{err}"
         );
     }
