@@ -435,7 +435,7 @@ fn with_version(path: &Path, version: u32, out: &Path) {
 
 #[test]
 fn versions_are_per_kind() {
-    // Maps are at 3 (their payload changed), every other kind stays at 2, so that older
+    // Maps are at 4 (their payload changed), every other kind stays at 2, so that older
     // builds still read this build's vocabularies, frames and segmentations.
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("f.egq");
@@ -445,18 +445,18 @@ fn versions_are_per_kind() {
     let version =
         |p: &Path| u32::from_le_bytes(std::fs::read(p).unwrap()[10..14].try_into().unwrap());
     assert_eq!(version(&frames), 2);
-    assert_eq!(version(&map), 3);
+    assert_eq!(version(&map), 4);
     for kind in FileKind::ALL {
-        let want = if kind == FileKind::Map { 3 } else { 2 };
+        let want = if kind == FileKind::Map { 4 } else { 2 };
         assert_eq!(kind.version(), want, "{kind}");
     }
     let (h, payload): (_, Vec<u8>) = read_object(&map, FileKind::Map).unwrap();
-    assert_eq!((h.format_version, payload), (3, vec![1, 2, 3]));
+    assert_eq!((h.format_version, payload), (4, vec![1, 2, 3]));
     // The preamble's raw bytes are what the writer encoded.
     let r = StreamReader::<()>::open(&map, FileKind::Map).unwrap();
     assert_eq!(r.preamble_bytes(), [3u8, 1, 2, 3]);
 
-    // A map's version 3 is refused for frames; a map claiming 4 is refused, named.
+    // A map's version 3 is refused for frames; a map claiming 5 is refused, named.
     let frames3 = dir.path().join("f3.egq");
     with_version(&frames, 3, &frames3);
     let e = read_all(&frames3).unwrap_err();
@@ -472,16 +472,16 @@ fn versions_are_per_kind() {
         ),
         "{e}"
     );
-    let map4 = dir.path().join("m4.egm");
-    with_version(&map, 4, &map4);
-    let e = StreamReader::<()>::open(&map4, FileKind::Map).unwrap_err();
+    let map5 = dir.path().join("m5.egm");
+    with_version(&map, 5, &map5);
+    let e = StreamReader::<()>::open(&map5, FileKind::Map).unwrap_err();
     assert!(
         matches!(
             e,
             Error::NewerVersion {
                 kind: FileKind::Map,
-                found: 4,
-                supported: 3,
+                found: 5,
+                supported: 4,
                 ..
             }
         ),
@@ -489,7 +489,7 @@ fn versions_are_per_kind() {
     );
     let msg = e.to_string();
     assert!(
-        msg.contains("m4.egm") && msg.contains("map file version 4"),
+        msg.contains("m5.egm") && msg.contains("map file version 5"),
         "{msg}"
     );
     // Older maps (versions 1 and 2 of the container) still open; the map crate converts them.

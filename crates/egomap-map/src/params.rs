@@ -128,7 +128,7 @@ impl NewStationThreshold {
 
     /// The share of its own-station gain a visit must see a known station reach: one half,
     /// "closer to the place than to the visit itself". Not swept on the reported worlds: on
-    /// the tuning worlds (`docs/results.md`) revisits reach 0.75–2.4 of their own gain and
+    /// the tuning worlds (`docs/results.md`) revisits reach 0.49–2.4 of their own gain and
     /// first visits at most 0.43 (one look-alike pair 0.97), at both vocabulary sizes.
     pub const DEFAULT_OWN_STATION_FRACTION: f64 = 0.5;
 
