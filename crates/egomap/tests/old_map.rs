@@ -1,5 +1,5 @@
 //! `egomap map` on a map saved by the build before map file version 3 (`fixtures/map-v2`):
-//! it continues exactly as that build continued it; the map it saves is version 3 and reads
+//! it continues exactly as that build continued it; the map it saves is this build's version and reads
 //! back; revision is refused for it; a map file of a newer version is refused, named.
 
 use std::path::{Path, PathBuf};
@@ -83,7 +83,7 @@ fn an_old_map_continues_as_the_old_build_continued_it() {
     assert_eq!(file_version(&saved), 4);
     assert!(!dir.path().join("continued.final-visits.csv").exists());
 
-    // The version-3 map reads back (inspect) and continues in turn.
+    // The version-4 map reads back (inspect) and continues in turn.
     let out = egomap(&["inspect".as_ref(), saved.as_os_str()]);
     let shown = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -92,7 +92,7 @@ fn an_old_map_continues_as_the_old_build_continued_it() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        shown.contains("version 3") && shown.contains("stations:   2"),
+        shown.contains("version 4") && shown.contains("stations:   2"),
         "{shown}"
     );
     let again = tempfile::tempdir().unwrap();
