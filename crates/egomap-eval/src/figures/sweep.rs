@@ -211,9 +211,10 @@ impl Draw for SweepFigure {
                 marker * 2,
                 ink.stroke_width(stroke + 1),
             )))?;
+            // Below and right of the cross, clear of the true-count label at the top.
             chart.draw_series(std::iter::once(Text::new(
                 format!("  {}", m.label),
-                xy,
+                (xy.0, xy.1 - 0.03),
                 ("sans-serif", font * 0.8).into_font().color(&ink),
             )))?;
         }
