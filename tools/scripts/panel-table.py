@@ -89,9 +89,15 @@ def main():
         med = statistics.median(r["ami"] for r in rs)
         km = [r["kmeans"] for r in rs if r["kmeans"] is not None]
         below = [r["world"] for r in rs if r["oracle"] is not None and r["ami"] < r["oracle"] - 0.10]
+        paired = [r for r in rs if r["kmeans"] is not None]
+        if paired:
+            print(f"- {voc}, the {len(paired)} worlds with k-means: median AMI of the default "
+                  f"{statistics.median(r['ami'] for r in paired):.3f}, of k-means at the true k "
+                  f"{statistics.median(r['kmeans'] for r in paired):.3f}; default ahead on "
+                  f"{sum(r['ami'] > r['kmeans'] + 1e-9 for r in paired)}, level on "
+                  f"{sum(abs(r['ami'] - r['kmeans']) <= 1e-9 for r in paired)}")
         print(f"- {voc}: {n} worlds; count within tolerance on {counts}/{n} ({100 * counts / n:.0f} %); "
-              f"median AMI {med:.3f}; median k-means at true k {statistics.median(km):.3f}" if km else
-              f"- {voc}: {n} worlds; count within tolerance on {counts}/{n}; median AMI {med:.3f}")
+              f"median AMI {med:.3f}")
         print(f"  worlds more than 0.10 below their oracle: {', '.join(below) if below else 'none'}")
 
 
