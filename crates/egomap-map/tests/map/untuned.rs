@@ -4,7 +4,19 @@
 use egomap_map::{DetectorRates, Hypothesis, Map, MapParams, NewStationThreshold};
 
 use crate::behaviour::run;
-use crate::gen::{ami, plan, video, Plan, World};
+use crate::gen::{ami, plan, video, Plan, Video, World};
+
+/// Begin a visit and observe the frames of segment `seg` of `v` (the visit stays open).
+fn observe_segment(map: &mut Map, v: &Video, seg: &egomap_format::Segment) {
+    map.begin_visit().unwrap();
+    for f in v
+        .frames
+        .iter()
+        .filter(|f| f.frame_index >= seg.start_frame && f.frame_index <= seg.end_frame)
+    {
+        map.observe(f).unwrap();
+    }
+}
 
 fn schedule() -> Vec<Plan> {
     [0, 1, 2, 0, 3, 1, 2, 3, 0, 2, 1, 3]
@@ -94,14 +106,7 @@ fn the_own_station_is_scored_before_it_learns_and_leaves_no_column_behind() {
     map.begin_video("v").unwrap();
     let mut own = Vec::new();
     for seg in &v.segments {
-        map.begin_visit().unwrap();
-        for f in v
-            .frames
-            .iter()
-            .filter(|f| f.frame_index >= seg.start_frame && f.frame_index <= seg.end_frame)
-        {
-            map.observe(f).unwrap();
-        }
+        observe_segment(&mut map, &v, seg);
         let s = map.visit_scores().unwrap();
         own.push(s.own_station.unwrap() - s.mean_field);
         map.end_visit().unwrap();
@@ -129,14 +134,7 @@ fn a_visit_can_be_assigned_by_the_caller() {
     let v = video(&w, 3, &[plan(0, &[0, 1], 80), plan(1, &[0, 1], 80)], 0, 12);
     map.begin_video("v").unwrap();
     for (i, seg) in v.segments.iter().enumerate() {
-        map.begin_visit().unwrap();
-        for f in v
-            .frames
-            .iter()
-            .filter(|f| f.frame_index >= seg.start_frame && f.frame_index <= seg.end_frame)
-        {
-            map.observe(f).unwrap();
-        }
+        observe_segment(&mut map, &v, seg);
         if i == 0 {
             assert!(map.end_visit_as(Hypothesis::Known(3)).is_err());
             assert!(map.in_visit(), "a refused assignment leaves the visit open");
