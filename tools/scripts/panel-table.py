@@ -61,7 +61,9 @@ def main():
             sw = sweep_rows(o / "sweep" / "sweep.csv")
             at_true = [float(r["ami"]) for r in sw
                        if r["method"] == "full" and r["ami"] and int(r["stations"]) == t]
-            km = [float(r["ami"]) for r in sw
+            # k-means from the sweep, or from a k-means-only sweep beside it.
+            kms = sw if any(r["method"] == "kmeans" for r in sw) else sweep_rows(o / "sweep-kmeans" / "sweep.csv")
+            km = [float(r["ami"]) for r in kms
                   if r["method"] == "kmeans" and r["ami"] and int(float(r["value"])) == t]
             rows.append({
                 "world": f"{world} s{seed}", "videos": f"{videos}x{minutes}", "vocab": voc,
