@@ -20,7 +20,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use egomap_format::{read_object, FileKind, FrameObservation, StreamReader, Vocabulary};
+use egomap_format::{
+    read_object, FileKind, FrameObservation, SegmentKind, StreamReader, Vocabulary,
+};
 use egomap_map::{DetectorRates, Hypothesis, Map, MapParams, NewStationThreshold};
 
 type Res<T> = std::result::Result<T, Box<dyn std::error::Error>>;
@@ -30,17 +32,13 @@ fn frames(path: &Path) -> Res<Vec<FrameObservation>> {
     Ok(r.collect::<std::result::Result<Vec<_>, _>>()?)
 }
 
-/// Visits of an annotation CSV (`start_frame,end_frame,kind,station`): (start, end, label).
+/// Labelled visits of an annotation CSV (`egomap_eval::read_annotation`): (start, end, label).
 fn visits(path: &Path) -> Res<Vec<(u64, u64, String)>> {
-    let text = std::fs::read_to_string(path)?;
-    let mut out = Vec::new();
-    for line in text.lines().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() >= 4 && f[2] == "visit" {
-            out.push((f[0].parse()?, f[1].parse()?, f[3].to_string()));
-        }
-    }
-    Ok(out)
+    Ok(egomap_eval::read_annotation(path)?
+        .into_iter()
+        .filter(|s| s.kind == SegmentKind::Visit)
+        .filter_map(|s| Some((s.start_frame, s.end_frame, s.label?)))
+        .collect())
 }
 
 fn env(name: &str) -> Option<f64> {

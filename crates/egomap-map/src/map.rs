@@ -353,13 +353,7 @@ impl OwnStation {
             cache.update_view(a, *slot, words);
             map
         } else {
-            let mut a = Appearance {
-                p: marginals.to_vec(),
-                updates: 0,
-            };
-            let slot = cache.table.insert(&cache.detector, &a.p);
-            cache.update_view(&mut a, slot, words);
-            self.views.push((a, slot));
+            self.views.push(cache.new_view(marginals, words));
             self.filter.add_view();
             self.views.len() - 1
         } as ViewId;
@@ -546,6 +540,18 @@ impl Cache {
             slots,
             buf: Vec::new(),
         }
+    }
+
+    /// §6.2: a new view for a frame: it starts at the training marginals, then eq 12 (γ = 1),
+    /// in a new column of the table. Returns the view and its slot.
+    fn new_view(&mut self, marginals: &[f64], words: &[u32]) -> (Appearance, usize) {
+        let mut a = Appearance {
+            p: marginals.to_vec(),
+            updates: 0,
+        };
+        let slot = self.table.insert(&self.detector, &a.p);
+        self.update_view(&mut a, slot, words);
+        (a, slot)
     }
 
     /// Eq 12: v ← γ·P(e = 1 | z) + (1 − γ)·v, γ = 1/updates, then refresh the view's column.
@@ -1407,13 +1413,7 @@ impl Map {
                     station.views[i].id
                 }
                 None => {
-                    // §6.2: the new view starts at the training marginals, then eq 12.
-                    let mut a = Appearance {
-                        p: self.data.marginals.clone(),
-                        updates: 0,
-                    };
-                    let slot = cache.table.insert(&cache.detector, &a.p);
-                    cache.update_view(&mut a, slot, words);
+                    let (a, slot) = cache.new_view(&self.data.marginals, words);
                     let id = station.next_view_id;
                     station.next_view_id += 1;
                     station.views.push(View { id, appearance: a });
