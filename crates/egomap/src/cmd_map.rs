@@ -246,7 +246,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         summary.visits,
         summary.new_stations,
         map.num_stations(),
-        crate::outputs::confidence_line(&confidence)
+        crate::outputs::confidence_line(&confidence, map.params().new_station)
     );
     println!(
         "wrote {}, {}, {}{}",

@@ -51,11 +51,14 @@ pub struct Confidence {
     pub stations: std::collections::BTreeSet<u32>,
 }
 
-/// A line on how sure a video's decisions were: how many were close
-/// ([`egomap_map::VisitDecision::close`]), what close means, and which stations a close
-/// decision made or joined.
-pub fn confidence_line(c: &Confidence) -> String {
-    let f = egomap_map::NewStationThreshold::DEFAULT_OWN_STATION_FRACTION;
+/// A line on how sure a video's decisions were, under the map's threshold `t`: how many
+/// were close ([`egomap_map::VisitDecision::close`]), what close means, and which stations a
+/// close decision made or joined.
+pub fn confidence_line(c: &Confidence, t: egomap_map::NewStationThreshold) -> String {
+    let egomap_map::NewStationThreshold::OwnStation { fraction: f } = t else {
+        // Only the own-station rule tells close decisions (VisitDecision::close).
+        return format!("{} decisions", c.visits);
+    };
     let band = (f - egomap_map::CLOSE_SHARE, f + egomap_map::CLOSE_SHARE);
     if c.close == 0 {
         return format!("none of its {} decisions was close", c.visits);

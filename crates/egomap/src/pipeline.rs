@@ -440,7 +440,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                     run.frames,
                     s2.visits,
                     map.num_stations(),
-                    crate::outputs::confidence_line(&confidence)
+                    crate::outputs::confidence_line(&confidence, map.params().new_station)
                 ));
                 reporter.event(
                     "video",
