@@ -68,12 +68,12 @@ struct MapDataV2 {
 }
 
 impl MapDataV2 {
-    /// The same map in the current layout, with the parameters that reproduce the old
+    /// The same map in version 3's layout, with the parameters that reproduce the old
     /// behaviour: revision off (so no log is kept or needed) and no margin growth.
-    fn upgrade(self) -> MapData {
+    fn upgrade(self) -> MapDataV3 {
         let p = self.params;
-        MapData {
-            params: MapParams {
+        MapDataV3 {
+            params: MapParamsV3 {
                 p_detect: p.p_detect,
                 p_reject: p.p_reject,
                 new_station: p.new_station,
@@ -84,7 +84,6 @@ impl MapDataV2 {
                 top_k: p.top_k,
                 revise: Revise::Off,
                 margin_growth: 0.0,
-                detector: DetectorRates::Fixed,
             },
             vocab_size: self.vocab_size,
             fingerprint: self.fingerprint,
@@ -130,7 +129,8 @@ struct MapDataV3 {
 }
 
 impl MapDataV3 {
-    /// The same map with its rates fixed: they are the ones it was made with.
+    /// The same map in the current layout, with its rates fixed: they are the ones it was
+    /// made with (versions 1 and 2 arrive here through [`MapDataV2::upgrade`]).
     fn upgrade(self) -> MapData {
         let p = self.params;
         MapData {
@@ -213,7 +213,7 @@ impl Map {
     /// than [`MAP_FILE_VERSION`], or 0) are refused with [`Error::MapVersion`].
     pub fn from_payload(version: u32, bytes: &[u8]) -> Result<Map> {
         let data = match version {
-            1 | 2 => decode_all::<MapDataV2>(bytes)?.upgrade(),
+            1 | 2 => decode_all::<MapDataV2>(bytes)?.upgrade().upgrade(),
             3 => decode_all::<MapDataV3>(bytes)?.upgrade(),
             MAP_FILE_VERSION => decode_all::<MapData>(bytes)?,
             found => {
