@@ -42,6 +42,9 @@ pub fn run(cmd: &EvalCmd) -> Result<()> {
     if let Some(dir) = &cmd.figures {
         plan.output_folder("--figures", dir);
     }
+    if let Some(path) = &cmd.json {
+        plan.output("--json", path);
+    }
     plan.check()?;
     let report = evaluate(cmd)?;
     if !cmd.quiet {
@@ -187,5 +190,34 @@ mod tests {
         // A two-video file with one ground truth is refused, not matched as one video.
         let e = evaluate(&cmd(vec![both], vec![gt0])).unwrap_err();
         assert!(e.to_string().contains("ab.csv (video b)"), "{e}");
+    }
+
+    #[test]
+    fn json_onto_an_input_is_refused_and_a_json_is_written_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let gt = dir.path().join("a.gt.csv");
+        let gt_text = "start_frame,end_frame,kind,station\n0,99,visit,desk\n100,149,transition,\n150,300,visit,kitchen\n";
+        std::fs::write(&gt, gt_text).unwrap();
+        let a = dir.path().join("a.csv");
+        std::fs::write(
+            &a,
+            "video,start_frame,end_frame,station\na,0,99,0\na,150,300,1\n",
+        )
+        .unwrap();
+        let with_json = |json: &std::path::Path| EvalCmd {
+            json: Some(json.to_path_buf()),
+            quiet: true,
+            ..cmd(vec![a.clone()], vec![gt.clone()])
+        };
+        let e = run(&with_json(&gt)).unwrap_err().to_string();
+        assert!(e.contains("--json") && e.contains("--gt"), "{e}");
+        assert_eq!(std::fs::read_to_string(&gt).unwrap(), gt_text);
+        let out = dir.path().join("eval.json");
+        run(&with_json(&out)).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(v["ami"], 1.0);
+        assert_eq!(v["truth_station_count"], 2);
+        assert!(v["degenerate"].is_null(), "{v}");
     }
 }
