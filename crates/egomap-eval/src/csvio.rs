@@ -255,12 +255,18 @@ pub fn read_assignment_rows(path: impl AsRef<Path>) -> Result<Vec<VisitAssignmen
 pub fn write_assignments(path: impl AsRef<Path>, rows: &[VisitAssignment]) -> Result<()> {
     let path = path.as_ref();
     atomic_csv(path, |w| {
-        // serialize writes the header from the field names, in ASSIGNMENTS_HEADER order.
+        w.write_record(ASSIGNMENTS_HEADER)?;
         for r in rows {
-            w.serialize(r)?;
-        }
-        if rows.is_empty() {
-            w.write_record(ASSIGNMENTS_HEADER)?;
+            w.write_record([
+                r.video.clone(),
+                r.visit.to_string(),
+                r.start_frame.to_string(),
+                r.end_frame.to_string(),
+                egomap_format::decimal(r.start_time),
+                egomap_format::decimal(r.end_time),
+                r.station.clone(),
+                r.is_new.to_string(),
+            ])?;
         }
         Ok(())
     })

@@ -31,6 +31,7 @@
 
 mod container;
 mod error;
+mod number;
 mod safety;
 mod types;
 
@@ -39,6 +40,7 @@ pub use container::{
     StreamWriter, Trailer, FORMAT_VERSION, MAGIC,
 };
 pub use error::{Error, Result};
+pub use number::decimal;
 pub use safety::{clean_stale_temps, partial_path, write_atomic, AtomicFile, PathPlan};
 pub use types::{
     DescriptorKind, FrameObservation, MotionFrame, MotionSummary, Segment, SegmentKind,

@@ -446,7 +446,7 @@ where
 }
 
 fn f(x: f64) -> String {
-    format!("{x}")
+    egomap_format::decimal(x)
 }
 
 /// Writes [`FrameRow`]s as CSV: `video,frame,time,kind,station,posterior,view,unmodelled,top`,
@@ -486,7 +486,7 @@ impl<W: Write> FrameCsvWriter<W> {
                 l.unmodelled_won.to_string(),
                 l.top
                     .iter()
-                    .map(|t| format!("{}:{}", t.station, t.posterior))
+                    .map(|t| format!("{}:{}", t.station, f(t.posterior)))
                     .collect::<Vec<_>>()
                     .join(";"),
             ),

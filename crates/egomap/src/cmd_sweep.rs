@@ -582,7 +582,7 @@ fn outcome(
 
 /// A number for the CSV and tick labels: shortest form that reads back exactly.
 fn num(v: f64) -> String {
-    format!("{v}")
+    egomap_format::decimal(v)
 }
 
 fn write_csv(

@@ -63,6 +63,12 @@ fn run_stream_reports_every_frame_and_visit_and_writes_csv() {
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
     assert_eq!(rows.len(), v.frames.len());
     for row in &rows {
+        // Times and posteriors are written without float noise.
+        for cell in [&row[2], &row[5]] {
+            if let Ok(x) = cell.parse::<f64>() {
+                assert_eq!(cell, egomap_format::decimal(x), "{row:?}");
+            }
+        }
         match &row[3] {
             "transition" => assert_eq!(&row[4], ""),
             "visit" => {
@@ -247,4 +253,37 @@ fn the_incremental_runner_fed_online_equals_the_batch_run() {
     events.extend(rest);
     assert_eq!(events, want);
     assert_eq!(resumed_bytes, want_bytes);
+}
+
+#[test]
+fn visit_times_are_written_without_float_noise() {
+    let mut visits = VisitCsvWriter::new(Vec::new()).unwrap();
+    visits
+        .write(&egomap_map::VisitRow {
+            video_id: "v".into(),
+            visit: 0,
+            segment: 0,
+            start_frame: 1852,
+            end_frame: 2740,
+            // What `index × (1/fps)` gives: 74.08 and 109.60000000000001.
+            start_time: 1852.0 * 0.04,
+            end_time: 2740.0 * 0.04,
+            frames: 178,
+            station: 1,
+            is_new: false,
+            posterior: 1.0,
+            runner_up: None,
+            log_odds: Some(0.1 + 0.2),
+            log_odds_new: None,
+            label: None,
+            own_share: Some(0.7),
+            close: false,
+        })
+        .unwrap();
+    let text = String::from_utf8(visits.finish().unwrap()).unwrap();
+    let row = text.lines().nth(1).unwrap();
+    assert_eq!(
+        row,
+        "v,0,0,1852,2740,74.08,109.6,178,1,false,1,,,0.3,,0.7,false"
+    );
 }
