@@ -62,6 +62,6 @@ pub use params::{DetectorRates, MapParams, NewStationThreshold, Revise, WeightSt
 pub use persist::{MapSummary, StationSummary, ViewSummary, MAP_FILE_VERSION};
 pub use revise::{FinalVisit, Revision, VisitMove, MAX_REVISION_PASSES, REVISION_MEMO_BYTES};
 pub use stream::{
-    run_stream, Event, FrameCsvWriter, FrameRow, StreamPosition, StreamRunner, StreamSummary,
-    VisitCsvWriter, VisitRow,
+    run_stream, Event, FrameCsvWriter, FrameRow, Recall, StreamPosition, StreamRunner,
+    StreamSummary, VisitCsvWriter, VisitRow,
 };

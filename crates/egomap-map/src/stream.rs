@@ -23,6 +23,22 @@ pub struct FrameRow {
     pub kind: SegmentKind,
     /// The localisation (None in transitions: the map does not model them).
     pub localisation: Option<FrameLocalisation>,
+    /// What the map remembers of the frame's MAP station (None in transitions and while
+    /// the new-station hypothesis leads).
+    pub recall: Option<Recall>,
+}
+
+/// What the map remembers of a known station, for a caller that wants context with the
+/// localisation ("last time here", "usually here for"), as of the frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Recall {
+    /// Earlier visits of the station (decided before the visit in progress).
+    pub visits: usize,
+    /// Seconds from the end of the station's last visit to this frame, when that visit was
+    /// in the same video (timestamps of different videos are not comparable).
+    pub since_last: Option<f64>,
+    /// The station's median visit duration, seconds.
+    pub usual_dwell: Option<f64>,
 }
 
 /// One visit's assignment row.
@@ -351,6 +367,10 @@ impl<'a> StreamRunner<'a> {
                 None
             }
         };
+        let recall = match loc.as_ref().map(|l| l.map_station) {
+            Some(Hypothesis::Known(s)) => self.recall(s, f.timestamp),
+            _ => None,
+        };
         sink(Event::Frame(FrameRow {
             video_id: self.video_id.clone(),
             frame_index: f.frame_index,
@@ -358,8 +378,31 @@ impl<'a> StreamRunner<'a> {
             segment: cursor,
             kind,
             localisation: loc,
+            recall,
         }));
         Ok(())
+    }
+
+    /// [`Recall`] of known station `s` at time `t` of this video.
+    fn recall(&self, s: StationId, t: f64) -> Option<Recall> {
+        let h = self.map.history(s).ok()?;
+        let mut d: Vec<f64> = h.iter().map(|v| v.duration).collect();
+        d.sort_by(f64::total_cmp);
+        let n = d.len();
+        let usual_dwell = match n {
+            0 => None,
+            _ if n % 2 == 1 => Some(d[n / 2]),
+            _ => Some(0.5 * (d[n / 2 - 1] + d[n / 2])),
+        };
+        let since_last = h
+            .last()
+            .filter(|v| v.video_id == self.video_id)
+            .map(|v| t - v.end_time);
+        Some(Recall {
+            visits: n,
+            since_last,
+            usual_dwell,
+        })
     }
 
     /// End the video: decide the visit in progress and check that the segments after the
@@ -449,9 +492,11 @@ fn f(x: f64) -> String {
     egomap_format::decimal(x)
 }
 
-/// Writes [`FrameRow`]s as CSV: `video,frame,time,kind,station,posterior,view,unmodelled,top`,
-/// where `station` is a station id, `new`, or empty in transitions, and `top` lists
-/// `station:posterior` pairs separated by `;`.
+/// Writes [`FrameRow`]s as CSV:
+/// `video,frame,time,kind,station,posterior,view,unmodelled,top,visits_before,since_last,usual_dwell`,
+/// where `station` is a station id, `new`, or empty in transitions, `top` lists
+/// `station:posterior` pairs separated by `;`, and the last three are the [`Recall`] of a
+/// known MAP station (empty otherwise).
 #[derive(Debug)]
 pub struct FrameCsvWriter<W: Write> {
     w: csv::Writer<W>,
@@ -471,12 +516,16 @@ impl<W: Write> FrameCsvWriter<W> {
             "view",
             "unmodelled",
             "top",
+            "visits_before",
+            "since_last",
+            "usual_dwell",
         ])?;
         Ok(FrameCsvWriter { w })
     }
 
     /// Write one row.
     pub fn write(&mut self, row: &FrameRow) -> Result<()> {
+        let rc = row.recall.as_ref();
         let (station, post, view, unmod, top) = match &row.localisation {
             None => Default::default(),
             Some(l) => (
@@ -501,6 +550,9 @@ impl<W: Write> FrameCsvWriter<W> {
             view,
             unmod,
             top,
+            rc.map(|r| r.visits.to_string()).unwrap_or_default(),
+            rc.and_then(|r| r.since_last).map(f).unwrap_or_default(),
+            rc.and_then(|r| r.usual_dwell).map(f).unwrap_or_default(),
         ])?;
         Ok(())
     }
@@ -509,7 +561,7 @@ impl<W: Write> FrameCsvWriter<W> {
     /// skipped), at most `max_rows` of them, so that a resumed run's file continues the
     /// interrupted one. Returns the rows copied.
     pub fn copy_rows_from(&mut self, earlier: impl std::io::Read, max_rows: u64) -> Result<u64> {
-        copy_csv_rows(&mut self.w, earlier, 9, max_rows)
+        copy_csv_rows(&mut self.w, earlier, 12, max_rows)
     }
 
     /// Flush and return the writer.

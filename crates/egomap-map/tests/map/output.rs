@@ -57,11 +57,15 @@ fn run_stream_reports_every_frame_and_visit_and_writes_csv() {
             "posterior",
             "view",
             "unmodelled",
-            "top"
+            "top",
+            "visits_before",
+            "since_last",
+            "usual_dwell"
         ]
     );
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
     assert_eq!(rows.len(), v.frames.len());
+    let mut recalled = 0;
     for row in &rows {
         // Times and posteriors are written without float noise.
         for cell in [&row[2], &row[5]] {
@@ -73,12 +77,25 @@ fn run_stream_reports_every_frame_and_visit_and_writes_csv() {
             "transition" => assert_eq!(&row[4], ""),
             "visit" => {
                 assert!(row[4] == *"new" || row[4].parse::<u32>().is_ok(), "{row:?}");
+                // A known station's recall: its earlier visits, the gap since the last one
+                // (in this video, so it is set and positive) and its usual dwell.
+                if row[4] != *"new" {
+                    let n: usize = row[9].parse().unwrap();
+                    assert!(n >= 1, "{row:?}");
+                    let gap: f64 = row[10].parse().unwrap();
+                    let dwell: f64 = row[11].parse().unwrap();
+                    assert!(gap > 0.0 && dwell > 0.0, "{row:?}");
+                    recalled += 1;
+                } else {
+                    assert_eq!((&row[9], &row[10], &row[11]), ("", "", ""));
+                }
                 let p: f64 = row[5].parse().unwrap();
                 assert!((0.0..=1.0).contains(&p));
             }
             k => panic!("kind {k}"),
         }
     }
+    assert!(recalled > 0, "the revisit of station 0 recalls it");
     let text = String::from_utf8(visits.finish().unwrap()).unwrap();
     let mut r = csv::Reader::from_reader(text.as_bytes());
     let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
