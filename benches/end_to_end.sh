@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# End-to-end speed of `egomap run` (issue #9 item 5): renders synthetic first-person videos
+# End-to-end speed of `egomap run`: renders synthetic first-person videos
 # at 640x360, 1280x720 and 1920x1080, 25 fps, H.264, with `egomap synth`, then times
 # `egomap run` on each with bags of words at 5 frames/s and motion on every frame. Prints,
 # per size: video seconds, wall seconds, the multiple of real time, CPU seconds (user+sys)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Soak run (issue #9 item 5): MINUTES (default 60) of synthetic first-person video rendered
+# Soak run: MINUTES (default 60) of synthetic first-person video rendered
 # in memory by egomap_synth::FrameSource and streamed through the pipeline of `egomap run`
 # (decode side replaced by the renderer). Checks that RSS stays flat with video length and
 # that every frame is accounted for; writes OUT/soak.json (RSS samples against video time).

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Prototype (issue #4, rotation): the Gaussian-Hessian keypoints of our surf_dump with an
+"""Prototype (rotation invariance): the Gaussian-Hessian keypoints of our surf_dump with an
 orientation and a descriptor computed from Gaussian-blurred gradients sampled at rotated,
 interpolated positions, instead of the integral image's axis-aligned boxes. Scored with
 surf_compare.py's measures and protocol (shifted 0°, rotations about the centre, central

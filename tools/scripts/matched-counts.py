@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compare methods at matched station counts across `egomap sweep` outputs (issue #8, point 7).
+"""Compare methods at matched station counts across `egomap sweep` outputs.
 
     tools/scripts/matched-counts.py LABEL=DIR[+DIR...]:METHOD[:SEGMENTATION] ... [--max-count N]
 

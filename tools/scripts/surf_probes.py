@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Diagnostic probes behind docs/surf.md's account of the Gaussian-Hessian detector (issue #4):
+"""Diagnostic probes behind docs/surf.md's account of the Gaussian-Hessian detector:
 
     python3 tools/scripts/surf_probes.py pairs [--image building|graf1] [--detector gauss|fast]
         [--gauss-orientation C ...] [--flags='--gauss-ori --gauss-desc']

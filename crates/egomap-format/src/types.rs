@@ -52,7 +52,7 @@ pub enum SurfDetector {
     GaussianHessian,
     /// [`SurfDetector::GaussianHessian`] on the image doubled first (SIFT's doubled base):
     /// the same scales sampled twice as finely, other keypoints, more rotation invariant on
-    /// natively rotated images, ~4x the detector's pixels (docs/surf.md, "Session 7").
+    /// natively rotated images, ~4x the detector's pixels (docs/surf.md, "The doubled base").
     /// Index 3, named "-gauss2x".
     GaussianHessianDoubled,
 }

@@ -37,7 +37,7 @@ pub enum Orientation {
     /// does not jump when a gradient crosses the window's edge. A Gaussian derivative has
     /// no preferred axis at all, so the angle follows a turned image more closely: the 90th
     /// percentile of the angle error at 15–60° on building.jpg is 1.7–2.0° against 4.2–5.1°
-    /// (docs/surf.md, "Session 6"). The layers are those of
+    /// (docs/surf.md, "The Gaussian orientation and descriptor in Rust"). The layers are those of
     /// [`Detector::GaussianHessian`]'s pyramid, built for the purpose with the other
     /// detector.
     Gaussian,
@@ -105,7 +105,7 @@ pub enum Detector {
     /// With [`Orientation::Gaussian`] and [`Descriptor::Gaussian`] the matching score at
     /// 15–135° keeps 0.95–0.99 of its 0° value on natively rotated building.jpg (0.87–0.89
     /// on the plain pyramid), at 4x the kept layers' memory and about 2.5x the all-Gaussian
-    /// CPU time (docs/surf.md, "Session 7").
+    /// CPU time (docs/surf.md, "The doubled base").
     GaussianHessianDoubled,
 }
 

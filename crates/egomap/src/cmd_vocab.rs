@@ -66,7 +66,7 @@ pub enum DetectorArg {
     GaussianHessian,
     /// Gaussian-derivative Hessian on the image doubled first (SIFT's doubled base): the
     /// same scales sampled twice as finely; with --orientation gaussian --layout gaussian
-    /// the most rotation invariant (docs/surf.md, "Session 7"), at ~4x the detector's pixels.
+    /// the most rotation invariant (docs/surf.md, "The doubled base"), at ~4x the detector's pixels.
     GaussianHessianDoubled,
 }
 
