@@ -17,7 +17,7 @@ raw little-endian f32 files under .cache/vocab-bench/, then:
    random points; egomap: k-means||) for that many iterations: final inertia.
 
 With --train-only, skips faiss and runs only egomap's own training (k-means|| init,
---own-init-iters Lloyd iterations, no early stop): the report-only figure of issue 4 item 7,
+--own-init-iters Lloyd iterations, no early stop): the report-only training figure of docs/kmeans.md,
 
     python3 tools/scripts/kmeans_compare.py --n 1000000 --k 10000 --train-only
 
