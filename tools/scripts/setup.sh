@@ -5,11 +5,12 @@
 #
 # System packages (Debian): OpenCV's development files and the clang/libclang the opencv
 # crate's binding generator needs, FFmpeg for the H.264 encoder the synthetic generator
-# prefers, DejaVu fonts for text in PNG figures. `apt-get update` runs first, and only when
-# something is missing.
+# prefers, DejaVu fonts for text in PNG figures, Snakemake for the study workflow
+# (tools/workflow/, tested by crates/egomap/tests/workflow.rs). `apt-get update` runs first, and
+# only when something is missing.
 set -euo pipefail
 
-PKGS=(libopencv-dev clang libclang-dev pkg-config ffmpeg fonts-dejavu-core)
+PKGS=(libopencv-dev clang libclang-dev pkg-config ffmpeg fonts-dejavu-core snakemake)
 missing=()
 for p in "${PKGS[@]}"; do
     if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
