@@ -390,6 +390,17 @@ impl<R: Serialize> StreamWriter<R> {
         self.end(summary, EndStatus::Complete)?.commit()
     }
 
+    /// Make the records written so far durable under [`crate::partial_path`] of the target,
+    /// and go on writing ([`crate::AtomicFile::sync_partial`]): after a kill, that file
+    /// holds at least these records (it has no end block, so a reader stops with
+    /// [`Error::Truncated`] after the last whole record). Returns that path.
+    pub fn sync_partial(&mut self) -> Result<PathBuf> {
+        let out = self.out.as_mut().ok_or_else(|| Error::Closed {
+            path: self.path.clone(),
+        })?;
+        out.sync_partial()
+    }
+
     /// Close a run that stopped early: the records so far stay valid and the file says why.
     /// It goes under [`crate::partial_path`] of the target, which keeps what it held (an
     /// earlier complete file is not replaced by a partial one); returns that path.

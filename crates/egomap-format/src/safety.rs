@@ -10,7 +10,9 @@
 //!   result goes under [`partial_path`] instead ([`AtomicFile::commit_partial`]), so an
 //!   earlier complete output is never replaced by a partial one. Dropped uncommitted, the
 //!   temporary file is removed; temporary files of processes that died (`.NAME.tmp-PID`
-//!   with PID no longer running) are removed by the next writer in that folder.
+//!   with PID no longer running) are removed by the next writer in that folder. A long
+//!   write can also make what it holds so far durable under [`partial_path`] while it goes
+//!   on ([`AtomicFile::sync_partial`]), so that a kill loses only what came after.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -114,8 +116,13 @@ fn sync_folder(dir: &Path) {
 #[derive(Debug)]
 pub struct AtomicFile {
     path: PathBuf,
+    /// Where the bytes are being written: the temporary file, or [`partial_path`] once
+    /// [`AtomicFile::sync_partial`] has put them there.
     tmp: PathBuf,
     out: Option<BufWriter<File>>,
+    /// The file lies under [`partial_path`] (a checkpoint's data): it is kept, not removed,
+    /// when the writer is dropped or fails.
+    published: bool,
 }
 
 impl AtomicFile {
@@ -133,7 +140,29 @@ impl AtomicFile {
             path,
             tmp,
             out: Some(BufWriter::with_capacity(1 << 16, file)),
+            published: false,
         })
+    }
+
+    /// Make everything written so far durable under [`partial_path`] and go on writing
+    /// there: flush and fsync, and the first time rename the temporary file to that name
+    /// (replacing an earlier partial file). A kill then leaves the bytes up to this call in
+    /// the partial file; [`commit`](Self::commit) still renames the whole file over the
+    /// target. Returns the partial path.
+    pub fn sync_partial(&mut self) -> Result<PathBuf> {
+        let out = self.out.as_mut().ok_or_else(|| Error::Closed {
+            path: self.path.clone(),
+        })?;
+        out.flush().map_err(io_err(&self.tmp))?;
+        out.get_ref().sync_data().map_err(io_err(&self.tmp))?;
+        let to = partial_path(&self.path);
+        if !self.published {
+            std::fs::rename(&self.tmp, &to).map_err(io_err(&to))?;
+            sync_folder(folder_of(&to));
+            self.tmp = to.clone();
+            self.published = true;
+        }
+        Ok(to)
     }
 
     /// The path the file gets when committed.
@@ -166,11 +195,13 @@ impl AtomicFile {
             })?;
             file.sync_all().map_err(io_err(&self.tmp))?;
             drop(file);
-            std::fs::rename(&self.tmp, to).map_err(io_err(to))?;
+            if self.tmp != to {
+                std::fs::rename(&self.tmp, to).map_err(io_err(to))?;
+            }
             sync_folder(folder_of(to));
             Ok(())
         })();
-        if res.is_err() {
+        if res.is_err() && !self.published {
             let _ = std::fs::remove_file(&self.tmp);
         }
         res
@@ -179,7 +210,7 @@ impl AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.out.take().is_some() {
+        if self.out.take().is_some() && !self.published {
             let _ = std::fs::remove_file(&self.tmp);
         }
     }
@@ -508,6 +539,48 @@ mod tests {
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
         write_atomic(&p, b"new").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"new");
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(names.len(), 2, "no temporary file is left: {names:?}");
+    }
+
+    #[test]
+    fn a_synced_file_is_kept_under_its_partial_name_until_committed() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.egq");
+        let partial = dir.path().join("out.partial.egq");
+        std::fs::write(&p, b"old").unwrap();
+        std::fs::write(&partial, b"an earlier partial").unwrap();
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write_all(b"first").unwrap();
+        assert_eq!(f.sync_partial().unwrap(), partial);
+        assert_eq!(std::fs::read(&partial).unwrap(), b"first");
+        f.write_all(b" second").unwrap();
+        f.sync_partial().unwrap();
+        assert_eq!(std::fs::read(&partial).unwrap(), b"first second");
+        assert_eq!(
+            std::fs::read(&p).unwrap(),
+            b"old",
+            "the target waits for commit"
+        );
+        f.write_all(b" end").unwrap();
+        f.commit().unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"first second end");
+        assert!(
+            !partial.exists(),
+            "committing moves the partial file into place"
+        );
+        // Dropped after a sync (a run that stopped), the partial file stays.
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write_all(b"kept").unwrap();
+        f.sync_partial().unwrap();
+        f.write_all(b" and more").unwrap();
+        drop(f);
+        assert!(std::fs::read(&partial).unwrap().starts_with(b"kept"));
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write_all(b"again").unwrap();
+        f.sync_partial().unwrap();
+        assert_eq!(f.commit_partial().unwrap(), partial);
+        assert_eq!(std::fs::read(&partial).unwrap(), b"again");
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
         assert_eq!(names.len(), 2, "no temporary file is left: {names:?}");
     }

@@ -114,6 +114,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         max_side: 640,
         keep_intermediates: false,
         resume: false,
+        checkpoint_every: 120.0,
         quiet: cmd.quiet,
         log_json: false,
         model: MapArgs {

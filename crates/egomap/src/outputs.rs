@@ -26,8 +26,8 @@ pub struct CsvRows {
 /// Writes `visits.csv` and `localisation.csv` atomically from map events.
 #[derive(Debug)]
 pub struct CsvSink {
-    visits: VisitCsvWriter<AtomicFile>,
-    frames: FrameCsvWriter<AtomicFile>,
+    /// The two files being written; None after a failed [`CsvSink::save`].
+    files: Option<Writers>,
     paths: (PathBuf, PathBuf),
     pending: Vec<FrameRow>,
     rows: CsvRows,
@@ -38,6 +38,64 @@ pub struct CsvSink {
     /// Since the last [`CsvSink::video_confidence`]: close decisions, visits, and the
     /// stations a close decision made or joined (flagged, not hidden).
     confidence: Confidence,
+}
+
+/// The visits and frames CSVs being written.
+#[derive(Debug)]
+struct Writers {
+    visits: VisitCsvWriter<AtomicFile>,
+    frames: FrameCsvWriter<AtomicFile>,
+}
+
+impl Writers {
+    /// Start both files; with `earlier`, copy that many rows of the files now at those
+    /// paths first. Returns the rows copied.
+    fn open(visits: &Path, frames: &Path, earlier: Option<CsvRows>) -> Result<(Self, CsvRows)> {
+        let mut v = VisitCsvWriter::new(AtomicFile::create(visits)?)?;
+        let mut f = FrameCsvWriter::new(AtomicFile::create(frames)?)?;
+        let mut rows = CsvRows::default();
+        if let Some(want) = earlier {
+            let open = |p: &Path| {
+                std::fs::File::open(p)
+                    .map(std::io::BufReader::new)
+                    .with_context(|| format!("opening {} to continue it", p.display()))
+            };
+            if want.visits > 0 {
+                rows.visits = v
+                    .copy_rows_from(open(visits)?, want.visits)
+                    .with_context(|| format!("continuing {}", visits.display()))?;
+            }
+            if want.frames > 0 {
+                rows.frames = f
+                    .copy_rows_from(open(frames)?, want.frames)
+                    .with_context(|| format!("continuing {}", frames.display()))?;
+            }
+            if rows != want {
+                anyhow::bail!(
+                    "{} and {} hold fewer rows ({} and {}) than the checkpoint says ({} and {})",
+                    visits.display(),
+                    frames.display(),
+                    rows.visits,
+                    rows.frames,
+                    want.visits,
+                    want.frames
+                );
+            }
+        }
+        Ok((
+            Writers {
+                visits: v,
+                frames: f,
+            },
+            rows,
+        ))
+    }
+
+    fn commit(self) -> Result<()> {
+        self.visits.finish()?.commit()?;
+        self.frames.finish()?.commit()?;
+        Ok(())
+    }
 }
 
 /// How sure one video's decisions were.
@@ -81,40 +139,9 @@ impl CsvSink {
     /// rows of the existing files at those paths come first (continuing a checkpoint whose
     /// row counts are known; rows written after it are dropped).
     pub fn create(visits: &Path, frames: &Path, earlier: Option<CsvRows>) -> Result<Self> {
-        let mut v = VisitCsvWriter::new(AtomicFile::create(visits)?)?;
-        let mut f = FrameCsvWriter::new(AtomicFile::create(frames)?)?;
-        let mut rows = CsvRows::default();
-        if let Some(want) = earlier {
-            let open = |p: &Path| {
-                std::fs::File::open(p)
-                    .map(std::io::BufReader::new)
-                    .with_context(|| format!("opening {} to continue it", p.display()))
-            };
-            if want.visits > 0 {
-                rows.visits = v
-                    .copy_rows_from(open(visits)?, want.visits)
-                    .with_context(|| format!("continuing {}", visits.display()))?;
-            }
-            if want.frames > 0 {
-                rows.frames = f
-                    .copy_rows_from(open(frames)?, want.frames)
-                    .with_context(|| format!("continuing {}", frames.display()))?;
-            }
-            if rows != want {
-                anyhow::bail!(
-                    "{} and {} hold fewer rows ({} and {}) than the checkpoint says ({} and {})",
-                    visits.display(),
-                    frames.display(),
-                    rows.visits,
-                    rows.frames,
-                    want.visits,
-                    want.frames
-                );
-            }
-        }
+        let (files, rows) = Writers::open(visits, frames, earlier)?;
         Ok(CsvSink {
-            visits: v,
-            frames: f,
+            files: Some(files),
             paths: (visits.to_path_buf(), frames.to_path_buf()),
             pending: Vec::new(),
             rows,
@@ -140,12 +167,13 @@ impl CsvSink {
             return self.keep_first(e);
         }
         self.rows.frames += 1;
-        if let Err(e) = self.frames.write(row) {
+        let res = match self.files.as_mut() {
+            Some(w) => w.frames.write(row).map_err(anyhow::Error::new),
+            None => Err(anyhow::anyhow!("closed after a failed save")),
+        };
+        if let Err(e) = res {
             let path = self.paths.1.display().to_string();
-            self.keep_first(StageError::new(
-                Stage::Writer,
-                anyhow::Error::new(e).context(path),
-            ));
+            self.keep_first(StageError::new(Stage::Writer, e.context(path)));
         }
     }
 
@@ -156,12 +184,13 @@ impl CsvSink {
             self.confidence.close += 1;
             self.confidence.stations.insert(row.station);
         }
-        if let Err(e) = self.visits.write(row) {
+        let res = match self.files.as_mut() {
+            Some(w) => w.visits.write(row).map_err(anyhow::Error::new),
+            None => Err(anyhow::anyhow!("closed after a failed save")),
+        };
+        if let Err(e) = res {
             let path = self.paths.0.display().to_string();
-            self.keep_first(StageError::new(
-                Stage::Writer,
-                anyhow::Error::new(e).context(path),
-            ));
+            self.keep_first(StageError::new(Stage::Writer, e.context(path)));
         }
     }
 
@@ -206,6 +235,14 @@ impl CsvSink {
         self.pending.clear();
     }
 
+    /// The map is at the boundary before `next_segment` and goes on: the rows before it
+    /// are final and written. True when no row after it is held back (none should be: the
+    /// map has not reached that segment), so the files end at the boundary.
+    pub fn at_boundary(&mut self, next_segment: usize) -> bool {
+        self.flush_before(next_segment);
+        self.pending.is_empty()
+    }
+
     /// How sure the decisions since the last call were: one video's, called when it ends.
     pub fn video_confidence(&mut self) -> Confidence {
         std::mem::take(&mut self.confidence)
@@ -217,8 +254,37 @@ impl CsvSink {
     }
 
     /// Flush, sync and rename both files into place.
-    pub fn commit(self) -> Result<()> {
-        if let Some(e) = self.error {
+    pub fn commit(mut self) -> Result<()> {
+        self.check_whole()?;
+        self.files
+            .take()
+            .context("internal: the CSVs were closed by a failed save")?
+            .commit()
+    }
+
+    /// Commit both files as [`commit`](Self::commit) does and go on writing them: new files
+    /// start with the rows just committed, so a checkpoint inside a video keeps every row
+    /// so far. After a failure the sink takes no more rows.
+    pub fn save(&mut self) -> Result<()> {
+        let res = self.check_whole().and_then(|()| {
+            self.files
+                .take()
+                .context("internal: the CSVs were closed by a failed save")?
+                .commit()?;
+            let (files, _) = Writers::open(&self.paths.0, &self.paths.1, Some(self.rows))?;
+            self.files = Some(files);
+            Ok(())
+        });
+        if res.is_err() {
+            self.broken = true;
+        }
+        res
+    }
+
+    /// An error if a row failed to write (the files are incomplete).
+    fn check_whole(&mut self) -> Result<()> {
+        if let Some(e) = self.error.take() {
+            self.broken = true;
             return Err(e.into());
         }
         if self.broken {
@@ -228,8 +294,6 @@ impl CsvSink {
                 self.paths.1.display()
             );
         }
-        self.visits.finish()?.commit()?;
-        self.frames.finish()?.commit()?;
         Ok(())
     }
 }

@@ -2,14 +2,17 @@
 //! channels ([`crate::stages`]), the map consuming observations and segments as the video
 //! streams. Several videos continue one map.
 //!
-//! Checkpoints: at the end of every video, and whenever a run stops (Ctrl-C or an error in
-//! a stage), the CSVs, the map and `run-state.json` are saved together, in that order; the
-//! state file is the commit point and records how many CSV rows belong to the checkpoint.
-//! A stopped video is saved at its last visit boundary (the visit in progress is dropped),
-//! and `--resume` continues it from there: decoding and motion run again from the start of
-//! the video (the segmentation needs the whole past), the observations before the boundary
-//! come back from the interrupted run's frames file, and the map picks up at the boundary,
-//! giving the same result as an uninterrupted run.
+//! Checkpoints: at the end of every video, at the first visit boundary after every
+//! `--checkpoint-every` seconds of video (so a kill or a power cut loses at most about
+//! that much), and whenever a run stops (Ctrl-C or an error in a stage), the CSVs, the map
+//! and `run-state.json` are saved together ([`Checkpoints::save`]); the state file records
+//! how many CSV rows belong to the checkpoint, and which map file goes with it. A stopped
+//! video is saved at its last visit boundary (the visit in progress is dropped), and
+//! `--resume` continues it from there: decoding and motion run again from the start of the
+//! video (the segmentation needs the whole past), the observations before the boundary
+//! come back from the interrupted run's frames file (`NAME.partial.egq`, made durable up
+//! to the boundary at each checkpoint), and the map picks up at the boundary, giving the
+//! same result as an uninterrupted run.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -82,6 +85,13 @@ pub struct RunCmd {
     /// Continue an interrupted or failed run in OUTPUT: from the last visit boundary.
     #[arg(long)]
     pub resume: bool,
+    /// Save a checkpoint at the first visit boundary after every this many seconds of video
+    /// (0: at every visit boundary), so that a kill or a power cut loses at most about this
+    /// much video (`--resume` continues from it). A checkpoint saves the map and the CSVs,
+    /// about as long as a few frames take at 2 minutes' interval; the results are the same
+    /// whatever the interval.
+    #[arg(long, default_value_t = 120.0, value_parser = crate::options::non_negative)]
+    pub checkpoint_every: f64,
     /// No progress bars (warnings still go to stderr).
     #[arg(short, long)]
     pub quiet: bool,
@@ -134,7 +144,7 @@ const STATE_FILE: &str = "run-state.json";
 
 /// The checkpoint: which videos are done, how many CSV rows belong to them, and where a
 /// stopped video resumes.
-#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct RunState {
     done: Vec<String>,
     #[serde(default)]
@@ -146,9 +156,64 @@ struct RunState {
     /// `--join`, which are not checked.
     #[serde(default)]
     recordings: Vec<Vec<String>>,
+    /// `map.egm` as this state knew it (None: there was none). Absent in state files from
+    /// before checkpoints inside videos.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    map: Option<FileCheck>,
+    /// A checkpoint that was being saved: it holds once `map.egm` is no longer `map` (the
+    /// new map was written); until then this state holds ([`RunState::settle`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    next: Option<Box<RunState>>,
 }
 
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+impl RunState {
+    /// True when the state has something to continue from: a video done or stopped inside.
+    fn has_progress(&self) -> bool {
+        !self.done.is_empty() || self.partial.is_some()
+    }
+
+    /// The checkpoint that goes with the map file at `map`: a kill while a checkpoint was
+    /// being saved leaves both the old state and the one being saved in the file, and the
+    /// map tells which was reached.
+    fn settle(mut self, map: &Path) -> Result<RunState> {
+        let Some(next) = self.next.take() else {
+            return Ok(self);
+        };
+        let now = FileCheck::of(map)?;
+        if now == self.map {
+            return Ok(self);
+        }
+        let mut next = *next;
+        next.map = now;
+        Ok(next)
+    }
+}
+
+/// A file's length and CRC-32: which of two versions of a file is there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+struct FileCheck {
+    len: u64,
+    crc32: u32,
+}
+
+impl FileCheck {
+    /// The file at `path` (None when there is none).
+    fn of(path: &Path) -> Result<Option<FileCheck>> {
+        let bytes = match std::fs::read(path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!("reading {}", path.display())))
+            }
+        };
+        Ok(Some(FileCheck {
+            len: bytes.len() as u64,
+            crc32: crc32fast::hash(&bytes),
+        }))
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Partial {
     video: String,
     resume: Resume,
@@ -178,20 +243,43 @@ impl Outputs {
             final_visits: dir.join("final-visits.csv"),
         }
     }
+}
 
-    /// Save CSVs, with revision the map's final assignment, the map and the state, in that
-    /// order (the state is the commit point), and start the CSVs afresh from the saved rows.
-    /// The final assignment goes before the map (it needs only the map in memory): a failure
-    /// writing it must not leave a map.egm that holds the video while the state does not,
-    /// or `--resume` would map the video twice.
-    fn checkpoint(&self, sink: CsvSink, map: &Map, state: &mut RunState) -> Result<CsvSink> {
+/// The checkpoint files of a run, and the state last saved in them.
+struct Checkpoints<'a> {
+    out: &'a Outputs,
+    saved: RunState,
+}
+
+impl Checkpoints<'_> {
+    /// Save `state` as the checkpoint, with the map and the CSVs as they are: the CSVs
+    /// (going on from the saved rows), with revision the map's final assignment, then the
+    /// state file naming both the last checkpoint and this one, the map, and the state file
+    /// with this one alone. A kill at any point leaves a state file whose checkpoint goes
+    /// with the map file there ([`RunState::settle`]), and CSVs that start with its rows.
+    /// The final assignment goes before the map (it needs only the map in memory): a
+    /// failure writing it must not leave a map.egm that holds the video while the state
+    /// does not, or `--resume` would map the video twice.
+    fn save(&mut self, sink: &mut CsvSink, map: &Map, state: &mut RunState) -> Result<()> {
         state.rows = sink.rows();
-        sink.commit()?;
-        files::write_final_visits(&self.final_visits, map)?;
-        files::save_map(&self.map, map)?;
-        crate::atomic::write_file(&self.state, &serde_json::to_vec_pretty(state)?)?;
-        CsvSink::create(&self.visits, &self.frames, Some(state.rows))
+        state.next = None;
+        sink.save()?;
+        files::write_final_visits(&self.out.final_visits, map)?;
+        let under_way = RunState {
+            next: Some(Box::new(state.clone())),
+            ..self.saved.clone()
+        };
+        write_state(&self.out.state, &under_way)?;
+        files::save_map(&self.out.map, map)?;
+        state.map = FileCheck::of(&self.out.map)?;
+        write_state(&self.out.state, state)?;
+        self.saved = state.clone();
+        Ok(())
     }
+}
+
+fn write_state(path: &Path, state: &RunState) -> Result<()> {
+    crate::atomic::write_file(path, &serde_json::to_vec_pretty(state)?)
 }
 
 /// Run `egomap run`.
@@ -251,11 +339,20 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
             .with_context(|| format!("creating {}", out.inter.display()))?;
     }
     let mut state: RunState = if cmd.resume && out.state.exists() {
-        serde_json::from_slice(
+        let saved: RunState = serde_json::from_slice(
             &std::fs::read(&out.state)
                 .with_context(|| format!("reading {}", out.state.display()))?,
         )
-        .with_context(|| format!("{}: not a run state", out.state.display()))?
+        .with_context(|| format!("{}: not a run state", out.state.display()))?;
+        let saved = saved.settle(&out.map)?;
+        if !saved.has_progress() {
+            // Killed before its first checkpoint: nothing of it to continue.
+            reporter.info(&format!(
+                "{} holds no checkpoint yet: starting afresh",
+                out.state.display()
+            ));
+        }
+        saved
     } else {
         if out.state.exists() {
             reporter.info(&format!(
@@ -265,7 +362,13 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         }
         RunState::default()
     };
-    let resuming = cmd.resume && out.state.exists();
+    let resuming = cmd.resume && state.has_progress();
+    if !resuming {
+        state = RunState::default();
+    }
+    // The map file as it is now, whatever an older state file says: the next checkpoint
+    // tells by it whether its own map was written.
+    state.map = FileCheck::of(&out.map)?;
     // Each recording's files by name; a recording is known by its first file's.
     // The map this run continues (--map), loaded first: its videos' ids are taken.
     let input_map = cmd.map.as_deref().map(files::load_map).transpose()?;
@@ -294,6 +397,10 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         );
     }
     state.recordings = names.clone();
+    let mut checkpoints = Checkpoints {
+        out: &out,
+        saved: state.clone(),
+    };
     let mut map = if resuming && out.map.exists() {
         reporter.info(&format!("resuming from {}", out.map.display()));
         let m = files::load_map(&out.map)?;
@@ -402,8 +509,35 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         });
         let watch = reporter.watch(&name, info.frame_count, expected_obs, Arc::clone(&counters));
         let mut s = sink.take().context("internal: no CSV sink")?;
-        let run = crate::stages::run_video(job, reader, &mut map, &mut s, &counters, reporter)
-            .with_context(|| format!("processing {}", video.display()));
+        let mut save_inside = |m: &Map, csv: &mut CsvSink, r: Resume| -> Result<()> {
+            let (frame, visits) = (r.start_frame, r.position.summary.visits);
+            let t = std::time::Instant::now();
+            state.partial = Some(Partial {
+                video: name.clone(),
+                resume: r,
+            });
+            checkpoints.save(csv, m, &mut state)?;
+            reporter.event(
+                "checkpoint",
+                json!({ "video": name, "frame": frame, "visits": visits,
+                        "seconds": t.elapsed().as_secs_f64() }),
+            );
+            Ok(())
+        };
+        let periodic = crate::stages::Checkpointing {
+            every: cmd.checkpoint_every,
+            save: &mut save_inside,
+        };
+        let run = crate::stages::run_video(
+            job,
+            reader,
+            &mut map,
+            &mut s,
+            Some(periodic),
+            &counters,
+            reporter,
+        )
+        .with_context(|| format!("processing {}", video.display()));
         watch.finish();
         let run = run?;
         summary.frames += run.frames;
@@ -418,10 +552,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 state.done.push(name.clone());
                 state.partial = None;
                 let confidence = s.video_confidence();
-                sink = Some(out.checkpoint(s, &map, &mut state)?);
-                if let Some(s) = sink.as_mut() {
-                    s.set_faults(faults.clone());
-                }
+                checkpoints.save(&mut s, &map, &mut state)?;
+                sink = Some(s);
                 // The stopped run's partial intermediates this video superseded.
                 for f in [&frames_file, &motion_file] {
                     manifest.remove_file(&egomap_format::partial_path(f))?;
@@ -461,7 +593,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                     video: name.clone(),
                     resume: r,
                 });
-                let checkpoint = out.checkpoint(s, &map, &mut state);
+                let checkpoint = checkpoints.save(&mut s, &map, &mut state);
                 let saved = match &checkpoint {
                     Ok(_) => {
                         let unreadable = error.as_ref().is_some_and(|e| e.stage == Stage::Decoder);
@@ -894,5 +1026,72 @@ mod chapter_name_tests {
         let mut today = n(&[&["GOPR0001"], &["GOPR0002"]]);
         unique_video_names(&mut today, BTreeSet::from(["GOPR0001".to_string()]));
         assert_eq!(today, n(&[&["GOPR0001-2"], &["GOPR0002"]]));
+    }
+}
+
+#[cfg(test)]
+mod checkpoint_tests {
+    use super::*;
+
+    fn at(video: &str, frame: u64) -> RunState {
+        RunState {
+            partial: Some(Partial {
+                video: video.into(),
+                resume: Resume {
+                    position: egomap_map::StreamPosition::default(),
+                    start_frame: frame,
+                },
+            }),
+            ..RunState::default()
+        }
+    }
+
+    /// A kill while a checkpoint is saved leaves the last one and the one under way in the
+    /// state file; the map file there says which of them it goes with.
+    #[test]
+    fn a_checkpoint_under_way_holds_once_its_map_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let map = dir.path().join("map.egm");
+        let old_state = |map_check| RunState {
+            map: map_check,
+            ..at("v", 100)
+        };
+        let under_way = |map_check| RunState {
+            next: Some(Box::new(at("v", 250))),
+            ..old_state(map_check)
+        };
+        // No map yet, none written: the earlier state (here: before any checkpoint).
+        assert_eq!(under_way(None).settle(&map).unwrap(), old_state(None));
+        std::fs::write(&map, b"the map at frame 100").unwrap();
+        let first = FileCheck::of(&map).unwrap();
+        assert!(first.is_some());
+        // The map is still the earlier one: the earlier state holds.
+        assert_eq!(
+            under_way(first).settle(&map).unwrap(),
+            old_state(first),
+            "the new map was not written"
+        );
+        // The new map is in place: the checkpoint under way holds, knowing its map.
+        std::fs::write(&map, b"the map at frame 250").unwrap();
+        let second = FileCheck::of(&map).unwrap();
+        assert_ne!(first, second);
+        let settled = under_way(first).settle(&map).unwrap();
+        assert_eq!(
+            settled,
+            RunState {
+                map: second,
+                ..at("v", 250)
+            }
+        );
+        assert!(settled.has_progress() && !RunState::default().has_progress());
+        // A state with no checkpoint under way is what it says.
+        assert_eq!(old_state(first).settle(&map).unwrap(), old_state(first));
+        // The state file keeps both through a round trip.
+        let text = serde_json::to_string(&under_way(first)).unwrap();
+        let back: RunState = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, under_way(first));
+        // State files of earlier versions have neither field.
+        let old: RunState = serde_json::from_str(r#"{"done":["a"]}"#).unwrap();
+        assert_eq!((old.map, old.next), (None, None));
     }
 }

@@ -167,7 +167,8 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
     let expected_obs =
         Some((total as f64 * crate::stages::bow_fps(job.stride, fps) / fps).ceil() as u64);
     let watch = reporter.watch(&name, Some(total), expected_obs, Arc::clone(&counters));
-    let run = crate::stages::run_video(job, frames, &mut map, &mut sink, &counters, &reporter);
+    let run =
+        crate::stages::run_video(job, frames, &mut map, &mut sink, None, &counters, &reporter);
     watch.finish();
     done.store(true, Ordering::Relaxed);
     let samples = sampler.join().unwrap_or_default();

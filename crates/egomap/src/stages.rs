@@ -19,10 +19,16 @@
 //! An interrupt stops the fan-out at the next frame in the same way. In both cases the map
 //! discards the visit in progress and reports the last visit boundary, from which a later
 //! run resumes. Nothing waits on a stage that has stopped, so nothing can hang.
+//!
+//! Checkpoints inside the video ([`Checkpointing`]): between two visits the map stage
+//! makes the frames file durable up to the boundary (under its partial name) and hands the
+//! map, the CSVs and the boundary to the caller to save, so that a kill loses only the
+//! video since then. Saving reads the map and the rows, never changes them: the results
+//! are the same with or without checkpoints.
 
 use std::collections::VecDeque;
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use anyhow::anyhow;
 use crossbeam_channel::{bounded, Receiver, Sender};
@@ -53,6 +59,30 @@ pub struct Resume {
     pub position: StreamPosition,
     /// First frame of the segment at that boundary: frames before it are done.
     pub start_frame: u64,
+}
+
+/// Saves a checkpoint: the map at a visit boundary, the CSVs (rows up to it), and where
+/// the video resumes from it.
+pub type SaveCheckpoint<'a> =
+    dyn FnMut(&Map, &mut CsvSink, Resume) -> anyhow::Result<()> + Send + 'a;
+
+/// Checkpoints inside a video: at the first visit boundary after every `every` seconds of
+/// video (0: at every visit boundary), counted from where the video starts or resumes.
+pub struct Checkpointing<'a, 'b> {
+    /// Seconds of video between checkpoints.
+    pub every: f64,
+    /// What saves one.
+    pub save: &'a mut SaveCheckpoint<'b>,
+}
+
+/// The frames file, written by the quantiser and made durable by a checkpoint in the map
+/// stage; None once the quantiser has closed it.
+type SharedFrames = Mutex<Option<StreamWriter<FrameObservation>>>;
+
+/// The frames file, whatever a stage that panicked while holding it left (a whole record
+/// or none: each is written under the lock).
+fn lock(f: &SharedFrames) -> MutexGuard<'_, Option<StreamWriter<FrameObservation>>> {
+    f.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// What to run on one video.
@@ -148,12 +178,14 @@ fn joined<T>(stage: Stage, r: std::thread::Result<Result<T, StageError>>) -> Res
 /// Run one video. `frames` is the decoded source (a video reader, or an in-memory source);
 /// its recoverable errors are reported and skipped, a truncated stream ends the video with
 /// what was decoded. Errors of the setup (creating the output files) come back as `Err`;
-/// everything that happens once the stages run comes back in the [`Outcome`].
+/// everything that happens once the stages run comes back in the [`Outcome`]. With
+/// `checkpoints`, checkpoints are saved inside the video as it goes.
 pub fn run_video<I>(
     job: VideoJob<'_>,
     frames: I,
     map: &mut Map,
     sink: &mut CsvSink,
+    checkpoints: Option<Checkpointing<'_, '_>>,
     counters: &Arc<Counters>,
     reporter: &Reporter,
 ) -> anyhow::Result<VideoRun>
@@ -192,6 +224,8 @@ where
         None => None,
     };
     let segmenter = MotionSegmenter::new(job.motion.clone(), job.source.fps)?;
+    let frames_out: SharedFrames = Mutex::new(Some(frames_out));
+    let frames_out = &frames_out;
 
     let (motion_tx, motion_rx) = bounded::<FrameMsg>(MOTION_QUEUE);
     let (quant_tx, quant_rx) = bounded::<FrameMsg>(QUANT_QUEUE);
@@ -232,8 +266,14 @@ where
         drop(map_tx);
         let resume = job.resume.clone();
         let mapper = s.spawn(move || {
+            let periodic = checkpoints.map(|c| Periodic {
+                every: c.every,
+                save: c.save,
+                frames: frames_out,
+                since: None,
+            });
             map_stage(
-                map_mut, sink_mut, map_rx, name, manual, resume, counters, faults,
+                map_mut, sink_mut, map_rx, name, manual, resume, periodic, counters, faults,
             )
         });
         let d = fan_out(
@@ -525,7 +565,7 @@ fn motion_stage(
 #[allow(clippy::too_many_arguments)]
 fn quant_stage(
     quantiser: &Quantiser,
-    mut out: StreamWriter<FrameObservation>,
+    out: &SharedFrames,
     rx: Receiver<FrameMsg>,
     map_tx: Sender<ToMap>,
     copied_through: Option<u64>,
@@ -546,8 +586,13 @@ fn quant_stage(
                     let obs = quantiser
                         .quantise_frame(&f)
                         .map_err(|e| StageError::new(Stage::Quantiser, e))?;
-                    out.write(&obs)
-                        .map_err(|e| StageError::new(Stage::Writer, e))?;
+                    match lock(out).as_mut() {
+                        Some(w) => w.write(&obs),
+                        None => Err(egomap_format::Error::Closed {
+                            path: "the frames file".into(),
+                        }),
+                    }
+                    .map_err(|e| StageError::new(Stage::Writer, e))?;
                     n += 1;
                     Counters::bump(&counters.quantised);
                     if obs.frame_index >= map_from && map_tx.send(ToMap::Observation(obs)).is_err()
@@ -560,6 +605,12 @@ fn quant_stage(
             }
         }
     })();
+    let Some(out) = lock(out).take() else {
+        return Err(StageError::new(
+            Stage::Writer,
+            anyhow!("internal: the frames file was closed early"),
+        ));
+    };
     match res {
         Err(e) => {
             let _ = out.finish_stopped(&(), &e.to_string());
@@ -580,6 +631,66 @@ fn quant_stage(
     }
 }
 
+/// Checkpoints in the map stage ([`Checkpointing`]).
+struct Periodic<'a, 'b> {
+    every: f64,
+    save: &'a mut SaveCheckpoint<'b>,
+    frames: &'a SharedFrames,
+    /// Video time of the last checkpoint, or of the first observation mapped.
+    since: Option<f64>,
+}
+
+impl Periodic<'_, '_> {
+    /// A visit was just decided, and the next observation (at video time `ts`) is not yet
+    /// in the map: save a checkpoint at this boundary if one is due. The frames file is
+    /// made durable first: it holds every observation before the boundary, which a resumed
+    /// run copies instead of quantising them again.
+    fn visit_decided(
+        &mut self,
+        runner: &StreamRunner<'_>,
+        sink: &mut CsvSink,
+        ts: f64,
+    ) -> Result<(), StageError> {
+        let since = *self.since.get_or_insert(ts);
+        if ts - since < self.every || runner.map().in_visit() {
+            return Ok(());
+        }
+        let position = runner.position();
+        if !sink.at_boundary(position.next_segment) {
+            return Ok(());
+        }
+        let writer = |e| StageError::new(Stage::Writer, e);
+        match lock(self.frames).as_mut() {
+            Some(w) => {
+                w.sync_partial().map_err(writer)?;
+            }
+            // The quantiser has finished the file: the video's own checkpoint comes next.
+            None => return Ok(()),
+        }
+        let start_frame = boundary_start(runner);
+        (self.save)(
+            runner.map(),
+            sink,
+            Resume {
+                position,
+                start_frame,
+            },
+        )
+        .map_err(|e| StageError::new(Stage::Writer, e.context("saving a checkpoint")))?;
+        self.since = Some(ts);
+        Ok(())
+    }
+}
+
+/// The first frame after the runner's last boundary: the start of the segment there, or
+/// of the one to come after the segments pushed so far.
+fn boundary_start(runner: &StreamRunner<'_>) -> u64 {
+    runner
+        .boundary_frame()
+        .or_else(|| runner.covered_until().map(|c| c + 1))
+        .unwrap_or(0)
+}
+
 enum MapEnd {
     Finished(StreamSummary),
     Stopped {
@@ -596,6 +707,7 @@ fn map_stage(
     name: &str,
     manual: Option<&[Segment]>,
     resume: Option<Resume>,
+    mut periodic: Option<Periodic<'_, '_>>,
     counters: &Counters,
     faults: &Faults,
 ) -> Result<MapEnd, StageError> {
@@ -650,6 +762,20 @@ fn map_stage(
             }
             faults.check(Stage::Map, n)?;
             let visits = runner.summary().visits;
+            if let Some(p) = periodic.as_mut() {
+                p.since.get_or_insert(o.timestamp);
+                // The visit before `o` is decided first (as `push_frame` would), so that a
+                // checkpoint can be saved between the two.
+                runner
+                    .frames_reached(o.frame_index, &mut |e: Event| sink.event(&e))
+                    .map_err(map_err)?;
+                if let Some(e) = sink.take_error() {
+                    return Err(e);
+                }
+                if runner.summary().visits != visits {
+                    p.visit_decided(runner, sink, o.timestamp)?;
+                }
+            }
             runner
                 .push_frame(o, &mut |e: Event| sink.event(&e))
                 .map_err(map_err)?;
@@ -683,6 +809,9 @@ fn map_stage(
                     std::sync::atomic::Ordering::Relaxed,
                 );
                 update_counts(runner.map());
+                if let Some(p) = periodic.as_mut() {
+                    p.visit_decided(runner, sink, o.timestamp)?;
+                }
             }
         }
         Ok(())
@@ -715,10 +844,7 @@ fn map_stage(
         Ok(true)
     })();
     let stop = |runner: StreamRunner<'_>, sink: &mut CsvSink, error: Option<StageError>| {
-        let start_frame = runner
-            .boundary_frame()
-            .or_else(|| runner.covered_until().map(|c| c + 1))
-            .unwrap_or(0);
+        let start_frame = boundary_start(&runner);
         let position = runner.abort();
         sink.stop_video(position.next_segment);
         MapEnd::Stopped {

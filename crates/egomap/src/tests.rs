@@ -114,6 +114,7 @@ fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
         max_side: 640,
         keep_intermediates: true,
         resume: false,
+        checkpoint_every: 120.0,
         quiet: true,
         log_json: false,
         model: model(),
@@ -377,6 +378,29 @@ fn an_interrupted_run_resumes_to_the_uninterrupted_result() {
     assert!(s.interrupted);
     assert!(out.join("map.egm").exists());
     // The segments stream with a bounded lag, so the boundary lies inside the video.
+    resume_inside_the_video_and_compare(&f.video, &out, reference);
+}
+
+/// Checkpoints at every visit boundary: a run with them gives the outputs of one without,
+/// and when a run then fails where it cannot save (the CSVs are broken, as a kill leaves
+/// them), `--resume` continues from the last checkpoint inside the video to the same
+/// outputs.
+#[test]
+fn checkpoints_inside_the_video_change_no_result() {
+    let f = fixture();
+    let reference = reference();
+    let every = |out: &Path| {
+        let mut c = cmd(vec![f.video.clone()], out);
+        c.checkpoint_every = 0.0;
+        c
+    };
+    let out = out_dir("checkpoints-every-visit");
+    run_deadline(every(&out), Faults::default()).unwrap();
+    assert_same_outputs(reference, &out);
+    let out = out_dir("checkpoint-then-broken-csv");
+    let err = run_deadline(every(&out), Faults::fail(Stage::Writer, 300)).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("the last one stays"), "{msg}");
     resume_inside_the_video_and_compare(&f.video, &out, reference);
 }
 
