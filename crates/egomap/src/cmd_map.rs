@@ -97,6 +97,9 @@ pub fn unique_video_name(used: &mut std::collections::BTreeSet<String>, name: St
 
 /// Run `egomap map`.
 pub fn run(cmd: &MapCmd) -> Result<()> {
+    // From the start, so that a signal at any point ends the command as one during the
+    // frames does: nothing written, the outputs as they were, exit 130 or 143.
+    crate::interrupt::install();
     let visits_path = cmd
         .visits
         .clone()
@@ -207,7 +210,6 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     };
     // A signal ends the frames with an error: nothing is written (the outputs stay as
     // they were) and the command exits 130 or 143.
-    crate::interrupt::install();
     let input_path = cmd.frames.clone();
     let frames = reader.by_ref().map(|r| {
         if crate::interrupt::requested() {
@@ -221,8 +223,26 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         }
         r
     });
-    let summary = egomap_map::run_stream(&mut map, frames, &segments, &video_id, &mut sink)
-        .with_context(|| format!("mapping {}", cmd.frames.display()))?;
+    let summary = egomap_map::run_stream(&mut map, frames, &segments, &video_id, &mut sink);
+    if crate::interrupt::requested() {
+        let kept: Vec<String> = [&cmd.output, &visits_path, &frames_path, &final_path]
+            .into_iter()
+            .chain(cmd.json.as_ref())
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .collect();
+        let kept = if kept.is_empty() {
+            String::new()
+        } else {
+            format!(" (untouched: {})", kept.join(", "))
+        };
+        bail!(
+            "mapping {} stopped by a signal: nothing written{kept}; run the same command \
+             again to map it",
+            cmd.frames.display()
+        );
+    }
+    let summary = summary.with_context(|| format!("mapping {}", cmd.frames.display()))?;
     progress.finish();
     csv.end_video();
     let confidence = csv.video_confidence();

@@ -146,12 +146,25 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
     let summary = seg.finish();
     if let Some(e) = failure {
         let partial = writer.finish_stopped(&summary, &e.to_string())?;
+        // The CSV and the plot are written only at the end: they stay as they were too.
+        let mut kept = vec![cmd.output.clone()];
+        kept.extend(cmd.csv.iter().cloned());
+        kept.extend(cmd.plot.iter().flat_map(|p| crate::files::plot_paths(p)));
+        let kept: Vec<String> = kept
+            .iter()
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .collect();
+        let kept = match kept.len() {
+            0 => String::new(),
+            1 => format!(" ({} is untouched)", kept[0]),
+            _ => format!(" ({} are untouched)", kept.join(", ")),
+        };
         return Err(e.context(format!(
-            "segmenting {} stopped after {n} frames; {} holds them ({} is untouched); run \
-             the same command again to redo it",
+            "segmenting {} stopped after {n} frames; {} holds them{kept}; run the same \
+             command again to redo it",
             cmd.videos[0].display(),
             partial.display(),
-            cmd.output.display()
         )));
     }
     if n < 2 {

@@ -229,7 +229,11 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     let mut training = Vec::with_capacity(images.len());
     for path in &images {
         if crate::interrupt::requested() {
-            bail!("interrupted while extracting features; nothing written");
+            bail!(
+                "interrupted while extracting features: nothing written ({} is untouched); \
+                 run the same command again to train",
+                cmd.output.display()
+            );
         }
         let name = path.display().to_string();
         let item = match egomap_opencv::images::read_gray(path, max_side) {

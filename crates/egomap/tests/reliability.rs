@@ -1,13 +1,14 @@
 //! What egomap promises about the user's files (docs/usage.md, "What egomap guarantees
 //! about your files"), checked on the binary: every mistake of the kind a new user makes
 //! (an output path that is an input, a missing or read-only folder, a symlink or hard link
-//! to an input), stale temporary files, options that cannot apply, a damaged image, and
-//! SIGINT/SIGTERM sent to running commands. After each, the inputs are byte-identical, an
-//! output is either the old complete file or a new complete one, and no temporary file is
-//! left.
+//! to an input), stale temporary files, options that cannot apply, a damaged image,
+//! SIGINT/SIGTERM sent to running commands, and SIGKILL of a run. After each, the inputs
+//! are byte-identical, an output is either the old complete file or a new complete one, no
+//! temporary file is left, and a run continued with `--resume` equals one never stopped.
 //!
 //! The inputs are small image folders drawn here (a textured scene panning by a pixel a
-//! frame) and a vocabulary of random words, so the whole file runs in seconds.
+//! frame, or four stations with walks between them), a vocabulary of random words and a
+//! frames file of random words, so the whole file runs in a minute or two.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -69,8 +70,38 @@ fn image_folder(dir: &Path, n: usize, w: usize, h: usize) -> PathBuf {
     dir.to_path_buf()
 }
 
-/// A vocabulary of `k` random SURF-128 words.
-fn vocabulary(path: &Path, k: u32) {
+/// An image folder of `w` x `h` frames at 10 frames/s of someone who stands at a station
+/// for 16 s, walks on for 4 s (the view zooms in by 1.5 % a frame, a brisk walk), and
+/// stands at the next, four stations in 760 frames: motion segmentation finds the visits
+/// (at least 10 s each), so a run has visit boundaries inside the video.
+fn stations_folder(dir: &Path, w: usize, h: usize) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let (visit, walk) = (160u32, 40u32);
+    let mut i = 0;
+    for station in 0..4u64 {
+        let tex = texture(w, h, 11 + station);
+        let walking = if station < 3 { walk } else { 0 };
+        for j in 0..visit + walking {
+            let zoom = 1.015f64.powi(j.saturating_sub(visit) as i32);
+            let mut f = std::fs::File::create(dir.join(format!("f{i:04}.pgm"))).unwrap();
+            write!(f, "P5\n{w} {h}\n255\n").unwrap();
+            let mut row = vec![0u8; w];
+            for y in 0..h {
+                let ty = ((y as f64 - h as f64 / 2.0) / zoom + h as f64 / 2.0) as usize;
+                for (x, px) in row.iter_mut().enumerate() {
+                    let tx = ((x as f64 - w as f64 / 2.0) / zoom + w as f64 / 2.0) as usize;
+                    *px = tex[ty.min(h - 1) * w + tx.min(w - 1)];
+                }
+                f.write_all(&row).unwrap();
+            }
+            i += 1;
+        }
+    }
+    dir.to_path_buf()
+}
+
+/// A vocabulary of `k` random SURF-128 words, written to `path`.
+fn vocabulary(path: &Path, k: u32) -> Vocabulary {
     let mut x = 1u32;
     let centroids = (0..k * 128)
         .map(|_| {
@@ -93,6 +124,7 @@ fn vocabulary(path: &Path, k: u32) {
         vocab_fingerprint: v.fingerprint(),
     };
     write_object(path, FileKind::Vocabulary, "reliability test", dims, &v).unwrap();
+    v
 }
 
 /// Every file under `dir` (recursively, symlinks not followed) with its bytes.
@@ -733,9 +765,9 @@ fn a_damaged_image_is_skipped_alike_by_every_command() {
     assert_eq!(motion_records(&inter.join("seq.egs")), motion_records(&egs));
 }
 
-/// Send `sig` to a running egomap once `ready` says its work is under way; returns its
-/// output.
-fn signal_when(mut cmd: Command, sig: i32, ready: impl Fn() -> bool) -> Output {
+/// Send `sig` to a running egomap once `ready` (given its process id) says its work is
+/// under way; returns its output.
+fn signal_when(mut cmd: Command, sig: i32, ready: impl Fn(u32) -> bool) -> Output {
     let child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -744,7 +776,7 @@ fn signal_when(mut cmd: Command, sig: i32, ready: impl Fn() -> bool) -> Output {
     let pid = child.id() as i32;
     // No timing: wait for the sign of work (a temporary output file), however long.
     let mut waited = 0u64;
-    while !ready() {
+    while !ready(child.id()) {
         std::thread::sleep(std::time::Duration::from_millis(2));
         waited += 1;
         assert!(waited < 300_000, "the command never started its work");
@@ -789,7 +821,7 @@ fn a_signal_never_replaces_a_complete_output() {
             if which == "quantise" {
                 c.arg("--vocab").arg(&vocab).args(["--rate", "0"]);
             }
-            let o = signal_when(c, sig, || has_temp(root, ".exist."));
+            let o = signal_when(c, sig, |_| has_temp(root, ".exist."));
             let err = stderr(&o);
             assert_eq!(o.status.code(), Some(code), "{which} {sig}: {err}");
             assert_eq!(std::fs::read(&out).unwrap(), b"an earlier complete output");
@@ -830,7 +862,7 @@ fn a_signalled_run_resumes_to_the_uninterrupted_result() {
     for (sig, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
         let out = root.join(format!("sig{sig}"));
         let inter = out.join("intermediates");
-        let o = signal_when(base(&out), sig, || has_temp(&inter, ".long."));
+        let o = signal_when(base(&out), sig, |_| has_temp(&inter, ".long."));
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(code), "{err}");
         assert!(
@@ -857,4 +889,321 @@ fn a_signalled_run_resumes_to_the_uninterrupted_result() {
         );
         assert_no_temps(root);
     }
+}
+
+/// The start frame of the checkpoint saved in `out` inside a video, if any.
+fn checkpoint_frame(out: &Path) -> Option<u64> {
+    let bytes = std::fs::read(out.join("run-state.json")).ok()?;
+    let state: serde_json::Value = serde_json::from_slice(&bytes).ok()?;
+    state["partial"]["resume"]["start_frame"].as_u64()
+}
+
+/// SIGKILL (no chance to save anything) at a few points of `egomap run`, chosen by a
+/// seeded generator as frames of the video the last checkpoint must have passed, then
+/// `--resume`: the outputs equal those of a run never stopped and without checkpoints
+/// inside the video.
+#[test]
+fn a_killed_run_resumes_to_the_uninterrupted_result() {
+    use std::os::unix::process::ExitStatusExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let seq = stations_folder(&root.join("long"), 200, 150);
+    let vocab = root.join("v.egv");
+    vocabulary(&vocab, 16);
+    let base = |out: &Path, every: &str| {
+        let mut c = egomap();
+        c.arg("run")
+            .arg(&seq)
+            .arg("--vocab")
+            .arg(&vocab)
+            .arg("-o")
+            .arg(out);
+        c.args(["--folder-fps", "10", "--keep-intermediates", "-q"]);
+        c.args(["--checkpoint-every", every]);
+        c
+    };
+    // The default interval is longer than this minute of video: no checkpoint inside it.
+    let whole = root.join("whole");
+    let o = base(&whole, "120").output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let visits = std::fs::read_to_string(whole.join("visits.csv")).unwrap();
+    assert!(
+        visits.lines().count() > 3,
+        "visits inside the video: {visits}"
+    );
+    let mut seed = 0x5eed_u64;
+    let mut next_frame = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        60 + (seed >> 33) % 500
+    };
+    let mut inside = 0;
+    for (k, every) in ["0", "0", "20", "0"].into_iter().enumerate() {
+        // The first kill comes before any checkpoint; the others once one has passed `at`.
+        let at = (k > 0).then(&mut next_frame);
+        let out = root.join(format!("kill{k}"));
+        let inter = out.join("intermediates");
+        let o = signal_when(base(&out, every), libc::SIGKILL, |_| match at {
+            None => has_temp(&inter, ".long."),
+            Some(at) => {
+                checkpoint_frame(&out).is_some_and(|f| f >= at) || out.join("map.json").exists()
+            }
+        });
+        if o.status.signal() != Some(libc::SIGKILL) {
+            // Finished before the kill came: nothing to resume.
+            assert!(o.status.success(), "{}", stderr(&o));
+        } else if checkpoint_frame(&out).is_some() {
+            inside += 1;
+        }
+        let inputs = snapshot(&seq);
+        let o = base(&out, every).arg("--resume").output().unwrap();
+        assert!(o.status.success(), "kill {k} (at {at:?}): {}", stderr(&o));
+        for f in ["visits.csv", "localisation.csv", "map.egm", "map.json"] {
+            assert!(
+                std::fs::read(out.join(f)).unwrap() == std::fs::read(whole.join(f)).unwrap(),
+                "{f} differs after a kill at {at:?} (checkpoints every {every} s) and resume"
+            );
+        }
+        assert_eq!(
+            records(&inter.join("long.egq")),
+            records(&whole.join("intermediates/long.egq"))
+        );
+        assert_eq!(
+            motion_records(&inter.join("long.egs")),
+            motion_records(&whole.join("intermediates/long.egs"))
+        );
+        assert!(!inter.join("long.partial.egq").exists());
+        assert!(snapshot(&seq) == inputs);
+        assert_no_temps(root);
+    }
+    assert!(
+        inside >= 2,
+        "only {inside} kills came after a checkpoint inside the video"
+    );
+}
+
+/// True once process `pid` has its handlers for SIGINT and SIGTERM in place (the caught
+/// signals of /proc/PID/status): from then on a signal is a request to stop, not a kill.
+fn catches_signals(pid: u32) -> bool {
+    let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
+        return false;
+    };
+    let caught = status
+        .lines()
+        .find_map(|l| l.strip_prefix("SigCgt:"))
+        .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+        .unwrap_or(0);
+    [libc::SIGINT, libc::SIGTERM]
+        .iter()
+        .all(|s| caught & (1u64 << (s - 1)) != 0)
+}
+
+/// True once process `pid` catches SIGINT and SIGTERM and has used 0.3 s of CPU: it is
+/// at work (each command here needs several times that), whatever the machine's load.
+fn working(pid: u32) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return false;
+    };
+    // After the command name in parentheses: state, then 10 fields, then utime and stime.
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .map_or(vec![], |(_, rest)| rest.split_whitespace().collect());
+    let ticks: u64 = fields
+        .iter()
+        .skip(11)
+        .take(2)
+        .filter_map(|f| f.parse::<u64>().ok())
+        .sum();
+    // SAFETY: sysconf only reads a system constant.
+    let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as u64;
+    catches_signals(pid) && ticks * 10 >= per_second * 3
+}
+
+/// A frames file of `n` observations at 10 frames/s, each a few random words of `vocab`, as
+/// `egomap quantise` writes them, and an annotation of visits of 500 frames with 20-frame
+/// transitions between them: an input `egomap map` takes a while over.
+fn long_frames(dir: &Path, vocab: &Vocabulary, n: u64) -> (PathBuf, PathBuf) {
+    let egq = dir.join("long-frames.egq");
+    let info = egomap_format::SourceInfo {
+        source: "long-frames".into(),
+        width: 200,
+        height: 150,
+        fps: 10.0,
+        frame_count: Some(n),
+        processed_fps: 10.0,
+    };
+    let dims = Dims {
+        descriptor_len: vocab.dim,
+        vocab_size: vocab.k,
+        vocab_fingerprint: vocab.fingerprint(),
+    };
+    let mut w = egomap_format::StreamWriter::create(
+        &egq,
+        FileKind::Frames,
+        "reliability test",
+        dims,
+        &info,
+    )
+    .unwrap();
+    let mut x = 7u64;
+    for i in 0..n {
+        let mut words: Vec<u32> = (0..6)
+            .map(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((x >> 33) % u64::from(vocab.k)) as u32
+            })
+            .collect();
+        words.sort_unstable();
+        words.dedup();
+        let o = egomap_format::FrameObservation {
+            frame_index: i,
+            timestamp: i as f64 / 10.0,
+            words,
+            counts: None,
+            features: 6,
+        };
+        w.write(&o).unwrap();
+    }
+    w.finish(&()).unwrap();
+    let ann = dir.join("long-frames.csv");
+    let mut csv = String::from("start_frame,end_frame,kind,station\n");
+    let mut start = 0;
+    let mut station = 0;
+    while start < n {
+        let end = (start + 499).min(n - 1);
+        csv.push_str(&format!("{start},{end},visit,s{}\n", station % 3));
+        station += 1;
+        start = end + 1;
+        if start < n {
+            let end = (start + 19).min(n - 1);
+            csv.push_str(&format!("{start},{end},transition,\n"));
+            start = end + 1;
+        }
+    }
+    std::fs::write(&ann, csv).unwrap();
+    (egq, ann)
+}
+
+/// SIGINT or SIGTERM in the middle of `segment` (with --csv and --plot), `quantise`,
+/// `vocab train` and `map`, each over earlier complete outputs: they stay byte-identical
+/// (a stopped `segment` or `quantise` adds what it did under NAME.partial.EXT, and says so), the message names
+/// what was kept and how to go on, no temporary file is left, the inputs are unchanged,
+/// and the exit status is 130 or 143.
+#[test]
+fn a_signal_during_any_long_command_keeps_the_earlier_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().canonicalize().unwrap();
+    let seq = image_folder(&root.join("long"), 600, 200, 150);
+    let vocab_file = root.join("v.egv");
+    let vocab = vocabulary(&vocab_file, 16);
+    let (egq, ann) = long_frames(&root, &vocab, 100_000);
+    let inputs = || {
+        let mut all = snapshot(&seq);
+        for f in [&vocab_file, &egq, &ann] {
+            all.insert(f.to_path_buf(), std::fs::read(f).unwrap());
+        }
+        all
+    };
+    let before_inputs = inputs();
+    for (sig, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        // Each command, its outputs (all there before it starts), and its command line.
+        let out = root.join(format!("out{sig}"));
+        std::fs::create_dir_all(&out).unwrap();
+        let o = |name: &str| out.join(name);
+        let cases: Vec<(&str, Vec<PathBuf>, Command)> = vec![
+            (
+                "segment",
+                vec![o("s.egs"), o("s.csv"), o("s.png"), o("s.svg")],
+                {
+                    let mut c = egomap();
+                    c.arg("segment").arg(&seq).arg("-o").arg(o("s.egs"));
+                    c.arg("--csv").arg(o("s.csv")).arg("--plot").arg(o("s"));
+                    c.args(["--folder-fps", "10", "-q"]);
+                    c
+                },
+            ),
+            ("quantise", vec![o("q.egq")], {
+                let mut c = egomap();
+                c.arg("quantise").arg(&seq).arg("--vocab").arg(&vocab_file);
+                c.arg("-o")
+                    .arg(o("q.egq"))
+                    .args(["--rate", "0", "--folder-fps", "10", "-q"]);
+                c
+            }),
+            ("vocab train", vec![o("t.egv")], {
+                let mut c = egomap();
+                c.args(["vocab", "train"])
+                    .arg(&seq)
+                    .arg("-o")
+                    .arg(o("t.egv"));
+                c.args(["-k", "8", "-q"]);
+                c
+            }),
+            (
+                "map",
+                vec![
+                    o("m.egm"),
+                    o("m.visits.csv"),
+                    o("m.frames.csv"),
+                    o("m.json"),
+                ],
+                {
+                    let mut c = egomap();
+                    c.arg("map")
+                        .arg("--frames")
+                        .arg(&egq)
+                        .arg("--segments")
+                        .arg(&ann);
+                    c.arg("--vocab").arg(&vocab_file).arg("-o").arg(o("m.egm"));
+                    c.arg("--json").arg(o("m.json")).arg("-q");
+                    c
+                },
+            ),
+        ];
+        for (what, outputs, cmd) in cases {
+            for (i, f) in outputs.iter().enumerate() {
+                std::fs::write(f, format!("an earlier complete output {i}")).unwrap();
+            }
+            let earlier = snapshot(&out);
+            let o = signal_when(cmd, sig, working);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(code), "{what} ({sig}): {err}");
+            let now = snapshot(&out);
+            for (f, bytes) in &earlier {
+                assert!(
+                    now.get(f) == Some(bytes),
+                    "{what}: {} changed: {err}",
+                    f.display()
+                );
+            }
+            // What a stopped command adds is its partial result, and it says so.
+            let added: Vec<&PathBuf> = now.keys().filter(|f| !earlier.contains_key(*f)).collect();
+            for f in &added {
+                let name = f.file_name().unwrap().to_string_lossy().into_owned();
+                assert!(name.contains(".partial."), "{what} wrote {name}: {err}");
+                assert!(
+                    err.contains(&name),
+                    "{what}: the message does not name {name}: {err}"
+                );
+            }
+            // The message says the earlier outputs were kept, naming the first.
+            let first = outputs[0].display().to_string();
+            assert!(
+                err.contains(&first) && err.contains("untouched"),
+                "{what}: the message does not say {first} is kept: {err}"
+            );
+            assert!(
+                err.contains("again"),
+                "{what}: no word on how to go on: {err}"
+            );
+            assert_no_temps(&root);
+            for f in added {
+                std::fs::remove_file(f).unwrap();
+            }
+        }
+    }
+    assert!(inputs() == before_inputs, "an input changed");
 }
