@@ -1207,3 +1207,156 @@ fn a_signal_during_any_long_command_keeps_the_earlier_outputs() {
     }
     assert!(inputs() == before_inputs, "an input changed");
 }
+
+/// A damaged video (a Motion-JPEG AVI cut short, as a camera that lost power leaves it) is
+/// read alike by `run`, `quantise` and `segment`: each warns naming the file and keeps the
+/// frames before the damage, and `--keep-intermediates` equals the stage-by-stage files.
+#[test]
+fn a_damaged_video_is_read_alike_by_every_command() {
+    use egomap_opencv::writer::{Codec, VideoWriter};
+    let w = World::new();
+    let (vw, vh, n) = (96usize, 64usize, 200usize);
+    let big = texture(vw + n, vh, 3);
+    let full = w.root.join("full.avi");
+    let mut wr = VideoWriter::create(&full, Codec::Mjpeg, vw as u32, vh as u32, 10.0).unwrap();
+    for i in 0..n {
+        let bgr: Vec<u8> = (0..vh)
+            .flat_map(|y| big[y * (vw + n) + i..y * (vw + n) + i + vw].to_vec())
+            .flat_map(|g| [g, g, g])
+            .collect();
+        wr.write_bgr(&bgr).unwrap();
+    }
+    wr.finish().unwrap();
+    let all = std::fs::read(&full).unwrap();
+    let cut = w.root.join("cut.avi");
+    std::fs::write(&cut, &all[..all.len() * 6 / 10]).unwrap();
+    let before = snapshot(&w.root);
+
+    let egq = w.root.join("cut.egq");
+    let o = run(&[
+        "quantise",
+        &s(&cut),
+        "--vocab",
+        &s(&w.vocab),
+        "-o",
+        &s(&egq),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cut.avi"), "quantise: {}", stderr(&o));
+    let egs = w.root.join("cut.egs");
+    let o = run(&["segment", &s(&cut), "-o", &s(&egs), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cut.avi"), "segment: {}", stderr(&o));
+    let out = w.root.join("out");
+    let o = run(&[
+        "run",
+        &s(&cut),
+        "--vocab",
+        &s(&w.vocab),
+        "-o",
+        &s(&out),
+        "--keep-intermediates",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cut.avi"), "run: {}", stderr(&o));
+
+    let frames = records(&egq);
+    let last = frames.last().map(|f| f.frame_index).unwrap_or(0);
+    assert!(
+        !frames.is_empty() && (last as usize) < n - 1,
+        "frames up to the damage, not past it: {last}"
+    );
+    let inter = out.join("intermediates");
+    assert_eq!(records(&inter.join("cut.egq")), frames);
+    assert_eq!(motion_records(&inter.join("cut.egs")), motion_records(&egs));
+    // The inputs are untouched.
+    let after = snapshot(&w.root);
+    for (p, b) in &before {
+        assert_eq!(after.get(p), Some(b), "{}", p.display());
+    }
+}
+
+/// SIGKILL (no code runs: what a power cut or the OOM killer does) during `quantise`,
+/// `segment` and `vocab train` over an earlier complete output: the output is the old file,
+/// the inputs are untouched, and the next run of the same command in that folder removes
+/// the dead process's temporary file and writes the complete new output.
+#[test]
+fn a_killed_stage_command_leaves_the_old_output_and_the_next_run_cleans_up() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().canonicalize().unwrap();
+    let seq = image_folder(&root.join("long"), 600, 200, 150);
+    let vocab = root.join("v.egv");
+    vocabulary(&vocab, 16);
+    let inputs = snapshot(&seq);
+    let out = root.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let cases: [(&str, &str, Vec<String>); 3] = [
+        (
+            "quantise",
+            "q.egq",
+            args(&[
+                "quantise",
+                &s(&seq),
+                "--vocab",
+                &s(&vocab),
+                "--folder-fps",
+                "10",
+            ]),
+        ),
+        (
+            "segment",
+            "s.egs",
+            args(&["segment", &s(&seq), "--folder-fps", "10"]),
+        ),
+        (
+            "vocab train",
+            "v2.egv",
+            args(&["vocab", "train", &s(&seq), "-k", "8", "--max-iter", "50"]),
+        ),
+    ];
+    for (name, file, argv) in cases {
+        let target = out.join(file);
+        std::fs::write(&target, b"an earlier complete output").unwrap();
+        let stem = format!(".{file}");
+        let mut c = egomap();
+        c.args(&argv).arg("-o").arg(&target).arg("-q");
+        // Streaming outputs (quantise, segment) have a temporary file from the first frame;
+        // training writes its file only at the end, so it is killed while it trains.
+        let streams = name != "vocab train";
+        let o = signal_when(c, libc::SIGKILL, |pid| {
+            working(pid) && (!streams || has_temp(&out, &stem))
+        });
+        assert_eq!(
+            std::os::unix::process::ExitStatusExt::signal(&o.status),
+            Some(libc::SIGKILL),
+            "{name}"
+        );
+        assert_eq!(
+            std::fs::read(&target).unwrap(),
+            b"an earlier complete output",
+            "{name}: the old output stays"
+        );
+        if streams {
+            assert!(
+                has_temp(&out, &stem),
+                "{name}: a kill leaves its temporary file"
+            );
+        }
+        let o = egomap()
+            .args(&argv)
+            .arg("-o")
+            .arg(&target)
+            .arg("-q")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        assert_ne!(
+            std::fs::read(&target).unwrap(),
+            b"an earlier complete output"
+        );
+        assert_no_temps(&out);
+    }
+    assert_eq!(snapshot(&seq), inputs);
+}
