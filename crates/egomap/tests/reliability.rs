@@ -242,9 +242,24 @@ fn s(p: &Path) -> String {
 /// Run `args` in `w`, expecting a refusal whose message has every one of `needles`, with
 /// every file of the world unchanged and no temporary file left.
 fn refused(w: &World, args: &[String], needles: &[&str]) {
+    refused_as(w, args, needles, false)
+}
+
+/// [`refused`], run as the unprivileged user `nobody` when `plain_user` (through
+/// `setpriv`): root writes into read-only folders, so only a plain user meets them.
+fn refused_as(w: &World, args: &[String], needles: &[&str], plain_user: bool) {
     let before = snapshot(&w.root);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let o = run(&args);
+    let o = if plain_user {
+        Command::new("setpriv")
+            .args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+            .arg(env!("CARGO_BIN_EXE_egomap"))
+            .args(&args)
+            .output()
+            .expect("setpriv starts")
+    } else {
+        run(&args)
+    };
     let err = stderr(&o);
     assert!(!o.status.success(), "{args:?} was not refused: {err}");
     for n in needles {
@@ -583,8 +598,30 @@ fn every_output_role_is_checked_against_every_mistake() {
     use std::os::unix::fs::PermissionsExt;
     perms.set_mode(0o555);
     std::fs::set_permissions(&readonly, perms).unwrap();
-    // Root writes anywhere: then a read-only folder is no mistake to catch.
-    let readonly_blocks = std::fs::File::create(readonly.join("probe")).is_err();
+    // Root writes anywhere: then the read-only cases run as a plain user, who needs to
+    // read the world and write its other outputs (a temporary folder is the owner's alone).
+    let as_root = std::fs::File::create(readonly.join("probe")).is_ok();
+    if as_root {
+        std::fs::remove_file(readonly.join("probe")).unwrap();
+        let mut walk = vec![w.root.clone()];
+        while let Some(d) = walk.pop() {
+            let meta = std::fs::symlink_metadata(&d).unwrap();
+            if meta.is_dir() {
+                if d != readonly {
+                    let mut p = meta.permissions();
+                    p.set_mode(0o777);
+                    std::fs::set_permissions(&d, p).unwrap();
+                }
+                walk.extend(std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().path()));
+            }
+        }
+        let mut parent = w.root.parent();
+        while let Some(p) = parent {
+            let m = std::fs::metadata(p).unwrap().permissions().mode();
+            assert!(m & 0o001 != 0, "{} is closed to other users", p.display());
+            parent = p.parent();
+        }
+    }
     let mut cases = 0;
     for (cmd, inputs, outputs) in &commands {
         for (oi, (role, _)) in outputs.iter().enumerate() {
@@ -618,10 +655,13 @@ fn every_output_role_is_checked_against_every_mistake() {
             }
             refused(&w, &with(w.root.join("nodir/x.out")), &[role, "nodir"]);
             cases += 1;
-            if readonly_blocks {
-                refused(&w, &with(readonly.join("x.out")), &[role, "readonly"]);
-                cases += 1;
-            }
+            refused_as(
+                &w,
+                &with(readonly.join("x.out")),
+                &[role, "readonly"],
+                as_root,
+            );
+            cases += 1;
         }
     }
     assert!(cases > 50, "{cases} cases");
