@@ -862,6 +862,36 @@ impl Map {
             .collect())
     }
 
+    /// How well each of a station's views explains a frame with these words: per view (in
+    /// [`Map::views`] order), log P(z | v) − log P(z | prior view) in nats, the view's
+    /// likelihood over that of every word at its training marginal. The ratio, not the raw
+    /// likelihood, ranks frames: the raw value favours frames with few words (blur, a wall),
+    /// because most words are absent from most views.
+    pub fn view_fit(&self, station: StationId, words: &[u32]) -> Result<Vec<(ViewId, f64)>> {
+        check_words(0, words, self.data.vocab_size)?;
+        let s = self.station(station)?;
+        let slots = &self
+            .cache
+            .slots
+            .get(station as usize)
+            .ok_or(Error::NoSuchStation(station))?
+            .1;
+        let prior = self
+            .cache
+            .table
+            .log_likelihood_slot(words, self.cache.prior_slot);
+        Ok(s.views
+            .iter()
+            .zip(slots)
+            .map(|(v, &slot)| {
+                (
+                    v.id,
+                    self.cache.table.log_likelihood_slot(words, slot) - prior,
+                )
+            })
+            .collect())
+    }
+
     /// A station's visit history, oldest first.
     pub fn history(&self, station: StationId) -> Result<&[VisitRecord]> {
         Ok(&self.station(station)?.history)

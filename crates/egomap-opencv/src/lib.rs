@@ -8,6 +8,7 @@
 //! - [`images`]: still-image decoding to grey, for vocabulary training.
 //! - [`lk`]: corner detection and pyramidal Lucas-Kanade tracking, for motion segmentation.
 //! - [`sift`]: OpenCV's SIFT, the alternative descriptor.
+//! - [`thumbnail`]: small JPEG thumbnails of frames, for the keyframes of a report.
 #![deny(missing_docs)]
 #![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
@@ -16,6 +17,7 @@ pub mod images;
 pub mod lk;
 pub mod reader;
 pub mod sift;
+pub mod thumbnail;
 pub mod writer;
 
 pub use error::{Error, Result};

@@ -25,6 +25,7 @@ The pipeline, one subcommand per stage; each reads and writes intermediate files
   map          frames+segments  -> map.egm       stations, view graphs, per-frame localisation
   eval         assignments + ground truth        AMI and companions, contingency table
   sweep        frames + segments + ground truth  the paper's Fig. 3 experiment
+  report       a run's output folder -> report.html: what the map learnt, with keyframes
 
 `egomap run` does all of it in one pass over each video, stages connected by channels.
 `egomap demo` runs the whole thing on a synthetic first-person video rendered from real
@@ -57,6 +58,9 @@ enum Command {
     Sweep(crate::cmd_sweep::SweepCmd),
     /// Run the whole pipeline on one or more videos.
     Run(crate::pipeline::RunCmd),
+    /// Write report.html for a run's output folder: stations with keyframes, the map graph,
+    /// timelines and the evaluation.
+    Report(crate::cmd_report::ReportCmd),
     /// Run the pipeline on the embedded default: a synthetic video from real photos.
     Demo(crate::cmd_demo::DemoCmd),
     /// Render synthetic first-person video with exact ground truth from real photos.
@@ -125,6 +129,7 @@ pub fn run() -> Result<ExitCode> {
             }
         }
         Command::Demo(cmd) => crate::cmd_demo::run(&cmd)?,
+        Command::Report(cmd) => crate::cmd_report::run(&cmd)?,
         Command::Synth(args) => {
             for r in egomap_synth::cli::run(&args)? {
                 println!(

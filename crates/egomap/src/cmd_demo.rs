@@ -116,6 +116,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         resume: false,
         quiet: cmd.quiet,
         log_json: false,
+        no_report: false,
         model: MapArgs {
             threshold_kind: ThresholdKind::OwnStation,
             threshold: None,

@@ -32,6 +32,7 @@ use crate::mapargs::MapArgs;
 use crate::outputs::{CsvRows, CsvSink};
 use crate::report::{Counters, LogMode, Reporter};
 use crate::stages::{Outcome, Resume, VideoJob};
+use egomap_report::{KeyframeBounds, KeyframePool};
 
 /// Flags of `egomap run`.
 #[derive(Debug, Args)]
@@ -88,6 +89,10 @@ pub struct RunCmd {
     /// Print progress and results as JSON objects, one per line, on stdout (for scripts).
     #[arg(long, conflicts_with = "quiet")]
     pub log_json: bool,
+    /// Do not write OUTPUT/report.html, the page showing what the map learnt (`egomap
+    /// report OUTPUT` writes it later; keyframes are kept either way).
+    #[arg(long)]
+    pub no_report: bool,
     #[command(flatten)]
     pub model: MapArgs,
 }
@@ -146,6 +151,9 @@ struct RunState {
     /// `--join`, which are not checked.
     #[serde(default)]
     recordings: Vec<Vec<String>>,
+    /// The ground truth given (`--gt`), for `egomap report`.
+    #[serde(default)]
+    gt: Vec<PathBuf>,
 }
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -184,11 +192,20 @@ impl Outputs {
     /// The final assignment goes before the map (it needs only the map in memory): a failure
     /// writing it must not leave a map.egm that holds the video while the state does not,
     /// or `--resume` would map the video twice.
-    fn checkpoint(&self, sink: CsvSink, map: &Map, state: &mut RunState) -> Result<CsvSink> {
+    fn checkpoint(
+        &self,
+        sink: CsvSink,
+        map: &Map,
+        keyframes: &mut KeyframePool,
+        state: &mut RunState,
+    ) -> Result<CsvSink> {
         state.rows = sink.rows();
         sink.commit()?;
         files::write_final_visits(&self.final_visits, map)?;
         files::save_map(&self.map, map)?;
+        // Before the state: a resumed run reconciles them with the map it resumes from.
+        keyframes.reconcile(map)?;
+        keyframes.write(&self.dir)?;
         crate::atomic::write_file(&self.state, &serde_json::to_vec_pretty(state)?)?;
         CsvSink::create(&self.visits, &self.frames, Some(state.rows))
     }
@@ -294,6 +311,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         );
     }
     state.recordings = names.clone();
+    state.gt = cmd.gt.clone();
     let mut map = if resuming && out.map.exists() {
         reporter.info(&format!("resuming from {}", out.map.display()));
         let m = files::load_map(&out.map)?;
@@ -327,6 +345,15 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     } else {
         manifest.record(&out.final_visits)?;
     }
+    // Keyframes of a resumed run continue from its checkpoint; visits it did not keep
+    // (the one a stop dropped) are dropped by the reconciliation.
+    let mut keyframes = if resuming {
+        let mut k = KeyframePool::load(&out.dir, KeyframeBounds::default())?;
+        k.reconcile(&map)?;
+        k
+    } else {
+        KeyframePool::new(KeyframeBounds::default())
+    };
     let mut sink = Some(CsvSink::create(
         &out.visits,
         &out.frames,
@@ -395,6 +422,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
             manual,
             resume,
             faults,
+            keyframes: Some(&mut keyframes),
         };
         let counters = Arc::new(Counters::default());
         let expected_obs = info.frame_count.map(|n| {
@@ -418,7 +446,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 state.done.push(name.clone());
                 state.partial = None;
                 let confidence = s.video_confidence();
-                sink = Some(out.checkpoint(s, &map, &mut state)?);
+                sink = Some(out.checkpoint(s, &map, &mut keyframes, &mut state)?);
                 if let Some(s) = sink.as_mut() {
                     s.set_faults(faults.clone());
                 }
@@ -461,7 +489,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                     video: name.clone(),
                     resume: r,
                 });
-                let checkpoint = out.checkpoint(s, &map, &mut state);
+                let checkpoint = out.checkpoint(s, &map, &mut keyframes, &mut state);
                 let saved = match &checkpoint {
                     Ok(_) => {
                         let unreadable = error.as_ref().is_some_and(|e| e.stage == Stage::Decoder);
@@ -541,6 +569,18 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         };
         evaluate(cmd, &names, &scored, &out.dir, &mut summary)?;
     }
+    if !cmd.no_report {
+        let firsts: Vec<String> = names.iter().map(|r| r[0].clone()).collect();
+        let truth = crate::cmd_report::truth_of(&firsts, &cmd.gt)?;
+        let report = out.dir.join(egomap_report::REPORT_FILE);
+        crate::cmd_report::write(
+            &out.dir,
+            &map,
+            truth.as_ref(),
+            &report,
+            "What the map learnt",
+        )?;
+    }
     if !cmd.keep_intermediates {
         // Only what this invocation wrote: a no-op --resume of a run that kept its
         // intermediates keeps them, and files of the user's in the folder stay.
@@ -582,6 +622,8 @@ fn check_paths(cmd: &RunCmd, out: &Outputs, recordings: &[Vec<PathBuf>]) -> Resu
             out.final_visits.clone(),
             out.dir.join("map.json"),
             out.dir.join("eval.txt"),
+            out.dir.join(egomap_report::REPORT_FILE),
+            out.dir.join(egomap_report::keyframes::INDEX_FILE),
             out.dir.join(crate::manifest::MANIFEST_FILE),
         ];
         for f in [

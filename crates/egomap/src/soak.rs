@@ -143,6 +143,7 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
         manual: None,
         resume: None,
         faults: &faults,
+        keyframes: None,
     };
     let counters = Arc::new(Counters::default());
 

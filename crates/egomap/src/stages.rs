@@ -45,6 +45,8 @@ const MOTION_QUEUE: usize = 16;
 const QUANT_QUEUE: usize = 8;
 /// Messages to the map: observations are small, and the map never blocks on anything else.
 const MAP_QUEUE: usize = 64;
+/// JPEG quality of keyframe thumbnails: 160 px grey frames of 3-6 KB.
+const THUMBNAIL_QUALITY: u8 = 80;
 
 /// Where an interrupted video resumes.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -80,6 +82,9 @@ pub struct VideoJob<'a> {
     pub resume: Option<Resume>,
     /// Failure injection (tests only).
     pub faults: &'a Faults,
+    /// Keyframe selection, fed the map's events and a thumbnail of every quantised frame
+    /// (None: no thumbnails are made).
+    pub keyframes: Option<&'a mut egomap_report::KeyframePool>,
 }
 
 /// How a video's run ended.
@@ -122,6 +127,8 @@ enum FrameMsg {
 enum ToMap {
     Segment(Segment),
     Observation(FrameObservation),
+    /// The thumbnail of the observation that follows it.
+    Thumbnail(u64, egomap_opencv::thumbnail::Thumbnail),
     MotionEnd,
     QuantEnd,
 }
@@ -216,6 +223,7 @@ where
         let quant = {
             let map_tx = map_tx.clone();
             let q = job.quantiser;
+            let thumbs = job.keyframes.is_some();
             s.spawn(move || {
                 quant_stage(
                     q,
@@ -224,6 +232,7 @@ where
                     map_tx,
                     copied_through,
                     start_frame,
+                    thumbs,
                     counters,
                     faults,
                 )
@@ -231,9 +240,10 @@ where
         };
         drop(map_tx);
         let resume = job.resume.clone();
+        let keyframes = job.keyframes;
         let mapper = s.spawn(move || {
             map_stage(
-                map_mut, sink_mut, map_rx, name, manual, resume, counters, faults,
+                map_mut, sink_mut, keyframes, map_rx, name, manual, resume, counters, faults,
             )
         });
         let d = fan_out(
@@ -530,6 +540,7 @@ fn quant_stage(
     map_tx: Sender<ToMap>,
     copied_through: Option<u64>,
     map_from: u64,
+    thumbnails: bool,
     counters: &Counters,
     faults: &Faults,
 ) -> Result<Flow<u64>, StageError> {
@@ -550,6 +561,25 @@ fn quant_stage(
                         .map_err(|e| StageError::new(Stage::Writer, e))?;
                     n += 1;
                     Counters::bump(&counters.quantised);
+                    if thumbnails && obs.frame_index >= map_from {
+                        // A keyframe candidate; a frame that cannot be encoded just has none.
+                        let view = egomap_opencv::images::GrayView {
+                            data: &f.data,
+                            width: f.width,
+                            height: f.height,
+                            stride: f.width as usize,
+                        };
+                        let t = egomap_opencv::thumbnail::jpeg_thumbnail(
+                            view,
+                            egomap_report::keyframes::THUMBNAIL_MAX_SIDE,
+                            THUMBNAIL_QUALITY,
+                        );
+                        if let Ok(t) = t {
+                            if map_tx.send(ToMap::Thumbnail(obs.frame_index, t)).is_err() {
+                                return Ok(false);
+                            }
+                        }
+                    }
                     if obs.frame_index >= map_from && map_tx.send(ToMap::Observation(obs)).is_err()
                     {
                         return Ok(false);
@@ -592,6 +622,7 @@ enum MapEnd {
 fn map_stage(
     map: &mut Map,
     sink: &mut CsvSink,
+    mut keyframes: Option<&mut egomap_report::KeyframePool>,
     rx: Receiver<ToMap>,
     name: &str,
     manual: Option<&[Segment]>,
@@ -607,6 +638,8 @@ fn map_stage(
     .map_err(map_err)?;
     let mut n = 0u64;
     let mut pending: VecDeque<FrameObservation> = VecDeque::new();
+    // Thumbnails of pending observations, by frame index (only with keyframes).
+    let mut thumbs: VecDeque<(u64, egomap_opencv::thumbnail::Thumbnail)> = VecDeque::new();
     let (mut motion_done, mut quant_done) = (false, false);
     let update_counts = |m: &Map| {
         let st = m.num_stations();
@@ -642,6 +675,7 @@ fn map_stage(
     };
     let mut drain = |runner: &mut StreamRunner<'_>,
                      pending: &mut VecDeque<FrameObservation>,
+                     thumbs: &mut VecDeque<(u64, egomap_opencv::thumbnail::Thumbnail)>,
                      all: bool|
      -> Result<(), StageError> {
         while let Some(o) = pending.front() {
@@ -650,9 +684,32 @@ fn map_stage(
             }
             faults.check(Stage::Map, n)?;
             let visits = runner.summary().visits;
+            while thumbs.front().is_some_and(|t| t.0 < o.frame_index) {
+                thumbs.pop_front();
+            }
+            let mut candidate = match thumbs.front() {
+                Some(t) if t.0 == o.frame_index => {
+                    thumbs.pop_front().map(|(_, t)| egomap_report::Candidate {
+                        words: o.words.clone(),
+                        jpeg: t.jpeg,
+                        width: t.width,
+                        height: t.height,
+                    })
+                }
+                _ => None,
+            };
             runner
-                .push_frame(o, &mut |e: Event| sink.event(&e))
+                .push_frame(o, &mut |e: Event| {
+                    if let Some(k) = keyframes.as_deref_mut() {
+                        k.event(&e, &mut candidate);
+                    }
+                    sink.event(&e)
+                })
                 .map_err(map_err)?;
+            if let Some(k) = keyframes.as_deref_mut() {
+                k.settle(runner.map())
+                    .map_err(|e| StageError::new(Stage::Map, e))?;
+            }
             if let Some(e) = sink.take_error() {
                 return Err(e);
             }
@@ -672,8 +729,17 @@ fn map_stage(
         if let Some(o) = pending.front() {
             let visits = runner.summary().visits;
             runner
-                .frames_reached(o.frame_index, &mut |e: Event| sink.event(&e))
+                .frames_reached(o.frame_index, &mut |e: Event| {
+                    if let Some(k) = keyframes.as_deref_mut() {
+                        k.event(&e, &mut None);
+                    }
+                    sink.event(&e)
+                })
                 .map_err(map_err)?;
+            if let Some(k) = keyframes.as_deref_mut() {
+                k.settle(runner.map())
+                    .map_err(|e| StageError::new(Stage::Map, e))?;
+            }
             if let Some(e) = sink.take_error() {
                 return Err(e);
             }
@@ -700,18 +766,19 @@ fn map_stage(
             match msg {
                 ToMap::Segment(s) => {
                     push_segment(&mut runner, s)?;
-                    drain(&mut runner, &mut pending, false)?;
+                    drain(&mut runner, &mut pending, &mut thumbs, false)?;
                 }
                 ToMap::Observation(o) => {
                     pending.push_back(o);
-                    drain(&mut runner, &mut pending, false)?;
+                    drain(&mut runner, &mut pending, &mut thumbs, false)?;
                 }
+                ToMap::Thumbnail(frame, t) => thumbs.push_back((frame, t)),
                 ToMap::MotionEnd => motion_done = true,
                 ToMap::QuantEnd => quant_done = true,
             }
         }
         // Every segment is in: what is left is beyond them, an error the runner names.
-        drain(&mut runner, &mut pending, true)?;
+        drain(&mut runner, &mut pending, &mut thumbs, true)?;
         Ok(true)
     })();
     let stop = |runner: StreamRunner<'_>, sink: &mut CsvSink, error: Option<StageError>| {
@@ -731,7 +798,12 @@ fn map_stage(
     };
     match res {
         Ok(true) => {
-            let res = runner.finish(&mut |e: Event| sink.event(&e));
+            let res = runner.finish(&mut |e: Event| {
+                if let Some(k) = keyframes.as_deref_mut() {
+                    k.event(&e, &mut None);
+                }
+                sink.event(&e)
+            });
             // Past the last boundary: a failure here leaves no position to resume from.
             if let Some(e) = sink.take_error() {
                 return Ok(MapEnd::Stopped {
@@ -741,6 +813,14 @@ fn map_stage(
             }
             match res {
                 Ok(summary) => {
+                    if let Some(k) = keyframes.as_deref_mut() {
+                        if let Err(e) = k.settle(map) {
+                            return Ok(MapEnd::Stopped {
+                                resume: None,
+                                error: Some(StageError::new(Stage::Map, e)),
+                            });
+                        }
+                    }
                     sink.end_video();
                     counters
                         .visits
@@ -754,7 +834,12 @@ fn map_stage(
                 }),
             }
         }
-        Ok(false) => Ok(stop(runner, sink, None)),
-        Err(e) => Ok(stop(runner, sink, Some(e))),
+        Ok(false) | Err(_) => {
+            // The visit in progress is dropped from the keyframes as from the map.
+            if let Some(k) = keyframes {
+                k.stop_video();
+            }
+            Ok(stop(runner, sink, res.err()))
+        }
     }
 }

@@ -19,10 +19,10 @@ use crate::mapargs::{MapArgs, ThresholdKind};
 use crate::pipeline::{run_with, RunCmd, RunSummary};
 use crate::report::{LogMode, Reporter};
 
-struct Fixture {
-    vocab: PathBuf,
-    video: PathBuf,
-    gt: PathBuf,
+pub(crate) struct Fixture {
+    pub(crate) vocab: PathBuf,
+    pub(crate) video: PathBuf,
+    pub(crate) gt: PathBuf,
     frames: u64,
 }
 
@@ -34,7 +34,7 @@ fn data() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data")
 }
 
-fn fixture() -> &'static Fixture {
+pub(crate) fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let root = root();
@@ -80,7 +80,7 @@ fn fixture() -> &'static Fixture {
     })
 }
 
-fn out_dir(name: &str) -> PathBuf {
+pub(crate) fn out_dir(name: &str) -> PathBuf {
     let d = root().join("out").join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
@@ -100,7 +100,7 @@ fn model() -> MapArgs {
     }
 }
 
-fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
+pub(crate) fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
     RunCmd {
         videos,
         join: false,
@@ -116,11 +116,12 @@ fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
         resume: false,
         quiet: true,
         log_json: false,
+        no_report: false,
         model: model(),
     }
 }
 
-fn quiet() -> Arc<Reporter> {
+pub(crate) fn quiet() -> Arc<Reporter> {
     Arc::new(Reporter::new(LogMode::Quiet))
 }
 

@@ -293,3 +293,34 @@ fn station_history_and_context() {
     assert_eq!(back["stations"].as_array().unwrap().len(), 3);
     assert_eq!(back["stations"][0]["visits"], 2);
 }
+
+/// `view_fit` ranks a frame's views as the generator made them: after a visit that looked
+/// at two head directions, a fresh frame of each direction fits best to the view that
+/// learnt it, and a frame of another station fits no view better than the prior does.
+#[test]
+fn view_fit_prefers_the_view_a_frame_came_from() {
+    use rand::SeedableRng;
+    let w = world();
+    let v = video(&w, 61, &[plan(0, &[0, 1], 120)], 0, 30);
+    let mut map = Map::from_marginals(w.marginals.clone(), 1, params()).unwrap();
+    run(&mut map, &v, "vid");
+    let views = map.views(0).unwrap();
+    assert!(views.len() >= 2, "two head directions, views {views:?}");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let best = |words: &[u32]| {
+        let fit = map.view_fit(0, words).unwrap();
+        assert_eq!(fit.len(), views.len());
+        fit.into_iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap()
+    };
+    let (a, fa) = best(&w.frame_words(&mut rng, 0, 0));
+    let (b, fb) = best(&w.frame_words(&mut rng, 0, 1));
+    assert_ne!(a, b, "each direction has its own best view");
+    assert!(
+        fa > 0.0 && fb > 0.0,
+        "a view explains its own frames better than the prior"
+    );
+    let (_, other) = best(&w.frame_words(&mut rng, 2, 0));
+    assert!(other < 0.0, "another station's frame: best fit {other}");
+    assert!(map.view_fit(9, &[1]).is_err());
+    assert!(map.view_fit(0, &[w.d as u32]).is_err());
+}

@@ -1,0 +1,128 @@
+//! `egomap report OUT/`: one HTML file showing what the map of a run learnt (stations with
+//! their keyframes, the map graph, a timeline per video, the evaluation with ground truth),
+//! built by `egomap_report` from the run's outputs. `egomap run` writes it at its end.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use egomap_map::Map;
+use egomap_report::{ReportInputs, Truth, REPORT_FILE};
+
+/// Flags of `egomap report`.
+#[derive(Debug, Args)]
+pub struct ReportCmd {
+    /// The output folder of `egomap run` (holds map.egm and visits.csv; keyframes.json and
+    /// the motion files, when kept, add thumbnails and β̂ curves).
+    pub dir: PathBuf,
+    /// Ground-truth annotation CSVs, one per video in the run's order: add the evaluation.
+    /// Default: the ones `egomap run --gt` was given, when it was.
+    #[arg(long, num_args = 1..)]
+    pub gt: Vec<PathBuf>,
+    /// The report's title.
+    #[arg(long, default_value = "What the map learnt")]
+    pub title: String,
+    /// Where to write the report (default: DIR/report.html). Thumbnails are referenced
+    /// relative to DIR, so a report elsewhere shows none.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+/// What `egomap run` records for the report in its state file: the videos' names and the
+/// ground truth it was given.
+#[derive(Debug, Default, serde::Deserialize)]
+struct RunRecord {
+    #[serde(default)]
+    recordings: Vec<Vec<String>>,
+    #[serde(default)]
+    gt: Vec<PathBuf>,
+}
+
+/// Run `egomap report`.
+pub fn run(cmd: &ReportCmd) -> Result<()> {
+    let map_path = cmd.dir.join("map.egm");
+    let output = cmd
+        .output
+        .clone()
+        .unwrap_or_else(|| cmd.dir.join(REPORT_FILE));
+    let state: RunRecord = match std::fs::read(cmd.dir.join("run-state.json")) {
+        Ok(b) => serde_json::from_slice(&b).unwrap_or_default(),
+        Err(_) => RunRecord::default(),
+    };
+    let gt = if cmd.gt.is_empty() {
+        state.gt.clone()
+    } else {
+        cmd.gt.clone()
+    };
+    let mut plan = egomap_format::PathPlan::new();
+    plan.input("DIR", &map_path);
+    for f in ReportInputs::files(&cmd.dir) {
+        if f.exists() || f.ends_with("visits.csv") {
+            plan.input("DIR", &f);
+        }
+    }
+    plan.inputs("--gt", &gt);
+    plan.output("-o", &output);
+    plan.check()?;
+    let map = crate::files::load_map(&map_path)?;
+    let names: Vec<String> = state
+        .recordings
+        .iter()
+        .filter_map(|r| r.first().cloned())
+        .collect();
+    let truth = truth_of(&names, &gt)?;
+    write(&cmd.dir, &map, truth.as_ref(), &output, &cmd.title)?;
+    println!("wrote {}", output.display());
+    Ok(())
+}
+
+/// The ground truth of `videos` (the run's recordings by name) from `gt`, one file each.
+pub fn truth_of(videos: &[String], gt: &[PathBuf]) -> Result<Option<Truth>> {
+    if gt.is_empty() {
+        return Ok(None);
+    }
+    if videos.len() != gt.len() {
+        bail!(
+            "{} ground-truth files for {} videos: give one --gt per video, in the run's order",
+            gt.len(),
+            videos.len()
+        );
+    }
+    let videos = videos
+        .iter()
+        .zip(gt)
+        .map(|(v, p)| {
+            egomap_eval::read_annotation(p)
+                .with_context(|| format!("--gt {}", p.display()))
+                .map(|segs| (v.clone(), segs))
+        })
+        .collect::<Result<_>>()?;
+    Ok(Some(Truth { videos }))
+}
+
+/// Build the report of the run in `dir` with `map`, evaluated against `truth` when given,
+/// and write it atomically to `output`.
+pub fn write(
+    dir: &Path,
+    map: &Map,
+    truth: Option<&Truth>,
+    output: &Path,
+    title: &str,
+) -> Result<()> {
+    let mut inputs = ReportInputs::read(dir)?;
+    if let Some(t) = truth {
+        // With revision the online rows are comparable only within a video: score the
+        // map's final assignment, as `egomap run` does.
+        let (file, what) = if map.params().revise == egomap_map::Revise::Off {
+            ("visits.csv", "visits.csv (the online decisions)")
+        } else {
+            (
+                "final-visits.csv",
+                "final-visits.csv (the map's final assignment after revision)",
+            )
+        };
+        inputs.evaluation = Some(egomap_report::evaluate(&dir.join(file), t, what)?);
+    }
+    let html = egomap_report::render(map, &inputs, title)?;
+    crate::atomic::write_file(output, html.as_bytes())
+}
