@@ -7,9 +7,16 @@
 # crate's binding generator needs, FFmpeg for the H.264 encoder the synthetic generator
 # prefers, DejaVu fonts for text in PNG figures. `apt-get update` runs first, and only when
 # something is missing.
+#
+# Chromium (Debian's `chromium`) is only for the test that opens `egomap run`'s report.html
+# in a headless browser; EGOMAP_NO_BROWSER=1 leaves it out (that test then fails unless
+# EGOMAP_SKIP_BROWSER=1 skips it).
 set -euo pipefail
 
 PKGS=(libopencv-dev clang libclang-dev pkg-config ffmpeg fonts-dejavu-core)
+if [ "${EGOMAP_NO_BROWSER:-0}" != 1 ]; then
+    PKGS+=(chromium)
+fi
 missing=()
 for p in "${PKGS[@]}"; do
     if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

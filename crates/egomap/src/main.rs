@@ -24,6 +24,8 @@ mod outputs;
 mod pipeline;
 mod progress;
 mod report;
+#[cfg(test)]
+mod report_tests;
 mod soak;
 mod stages;
 #[cfg(test)]
