@@ -1,7 +1,8 @@
 //! A report the size of a long deployment, for measuring its file size and load time:
 //! a map of 50 stations learnt from synthetic observations over 20 hours of video (two
-//! 10-hour videos, visits of 1-9 minutes), its visits.csv, and a full keyframe index
-//! (every station at its bound) whose thumbnails are copies of one JPEG.
+//! 10-hour videos, visits of 30 s to 5 min), its visits.csv, and a keyframe index at the
+//! bound (12 views a station, each with 3 frames, and 8 visit frames) whose thumbnails are
+//! copies of one JPEG.
 //!
 //! ```sh
 //! cargo run --release -p egomap-report --example large_report -- OUT THUMB.jpg
@@ -16,7 +17,7 @@ use egomap_map::{Hypothesis, Map, MapParams, StationId, VisitCsvWriter, VisitRow
 use egomap_report::{KeyframeBounds, KeyframeIndex, ReportInputs, Role};
 
 const STATIONS: u32 = 50;
-const D: usize = 2000;
+const D: usize = 6000;
 const HOURS_PER_VIDEO: f64 = 10.0;
 
 /// A small deterministic generator (no dependency for an example).
@@ -44,9 +45,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(out.join("keyframes"))?;
     let mut rng = Lcg(7);
     let mut map = Map::from_marginals(vec![0.03; D], 1, MapParams::default())?;
-    // Each station has four views of 40 words of its own.
+    // Each station has twelve views of 40 words, 10 of them its own.
     let words = |s: u32, v: u32, rng: &mut Lcg| -> Vec<u32> {
-        let base = (s * 4 + v) * 10;
+        let base = (s * 12 + v) * 10;
         let mut w: Vec<u32> = (0..40)
             .map(|i| (base + i) % D as u32)
             .filter(|_| rng.below(5) != 0)
@@ -63,21 +64,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut t = 0.0f64;
         let mut frame = 0u64;
         while t < HOURS_PER_VIDEO * 3600.0 {
-            t += 20.0 + rng.below(60) as f64; // a transition
+            t += 10.0 + rng.below(30) as f64; // a transition
             let station = rng.below(STATIONS as u64) as StationId;
-            let dwell = 60.0 + rng.below(480) as f64;
+            let dwell = 30.0 + rng.below(270) as f64;
             map.begin_visit()?;
             let start = (t * 25.0) as u64;
-            // 24 observed frames spread over the visit (enough to learn its views).
+            // 36 observed frames spread over the visit, three per view.
             let mut first = None;
-            for i in 0..24u64 {
-                let ts = t + dwell * i as f64 / 23.0;
+            for i in 0..36u64 {
+                let ts = t + dwell * i as f64 / 35.0;
                 frame = (ts * 25.0) as u64;
                 first.get_or_insert((frame, ts));
                 let obs = FrameObservation {
                     frame_index: frame,
                     timestamp: ts,
-                    words: words(station, (i / 6) as u32, &mut rng),
+                    words: words(station, (i / 3) as u32, &mut rng),
                     counts: None,
                     features: 40,
                 };
@@ -98,7 +99,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 end_frame: frame,
                 start_time: t0,
                 end_time: t + dwell,
-                frames: 24,
+                frames: 36,
                 station: d.station,
                 is_new: d.is_new,
                 posterior: 1.0,
