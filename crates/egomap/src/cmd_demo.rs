@@ -117,6 +117,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         checkpoint_every: 120.0,
         quiet: cmd.quiet,
         log_json: false,
+        no_report: false,
         model: MapArgs {
             threshold_kind: ThresholdKind::OwnStation,
             threshold: None,

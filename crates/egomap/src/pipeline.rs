@@ -35,6 +35,7 @@ use crate::mapargs::MapArgs;
 use crate::outputs::{CsvRows, CsvSink};
 use crate::report::{Counters, LogMode, Reporter};
 use crate::stages::{Outcome, Resume, VideoJob};
+use egomap_report::{KeyframeBounds, KeyframePool};
 
 /// Flags of `egomap run`.
 #[derive(Debug, Args)]
@@ -98,6 +99,10 @@ pub struct RunCmd {
     /// Print progress and results as JSON objects, one per line, on stdout (for scripts).
     #[arg(long, conflicts_with = "quiet")]
     pub log_json: bool,
+    /// Do not write OUTPUT/report.html, the page showing what the map learnt (`egomap
+    /// report OUTPUT` writes it later; keyframes are kept either way).
+    #[arg(long)]
+    pub no_report: bool,
     #[command(flatten)]
     pub model: MapArgs,
 }
@@ -164,6 +169,9 @@ struct RunState {
     /// new map was written); until then this state holds ([`RunState::settle`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     next: Option<Box<RunState>>,
+    /// The ground truth given (`--gt`), for `egomap report`.
+    #[serde(default)]
+    gt: Vec<PathBuf>,
 }
 
 impl RunState {
@@ -259,8 +267,17 @@ impl Checkpoints<'_> {
     /// with the map file there ([`RunState::settle`]), and CSVs that start with its rows.
     /// The final assignment goes before the map (it needs only the map in memory): a
     /// failure writing it must not leave a map.egm that holds the video while the state
-    /// does not, or `--resume` would map the video twice.
-    fn save(&mut self, sink: &mut CsvSink, map: &Map, state: &mut RunState) -> Result<()> {
+    /// does not, or `--resume` would map the video twice. With `keyframes`, they are
+    /// reconciled with the map and written after it, before the state (a resumed run
+    /// reconciles them with the map it resumes from); checkpoints inside a video, taken
+    /// while the map stage holds the keyframes, leave the last written ones.
+    fn save(
+        &mut self,
+        sink: &mut CsvSink,
+        map: &Map,
+        keyframes: Option<&mut KeyframePool>,
+        state: &mut RunState,
+    ) -> Result<()> {
         state.rows = sink.rows();
         state.next = None;
         sink.save()?;
@@ -271,6 +288,10 @@ impl Checkpoints<'_> {
         };
         write_state(&self.out.state, &under_way)?;
         files::save_map(&self.out.map, map)?;
+        if let Some(k) = keyframes {
+            k.reconcile(map)?;
+            k.write(&self.out.dir)?;
+        }
         state.map = FileCheck::of(&self.out.map)?;
         write_state(&self.out.state, state)?;
         self.saved = state.clone();
@@ -397,6 +418,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         );
     }
     state.recordings = names.clone();
+    state.gt = cmd.gt.clone();
     let mut checkpoints = Checkpoints {
         out: &out,
         saved: state.clone(),
@@ -434,6 +456,15 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     } else {
         manifest.record(&out.final_visits)?;
     }
+    // Keyframes of a resumed run continue from its checkpoint; visits it did not keep
+    // (the one a stop dropped) are dropped by the reconciliation.
+    let mut keyframes = if resuming {
+        let mut k = KeyframePool::load(&out.dir, KeyframeBounds::default())?;
+        k.reconcile(&map)?;
+        k
+    } else {
+        KeyframePool::new(KeyframeBounds::default())
+    };
     let mut sink = Some(CsvSink::create(
         &out.visits,
         &out.frames,
@@ -502,6 +533,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
             manual,
             resume,
             faults,
+            keyframes: Some(&mut keyframes),
         };
         let counters = Arc::new(Counters::default());
         let expected_obs = info.frame_count.map(|n| {
@@ -516,7 +548,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 video: name.clone(),
                 resume: r,
             });
-            checkpoints.save(csv, m, &mut state)?;
+            checkpoints.save(csv, m, None, &mut state)?;
             reporter.event(
                 "checkpoint",
                 json!({ "video": name, "frame": frame, "visits": visits,
@@ -552,7 +584,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 state.done.push(name.clone());
                 state.partial = None;
                 let confidence = s.video_confidence();
-                checkpoints.save(&mut s, &map, &mut state)?;
+                checkpoints.save(&mut s, &map, Some(&mut keyframes), &mut state)?;
                 sink = Some(s);
                 // The stopped run's partial intermediates this video superseded.
                 for f in [&frames_file, &motion_file] {
@@ -593,7 +625,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                     video: name.clone(),
                     resume: r,
                 });
-                let checkpoint = checkpoints.save(&mut s, &map, &mut state);
+                let checkpoint = checkpoints.save(&mut s, &map, Some(&mut keyframes), &mut state);
                 let saved = match &checkpoint {
                     Ok(_) => {
                         let unreadable = error.as_ref().is_some_and(|e| e.stage == Stage::Decoder);
@@ -673,6 +705,18 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         };
         evaluate(cmd, &names, &scored, &out.dir, &mut summary)?;
     }
+    if !cmd.no_report {
+        let firsts: Vec<String> = names.iter().map(|r| r[0].clone()).collect();
+        let truth = crate::cmd_report::truth_of(&firsts, &cmd.gt)?;
+        let report = out.dir.join(egomap_report::REPORT_FILE);
+        crate::cmd_report::write(
+            &out.dir,
+            &map,
+            truth.as_ref(),
+            &report,
+            "What the map learnt",
+        )?;
+    }
     if !cmd.keep_intermediates {
         // Only what this invocation wrote: a no-op --resume of a run that kept its
         // intermediates keeps them, and files of the user's in the folder stay.
@@ -714,6 +758,8 @@ fn check_paths(cmd: &RunCmd, out: &Outputs, recordings: &[Vec<PathBuf>]) -> Resu
             out.final_visits.clone(),
             out.dir.join("map.json"),
             out.dir.join("eval.txt"),
+            out.dir.join(egomap_report::REPORT_FILE),
+            out.dir.join(egomap_report::keyframes::INDEX_FILE),
             out.dir.join(crate::manifest::MANIFEST_FILE),
         ];
         for f in [
