@@ -64,22 +64,38 @@ pub fn plot(path: &Path, input: &PlotInput<'_>, width: u32, height: u32) -> Resu
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
+    let bytes = match ext.as_deref() {
         Some("png") => {
             ensure_font().map_err(perr)?;
-            let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
-            draw(&root, input).map_err(|e| perr(e.to_string()))?;
-            root.present().map_err(|e| perr(e.to_string()))
+            let mut rgb = vec![0u8; width as usize * height as usize * 3];
+            {
+                let root =
+                    BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+                draw(&root, input).map_err(|e| perr(e.to_string()))?;
+                root.present().map_err(|e| perr(e.to_string()))?;
+            }
+            let img = image::RgbImage::from_raw(width, height, rgb)
+                .ok_or_else(|| perr("the drawing buffer has the wrong size".to_string()))?;
+            let mut out = std::io::Cursor::new(Vec::new());
+            img.write_to(&mut out, image::ImageFormat::Png)
+                .map_err(|e| perr(e.to_string()))?;
+            out.into_inner()
         }
         Some("svg") => {
             // Text layout needs the font's metrics even though SVG leaves drawing to the viewer.
             ensure_font().map_err(perr)?;
-            let root = SVGBackend::new(path, (width, height)).into_drawing_area();
-            draw(&root, input).map_err(|e| perr(e.to_string()))?;
-            root.present().map_err(|e| perr(e.to_string()))
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+                draw(&root, input).map_err(|e| perr(e.to_string()))?;
+                root.present().map_err(|e| perr(e.to_string()))?;
+            }
+            svg.into_bytes()
         }
-        _ => Err(perr("the file name must end in .png or .svg".to_string())),
-    }
+        _ => return Err(perr("the file name must end in .png or .svg".to_string())),
+    };
+    // Drawn in memory, written atomically: a failed drawing never replaces an earlier plot.
+    egomap_format::write_atomic(path, &bytes).map_err(Error::from)
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {

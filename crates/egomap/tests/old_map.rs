@@ -57,7 +57,8 @@ fn an_old_map_continues_as_the_old_build_continued_it() {
     assert!(out.status.success(), "{err}");
     // The same decisions, posteriors and log odds, to the digit, as the build that saved it
     // (whose CSV had no own-station share: the old map's threshold has none, and its
-    // decisions are never close).
+    // decisions are never close). Its numbers had every digit of the shortest f64 form;
+    // CSVs now keep 15 significant digits (`egomap_format::decimal`).
     let old_rows = text(&fixture("continued.visits.csv"))
         .lines()
         .enumerate()
@@ -65,7 +66,14 @@ fn an_old_map_continues_as_the_old_build_continued_it() {
             if i == 0 {
                 format!("{l},own_share,close\n")
             } else {
-                format!("{l},,false\n")
+                let cells: Vec<String> = l
+                    .split(',')
+                    .map(|c| match c.parse::<f64>() {
+                        Ok(x) => egomap_format::decimal(x),
+                        Err(_) => c.to_string(),
+                    })
+                    .collect();
+                format!("{},,false\n", cells.join(","))
             }
         })
         .collect::<String>();

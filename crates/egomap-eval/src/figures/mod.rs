@@ -108,34 +108,52 @@ fn plot_err<E: std::error::Error + Send + Sync + 'static>(
     }
 }
 
-/// Renders to `path`: PNG for `.png`, SVG for `.svg`.
+/// Renders to `path`: PNG for `.png`, SVG for `.svg`. The figure is drawn in memory and
+/// written atomically, so a drawing that fails never replaces an earlier complete figure.
 pub(crate) fn render(fig: &impl Draw, path: &Path, opts: &FigureOptions) -> Result<()> {
     opts.validate()?;
     ensure_font(opts)?;
-    let size = (opts.width, opts.height);
+    let (w, h) = (opts.width, opts.height);
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
-    match ext.as_deref() {
+    let bytes = match ext.as_deref() {
         Some("png") => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            fig.draw(&root).map_err(plot_err(path))?;
-            root.present().map_err(plot_err(path))?;
+            let mut rgb = vec![0u8; w as usize * h as usize * 3];
+            {
+                let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+                fig.draw(&root).map_err(plot_err(path))?;
+                root.present().map_err(plot_err(path))?;
+            }
+            png_bytes(path, w, h, rgb)?
         }
-        Some("svg") => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            fig.draw(&root).map_err(plot_err(path))?;
-            root.present().map_err(plot_err(path))?;
-        }
+        Some("svg") => render_svg(fig, opts)?.into_bytes(),
         _ => {
             return Err(Error::Invalid {
                 name: "figure path",
                 message: format!("{}: extension must be .png or .svg", path.display()),
             })
         }
-    }
-    Ok(())
+    };
+    egomap_format::write_atomic(path, &bytes).map_err(|source| Error::Format {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// An RGB buffer as PNG file bytes.
+fn png_bytes(path: &Path, w: u32, h: u32, rgb: Vec<u8>) -> Result<Vec<u8>> {
+    let plot = |e: Box<dyn std::error::Error + Send + Sync>| Error::Plot {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let img = image::RgbImage::from_raw(w, h, rgb)
+        .ok_or_else(|| plot("the drawing buffer has the wrong size".into()))?;
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(|e| plot(Box::new(e)))?;
+    Ok(out.into_inner())
 }
 
 /// Renders to an SVG document in memory.
