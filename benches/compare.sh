@@ -101,7 +101,7 @@ if want e2e; then
     SECONDS_OF_VIDEO="${E2E_SECONDS:-60}" SIZES=640x360 OUT="$out/e2e" benches/end_to_end.sh \
         >"$out/e2e.txt" 2>&1
     x=$(awk '$1=="640x360"{v=$4} END{print v}' "$out/e2e.txt")
-    row "egomap run, 640×360, k = 1,000 (demo vocabulary)" "real time" "1×" "${x}×" "-" \
+    row "egomap run, 640×360, vocabulary $(basename "${VOCAB:-demo-vocab-k1000}")" "real time" "1×" "${x}×" "-" \
         "$l0 → $(load)" "SECONDS_OF_VIDEO=60 SIZES=640x360 benches/end_to_end.sh"
 fi
 
