@@ -48,6 +48,11 @@ pub struct MapCmd {
     /// Also write the map as JSON for people.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also write what this video did to the map as JSON, for scripts and workflows:
+    /// frames, visits, new stations, the map's stations, the close decisions and the
+    /// stations they made or joined, and the files written.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
     /// Also draw the learned map (paper Fig. 1a) as `map.png`, `map.svg` and `map.dot` in
     /// this folder (created).
     #[arg(long)]
@@ -130,6 +135,9 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         .output("--final-visits", &final_path);
     if let Some(j) = &cmd.json {
         plan.output("--json", j);
+    }
+    if let Some(j) = &cmd.summary {
+        plan.output("--summary", j);
     }
     if let Some(d) = &cmd.figures {
         plan.output_folder("--figures", d);
@@ -259,6 +267,25 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     if let Some(dir) = &cmd.figures {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         crate::figures::map_figures(&map, dir)?;
+    }
+    if let Some(j) = &cmd.summary {
+        let mut written = vec![&cmd.output, &visits_path, &frames_path];
+        if wrote_final {
+            written.push(&final_path);
+        }
+        written.extend(cmd.json.as_ref());
+        let doc = serde_json::json!({
+            "video": video_id,
+            "frames": summary.frames,
+            "visit_frames": summary.visit_frames,
+            "visits": summary.visits,
+            "new_stations": summary.new_stations,
+            "stations": map.num_stations(),
+            "close_decisions": confidence.close,
+            "close_stations": confidence.stations,
+            "written": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        });
+        egomap_format::write_atomic(j, &serde_json::to_vec_pretty(&doc)?)?;
     }
     println!(
         "{video_id}: {} frames, {} visits ({} new stations); map now has {} stations; {}",

@@ -865,6 +865,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
         localisation: None,
         final_visits,
         json: None,
+        summary: None,
         figures: None,
         video_id: None,
         quiet: true,

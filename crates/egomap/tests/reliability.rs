@@ -560,6 +560,7 @@ fn every_output_role_is_checked_against_every_mistake() {
                 ("--visits", w.root.join("n.v.csv")),
                 ("--localisation", w.root.join("n.l.csv")),
                 ("--json", w.root.join("n.json")),
+                ("--summary", w.root.join("n.summary.json")),
             ],
         ),
         (
@@ -1399,4 +1400,52 @@ fn a_killed_stage_command_leaves_the_old_output_and_the_next_run_cleans_up() {
         assert_no_temps(&out);
     }
     assert_eq!(snapshot(&seq), inputs);
+}
+
+/// `egomap map --summary` says in JSON what the video did to the map, as its visits CSV
+/// and map record it, and lists files that exist.
+#[test]
+fn the_map_summary_matches_what_was_written() {
+    let w = World::new();
+    let out = w.root.join("m2.egm");
+    let sum = w.root.join("m2.summary.json");
+    let o = run(&[
+        "map",
+        "--frames",
+        &s(&w.egq),
+        "--segments",
+        &s(&w.egs),
+        "--vocab",
+        &s(&w.vocab),
+        "-o",
+        &s(&out),
+        "--summary",
+        &s(&sum),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&sum).unwrap()).unwrap();
+    let rows = std::fs::read_to_string(w.root.join("m2.visits.csv")).unwrap();
+    let visits = rows.lines().count() - 1;
+    assert_eq!(j["visits"].as_u64(), Some(visits as u64), "{j}");
+    let new = rows
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(9) == Some("true"))
+        .count();
+    assert_eq!(j["new_stations"].as_u64(), Some(new as u64), "{j}");
+    assert_eq!(j["stations"].as_u64(), Some(new as u64), "a fresh map: {j}");
+    assert_eq!(
+        j["frames"].as_u64(),
+        Some(records(&w.egq).len() as u64),
+        "{j}"
+    );
+    let written = j["written"].as_array().unwrap();
+    assert!(written.len() >= 3, "{j}");
+    assert!(
+        written
+            .iter()
+            .all(|p| Path::new(p.as_str().unwrap()).exists()),
+        "{j}"
+    );
 }
