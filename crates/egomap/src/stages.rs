@@ -730,6 +730,20 @@ enum MapEnd {
     },
 }
 
+/// One map event to the keyframe pool (with the frame's thumbnail, if it has one) and to
+/// the CSVs: what every call into the stream runner passes it.
+fn deliver(
+    e: &Event,
+    keyframes: Option<&mut egomap_report::KeyframePool>,
+    candidate: &mut Option<egomap_report::Candidate>,
+    sink: &mut CsvSink,
+) {
+    if let Some(k) = keyframes {
+        k.event(e, candidate);
+    }
+    sink.event(e)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn map_stage(
     map: &mut Map,
@@ -803,10 +817,7 @@ fn map_stage(
                 // checkpoint can be saved between the two.
                 runner
                     .frames_reached(o.frame_index, &mut |e: Event| {
-                        if let Some(k) = keyframes.as_deref_mut() {
-                            k.event(&e, &mut None);
-                        }
-                        sink.event(&e)
+                        deliver(&e, keyframes.as_deref_mut(), &mut None, sink)
                     })
                     .map_err(map_err)?;
                 if let Some(e) = sink.take_error() {
@@ -832,10 +843,7 @@ fn map_stage(
             };
             runner
                 .push_frame(o, &mut |e: Event| {
-                    if let Some(k) = keyframes.as_deref_mut() {
-                        k.event(&e, &mut candidate);
-                    }
-                    sink.event(&e)
+                    deliver(&e, keyframes.as_deref_mut(), &mut candidate, sink)
                 })
                 .map_err(map_err)?;
             if let Some(k) = keyframes.as_deref_mut() {
@@ -862,10 +870,7 @@ fn map_stage(
             let visits = runner.summary().visits;
             runner
                 .frames_reached(o.frame_index, &mut |e: Event| {
-                    if let Some(k) = keyframes.as_deref_mut() {
-                        k.event(&e, &mut None);
-                    }
-                    sink.event(&e)
+                    deliver(&e, keyframes.as_deref_mut(), &mut None, sink)
                 })
                 .map_err(map_err)?;
             if let Some(k) = keyframes.as_deref_mut() {
@@ -930,12 +935,8 @@ fn map_stage(
     };
     match res {
         Ok(true) => {
-            let res = runner.finish(&mut |e: Event| {
-                if let Some(k) = keyframes.as_deref_mut() {
-                    k.event(&e, &mut None);
-                }
-                sink.event(&e)
-            });
+            let res = runner
+                .finish(&mut |e: Event| deliver(&e, keyframes.as_deref_mut(), &mut None, sink));
             // Past the last boundary: a failure here leaves no position to resume from.
             if let Some(e) = sink.take_error() {
                 return Ok(MapEnd::Stopped {

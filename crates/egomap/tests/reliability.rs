@@ -15,7 +15,10 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use egomap_format::{write_object, DescriptorKind, Dims, FileKind, TrainingStats, Vocabulary};
+use egomap_format::{Dims, FileKind, Vocabulary};
+
+mod common;
+use common::vocabulary;
 
 fn egomap() -> Command {
     Command::new(env!("CARGO_BIN_EXE_egomap"))
@@ -98,33 +101,6 @@ fn stations_folder(dir: &Path, w: usize, h: usize) -> PathBuf {
         }
     }
     dir.to_path_buf()
-}
-
-/// A vocabulary of `k` random SURF-128 words, written to `path`.
-fn vocabulary(path: &Path, k: u32) -> Vocabulary {
-    let mut x = 1u32;
-    let centroids = (0..k * 128)
-        .map(|_| {
-            x = x.wrapping_mul(1664525).wrapping_add(1013904223);
-            ((x >> 8) % 1000) as f32 / 10_000.0
-        })
-        .collect();
-    let v = Vocabulary {
-        kind: DescriptorKind::PAPER,
-        dim: 128,
-        k,
-        centroids,
-        marginals: vec![0.3; k as usize],
-        seed: 1,
-        stats: TrainingStats::default(),
-    };
-    let dims = Dims {
-        descriptor_len: 128,
-        vocab_size: k,
-        vocab_fingerprint: v.fingerprint(),
-    };
-    write_object(path, FileKind::Vocabulary, "reliability test", dims, &v).unwrap();
-    v
 }
 
 /// Every file under `dir` (recursively, symlinks not followed) with its bytes.

@@ -9,7 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use egomap_format::{write_object, DescriptorKind, Dims, FileKind, TrainingStats, Vocabulary};
+mod common;
+use common::vocabulary;
 
 fn egomap_bin() -> &'static str {
     env!("CARGO_BIN_EXE_egomap")
@@ -23,33 +24,6 @@ fn data() -> PathBuf {
     std::env::var_os("EGOMAP_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| workspace().join("data"))
-}
-
-/// A vocabulary of pseudo-random words: quantisation is deterministic, which is all the
-/// comparison with the commands run by hand needs.
-fn vocabulary(path: &Path, k: u32) {
-    let mut x = 7u32;
-    let centroids = (0..k * 128)
-        .map(|_| {
-            x = x.wrapping_mul(1664525).wrapping_add(1013904223);
-            ((x >> 8) % 1000) as f32 / 10_000.0
-        })
-        .collect();
-    let v = Vocabulary {
-        kind: DescriptorKind::PAPER,
-        dim: 128,
-        k,
-        centroids,
-        marginals: vec![0.3; k as usize],
-        seed: 1,
-        stats: TrainingStats::default(),
-    };
-    let dims = Dims {
-        descriptor_len: 128,
-        vocab_size: k,
-        vocab_fingerprint: v.fingerprint(),
-    };
-    write_object(path, FileKind::Vocabulary, "workflow test", dims, &v).unwrap();
 }
 
 /// Video `index` of participant `p`'s world (a world per participant), rendered once into
