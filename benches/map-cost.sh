@@ -21,7 +21,7 @@ for mode in default old-default revise; do
     out="$(mktemp -d)"
     case $mode in
         default) first=() ;;
-        old-default) first=(--threshold-kind mean-field --threshold 0.08 --p-detect 0.45 --p-reject 0.9) ;;
+        old-default) first=(--station-threshold-kind mean-field --station-threshold 0.08 --p-detect 0.45 --p-reject 0.9) ;;
         revise) first=(--revise visits) ;;
     esac
     args=("${first[@]}") cpu=0 visits=()

@@ -102,7 +102,7 @@ for spec in $panel; do
         # The oracle (mean-field margins) and k-means at every k, on the same frames.
         if [ ! -f "$o/sweep/sweep.csv" ]; then
             "$egomap" sweep --frames "${frames[@]}" --gt "${gts[@]}" --segments "${segs[@]}" \
-                --vocab "$voc" --segmentation auto --threshold-kind mean-field \
+                --vocab "$voc" --segmentation auto --station-threshold-kind mean-field \
                 --values "${ORACLE_VALUES:-0:0.6:61}" --methods full,kmeans --jobs "$jobs" -q \
                 -o "$o/sweep" >/dev/null
         fi

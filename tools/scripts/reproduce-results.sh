@@ -72,7 +72,7 @@ for spec in "${worlds[@]}"; do
         extra="${SWEEP_ARGS:-}"
         # shellcheck disable=SC2086
         "$egomap" sweep --frames "${frames[@]}" --gt "${gts[@]}" --segments "${segs[@]}" \
-            --vocab "$vocab" --segmentation both --threshold-kind "$kind" --jobs "$jobs" -q \
+            --vocab "$vocab" --segmentation both --station-threshold-kind "$kind" --jobs "$jobs" -q \
             -o "$dir/sweep-$kind" $extra
     done
 done

@@ -118,6 +118,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         quiet: cmd.quiet,
         log_json: false,
         no_report: false,
+        motion_threshold: None,
         model: MapArgs {
             threshold_kind: ThresholdKind::OwnStation,
             threshold: None,

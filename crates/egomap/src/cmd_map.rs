@@ -37,7 +37,8 @@ pub struct MapCmd {
     /// Per-visit assignments CSV [default: OUTPUT with .visits.csv].
     #[arg(long)]
     pub visits: Option<PathBuf>,
-    /// Per-frame localisation CSV [default: OUTPUT with .frames.csv].
+    /// Per-frame localisation CSV [default: OUTPUT with .localisation.csv, as `egomap run`
+    /// writes localisation.csv].
     #[arg(long)]
     pub localisation: Option<PathBuf>,
     /// With revision (--revise, or a continued map that revises): every visit of the map
@@ -112,7 +113,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     let frames_path = cmd
         .localisation
         .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".frames.csv"));
+        .unwrap_or_else(|| sibling(&cmd.output, ".localisation.csv"));
     let final_path = cmd
         .final_visits
         .clone()
@@ -274,17 +275,17 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             written.push(&final_path);
         }
         written.extend(cmd.json.as_ref());
-        let doc = serde_json::json!({
-            "video": video_id,
-            "frames": summary.frames,
-            "visit_frames": summary.visit_frames,
-            "visits": summary.visits,
-            "new_stations": summary.new_stations,
-            "stations": map.num_stations(),
-            "close_decisions": confidence.close,
-            "close_stations": confidence.stations,
-            "written": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-        });
+        let mut doc = serde_json::to_value(crate::outputs::VideoSummary::new(
+            &video_id,
+            &summary,
+            map.num_stations(),
+            &confidence,
+        ))?;
+        doc["written"] = written
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .into();
         egomap_format::write_atomic(j, &serde_json::to_vec_pretty(&doc)?)?;
     }
     println!(

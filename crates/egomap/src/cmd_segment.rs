@@ -41,9 +41,11 @@ pub struct SegmentCmd {
     /// the rate the images were taken or extracted at.
     #[arg(long, default_value_t = 25.0, value_parser = crate::options::positive_fps)]
     pub folder_fps: f64,
-    /// Transition threshold on β̂ (paper: 1.008).
+    /// Motion threshold: frames whose smoothed zoom β̂ exceeds it are transitions (paper
+    /// §5: 1.008) [default: 1.008]. (The map's threshold, which decides new stations, is
+    /// another one.)
     #[arg(long, value_parser = crate::options::finite)]
-    pub threshold: Option<f64>,
+    pub motion_threshold: Option<f64>,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -53,7 +55,7 @@ pub struct SegmentCmd {
 pub fn run(cmd: &SegmentCmd) -> Result<()> {
     crate::interrupt::install();
     let mut params = MotionParams::default();
-    if let Some(t) = cmd.threshold {
+    if let Some(t) = cmd.motion_threshold {
         params.threshold = t;
     }
     params.validate()?;

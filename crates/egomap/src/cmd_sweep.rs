@@ -24,7 +24,6 @@ use egomap_format::{FrameObservation, Segment, SegmentKind, Vocabulary};
 use egomap_map::{
     run_stream, DetectorRates, Event, FinalVisit, Map, MapParams, NewStationThreshold,
 };
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::atomic::AtomicFile;
@@ -407,21 +406,6 @@ fn cover(segments: &[Segment], last_frame: u64) -> Vec<Segment> {
         out.push(gap(next, last_frame));
     }
     out
-}
-
-/// A progress bar in runs (the k-means baseline's unit).
-fn runs_bar(total: u64, quiet: bool) -> ProgressBar {
-    let bar = ProgressBar::new(total);
-    if quiet {
-        bar.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    if let Ok(style) =
-        ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} runs ETA {eta} {msg}")
-    {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar.set_prefix("k-means");
-    bar
 }
 
 /// One model run: a fresh map over every video in order, scored on all videos pooled.
@@ -1020,7 +1004,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
                 .min(n);
             kjobs.extend((1..=kmax).map(|k| (si, k)));
         }
-        let bar = runs_bar(kjobs.len() as u64, cmd.quiet);
+        let bar = Progress::with_unit("k-means", Some(kjobs.len() as u64), "runs", cmd.quiet);
         let kres: Vec<Option<Result<Outcome>>> = pool.install(|| {
             kjobs
                 .par_iter()

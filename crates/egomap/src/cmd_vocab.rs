@@ -140,10 +140,12 @@ pub struct TrainCmd {
     /// Use at most this many images (the first ones in walk order; 0: all).
     #[arg(long, default_value_t = 0)]
     pub max_images: usize,
-    /// SURF hessian threshold (OpenCV's default 100).
+    /// SURF hessian threshold: keypoints with a weaker detector response are dropped
+    /// [default: 100, OpenCV's].
     #[arg(long, value_parser = crate::options::non_negative)]
     pub hessian_threshold: Option<f64>,
-    /// k-means iteration cap.
+    /// k-means iteration cap: training stops here if the assignments have not settled
+    /// [default: 25].
     #[arg(long)]
     pub max_iter: Option<u32>,
     /// Seed of sampling and k-means.
@@ -225,7 +227,7 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     features.validate(kind)?;
     let max_side = (cmd.max_side > 0).then_some(cmd.max_side);
 
-    let progress = Progress::new("features", Some(images.len() as u64), cmd.quiet);
+    let progress = Progress::with_unit("features", Some(images.len() as u64), "images", cmd.quiet);
     let mut training = Vec::with_capacity(images.len());
     for path in &images {
         if crate::interrupt::requested() {
@@ -273,9 +275,10 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
         },
         max_descriptors_per_image: cmd.per_image,
     };
-    let km = Progress::new(
+    let km = Progress::with_unit(
         "k-means",
         Some(u64::from(params.kmeans.max_iter)),
+        "iterations",
         cmd.quiet,
     );
     let mut on_iter = |r: egomap_vocab::IterationReport| {

@@ -38,15 +38,26 @@ pub enum ReviseArg {
 /// The model's parameters on the command line (defaults from `egomap_map::MapParams`).
 #[derive(Clone, Debug, Args)]
 pub struct MapArgs {
-    /// Form of the new-station threshold T_new_station (paper eq 18).
-    #[arg(long, value_enum, default_value_t = ThresholdKind::OwnStation)]
+    /// Form of the new-station threshold T_new_station (paper eq 18), which decides when a
+    /// visit makes a new station (not the motion stage's threshold on zoom).
+    #[arg(
+        long = "station-threshold-kind",
+        alias = "threshold-kind",
+        value_enum,
+        default_value_t = ThresholdKind::OwnStation
+    )]
     pub threshold_kind: ThresholdKind,
-    /// The threshold's number (see --threshold-kind). The default needs none: own-station
-    /// 0.5 is a share, the same for any footage and vocabulary. The paper's forms need one
-    /// swept against ground truth (it sets how many stations the map gets): mean-field 0.08
-    /// (fits k = 1,000 only), expected-prior 0, per-frame -6900 and per-word -0.627 (the
-    /// authors'), relative 0.
-    #[arg(long, allow_negative_numbers = true, value_parser = crate::options::finite)]
+    /// The new-station threshold's number (see --station-threshold-kind) [default: the
+    /// kind's own: own-station 0.5, a share, the same for any footage and vocabulary]. The
+    /// paper's forms need one swept against ground truth (it sets how many stations the map
+    /// gets): mean-field 0.08 (fits k = 1,000 only), expected-prior 0, per-frame -6900 and
+    /// per-word -0.627 (the authors'), relative 0.
+    #[arg(
+        long = "station-threshold",
+        alias = "threshold",
+        allow_negative_numbers = true,
+        value_parser = crate::options::finite
+    )]
     pub threshold: Option<f64>,
     /// Detector true-positive rate P(z=1|e=1) [default: fitted to the map's first visit, as
     /// `egomap calibrate` fits it; giving either rate fixes both, the other at its fixed
@@ -56,10 +67,12 @@ pub struct MapArgs {
     /// Detector true-negative rate P(z=0|e=0) [default: fitted, see --p-detect].
     #[arg(long, value_parser = crate::options::probability)]
     pub p_reject: Option<f64>,
-    /// Ablation (paper §7.4): at most one view per station.
+    /// Ablation (paper §7.4): at most one view per station [default: off, a view graph per
+    /// station].
     #[arg(long)]
     pub one_view: bool,
-    /// Store likelihood weights as f32 (half the memory traffic, bounded error).
+    /// Store likelihood weights as f32 (half the memory traffic, bounded error) [default:
+    /// off, f64].
     #[arg(long)]
     pub f32_weights: bool,
     /// Beyond the paper: at the end of every video, revise past decisions by the model's own
@@ -135,7 +148,7 @@ impl MapArgs {
         let mut differ: Vec<String> = Vec::new();
         if self.threshold.is_some() && self.threshold() != have.new_station {
             differ.push(format!(
-                "--threshold {} (the map's threshold: {:?})",
+                "--station-threshold {} (the map's threshold: {:?})",
                 self.threshold.unwrap_or_default(),
                 have.new_station
             ));

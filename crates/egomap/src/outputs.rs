@@ -109,6 +109,50 @@ pub struct Confidence {
     pub stations: std::collections::BTreeSet<u32>,
 }
 
+/// What one video did to the map, for scripts: `egomap map --summary` writes one, and
+/// `egomap run`'s `summary.json` lists one per video.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VideoSummary {
+    /// The video's id in the map.
+    pub video: String,
+    /// Frames mapped (the quantised observations).
+    pub frames: u64,
+    /// Of them, frames inside visits.
+    pub visit_frames: u64,
+    /// Visits decided.
+    pub visits: u64,
+    /// Visits that made a new station.
+    pub new_stations: u64,
+    /// Stations in the map after the video.
+    pub stations: u64,
+    /// Decisions that were close ([`egomap_map::VisitDecision::close`]).
+    pub close_decisions: u64,
+    /// Stations a close decision made or joined: check these first.
+    pub close_stations: Vec<u32>,
+}
+
+impl VideoSummary {
+    /// The summary of `video` from its stream summary, the map's size after it and its
+    /// decisions' confidence.
+    pub fn new(
+        video: &str,
+        s: &egomap_map::StreamSummary,
+        stations: usize,
+        c: &Confidence,
+    ) -> Self {
+        VideoSummary {
+            video: video.to_string(),
+            frames: s.frames,
+            visit_frames: s.visit_frames,
+            visits: s.visits as u64,
+            new_stations: s.new_stations as u64,
+            stations: stations as u64,
+            close_decisions: c.close,
+            close_stations: c.stations.iter().copied().collect(),
+        }
+    }
+}
+
 /// A line on how sure a video's decisions were, under the map's threshold `t`: how many
 /// were close ([`egomap_map::VisitDecision::close`]), what close means, and which stations a
 /// close decision made or joined.

@@ -103,6 +103,11 @@ pub struct RunCmd {
     /// report OUTPUT` writes it later; keyframes are kept either way).
     #[arg(long)]
     pub no_report: bool,
+    /// Motion threshold on the smoothed zoom β̂: frames above it are transitions (paper §5)
+    /// [default: 1.008, as `egomap segment --motion-threshold`]. A --resume must be given
+    /// the same value as the run it continues.
+    #[arg(long, value_parser = crate::options::finite)]
+    pub motion_threshold: Option<f64>,
     #[command(flatten)]
     pub model: MapArgs,
 }
@@ -147,6 +152,37 @@ pub struct RunSummary {
 
 const STATE_FILE: &str = "run-state.json";
 
+/// The run's machine-readable summary in the output folder.
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// Write `DIR/summary.json`: every video the map holds from this run (with those of the run
+/// a `--resume` continued), the map's size, the evaluation when there was ground truth,
+/// and whether the run was interrupted.
+fn write_summary(
+    dir: &Path,
+    videos: &[crate::outputs::VideoSummary],
+    s: &RunSummary,
+) -> Result<()> {
+    let doc = json!({
+        "videos": videos,
+        "visits": videos.iter().map(|v| v.visits).sum::<u64>(),
+        "new_stations": videos.iter().map(|v| v.new_stations).sum::<u64>(),
+        "close_decisions": videos.iter().map(|v| v.close_decisions).sum::<u64>(),
+        "stations": s.stations,
+        "ami": s.ami,
+        "true_stations": s.true_stations,
+        "interrupted": s.interrupted,
+        "this_invocation": {
+            "frames": s.frames,
+            "observations": s.observations,
+            "video_seconds": s.video_seconds,
+            "wall_seconds": s.wall_seconds,
+        },
+    });
+    egomap_format::write_atomic(dir.join(SUMMARY_FILE), &serde_json::to_vec_pretty(&doc)?)?;
+    Ok(())
+}
+
 /// The checkpoint: which videos are done, how many CSV rows belong to them, and where a
 /// stopped video resumes.
 #[derive(Debug, Default, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -172,6 +208,9 @@ struct RunState {
     /// The ground truth given (`--gt`), for `egomap report`.
     #[serde(default)]
     gt: Vec<PathBuf>,
+    /// What each finished video did to the map, in order, for `summary.json`.
+    #[serde(default)]
+    videos: Vec<crate::outputs::VideoSummary>,
 }
 
 impl RunState {
@@ -477,7 +516,11 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     let qparams =
         crate::cmd_quantise::quantise_params(cmd.rate, cmd.max_side, cmd.folder_fps, 0, false);
     let quantiser = Quantiser::new(&vocab, &qparams)?;
-    let motion_params = MotionParams::default();
+    let mut motion_params = MotionParams::default();
+    if let Some(t) = cmd.motion_threshold {
+        motion_params.threshold = t;
+    }
+    motion_params.validate()?;
     let mut summary = RunSummary {
         output: cmd.output.clone(),
         ..RunSummary::default()
@@ -584,6 +627,12 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 state.done.push(name.clone());
                 state.partial = None;
                 let confidence = s.video_confidence();
+                state.videos.push(crate::outputs::VideoSummary::new(
+                    &name,
+                    &s2,
+                    map.num_stations(),
+                    &confidence,
+                ));
                 checkpoints.save(&mut s, &map, Some(&mut keyframes), &mut state)?;
                 sink = Some(s);
                 // The stopped run's partial intermediates this video superseded.
@@ -661,6 +710,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                         summary.interrupted = true;
                         summary.stations = map.num_stations();
                         summary.wall_seconds = t0.elapsed().as_secs_f64();
+                        write_summary(&out.dir, &state.videos, &summary)?;
                         report_summary(reporter, &summary);
                         return Ok(summary);
                     }
@@ -705,6 +755,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         };
         evaluate(cmd, &names, &scored, &out.dir, &mut summary)?;
     }
+    summary.wall_seconds = t0.elapsed().as_secs_f64();
+    write_summary(&out.dir, &state.videos, &summary)?;
     if !cmd.no_report {
         let firsts: Vec<String> = names.iter().map(|r| r[0].clone()).collect();
         let truth = crate::cmd_report::truth_of(&firsts, &cmd.gt)?;

@@ -14,10 +14,13 @@ use crossbeam_channel::{bounded, Sender};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Value};
 
+use crate::progress::{counts_line, Display};
+
 /// How the run reports.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LogMode {
-    /// Progress bars and messages on stderr (bars only on a terminal).
+    /// Progress bars and messages on stderr (bars on a terminal, a line every few seconds
+    /// otherwise).
     Human,
     /// Warnings only.
     Quiet,
@@ -132,7 +135,12 @@ impl Reporter {
             .name("egomap-progress".into())
             .spawn(move || {
                 let t0 = Instant::now();
-                let bars = (me.mode == LogMode::Human).then(|| Bars::new(frames, observations));
+                let display = match me.mode {
+                    LogMode::Human => Display::detect(false),
+                    _ => Display::Hidden,
+                };
+                let bars = (display == Display::Bars).then(|| Bars::new(frames, observations));
+                let mut last_line = t0;
                 let period = match me.mode {
                     LogMode::Json => Duration::from_secs(1),
                     _ => Duration::from_millis(200),
@@ -144,6 +152,24 @@ impl Reporter {
                     );
                     if let Some(b) = &bars {
                         b.update(&counters);
+                    }
+                    if let Display::Lines { period } = display {
+                        // Without a terminal: a line every period, and a last one for a
+                        // video that took long enough to have had one.
+                        let due = last_line.elapsed() >= period;
+                        if due || (stopped && t0.elapsed() >= period) {
+                            last_line = Instant::now();
+                            eprintln!(
+                                "egomap: {}",
+                                progress_line(
+                                    &video,
+                                    t0.elapsed(),
+                                    frames,
+                                    observations,
+                                    &counters
+                                )
+                            );
+                        }
                     }
                     if me.mode == LogMode::Json {
                         me.event(
@@ -230,6 +256,30 @@ fn progress_json(
         "stations": Counters::get(&c.stations),
         "views": Counters::get(&c.views),
     })
+}
+
+/// "video_0: 12 min 05 s; decoded 1200/4500 frames (27 %), ...; 3 visits, 2 stations".
+fn progress_line(
+    video: &str,
+    elapsed: Duration,
+    frames: Option<u64>,
+    observations: Option<u64>,
+    c: &Counters,
+) -> String {
+    format!(
+        "{video}: {}; decoded {}; mapped {}; {} segments, {} visits, {} stations",
+        crate::progress::duration(elapsed.as_secs_f64()),
+        counts_line(Counters::get(&c.decoded), frames, "frames", elapsed),
+        counts_line(
+            Counters::get(&c.mapped),
+            observations,
+            "observations",
+            elapsed
+        ),
+        Counters::get(&c.segments),
+        Counters::get(&c.visits),
+        Counters::get(&c.stations),
+    )
 }
 
 struct Bars {

@@ -118,6 +118,7 @@ pub(crate) fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
         quiet: true,
         log_json: false,
         no_report: false,
+        motion_threshold: None,
         model: model(),
     }
 }
@@ -281,7 +282,7 @@ fn intermediates_of_run_equal_the_stages_one_by_one() {
     );
     assert_eq!(
         bytes(&run_out.join("localisation.csv")),
-        bytes(&out.join("map.frames.csv"))
+        bytes(&out.join("map.localisation.csv"))
     );
 }
 
@@ -488,7 +489,7 @@ fn an_image_folder_is_timed_at_its_given_rate() {
         gt: None,
         max_side: 640,
         folder_fps: 10.0,
-        threshold: None,
+        motion_threshold: None,
         quiet: true,
     })
     .unwrap();
@@ -700,7 +701,7 @@ fn the_chapters_of_a_recording_joined_give_the_result_of_the_whole() {
         gt: None,
         max_side: 640,
         folder_fps: 25.0,
-        threshold: None,
+        motion_threshold: None,
         quiet: true,
     })
     .unwrap();

@@ -466,13 +466,15 @@ fn numbers_and_options_that_cannot_apply_are_refused() {
         &s(&w.egm),
         "-o",
         &w.p("m2.egm"),
-        "--threshold",
+        "--station-threshold",
         "0.3",
         "-q",
     ]);
     let e = stderr(&o);
     assert!(
-        !o.status.success() && e.contains("--threshold 0.3") && e.contains("map's settings"),
+        !o.status.success()
+            && e.contains("--station-threshold 0.3")
+            && e.contains("map's settings"),
         "{e}"
     );
     assert!(!w.root.join("m2.egm").exists());
@@ -948,6 +950,16 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
         visits.lines().count() > 3,
         "visits inside the video: {visits}"
     );
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(whole.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(doc["videos"].as_array().unwrap().len(), 1, "{doc}");
+    assert_eq!(doc["videos"][0]["video"], "long", "{doc}");
+    assert_eq!(
+        doc["visits"].as_u64(),
+        Some(visits.lines().count() as u64 - 1),
+        "{doc}"
+    );
+    assert_eq!(doc["interrupted"], false, "{doc}");
     let mut seed = 0x5eed_u64;
     let mut next_frame = || {
         seed = seed
@@ -982,6 +994,18 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
                 "{f} differs after a kill at {at:?} (checkpoints every {every} s) and resume"
             );
         }
+        // What the summary says of the videos and the map does not depend on the kill.
+        let summary = |dir: &Path| {
+            let mut v: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+            v.as_object_mut().unwrap().remove("this_invocation");
+            v
+        };
+        assert_eq!(
+            summary(&out),
+            summary(&whole),
+            "summary.json after a kill at {at:?}"
+        );
         assert_eq!(
             records(&inter.join("long.egq")),
             records(&whole.join("intermediates/long.egq"))
@@ -1164,7 +1188,7 @@ fn a_signal_during_any_long_command_keeps_the_earlier_outputs() {
                 vec![
                     o("m.egm"),
                     o("m.visits.csv"),
-                    o("m.frames.csv"),
+                    o("m.localisation.csv"),
                     o("m.json"),
                 ],
                 {
@@ -1424,4 +1448,75 @@ fn the_map_summary_matches_what_was_written() {
             .all(|p| Path::new(p.as_str().unwrap()).exists()),
         "{j}"
     );
+}
+
+/// Without a terminal (a log file, a batch job) the long commands print a line of progress
+/// every few seconds instead of nothing; `-q` keeps them silent.
+#[test]
+fn without_a_terminal_long_commands_print_progress_lines() {
+    let w = World::new();
+    let lines = |args: &[String]| {
+        let o = egomap()
+            .args(args)
+            .env("EGOMAP_PROGRESS_SECONDS", "0.0001")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let seq = s(&w.seq);
+    let vocab = s(&w.vocab);
+    let e = lines(&args(&[
+        "segment",
+        &seq,
+        "-o",
+        &w.p("a.egs"),
+        "--folder-fps",
+        "10",
+    ]));
+    assert!(
+        e.contains("egomap: segment: ") && e.contains("/30 frames ("),
+        "{e}"
+    );
+    let e = lines(&args(&[
+        "quantise",
+        &seq,
+        "--vocab",
+        &vocab,
+        "-o",
+        &w.p("a.egq"),
+        "--rate",
+        "0",
+        "--folder-fps",
+        "10",
+    ]));
+    assert!(
+        e.contains("egomap: quantise: ") && e.contains("/30 frames ("),
+        "{e}"
+    );
+    let e = lines(&args(&[
+        "run",
+        &seq,
+        "--vocab",
+        &vocab,
+        "-o",
+        &w.p("out"),
+        "--folder-fps",
+        "10",
+        "--no-report",
+    ]));
+    assert!(e.contains("egomap: seq: ") && e.contains("decoded "), "{e}");
+    let e = lines(&args(&[
+        "run",
+        &seq,
+        "--vocab",
+        &vocab,
+        "-o",
+        &w.p("out2"),
+        "--folder-fps",
+        "10",
+        "--no-report",
+        "-q",
+    ]));
+    assert!(!e.contains("decoded "), "{e}");
 }

@@ -32,8 +32,8 @@ pub struct SynthArgs {
     /// Length of each video, minutes.
     #[arg(long, default_value_t = 10.0)]
     pub minutes: f64,
-    /// Output folder.
-    #[arg(short, long, value_name = "DIR")]
+    /// Output folder (videos, ground-truth CSVs, world.json).
+    #[arg(short = 'o', long = "output", alias = "out", value_name = "DIR")]
     pub out: PathBuf,
     /// Frame width, pixels.
     #[arg(long, default_value_t = 640)]
