@@ -114,6 +114,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=1, help="repeat the same-init comparison")
     ap.add_argument("--clusters", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=42)
+    ap.add_argument("--max-points-per-centroid", type=int, default=256,
+                    help="sample cap of both (faiss's default 256; 0: every point)")
     ap.add_argument("--train-only", action="store_true",
                     help="only egomap's own training (k-means|| + --own-init-iters iterations)")
     a = ap.parse_args()
@@ -145,13 +147,16 @@ def main():
 
     # 1. Same initial centroids, same number of iterations.
     f_times, r_times = [], []
+    cap = a.max_points_per_centroid
+    f_cap = cap if cap > 0 else a.n // a.k + 1
+    print(f"training points: {min(a.n, f_cap * a.k) if cap > 0 else a.n}")
     for rep in range(a.repeats):
-        km = faiss.Kmeans(a.dim, a.k, niter=a.iters, seed=a.seed, max_points_per_centroid=256,
+        km = faiss.Kmeans(a.dim, a.k, niter=a.iters, seed=a.seed, max_points_per_centroid=f_cap,
                           verbose=False)
         km.train(x, init_centroids=init)
         f_obj, f_it = faiss_iter_stats(km)
         r = run_rust(binary, ["lloyd", data_path, str(a.n), str(a.dim), init_path, str(a.k),
-                              str(a.iters)], a.threads)
+                              str(a.iters), str(cap)], a.threads)
         f_times += f_it
         r_times += r["iter_seconds"]
     print("\nsame init: per-iteration inertia (faiss obj vs ours)")

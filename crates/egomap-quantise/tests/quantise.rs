@@ -69,6 +69,7 @@ fn vocab() -> &'static Vocabulary {
                 ..KMeansParams::default()
             },
             max_descriptors_per_image: 863,
+            ..VocabParams::default()
         };
         train_vocabulary(images, DescriptorKind::PAPER, &params, &mut |_| {
             ControlFlow::Continue(())

@@ -43,10 +43,17 @@ fn main() {
                 (arg(&args, 3), arg(&args, 4), arg(&args, 6), arg(&args, 7));
             let data = read_f32(&args[2], n * dim);
             let init = read_f32(&args[5], k * dim);
+            // Optional 8th argument: the sample cap per centroid (0: every point).
+            let cap = args
+                .get(8)
+                .map_or(KMeansParams::default().max_points_per_centroid, |_| {
+                    arg(&args, 8)
+                });
             let p = KMeansParams {
                 k,
                 max_iter: iters,
                 tol: 0.0,
+                max_points_per_centroid: cap,
                 ..KMeansParams::default()
             };
             let mut secs = Vec::new();

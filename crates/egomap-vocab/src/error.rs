@@ -91,6 +91,18 @@ pub enum Error {
         /// Words asked for.
         k: usize,
     },
+    /// The reader of the training images stopped (an interrupt); nothing was trained.
+    #[error("stopped while reading the training images")]
+    Stopped,
+    /// The second reading of the images (for the word marginals) did not give every image
+    /// of the first.
+    #[error("the images were read a second time for the word marginals and gave {second} usable image(s), the first reading {first}: stopped, or files changed in between")]
+    IncompleteReading {
+        /// Images used in the first reading.
+        first: u64,
+        /// Images in the second.
+        second: u64,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

@@ -47,4 +47,6 @@ mod train;
 pub use error::{Error, Result};
 pub use kmeans::{kmeans, kmeans_from, Init, IterationReport, KMeansParams, KMeansResult};
 pub use nearest::{assign_brute_force, sq_distance, NearestIndex};
-pub use train::{train_vocabulary, word_marginals, TrainingImage, VocabParams};
+pub use train::{
+    train_vocabulary, train_vocabulary_in_passes, word_marginals, Pass, TrainingImage, VocabParams,
+};

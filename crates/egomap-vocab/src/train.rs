@@ -10,6 +10,30 @@ use crate::kmeans::{kmeans, IterationReport, KMeansParams};
 use crate::nearest::NearestIndex;
 use crate::rng::{Rng, STREAM_IMAGE_BASE};
 
+/// The rows of an image's descriptor set, after checking its length and values.
+fn check_descriptors(
+    path: String,
+    descriptors: &[f32],
+    dim: usize,
+    kind: DescriptorKind,
+) -> Result<usize> {
+    if descriptors.len() % dim != 0 {
+        return Err(Error::DescriptorLength {
+            path,
+            len: descriptors.len(),
+            dim,
+            kind: kind.name(),
+        });
+    }
+    if let Some(pos) = descriptors.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFiniteDescriptor {
+            path,
+            row: pos / dim,
+        });
+    }
+    Ok(descriptors.len() / dim)
+}
+
 /// Vocabulary-training parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VocabParams {
@@ -21,6 +45,13 @@ pub struct VocabParams {
     /// (`stamas02/EgoMap`, SPEC §3; their code samples with replacement, we do not, so no
     /// descriptor is counted twice). 0 = keep all.
     pub max_descriptors_per_image: usize,
+    /// The word marginals count every descriptor of every image, not only the sample: the
+    /// full sets of the images over the per-image cap are held until the centroids exist,
+    /// while they total at most this many descriptors (default 2,000,000: about 1 GB of
+    /// 128-d descriptors). Beyond it they are dropped and
+    /// [`train_vocabulary_in_passes`] reads the images a second time, so memory stays
+    /// bounded however large the collection. 0 = never hold (always a second pass).
+    pub max_held_descriptors: usize,
 }
 
 impl Default for VocabParams {
@@ -28,8 +59,20 @@ impl Default for VocabParams {
         VocabParams {
             kmeans: KMeansParams::default(),
             max_descriptors_per_image: 863,
+            max_held_descriptors: 2_000_000,
         }
     }
+}
+
+/// Which reading of the training images [`train_vocabulary_in_passes`] asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pass {
+    /// The first: descriptors are sampled for k-means.
+    Sample,
+    /// The second, only when the held full sets went over
+    /// [`VocabParams::max_held_descriptors`]: every image again, in the same order, each
+    /// quantised whole for the word marginals.
+    Marginals,
 }
 
 impl VocabParams {
@@ -53,6 +96,9 @@ pub enum TrainingImage {
     },
     /// The image could not be used (unreadable, corrupt): counted and reported.
     Skipped(SkippedImage),
+    /// The reader was asked to stop (an interrupt): training ends at once with
+    /// [`Error::Stopped`], before any k-means work.
+    Stop,
 }
 
 /// P(e_d = 1) for each word d < `k`: the fraction of images whose word list contains d
@@ -83,7 +129,9 @@ pub fn word_marginals<'a>(per_image_words: impl Iterator<Item = &'a [u32]>, k: u
 }
 
 /// Trains a vocabulary of `params.kmeans.k` words of descriptor `kind` from per-image
-/// descriptor sets.
+/// descriptor sets, holding every image's full set until the centroids exist
+/// ([`VocabParams::max_held_descriptors`] is not applied: the images are read once). For a
+/// collection too large for that, use [`train_vocabulary_in_passes`].
 ///
 /// Each image keeps at most `params.max_descriptors_per_image` descriptors (seeded by
 /// `kmeans.seed` and the image's ordinal, so the sample does not depend on timing); k-means
@@ -93,12 +141,35 @@ pub fn word_marginals<'a>(per_image_words: impl Iterator<Item = &'a [u32]>, k: u
 /// fraction of training images in which word d occurs (SPEC §3), as a frame's observation
 /// z_t is built from all of its descriptors. Images over the cap keep their full descriptor
 /// sets (moved, not copied) until then, so peak memory is what the caller handed in.
-///
-/// Errors: invalid parameters (k = 0 among them), no images, an image whose descriptor
-/// count is not a multiple of `kind.len()` or that holds NaN/∞ (named by path), no
-/// descriptors at all, fewer descriptors than k.
 pub fn train_vocabulary(
     images: impl IntoIterator<Item = TrainingImage>,
+    kind: DescriptorKind,
+    params: &VocabParams,
+    progress: &mut dyn FnMut(IterationReport) -> ControlFlow<()>,
+) -> Result<Vocabulary> {
+    let params = VocabParams {
+        max_held_descriptors: usize::MAX,
+        ..params.clone()
+    };
+    let mut images = Some(images);
+    train_vocabulary_in_passes(
+        |_| images.take().into_iter().flatten(),
+        kind,
+        &params,
+        progress,
+    )
+}
+
+/// [`train_vocabulary`] in bounded memory: `read(Pass::Sample)` hands over the images once
+/// for the sample, and, only when the full descriptor sets of the images over the per-image
+/// cap total more than [`VocabParams::max_held_descriptors`], `read(Pass::Marginals)` hands
+/// them over again, in the same order, for the word marginals. Memory is then the sample
+/// (at most the per-image cap times the images), the held sets, and one image.
+///
+/// A second reading that yields fewer used images than the first (the caller stopped it, or
+/// a file went unreadable in between) is refused with [`Error::IncompleteReading`].
+pub fn train_vocabulary_in_passes<I: IntoIterator<Item = TrainingImage>>(
+    mut read: impl FnMut(Pass) -> I,
     kind: DescriptorKind,
     params: &VocabParams,
     progress: &mut dyn FnMut(IterationReport) -> ControlFlow<()>,
@@ -112,31 +183,20 @@ pub fn train_vocabulary(
     // Descriptor-row offsets of each used image in `pooled`.
     let mut bounds: Vec<usize> = vec![0];
     // Images with more descriptors than the cap: (index among used images, all of them),
-    // for the marginals.
+    // for the marginals; emptied, and `reread` set, once they hold too many.
     let mut capped: Vec<(usize, Vec<f32>)> = Vec::new();
+    let mut held = 0usize;
+    let mut reread = false;
     let mut ordinal = 0u64;
     let mut any_image = false;
-    for image in images {
+    for image in read(Pass::Sample) {
         any_image = true;
         match image {
             TrainingImage::Skipped(s) => stats.images_skipped.push(s),
+            TrainingImage::Stop => return Err(Error::Stopped),
             TrainingImage::Decoded { path, descriptors } => {
                 ordinal += 1;
-                if descriptors.len() % dim != 0 {
-                    return Err(Error::DescriptorLength {
-                        path,
-                        len: descriptors.len(),
-                        dim,
-                        kind: kind.name(),
-                    });
-                }
-                if let Some(pos) = descriptors.iter().position(|v| !v.is_finite()) {
-                    return Err(Error::NonFiniteDescriptor {
-                        path,
-                        row: pos / dim,
-                    });
-                }
-                let rows = descriptors.len() / dim;
+                let rows = check_descriptors(path, &descriptors, dim, kind)?;
                 if rows == 0 {
                     stats.images_without_features += 1;
                     continue;
@@ -151,7 +211,15 @@ pub fn train_vocabulary(
                     for i in rng.sample_indices(rows, cap) {
                         pooled.extend_from_slice(&descriptors[i * dim..(i + 1) * dim]);
                     }
-                    capped.push((bounds.len() - 1, descriptors));
+                    if !reread {
+                        held += rows;
+                        if held > params.max_held_descriptors {
+                            capped = Vec::new();
+                            reread = true;
+                        } else {
+                            capped.push((bounds.len() - 1, descriptors));
+                        }
+                    }
                 }
                 bounds.push(pooled.len() / dim);
             }
@@ -176,21 +244,56 @@ pub fn train_vocabulary(
     }
     let result = kmeans(&pooled, dim, &params.kmeans, progress)?;
     let index = NearestIndex::new(&result.centroids, k, dim)?;
-    let assigned = index.assign(&pooled, n)?;
-    let sampled: Vec<u32> = assigned.into_iter().map(|(w, _)| w).collect();
-    // Every image's words from all its descriptors: the sample is all of them for images
-    // under the cap; the others are quantised whole.
-    let mut per_image: Vec<&[u32]> = bounds.windows(2).map(|b| &sampled[b[0]..b[1]]).collect();
-    let mut full_words: Vec<(usize, Vec<u32>)> = Vec::with_capacity(capped.len());
-    for (image, descriptors) in capped {
-        let rows = descriptors.len() / dim;
-        let words = index.assign(&descriptors, rows)?;
-        full_words.push((image, words.into_iter().map(|(w, _)| w).collect()));
-    }
-    for (image, words) in &full_words {
-        per_image[*image] = words;
-    }
-    let marginals = word_marginals(per_image.into_iter(), k);
+    let marginals = if reread {
+        // The full sets were too many to hold: every image again, one at a time.
+        drop(pooled);
+        let mut counts = vec![0u64; k];
+        let mut used = 0u64;
+        // last[d] = the ordinal of the last image that counted d (as word_marginals).
+        let mut last = vec![0u64; k];
+        for image in read(Pass::Marginals) {
+            let (path, descriptors) = match image {
+                TrainingImage::Decoded { path, descriptors } => (path, descriptors),
+                TrainingImage::Skipped(_) => continue,
+                TrainingImage::Stop => return Err(Error::Stopped),
+            };
+            let rows = check_descriptors(path, &descriptors, dim, kind)?;
+            if rows == 0 {
+                continue;
+            }
+            used += 1;
+            for (w, _) in index.assign(&descriptors, rows)? {
+                let w = w as usize;
+                if w < k && last[w] != used {
+                    last[w] = used;
+                    counts[w] += 1;
+                }
+            }
+        }
+        if used != stats.images_used {
+            return Err(Error::IncompleteReading {
+                first: stats.images_used,
+                second: used,
+            });
+        }
+        counts.iter().map(|&c| c as f64 / used as f64).collect()
+    } else {
+        let assigned = index.assign(&pooled, n)?;
+        let sampled: Vec<u32> = assigned.into_iter().map(|(w, _)| w).collect();
+        // Every image's words from all its descriptors: the sample is all of them for
+        // images under the cap; the others are quantised whole.
+        let mut per_image: Vec<&[u32]> = bounds.windows(2).map(|b| &sampled[b[0]..b[1]]).collect();
+        let mut full_words: Vec<(usize, Vec<u32>)> = Vec::with_capacity(capped.len());
+        for (image, descriptors) in capped {
+            let rows = descriptors.len() / dim;
+            let words = index.assign(&descriptors, rows)?;
+            full_words.push((image, words.into_iter().map(|(w, _)| w).collect()));
+        }
+        for (image, words) in &full_words {
+            per_image[*image] = words;
+        }
+        word_marginals(per_image.into_iter(), k)
+    };
     stats.descriptors_trained = result.points_used as u64;
     stats.iterations = result.iterations;
     stats.final_inertia = result.inertia;

@@ -5,8 +5,9 @@ use std::ops::ControlFlow;
 
 use egomap_format::{DescriptorKind, SkippedImage};
 use egomap_vocab::{
-    assign_brute_force, kmeans, kmeans_from, sq_distance, train_vocabulary, word_marginals, Error,
-    Init, KMeansParams, NearestIndex, TrainingImage, VocabParams,
+    assign_brute_force, kmeans, kmeans_from, sq_distance, train_vocabulary,
+    train_vocabulary_in_passes, word_marginals, Error, Init, KMeansParams, NearestIndex, Pass,
+    TrainingImage, VocabParams,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -451,7 +452,78 @@ mod training {
                 ..KMeansParams::default()
             },
             max_descriptors_per_image: 25,
+            ..VocabParams::default()
         }
+    }
+
+    /// Holding no full set at all (a second reading of the images for the marginals) gives
+    /// the same vocabulary as holding them all, and reads the images exactly twice.
+    #[test]
+    fn a_second_reading_gives_the_vocabulary_of_one() {
+        let (_, imgs) = images();
+        let once = train_vocabulary(imgs.clone(), KIND, &params(6), &mut go).unwrap();
+        for held in [0, 40 * 7] {
+            let mut passes = Vec::new();
+            let p = VocabParams {
+                max_held_descriptors: held,
+                ..params(6)
+            };
+            let twice = train_vocabulary_in_passes(
+                |pass| {
+                    passes.push(pass);
+                    imgs.clone()
+                },
+                KIND,
+                &p,
+                &mut go,
+            )
+            .unwrap();
+            assert_eq!(passes, [Pass::Sample, Pass::Marginals], "held {held}");
+            assert_eq!(twice.centroids, once.centroids);
+            assert_eq!(twice.marginals, once.marginals);
+            assert_eq!(twice.stats.images_used, once.stats.images_used);
+        }
+        // With room for every full set there is one reading only.
+        let mut passes = 0;
+        let p = VocabParams {
+            max_held_descriptors: 30 * 40,
+            ..params(6)
+        };
+        let one = train_vocabulary_in_passes(
+            |_| {
+                passes += 1;
+                imgs.clone()
+            },
+            KIND,
+            &p,
+            &mut go,
+        )
+        .unwrap();
+        assert_eq!((passes, &one.marginals), (1, &once.marginals));
+        // A second reading that stops early is refused, not turned into marginals.
+        let p = VocabParams {
+            max_held_descriptors: 0,
+            ..params(6)
+        };
+        let short = train_vocabulary_in_passes(
+            |pass| match pass {
+                Pass::Sample => imgs.clone(),
+                Pass::Marginals => imgs[..10].to_vec(),
+            },
+            KIND,
+            &p,
+            &mut go,
+        );
+        assert!(
+            matches!(
+                short,
+                Err(Error::IncompleteReading {
+                    first: 30,
+                    second: 10
+                })
+            ),
+            "{short:?}"
+        );
     }
 
     #[test]

@@ -77,6 +77,8 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             layout: crate::cmd_vocab::LayoutArg::Surf,
             detector: crate::cmd_vocab::DetectorArg::FastHessian,
             per_image: 863,
+            max_descriptors: 5_000_000,
+            max_held: 2_000_000,
             max_side: 640,
             max_images: 0,
             hessian_threshold: None,

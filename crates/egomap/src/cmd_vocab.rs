@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use egomap_features::{extract, FeatureParams};
 use egomap_format::{DescriptorKind, SkippedImage, SurfDetector, SurfLayout, SurfOrientation};
-use egomap_vocab::{train_vocabulary, KMeansParams, TrainingImage, VocabParams};
+use egomap_vocab::{train_vocabulary_in_passes, KMeansParams, Pass, TrainingImage, VocabParams};
 
 use crate::files;
 use crate::progress::Progress;
@@ -134,6 +134,16 @@ pub struct TrainCmd {
     /// Keep at most this many descriptors per image, seeded sample (authors' code: 863).
     #[arg(long, default_value_t = 863)]
     pub per_image: usize,
+    /// Sample at most this many descriptors in all, for k-means: with many images each
+    /// gives fewer than --per-image (at least 1), so memory is bounded however large the
+    /// collection (5,000,000 128-d descriptors are 2.6 GB; 0: no bound).
+    #[arg(long, default_value_t = 5_000_000)]
+    pub max_descriptors: usize,
+    /// The word marginals count all of every image's descriptors: hold the full sets of
+    /// sampled images while they total at most this many descriptors (2,000,000 are about
+    /// 1 GB), and above it read the images a second time instead.
+    #[arg(long, default_value_t = 2_000_000)]
+    pub max_held: usize,
     /// Shrink images so that the long side is at most this many pixels (0: keep).
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
@@ -186,6 +196,51 @@ pub fn walk_images(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
+/// The per-image descriptor cap: `per_image` (0: all), lowered so that `images` images
+/// give at most `budget` descriptors in all (0: no budget), and at least 1.
+fn per_image_cap(per_image: usize, budget: usize, images: usize) -> usize {
+    if budget == 0 || images == 0 {
+        return per_image;
+    }
+    let share = (budget / images).max(1);
+    if per_image == 0 {
+        share
+    } else {
+        per_image.min(share)
+    }
+}
+
+/// One training image read and described: its descriptors, or why it was skipped (with a
+/// warning when `warn`).
+fn read_image(
+    path: &Path,
+    kind: DescriptorKind,
+    features: &FeatureParams,
+    max_side: Option<u32>,
+    warn: bool,
+) -> TrainingImage {
+    let name = path.display().to_string();
+    let skipped = |reason: String| {
+        if warn {
+            eprintln!("egomap: warning: skipping {name}: {reason}");
+        }
+        TrainingImage::Skipped(SkippedImage {
+            path: name.clone(),
+            reason,
+        })
+    };
+    match egomap_opencv::images::read_gray(path, max_side) {
+        Err(e) => skipped(e.to_string()),
+        Ok(img) => match extract(kind, features, img.view()) {
+            Ok(d) => TrainingImage::Decoded {
+                path: name.clone(),
+                descriptors: d.data,
+            },
+            Err(e) => skipped(format!("feature extraction failed: {e}")),
+        },
+    }
+}
+
 /// Train a vocabulary; returns it (also written to `cmd.output`).
 pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     crate::interrupt::install();
@@ -227,45 +282,15 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     features.validate(kind)?;
     let max_side = (cmd.max_side > 0).then_some(cmd.max_side);
 
-    let progress = Progress::with_unit("features", Some(images.len() as u64), "images", cmd.quiet);
-    let mut training = Vec::with_capacity(images.len());
-    for path in &images {
-        if crate::interrupt::requested() {
-            bail!(
-                "interrupted while extracting features: nothing written ({} is untouched); \
-                 run the same command again to train",
-                cmd.output.display()
-            );
-        }
-        let name = path.display().to_string();
-        let item = match egomap_opencv::images::read_gray(path, max_side) {
-            Err(e) => {
-                eprintln!("egomap: warning: skipping {name}: {e}");
-                TrainingImage::Skipped(SkippedImage {
-                    path: name,
-                    reason: e.to_string(),
-                })
-            }
-            Ok(img) => match extract(kind, &features, img.view()) {
-                Ok(d) => TrainingImage::Decoded {
-                    path: name,
-                    descriptors: d.data,
-                },
-                Err(e) => {
-                    eprintln!("egomap: warning: skipping {name}: {e}");
-                    TrainingImage::Skipped(SkippedImage {
-                        path: name,
-                        reason: format!("feature extraction failed: {e}"),
-                    })
-                }
-            },
-        };
-        training.push(item);
-        progress.inc(1);
-    }
-    progress.finish();
-
     let defaults = KMeansParams::default();
+    let per_image = per_image_cap(cmd.per_image, cmd.max_descriptors, images.len());
+    if per_image != cmd.per_image && !cmd.quiet {
+        eprintln!(
+            "egomap: {} images: at most {per_image} descriptors from each (--max-descriptors {})",
+            images.len(),
+            cmd.max_descriptors
+        );
+    }
     let params = VocabParams {
         kmeans: KMeansParams {
             k: cmd.k,
@@ -273,17 +298,22 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
             max_iter: cmd.max_iter.unwrap_or(defaults.max_iter),
             ..defaults
         },
-        max_descriptors_per_image: cmd.per_image,
+        max_descriptors_per_image: per_image,
+        max_held_descriptors: cmd.max_held,
     };
-    let km = Progress::with_unit(
-        "k-means",
-        Some(u64::from(params.kmeans.max_iter)),
-        "iterations",
-        cmd.quiet,
-    );
+    // The k-means bar appears with its first iteration, after the images' bars.
+    let mut km: Option<Progress> = None;
     let mut on_iter = |r: egomap_vocab::IterationReport| {
-        km.inc(1);
-        km.set_message(format!("inertia {:.4e} on {} points", r.inertia, r.points));
+        let bar = km.get_or_insert_with(|| {
+            Progress::with_unit(
+                "k-means",
+                Some(u64::from(r.max_iter)),
+                "iterations",
+                cmd.quiet,
+            )
+        });
+        bar.inc(1);
+        bar.set_message(format!("inertia {:.4e} on {} points", r.inertia, r.points));
         if crate::interrupt::requested() {
             eprintln!(
                 "egomap: stopping k-means after iteration {}; the vocabulary keeps it",
@@ -294,9 +324,48 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
             ControlFlow::Continue(())
         }
     };
-    let vocab = train_vocabulary(training, kind, &params, &mut on_iter)
-        .with_context(|| "training the vocabulary")?;
-    km.finish();
+    let features = &features;
+    let images = &images;
+    let read = |pass: Pass| {
+        let (stage, warn) = match pass {
+            Pass::Sample => ("features", true),
+            Pass::Marginals => ("marginals", false),
+        };
+        if pass == Pass::Marginals && !cmd.quiet {
+            eprintln!(
+                "egomap: reading the {} images again for the word marginals (their full \
+                 descriptor sets were more than --max-held {})",
+                images.len(),
+                cmd.max_held
+            );
+        }
+        let bar = Progress::with_unit(stage, Some(images.len() as u64), "images", cmd.quiet);
+        let mut stopped = false;
+        images.iter().map_while(move |path| {
+            if stopped {
+                bar.finish();
+                return None;
+            }
+            if crate::interrupt::requested() {
+                stopped = true;
+                return Some(TrainingImage::Stop);
+            }
+            let item = read_image(path, kind, features, max_side, warn);
+            bar.inc(1);
+            Some(item)
+        })
+    };
+    let vocab = match train_vocabulary_in_passes(read, kind, &params, &mut on_iter) {
+        Err(egomap_vocab::Error::Stopped) => bail!(
+            "interrupted while extracting features: nothing written ({} is untouched); \
+             run the same command again to train",
+            cmd.output.display()
+        ),
+        r => r.with_context(|| "training the vocabulary")?,
+    };
+    if let Some(bar) = &km {
+        bar.finish();
+    }
     if crate::interrupt::requested() {
         // A stopped k-means is a usable vocabulary, but not the one asked for: it goes
         // under a name that says so, and an earlier vocabulary at the output stays.
@@ -427,6 +496,8 @@ mod tests {
                 layout: LayoutArg::Surf,
                 detector,
                 per_image: 1_000_000,
+                max_descriptors: 5_000_000,
+                max_held: 2_000_000,
                 max_side: 320,
                 max_images: 3,
                 hessian_threshold: None,
@@ -453,5 +524,48 @@ mod tests {
             gauss.stats.descriptors_extracted,
             fast.stats.descriptors_extracted
         );
+    }
+
+    /// Memory bounds change how the photos are read, not the vocabulary: a second reading
+    /// for the marginals gives the vocabulary of one, and a descriptor budget lowers the
+    /// per-image cap to fit.
+    #[test]
+    fn bounded_memory_training_reads_twice_to_the_same_vocabulary() {
+        let dir = tempfile::tempdir().unwrap();
+        let photos = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/photos/opencv");
+        let train = |per_image: usize, max_descriptors: usize, max_held: usize| {
+            run(&TrainCmd {
+                folders: vec![photos.clone()],
+                output: dir.path().join("v.egv"),
+                k: 8,
+                descriptor: Descriptor::Surf128,
+                orientation: OrientationArg::Isotropic,
+                layout: LayoutArg::Surf,
+                detector: DetectorArg::FastHessian,
+                per_image,
+                max_descriptors,
+                max_held,
+                max_side: 320,
+                max_images: 4,
+                hessian_threshold: None,
+                max_iter: Some(2),
+                seed: 42,
+                quiet: true,
+            })
+            .unwrap()
+        };
+        let held = train(50, 0, 2_000_000);
+        let reread = train(50, 0, 0);
+        assert_eq!(reread.centroids, held.centroids);
+        assert_eq!(reread.marginals, held.marginals);
+        assert_eq!(reread.stats.descriptors_trained, 4 * 50);
+        // A budget of 80 descriptors over 4 images: 20 from each.
+        let budget = train(50, 80, 0);
+        assert_eq!(budget.stats.descriptors_trained, 4 * 20);
+        assert_eq!(per_image_cap(863, 5_000_000, 100_000), 50);
+        assert_eq!(per_image_cap(863, 5_000_000, 150), 863);
+        assert_eq!(per_image_cap(0, 10, 3), 3);
+        assert_eq!(per_image_cap(863, 10, 100), 1);
+        assert_eq!(per_image_cap(863, 0, 100), 863);
     }
 }

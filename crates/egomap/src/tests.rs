@@ -50,6 +50,8 @@ pub(crate) fn fixture() -> &'static Fixture {
                 layout: crate::cmd_vocab::LayoutArg::Surf,
                 detector: crate::cmd_vocab::DetectorArg::FastHessian,
                 per_image: 300,
+                max_descriptors: 5_000_000,
+                max_held: 2_000_000,
                 max_side: 640,
                 max_images: 24,
                 hessian_threshold: None,
