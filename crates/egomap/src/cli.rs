@@ -26,6 +26,7 @@ The pipeline, one subcommand per stage; each reads and writes intermediate files
   eval         assignments + ground truth        AMI and companions, contingency table
   sweep        frames + segments + ground truth  the paper's Fig. 3 experiment
   report       a run's output folder -> report.html: what the map learnt, with keyframes
+  resources    threads and peak memory of each command, for a workflow's job requests
 
 `egomap run` does all of it in one pass over each video, stages connected by channels.
 `egomap demo` runs the whole thing on a synthetic first-person video rendered from real
@@ -69,6 +70,9 @@ enum Command {
     /// lost frames).
     #[command(hide = true)]
     Soak(crate::soak::SoakCmd),
+    /// Threads and peak memory each command needs for a frame size, vocabulary and map
+    /// size, for a workflow's job requests.
+    Resources(crate::cmd_resources::ResourcesCmd),
     /// Show an intermediate file's header and a summary of its contents.
     Inspect {
         /// Any egomap intermediate file.
@@ -143,6 +147,7 @@ pub fn run() -> Result<ExitCode> {
         Command::Map(cmd) => crate::cmd_map::run(&cmd)?,
         Command::Eval(cmd) => crate::cmd_eval::run(&cmd)?,
         Command::Calibrate(cmd) => crate::cmd_calibrate::run(&cmd)?,
+        Command::Resources(cmd) => crate::cmd_resources::run(&cmd)?,
         Command::Sweep(cmd) => crate::cmd_sweep::run(&cmd)?,
         Command::Vocab(VocabCommand::Info { file }) => crate::inspect::inspect(&file)?,
     }

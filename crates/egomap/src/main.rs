@@ -9,6 +9,7 @@ mod cmd_eval;
 mod cmd_map;
 mod cmd_quantise;
 mod cmd_report;
+mod cmd_resources;
 mod cmd_segment;
 mod cmd_sweep;
 mod cmd_vocab;

@@ -1520,3 +1520,108 @@ fn without_a_terminal_long_commands_print_progress_lines() {
     ]));
     assert!(!e.contains("decoded "), "{e}");
 }
+
+/// Runs `args` and returns its peak resident memory in bytes (wait4's rusage).
+// wait4 reaps the child, which `Child` cannot know.
+#[allow(clippy::zombie_processes)]
+fn peak_rss(args: &[String]) -> u64 {
+    let child = egomap()
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut status = 0;
+    // SAFETY: an all-zero rusage is valid, and wait4 fills it for our own child.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = child.id() as libc::pid_t;
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(r, pid);
+    assert!(
+        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+        "{args:?}"
+    );
+    usage.ru_maxrss as u64 * 1024
+}
+
+/// `egomap resources` gives each command's peak memory as an upper bound that is not far
+/// off: measured peaks of segment, quantise and map lie below it, within 150 MB.
+#[test]
+fn the_resource_estimate_bounds_the_measured_peak() {
+    let w = World::new();
+    let o = run(&[
+        "resources",
+        "--vocab",
+        &s(&w.vocab),
+        "--video",
+        &s(&w.seq),
+        "--views",
+        "8",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let bound = |cmd: &str| {
+        doc["commands"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["command"] == cmd)
+            .and_then(|c| c["memory_bytes"].as_u64())
+            .unwrap()
+    };
+    let seq = s(&w.seq);
+    let vocab = s(&w.vocab);
+    for (cmd, args) in [
+        (
+            "segment",
+            args(&[
+                "segment",
+                &seq,
+                "-o",
+                &w.p("r.egs"),
+                "--folder-fps",
+                "10",
+                "-q",
+            ]),
+        ),
+        (
+            "quantise",
+            args(&[
+                "quantise",
+                &seq,
+                "--vocab",
+                &vocab,
+                "-o",
+                &w.p("r.egq"),
+                "--rate",
+                "0",
+                "--folder-fps",
+                "10",
+                "-q",
+            ]),
+        ),
+        (
+            "map",
+            args(&[
+                "map",
+                "--frames",
+                &s(&w.egq),
+                "--segments",
+                &s(&w.egs),
+                "--vocab",
+                &vocab,
+                "-o",
+                &w.p("r.egm"),
+                "-q",
+            ]),
+        ),
+    ] {
+        let peak = peak_rss(&args);
+        let b = bound(cmd);
+        assert!(
+            peak <= b && b <= peak + 150_000_000,
+            "{cmd}: measured {peak} bytes, estimated {b}"
+        );
+    }
+}
