@@ -4,11 +4,17 @@ counts, the AMI of the default decision, the oracle (best AMI any mean-field mar
 at the true count) and k-means at the true k; then the targets over the panel.
 
     tools/scripts/panel-table.py OUT WORLD/SEED/VIDEOS/MINUTES ... --vocabs k1000 k10000 [--size 320x180]
+        [--figures DIR --egomap BIN]
+
+With --figures, the visit matching (paper Fig. 2b, `egomap eval --figures`) of every world
+that misses a target (count out of tolerance, AMI under 0.85, or more than 0.10 below its
+oracle) is drawn into DIR/WORLD-sSEED-VOCAB/.
 """
 import argparse
 import csv
 import json
 import statistics
+import subprocess
 import sys
 from pathlib import Path
 
@@ -43,6 +49,8 @@ def main():
     ap.add_argument("--vocabs", nargs="+", required=True)
     ap.add_argument("--size", default="320x180")
     ap.add_argument("--label", default="default")
+    ap.add_argument("--figures", help="draw the matchings of the worlds that miss here")
+    ap.add_argument("--egomap", default="egomap", help="the egomap binary for --figures")
     a = ap.parse_args()
     out = Path(a.out)
     rows = []
@@ -65,7 +73,13 @@ def main():
             kms = sw if any(r["method"] == "kmeans" for r in sw) else sweep_rows(o / "sweep-kmeans" / "sweep.csv")
             km = [float(r["ami"]) for r in kms
                   if r["method"] == "kmeans" and r["ami"] and int(float(r["value"])) == t]
+            finals = sorted(o.joinpath(a.label).glob("m*.visits.csv"),
+                            key=lambda p: int(p.name[1:].split(".")[0]))
+            last = o / a.label / f"m{int(videos) - 1}.final-visits.csv"
             rows.append({
+                "finals": [last] if last.exists() else finals,
+                "gts": [wdir / f"video_{k}.gt.csv" for k in range(int(videos))],
+                "slug": f"{world}-s{seed}-{voc}",
                 "world": f"{world} s{seed}", "videos": f"{videos}x{minutes}", "vocab": voc,
                 "true": t, "learned": e["learned_station_count"], "ami": e["ami"],
                 "oracle": max(at_true) if at_true else None,
@@ -82,6 +96,17 @@ def main():
         print(f"| {r['world']} | {r['videos']} | {r['vocab']} | {r['true']} | {r['learned']}{ok} | "
               f"{f(r['ami'])} | {f(r['oracle'])} | {f(r['kmeans'])} |")
     print()
+    if a.figures:
+        for r in rows:
+            misses = (not within(r["learned"], r["true"]) or r["ami"] < 0.85
+                      or (r["oracle"] is not None and r["ami"] < r["oracle"] - 0.10))
+            if not misses:
+                continue
+            d = Path(a.figures) / r["slug"]
+            d.mkdir(parents=True, exist_ok=True)
+            subprocess.run([a.egomap, "eval", "--assignments", *map(str, r["finals"]),
+                            "--gt", *map(str, r["gts"]), "--figures", str(d), "-q"],
+                           check=True, stdout=subprocess.DEVNULL)
     for voc in a.vocabs:
         rs = [r for r in rows if r["vocab"] == voc]
         if not rs:

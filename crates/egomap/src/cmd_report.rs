@@ -13,7 +13,9 @@ use egomap_report::{ReportInputs, Truth, REPORT_FILE};
 #[derive(Debug, Args)]
 pub struct ReportCmd {
     /// The output folder of `egomap run` (holds map.egm and visits.csv; keyframes.json and
-    /// the motion files, when kept, add thumbnails and β̂ curves).
+    /// the motion files, when kept, add thumbnails and β̂ curves), or a folder with the map
+    /// of `egomap map`, its videos' visits CSVs joined as visits.csv and their motion files
+    /// in intermediates/ (as the study workflow assembles it).
     pub dir: PathBuf,
     /// Ground-truth annotation CSVs, one per video in the run's order: add the evaluation.
     /// Default: the ones `egomap run --gt` was given, when it was.
@@ -65,11 +67,20 @@ pub fn run(cmd: &ReportCmd) -> Result<()> {
     plan.output("-o", &output);
     plan.check()?;
     let map = crate::files::load_map(&map_path)?;
-    let names: Vec<String> = state
+    let mut names: Vec<String> = state
         .recordings
         .iter()
         .filter_map(|r| r.first().cloned())
         .collect();
+    if names.is_empty() {
+        // A folder assembled from `egomap map` outputs has no run state: its videos are
+        // those of visits.csv, in their order.
+        for v in egomap_report::read_visits(cmd.dir.join("visits.csv"))? {
+            if !names.contains(&v.video) {
+                names.push(v.video);
+            }
+        }
+    }
     let truth = truth_of(&names, &gt)?;
     write(&cmd.dir, &map, truth.as_ref(), &output, &cmd.title)?;
     println!("wrote {}", output.display());

@@ -181,6 +181,11 @@ fn the_study_workflow_equals_the_commands_by_hand_and_reruns_only_new_work() {
             assert_eq!(visits(&part.join("maps")), visits(hand.parent().unwrap()));
         }
         assert_eq!(part.join("eval.json").exists(), p == 0, "participant {p}");
+        // The report of what the map learnt, with the evaluation where there are
+        // annotations.
+        let html = String::from_utf8(bytes(&part.join("report/report.html"))).unwrap();
+        assert!(html.contains("participant-"), "participant {p}");
+        assert_eq!(html.contains("Contingency"), p == 0, "participant {p}");
     }
     let eval: serde_json::Value =
         serde_json::from_slice(&bytes(&out.join("participant-0/eval.json"))).unwrap();
@@ -197,6 +202,8 @@ fn the_study_workflow_equals_the_commands_by_hand_and_reruns_only_new_work() {
         ("latest_map", 1),
         ("map", 1),
         ("quantise", 1),
+        ("report", 1),
+        ("report_folder", 1),
         ("segment", 1),
     ]
     .iter()
