@@ -149,16 +149,9 @@ impl Matching {
     }
 }
 
-/// Orders labels naturally: integers numerically (so station "10" follows "9"), before
-/// other strings, which compare as text.
-pub fn natural_cmp(a: &str, b: &str) -> Ordering {
-    match (a.parse::<u64>(), b.parse::<u64>()) {
-        (Ok(x), Ok(y)) => x.cmp(&y).then_with(|| a.cmp(b)),
-        (Ok(_), Err(_)) => Ordering::Less,
-        (Err(_), Ok(_)) => Ordering::Greater,
-        (Err(_), Err(_)) => a.cmp(b),
-    }
-}
+/// The natural order of labels (station "10" follows "9"): the one order of names,
+/// [`egomap_format::natural_cmp`].
+pub use egomap_format::natural_cmp;
 
 /// A label that sorts naturally (see [`natural_cmp`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -273,12 +266,5 @@ mod tests {
             match_visits(&[], &[g]),
             Err(Error::MissingLabel { index: 0, .. })
         ));
-    }
-
-    #[test]
-    fn natural_order() {
-        let mut v = vec!["10", "b", "2", "a", "1"];
-        v.sort_by(|a, b| natural_cmp(a, b));
-        assert_eq!(v, ["1", "2", "10", "a", "b"]);
     }
 }

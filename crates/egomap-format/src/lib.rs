@@ -31,6 +31,7 @@
 
 mod container;
 mod error;
+mod names;
 mod number;
 mod safety;
 mod types;
@@ -40,6 +41,7 @@ pub use container::{
     StreamWriter, Trailer, FORMAT_VERSION, MAGIC,
 };
 pub use error::{Error, Result};
+pub use names::natural_cmp;
 pub use number::decimal;
 pub use safety::{clean_stale_temps, partial_path, write_atomic, AtomicFile, PathPlan};
 pub use types::{

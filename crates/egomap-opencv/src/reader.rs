@@ -294,45 +294,6 @@ fn out_size(resize: Resize, width: u32, height: u32) -> (u32, u32) {
     }
 }
 
-/// Natural order of file names: runs of digits compare as numbers, so `f9` < `f10`.
-fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
-    use std::cmp::Ordering;
-    let (mut a, mut b) = (a.as_bytes(), b.as_bytes());
-    loop {
-        match (a.first(), b.first()) {
-            (None, None) => return Ordering::Equal,
-            (None, _) => return Ordering::Less,
-            (_, None) => return Ordering::Greater,
-            (Some(x), Some(y)) if x.is_ascii_digit() && y.is_ascii_digit() => {
-                let da = a.iter().take_while(|c| c.is_ascii_digit()).count();
-                let db = b.iter().take_while(|c| c.is_ascii_digit()).count();
-                let (na, nb) = (&a[..da], &b[..db]);
-                // Compare numerically without overflow: strip leading zeros, then length,
-                // then digits; fewer leading zeros first on a tie ("1" < "01").
-                let ta = &na[na.iter().take_while(|&&c| c == b'0').count()..];
-                let tb = &nb[nb.iter().take_while(|&&c| c == b'0').count()..];
-                let ord = ta
-                    .len()
-                    .cmp(&tb.len())
-                    .then_with(|| ta.cmp(tb))
-                    .then_with(|| da.cmp(&db));
-                if ord != Ordering::Equal {
-                    return ord;
-                }
-                a = &a[da..];
-                b = &b[db..];
-            }
-            (Some(x), Some(y)) => {
-                if x != y {
-                    return x.cmp(y);
-                }
-                a = &a[1..];
-                b = &b[1..];
-            }
-        }
-    }
-}
-
 /// The image files of a folder, in natural name order (not recursive; hidden files skipped).
 pub fn list_images(dir: impl AsRef<Path>) -> Result<Vec<PathBuf>> {
     let dir = dir.as_ref();
@@ -356,7 +317,7 @@ pub fn list_images(dir: impl AsRef<Path>) -> Result<Vec<PathBuf>> {
             files.push((name, path));
         }
     }
-    files.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+    files.sort_by(|a, b| egomap_format::natural_cmp(&a.0, &b.0));
     Ok(files.into_iter().map(|(_, p)| p).collect())
 }
 
@@ -941,18 +902,6 @@ impl Drop for FrameReader {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn natural_order() {
-        let mut v = vec![
-            "f10.png", "f9.png", "f1.png", "a.png", "f01.png", "f100.png",
-        ];
-        v.sort_by(|a, b| natural_cmp(a, b));
-        assert_eq!(
-            v,
-            ["a.png", "f1.png", "f01.png", "f9.png", "f10.png", "f100.png"]
-        );
-    }
 
     #[test]
     fn selector_every_nth() {

@@ -121,9 +121,9 @@ pub fn run(args: &SynthArgs) -> Result<Vec<VideoReport>> {
             let truth = ground_truth(&world, &p)?;
             let stem = video_stem(p.video);
             let a = out.join(format!("{stem}.gt.csv"));
-            std::fs::write(&a, annotation_csv(&truth.segments)).map_err(|e| Error::io(&a, e))?;
+            crate::output::write_file(&a, &annotation_csv(&truth.segments))?;
             let v = out.join(format!("{stem}.views.csv"));
-            std::fs::write(&v, views_csv(&world, &truth, p.fps)).map_err(|e| Error::io(&v, e))?;
+            crate::output::write_file(&v, &views_csv(&world, &truth, p.fps))?;
         }
         return Ok(Vec::new());
     }

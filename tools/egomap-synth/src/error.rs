@@ -19,6 +19,9 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// A file could not be written whole (the format crate's atomic writer failed).
+    #[error(transparent)]
+    Write(#[from] egomap_format::Error),
     /// A world description could not be read or written as JSON.
     #[error("{path}: {source}")]
     Json {

@@ -130,8 +130,10 @@ pub fn read_annotation_csv(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
     Ok(out)
 }
 
-fn write_file(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+/// Write a text file whole or not at all (the format crate's atomic writer), so a killed
+/// render never leaves half a ground truth under its name.
+pub(crate) fn write_file(path: &Path, text: &str) -> Result<()> {
+    Ok(egomap_format::write_atomic(path, text.as_bytes())?)
 }
 
 /// What [`render_video`] wrote.

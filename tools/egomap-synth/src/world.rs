@@ -423,6 +423,6 @@ impl World {
     /// Writes the description as pretty JSON.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_json() + "\n").map_err(|e| Error::io(path, e))
+        crate::output::write_file(path, &(self.to_json() + "\n"))
     }
 }
