@@ -206,9 +206,10 @@ pub struct MapParams {
     pub top_k: usize,
     /// Beyond the paper: revise past decisions at the end of every video
     /// ([`Revise`]; see [`crate::Map::revise`]). The map then keeps every visit's words (about
-    /// 4 bytes per word per frame, saved with the map). Default [`Revise::Off`]: the paper's
-    /// model decides each visit once; both revisions measured in `docs/results.md`, where
-    /// neither wins on every world.
+    /// 4 bytes per word per frame, saved with the map). Default [`Revise::Visits`]: with the
+    /// own-station decision, revising every visit leave-one-out at each video's end raised
+    /// the mean AMI at k = 1,000 and k = 10,000 on the choosing worlds (`docs/results.md`);
+    /// [`Revise::Off`] is the paper's model, which decides each visit once.
     pub revise: Revise,
     /// Beyond the paper: the mean-field (or prior-relative) margin grows with the
     /// map, margin + `margin_growth` · √(2 ln M) nats per present word with M stations at the
@@ -253,7 +254,7 @@ impl Default for MapParams {
             one_view_per_station: false,
             storage: WeightStorage::F64,
             top_k: 3,
-            revise: Revise::Off,
+            revise: Revise::Visits,
             margin_growth: 0.0,
             detector: DetectorRates::FitFirstVisit,
         }

@@ -35,9 +35,10 @@ pub struct ResourcesCmd {
     /// stations of 12 views].
     #[arg(long, default_value_t = 600)]
     pub views: usize,
-    /// Hours of video the map will see, for a map with --revise (it keeps every visit's
-    /// words) [default: 0, no revision].
-    #[arg(long, default_value_t = 0.0, value_parser = crate::options::non_negative)]
+    /// Hours of video the map will see: for its revision at each video's end it keeps every
+    /// visit's words, about 80 MB an hour of feature-rich video [default: 10; 0 for a map
+    /// made with --revise off].
+    #[arg(long, default_value_t = 10.0, value_parser = crate::options::non_negative)]
     pub revise_hours: f64,
     /// Images of a vocabulary training collection [default: 100000].
     #[arg(long, default_value_t = 100_000)]
@@ -64,6 +65,12 @@ fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
 const MB: f64 = 1e6;
 /// The process before any stage: binary, OpenCV and FFmpeg (measured 85-98 MB).
 const BASE: f64 = 100.0 * MB;
+/// What a decoding stage holds besides its frames: OpenCV's and FFmpeg's work buffers and
+/// thread pools (measured 9-12 MB above the base for `segment` and `quantise` at 320×180).
+const STAGE_WORK: f64 = 16.0 * MB;
+/// What the map stage holds besides its views: the CSV writers, a visit's frames until it
+/// ends, the allocator's arenas.
+const MAP_WORK: f64 = 8.0 * MB;
 /// Decoded frames in flight in `run` (the motion and quantiser queues, 16 + 8, and the one
 /// each stage works on).
 const FRAMES_IN_FLIGHT: f64 = 28.0;
@@ -123,7 +130,8 @@ pub fn estimate(cmd: &ResourcesCmd) -> Result<(String, Vec<Need>)> {
     let source = f64::from(sw) * f64::from(sh) * DECODER_BYTES_PER_SOURCE_PIXEL;
     let frames = FRAMES_IN_FLIGHT * w * h;
     let surf = threads as f64 * SURF_BYTES_PER_PIXEL * w * h;
-    let vocab = 3.0 * (k * dim * 4) as f64;
+    // The centroids, the nearest-word index's copy and norms, and the quantiser's own.
+    let vocab = 4.0 * (k * dim * 4) as f64;
     let map = ((cmd.views + EXTRA_VIEWS) * k) as f64 * VIEW_BYTES_PER_WORD;
     let revise = cmd.revise_hours * REVISE_BYTES_PER_HOUR;
     // Training: the sample (at most 5 M descriptors), the held full sets (2 M), k-means'
@@ -138,13 +146,13 @@ pub fn estimate(cmd: &ResourcesCmd) -> Result<(String, Vec<Need>)> {
         Need {
             command: "segment",
             threads: 1,
-            memory_bytes: (BASE + source + 4.0 * w * h * 8.0) as u64,
+            memory_bytes: (BASE + STAGE_WORK + source + 4.0 * w * h * 8.0) as u64,
             note: format!("decoder {}, LK pyramids", mb(source)),
         },
         Need {
             command: "quantise",
             threads,
-            memory_bytes: (BASE + source + surf + vocab + 4.0 * w * h) as u64,
+            memory_bytes: (BASE + STAGE_WORK + source + surf + vocab + 4.0 * w * h) as u64,
             note: format!(
                 "decoder {}, SURF {}, vocabulary {}",
                 mb(source),
@@ -155,7 +163,7 @@ pub fn estimate(cmd: &ResourcesCmd) -> Result<(String, Vec<Need>)> {
         Need {
             command: "map",
             threads: 1,
-            memory_bytes: (BASE + map + revise) as u64,
+            memory_bytes: (BASE + MAP_WORK + map + revise) as u64,
             note: format!(
                 "{} views {}{}",
                 cmd.views,
@@ -170,7 +178,15 @@ pub fn estimate(cmd: &ResourcesCmd) -> Result<(String, Vec<Need>)> {
         Need {
             command: "run",
             threads,
-            memory_bytes: (BASE + source + frames + surf + vocab + map + revise) as u64,
+            memory_bytes: (BASE
+                + STAGE_WORK
+                + MAP_WORK
+                + source
+                + frames
+                + surf
+                + vocab
+                + map
+                + revise) as u64,
             note: format!(
                 "all stages at once: frames in flight {}, map {}",
                 mb(frames),

@@ -828,7 +828,12 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
             Some((p2, range.trim().to_string()))
         }
     };
-    let base = cmd.model.params()?;
+    let mut base = cmd.model.params()?;
+    if cmd.model.revise.is_none() {
+        // The swept curves are the paper's model, which decides each visit once; the
+        // `default` run beside them is the map's default, revision included.
+        base.revise = egomap_map::Revise::Off;
+    }
     let kind = cmd.model.threshold_kind;
 
     // Inputs, read once.

@@ -75,10 +75,11 @@ pub struct MapArgs {
     /// off, f64].
     #[arg(long)]
     pub f32_weights: bool,
-    /// Beyond the paper: at the end of every video, revise past decisions by the model's own
-    /// rule, leave-one-out (MapParams::revise, docs/model.md); the map keeps every visit's
-    /// words [default: off]. A map continued with --map keeps its own setting: asking for
-    /// another is refused (a map made without revision has no log to revise).
+    /// At the end of every video, revise past decisions by the model's own rule,
+    /// leave-one-out (MapParams::revise, docs/model.md); the map keeps every visit's words
+    /// [default: visits; `egomap sweep`'s curves: off, the paper's model]. A map continued
+    /// with --map keeps its own setting: asking for another is refused (a map made without
+    /// revision has no log to revise).
     #[arg(long, value_enum)]
     pub revise: Option<ReviseArg>,
     /// Beyond the paper: the mean-field margin grows with the map by VALUE × √(2 ln M) nats

@@ -848,8 +848,12 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     );
     assert!(eval_txt.contains(&report.to_string()), "{eval_txt}");
 
-    // Without revision there is no final assignment file: visits.csv is final.
-    assert!(!reference().join("final-visits.csv").exists());
+    // The default revises: the reference run has its final assignment too.
+    assert!(reference().join("final-visits.csv").exists());
+    let off = || MapArgs {
+        revise: Some(crate::mapargs::ReviseArg::Off),
+        ..model()
+    };
 
     // `egomap map` writes it beside its output, from the run's intermediates.
     let name = crate::cmd_map::video_name(&f.video.display().to_string());
@@ -884,7 +888,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     // `egomap map --final-visits` for a map that does not revise is refused, naming the
     // option, before anything is written.
     let asked = stage.join("none.final-visits.csv");
-    let e = crate::cmd_map::run(&map_cmd("none.egm", Some(asked.clone()), model())).unwrap_err();
+    let e = crate::cmd_map::run(&map_cmd("none.egm", Some(asked.clone()), off())).unwrap_err();
     let e = format!("{e:#}");
     assert!(
         e.contains("--final-visits") && e.contains("does not revise"),
@@ -893,9 +897,11 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     assert!(!asked.exists() && !stage.join("none.egm").exists());
 
     // A run started afresh here without revision removes the earlier run's
-    // final-visits.csv, which is not this run's.
+    // final-visits.csv, which is not this run's: visits.csv is final.
     assert!(final_path.exists());
-    run_deadline(cmd(vec![f.video.clone()], &out), Faults::default()).unwrap();
+    let mut plain = cmd(vec![f.video.clone()], &out);
+    plain.model = off();
+    run_deadline(plain, Faults::default()).unwrap();
     assert!(!final_path.exists());
     assert!(out.join("visits.csv").exists());
 }

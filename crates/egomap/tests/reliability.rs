@@ -1545,7 +1545,9 @@ fn peak_rss(args: &[String]) -> u64 {
 }
 
 /// `egomap resources` gives each command's peak memory as an upper bound that is not far
-/// off: measured peaks of segment, quantise and map lie below it, within 150 MB.
+/// off: what segment, quantise and map hold above the process's own base (measured here as
+/// `inspect`'s peak, since a debug build's base is larger than a release build's 100 MB)
+/// lies below the estimate's share above its base, within 150 MB.
 #[test]
 fn the_resource_estimate_bounds_the_measured_peak() {
     let w = World::new();
@@ -1557,6 +1559,8 @@ fn the_resource_estimate_bounds_the_measured_peak() {
         &s(&w.seq),
         "--views",
         "8",
+        "--revise-hours",
+        "0.001",
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -1572,6 +1576,8 @@ fn the_resource_estimate_bounds_the_measured_peak() {
     };
     let seq = s(&w.seq);
     let vocab = s(&w.vocab);
+    let base = peak_rss(&args(&["inspect", &vocab]));
+    const ESTIMATED_BASE: u64 = 100_000_000;
     for (cmd, args) in [
         (
             "segment",
@@ -1617,11 +1623,11 @@ fn the_resource_estimate_bounds_the_measured_peak() {
             ]),
         ),
     ] {
-        let peak = peak_rss(&args);
-        let b = bound(cmd);
+        let held = peak_rss(&args).saturating_sub(base);
+        let b = bound(cmd) - ESTIMATED_BASE;
         assert!(
-            peak <= b && b <= peak + 150_000_000,
-            "{cmd}: measured {peak} bytes, estimated {b}"
+            held <= b && b <= held + 150_000_000,
+            "{cmd}: measured {held} bytes above the base, estimated {b}"
         );
     }
 }

@@ -20,6 +20,8 @@ pub fn params() -> MapParams {
         p_reject: 0.99,
         new_station: NewStationThreshold::MeanField { margin: 0.05 },
         detector: DetectorRates::Fixed,
+        // The online model of the paper; revise.rs turns revision on.
+        revise: egomap_map::Revise::Off,
         ..MapParams::default()
     }
 }

@@ -98,7 +98,12 @@ fn another_vocabulary_is_refused() {
 #[test]
 fn segments_that_do_not_match_the_frames_are_refused() {
     let frames: Vec<FrameObservation> = (0..10).map(|i| frame(i, &[1])).collect();
-    let mut map = Map::from_marginals(vec![0.1; 5], 0, MapParams::default()).unwrap();
+    // Without revision, so the one video id "v" can be given again and again.
+    let plain = MapParams {
+        revise: egomap_map::Revise::Off,
+        ..MapParams::default()
+    };
+    let mut map = Map::from_marginals(vec![0.1; 5], 0, plain).unwrap();
     let cases: Vec<(Vec<Segment>, &str)> = vec![
         // A gap: frames 4–5 are in no segment.
         (
