@@ -8,7 +8,8 @@
 #
 #   benches/compare.sh [OUT]        # default OUT: target/compare; table in OUT/compare.md
 #   ONLY="kmeans nearest" benches/compare.sh
-#   BIG=1 benches/compare.sh        # adds k-means at k = 10,000 on 1 M descriptors (minutes, 1 GB)
+#   BIG=1 benches/compare.sh        # adds k-means at k = 10,000 on 1 M and 5 M descriptors,
+#                                   # every point used (15 minutes, 6 GB)
 #
 # The peers (faiss-cpu, numpy, opencv-python for SIFT) go into .venv-peers from PyPI on the
 # first run. Threads: 2 for both sides of every comparison.
@@ -28,16 +29,17 @@ cd "$root"
 cargo build --release -q -p egomap
 
 if want kmeans; then
-    for spec in "200000 1000" ${BIG:+"1000000 10000"}; do
-        read -r n k <<<"$spec"
+    # n k iterations sample-cap (0: every point; 256 is faiss's default cap per centroid)
+    for spec in "200000 1000 5 256" ${BIG:+"1000000 10000 3 0" "5000000 10000 2 0"}; do
+        read -r n k iters cap <<<"$spec"
         l0=$(load)
-        python3 tools/scripts/kmeans_compare.py --n "$n" --k "$k" --iters 5 --threads 2 \
-            --own-init-iters 0 >"$out/kmeans-$k.txt"
-        j=$(json_of "$out/kmeans-$k.txt")
+        python3 tools/scripts/kmeans_compare.py --n "$n" --k "$k" --iters "$iters" --threads 2 \
+            --own-init-iters 0 --max-points-per-centroid "$cap" >"$out/kmeans-$n-$k.txt"
+        j=$(json_of "$out/kmeans-$n-$k.txt")
         read -r f e <<<"$(python3 -c "import json,sys; d=json.loads(sys.argv[1])['same_init']; print(f\"{d['faiss_iter_ms']:.1f} {d['egomap_iter_ms']:.1f}\")" "$j")"
         row "k-means, one Lloyd iteration, ${n}×128 → $k" "faiss-cpu Kmeans" \
             "$f ms" "$e ms" "$(python3 -c "print(f'{$e/$f:.2f}')")" "$l0 → $(load)" \
-            "python3 tools/scripts/kmeans_compare.py --n $n --k $k --iters 5 --own-init-iters 0"
+            "python3 tools/scripts/kmeans_compare.py --n $n --k $k --iters $iters --own-init-iters 0 --max-points-per-centroid $cap"
     done
 fi
 
