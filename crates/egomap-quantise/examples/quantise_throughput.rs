@@ -2,7 +2,7 @@
 //! processed frames per second, on bikes.mp4 resized to the given sizes.
 //!
 //! ```text
-//! cargo run --release -p egomap-quantise --example throughput -- [K] [FRAMES]
+//! cargo run --release -p egomap-quantise --example quantise_throughput -- [K] [FRAMES]
 //! ```
 //!
 //! The vocabulary has K words (default 10,000, the paper's size): K real 128-d SURF

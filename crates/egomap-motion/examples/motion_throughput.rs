@@ -3,7 +3,7 @@
 //! `--bench motion` is the reference on a quiet one).
 //!
 //! ```text
-//! cargo run --profile test -p egomap-motion --example throughput -- [--reps N]
+//! cargo run --profile test -p egomap-motion --example motion_throughput -- [--reps N]
 //!     [--max-corners M] [VIDEO]
 //! ```
 //! Without VIDEO: the stage alone on 100 frames of 640 × 360 (a zoom over a real photo, as in
