@@ -188,7 +188,7 @@ impl Serialize for Map {
 }
 
 impl Map {
-    /// The map as bincode bytes, layout [`MAP_FILE_VERSION`] (the lead's file container adds
+    /// The map as bincode bytes, layout [`MAP_FILE_VERSION`] (the driver's file container adds
     /// the header, which records the version).
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         if self.in_visit() {
