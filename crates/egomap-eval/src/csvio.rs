@@ -4,13 +4,13 @@
 use std::fs::File;
 use std::path::Path;
 
-use egomap_format::{AtomicFile, Segment, SegmentKind};
+use egomap_format::{AtomicFile, Segment};
 use serde::{Deserialize, Serialize};
 
 use crate::{Error, PredictedVisit, Result};
 
 /// Header of the annotation CSV.
-pub const ANNOTATION_HEADER: [&str; 4] = ["start_frame", "end_frame", "kind", "station"];
+pub const ANNOTATION_HEADER: [&str; 4] = egomap_format::annotation::HEADER;
 
 /// Header of the visit-assignments CSV.
 pub const ASSIGNMENTS_HEADER: [&str; 8] = [
@@ -23,15 +23,6 @@ pub const ASSIGNMENTS_HEADER: [&str; 8] = [
     "station",
     "is_new",
 ];
-
-#[derive(Deserialize)]
-struct AnnotationRow {
-    start_frame: u64,
-    end_frame: u64,
-    kind: String,
-    #[serde(default)]
-    station: Option<String>,
-}
 
 fn reader(path: &Path) -> Result<csv::Reader<File>> {
     let file = File::open(path).map_err(|source| Error::Io {
@@ -59,110 +50,35 @@ fn invalid(path: &Path, line: u64, message: String) -> Error {
     }
 }
 
-/// Reads a ground-truth annotation: header `start_frame,end_frame,kind,station`, `kind`
-/// `visit` or `transition`, `station` required for visits and empty for transitions,
-/// frames inclusive, segments non-overlapping (they need not cover every frame). Lines
-/// starting with `#` are comments. Segments come back sorted by start frame.
+/// Reads a ground-truth annotation (the format crate's codec,
+/// [`egomap_format::annotation`]): header `start_frame,end_frame,kind,station`, `kind`
+/// `visit` or `transition`, `station` required for visits and empty for transitions, frames
+/// inclusive, segments non-overlapping (they need not cover every frame). Lines starting
+/// with `#` are comments. Segments come back sorted by start frame.
 pub fn read_annotation(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
     let path = path.as_ref();
-    let mut rdr = reader(path)?;
-    let headers = rdr.headers().map_err(csv_err(path))?.clone();
-    for col in ["start_frame", "end_frame", "kind"] {
-        if !headers.iter().any(|h| h == col) {
-            return Err(invalid(
-                path,
-                1,
-                format!(
-                    "no column {col:?} (header: {})",
-                    headers.iter().collect::<Vec<_>>().join(",")
-                ),
-            ));
-        }
-    }
-    let mut segments: Vec<(u64, Segment)> = Vec::new();
-    for rec in rdr.records() {
-        let rec = rec.map_err(csv_err(path))?;
-        let line = rec.position().map_or(0, |p| p.line());
-        let row: AnnotationRow = rec.deserialize(Some(&headers)).map_err(csv_err(path))?;
-        if row.start_frame > row.end_frame {
-            return Err(invalid(
+    egomap_format::annotation::read(path, egomap_format::annotation::Labels::Required).map_err(
+        |e| match e {
+            egomap_format::Error::Annotation { path, line, reason } => Error::InvalidRow {
                 path,
                 line,
-                format!(
-                    "start_frame {} after end_frame {}",
-                    row.start_frame, row.end_frame
-                ),
-            ));
-        }
-        let station = row.station.filter(|s| !s.is_empty());
-        let kind = match row.kind.to_ascii_lowercase().as_str() {
-            "visit" => SegmentKind::Visit,
-            "transition" => SegmentKind::Transition,
-            other => {
-                return Err(invalid(
-                    path,
-                    line,
-                    format!("kind {other:?} (expected visit or transition)"),
-                ))
-            }
-        };
-        match (kind, &station) {
-            (SegmentKind::Visit, None) => {
-                return Err(invalid(path, line, "a visit needs a station label".into()))
-            }
-            (SegmentKind::Transition, Some(s)) => {
-                return Err(invalid(
-                    path,
-                    line,
-                    format!("a transition has no station (got {s:?})"),
-                ))
-            }
-            _ => {}
-        }
-        segments.push((
-            line,
-            Segment {
-                start_frame: row.start_frame,
-                end_frame: row.end_frame,
-                kind,
-                label: station,
+                message: reason,
             },
-        ));
-    }
-    segments.sort_by_key(|(_, s)| (s.start_frame, s.end_frame));
-    for w in segments.windows(2) {
-        if w[1].1.start_frame <= w[0].1.end_frame {
-            return Err(invalid(
-                path,
-                w[1].0,
-                format!(
-                    "segment {}..={} overlaps the segment {}..={} of line {}",
-                    w[1].1.start_frame,
-                    w[1].1.end_frame,
-                    w[0].1.start_frame,
-                    w[0].1.end_frame,
-                    w[0].0
-                ),
-            ));
-        }
-    }
-    Ok(segments.into_iter().map(|(_, s)| s).collect())
+            egomap_format::Error::Io { path, source } => Error::Io { path, source },
+            source => Error::Format {
+                path: path.to_path_buf(),
+                source,
+            },
+        },
+    )
 }
 
 /// Writes an annotation (atomically: a temporary file, then rename).
 pub fn write_annotation(path: impl AsRef<Path>, segments: &[Segment]) -> Result<()> {
     let path = path.as_ref();
-    atomic_csv(path, |w| {
-        w.write_record(ANNOTATION_HEADER)?;
-        for s in segments {
-            w.write_record([
-                s.start_frame.to_string(),
-                s.end_frame.to_string(),
-                s.kind.as_str().to_string(),
-                s.label.clone().unwrap_or_default(),
-            ])?;
-        }
-        Ok(())
+    egomap_format::annotation::write(path, segments).map_err(|source| Error::Format {
+        path: path.to_path_buf(),
+        source,
     })
 }
 
@@ -328,7 +244,7 @@ mod tests {
         );
         let segs = read_annotation(&p).unwrap();
         assert_eq!(segs.len(), 3);
-        assert_eq!(segs[1].kind, SegmentKind::Transition);
+        assert_eq!(segs[1].kind, egomap_format::SegmentKind::Transition);
         assert_eq!(segs[1].label, None);
         assert_eq!(segs[2].label.as_deref(), Some("kitchen"));
         let q = dir.path().join("out.csv");
@@ -392,7 +308,10 @@ mod tests {
             "start_frame,end_frame,kind,station\nx,9,visit,a\n",
         );
         let e = read_annotation(&p).unwrap_err();
-        assert!(matches!(e, Error::Csv { .. }));
+        assert!(
+            matches!(&e, Error::InvalidRow { line: 2, message, .. } if message.contains("frame index")),
+            "{e:?}"
+        );
         assert!(e.to_string().contains("notnum.csv"));
         let e = read_annotation(dir.path().join("missing.csv")).unwrap_err();
         assert!(matches!(e, Error::Io { .. }) && e.to_string().contains("missing.csv"));

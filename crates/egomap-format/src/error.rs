@@ -16,6 +16,16 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// An annotation CSV is malformed.
+    #[error("{path}: line {line}: {reason}")]
+    Annotation {
+        /// The file concerned.
+        path: PathBuf,
+        /// 1-based line number (the header's line for a bad header).
+        line: u64,
+        /// What is wrong.
+        reason: String,
+    },
     /// The file does not start with egomap's magic bytes.
     #[error("{path}: not an egomap intermediate file (bad magic bytes)")]
     BadMagic {

@@ -19,9 +19,10 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// A file could not be written whole (the format crate's atomic writer failed).
+    /// The format crate refused a file: an atomic write failed, or an annotation CSV is
+    /// malformed.
     #[error(transparent)]
-    Write(#[from] egomap_format::Error),
+    Format(#[from] egomap_format::Error),
     /// A world description could not be read or written as JSON.
     #[error("{path}: {source}")]
     Json {

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use egomap_format::{Segment, SegmentKind};
+use egomap_format::Segment;
 use egomap_opencv::writer::{best_codec, Codec, VideoWriter};
 
 use crate::plan::{FrameTruth, Plan};
@@ -14,7 +14,8 @@ use crate::source::FrameSource;
 use crate::world::World;
 use crate::{Error, Result};
 
-/// Header of the annotation CSV (SPEC §6): frames inclusive, station empty for transitions.
+/// Header of the annotation CSV (SPEC §6): frames inclusive, station empty for transitions
+/// (the format crate's [`egomap_format::annotation::HEADER`]).
 pub const ANNOTATION_HEADER: &str = "start_frame,end_frame,kind,station";
 /// Header of the per-frame CSV: station and view empty for transitions.
 pub const VIEWS_HEADER: &str = "frame,time,kind,station,view";
@@ -40,21 +41,9 @@ pub fn ground_truth(world: &World, params: &RenderParams) -> Result<GroundTruth>
     })
 }
 
-/// The annotation CSV text of `segments`.
+/// The annotation CSV text of `segments` (the format crate's codec).
 pub fn annotation_csv(segments: &[Segment]) -> String {
-    let mut s = String::with_capacity(32 * segments.len() + 40);
-    s.push_str(ANNOTATION_HEADER);
-    s.push('\n');
-    for seg in segments {
-        s.push_str(&format!(
-            "{},{},{},{}\n",
-            seg.start_frame,
-            seg.end_frame,
-            seg.kind.as_str(),
-            seg.label.as_deref().unwrap_or("")
-        ));
-    }
-    s
+    egomap_format::annotation::to_csv(segments)
 }
 
 /// The per-frame CSV text: `frame,time,kind,station,view`, time in seconds with 6 decimals.
@@ -82,52 +71,12 @@ pub fn views_csv(world: &World, truth: &GroundTruth, fps: f64) -> String {
     s
 }
 
-/// Reads an annotation CSV (header `start_frame,end_frame,kind,station`).
+/// Reads a ground-truth annotation CSV (the format crate's codec: every visit labelled).
 pub fn read_annotation_csv(path: impl AsRef<Path>) -> Result<Vec<Segment>> {
-    let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let bad = |line: usize, why: &str| {
-        Error::io(
-            path,
-            std::io::Error::new(
-                std::io::ErrorKind::InvalidData,
-                format!("line {line}: {why}"),
-            ),
-        )
-    };
-    let mut lines = text.lines().enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim() == ANNOTATION_HEADER => {}
-        _ => return Err(bad(1, &format!("expected header {ANNOTATION_HEADER:?}"))),
-    }
-    let mut out = Vec::new();
-    for (i, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 4 {
-            return Err(bad(i + 1, "expected 4 fields"));
-        }
-        let num = |s: &str| {
-            s.trim()
-                .parse::<u64>()
-                .map_err(|_| bad(i + 1, "bad frame number"))
-        };
-        let kind = match f[2].trim() {
-            "visit" => SegmentKind::Visit,
-            "transition" => SegmentKind::Transition,
-            _ => return Err(bad(i + 1, "kind must be visit or transition")),
-        };
-        let label = f[3].trim();
-        out.push(Segment {
-            start_frame: num(f[0])?,
-            end_frame: num(f[1])?,
-            kind,
-            label: (!label.is_empty()).then(|| label.to_string()),
-        });
-    }
-    Ok(out)
+    Ok(egomap_format::annotation::read(
+        path,
+        egomap_format::annotation::Labels::Required,
+    )?)
 }
 
 /// Write a text file whole or not at all (the format crate's atomic writer), so a killed
