@@ -2,7 +2,7 @@
 
 use std::process::{Command, Stdio};
 
-use egomap_format::{write_object, DescriptorKind, Dims, FileKind, TrainingStats, Vocabulary};
+mod common;
 
 /// `egomap inspect FILE | head`: the reader goes away before egomap writes. The process must
 /// end quietly (SIGPIPE, as other tools do), not panic in `println!`.
@@ -12,22 +12,7 @@ fn a_closed_stdout_pipe_ends_the_process_without_a_panic() {
     use std::os::unix::process::ExitStatusExt;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("v.egv");
-    let k = 4u32;
-    let v = Vocabulary {
-        kind: DescriptorKind::Sift,
-        dim: 128,
-        k,
-        centroids: vec![0.5; (k * 128) as usize],
-        marginals: vec![0.25; k as usize],
-        seed: 1,
-        stats: TrainingStats::default(),
-    };
-    let dims = Dims {
-        descriptor_len: 128,
-        vocab_size: k,
-        vocab_fingerprint: v.fingerprint(),
-    };
-    write_object(&path, FileKind::Vocabulary, "cli test", dims, &v).unwrap();
+    common::vocabulary(&path, 4);
 
     let mut child = Command::new(env!("CARGO_BIN_EXE_egomap"))
         .arg("inspect")
