@@ -81,6 +81,25 @@ pub fn duration(secs: f64) -> String {
     }
 }
 
+/// A bar for `stage` over `total` items called `unit` (a spinner when unknown): prefix,
+/// counts, rate, ETA and a message, the one look of every bar.
+pub fn styled_bar(stage: &str, total: Option<u64>, unit: &str) -> ProgressBar {
+    let bar = match total {
+        Some(n) => ProgressBar::new(n),
+        None => ProgressBar::new_spinner(),
+    };
+    let template = if total.is_some() {
+        format!("{{prefix:>9}} [{{bar:30}}] {{pos}}/{{len}} {unit} {{per_sec}} ETA {{eta}} {{msg}}")
+    } else {
+        format!("{{prefix:>9}} {{spinner}} {{pos}} {unit} {{per_sec}} {{msg}}")
+    };
+    if let Ok(style) = ProgressStyle::with_template(&template) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(stage.to_string());
+    bar
+}
+
 /// A stage's progress: items, rate, ETA and a message.
 #[derive(Debug)]
 pub struct Progress {
@@ -114,24 +133,10 @@ impl Progress {
     /// A bar for `stage` over `total` items called `unit` (images, iterations, runs).
     pub fn with_unit(stage: &str, total: Option<u64>, unit: &str, quiet: bool) -> Self {
         let display = Display::detect(quiet);
-        let bar = match total {
-            Some(n) => ProgressBar::new(n),
-            None => ProgressBar::new_spinner(),
-        };
+        let bar = styled_bar(stage, total, unit);
         if display != Display::Bars {
             bar.set_draw_target(ProgressDrawTarget::hidden());
         }
-        let template = if total.is_some() {
-            format!(
-                "{{prefix:>9}} [{{bar:30}}] {{pos}}/{{len}} {unit} {{per_sec}} ETA {{eta}} {{msg}}"
-            )
-        } else {
-            format!("{{prefix:>9}} {{spinner}} {{pos}} {unit} {{per_sec}} {{msg}}")
-        };
-        if let Ok(style) = ProgressStyle::with_template(&template) {
-            bar.set_style(style.progress_chars("=> "));
-        }
-        bar.set_prefix(stage.to_string());
         if display == Display::Bars {
             bar.enable_steady_tick(Duration::from_millis(250));
         }

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{bounded, Sender};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget};
 use serde_json::{json, Value};
 
 use crate::progress::{counts_line, Display};
@@ -294,20 +294,7 @@ impl Bars {
     fn new(frames: Option<u64>, observations: Option<u64>) -> Self {
         let multi = MultiProgress::with_draw_target(ProgressDrawTarget::stderr_with_hz(5));
         let bar = |name: &str, total: Option<u64>, unit: &str| {
-            let b = multi.add(match total {
-                Some(n) => ProgressBar::new(n),
-                None => ProgressBar::new_spinner(),
-            });
-            let template = if total.is_some() {
-                format!("{{prefix:>9}} [{{bar:30}}] {{pos}}/{{len}} {unit} {{per_sec}} ETA {{eta}} {{msg}}")
-            } else {
-                format!("{{prefix:>9}} {{spinner}} {{pos}} {unit} {{per_sec}} {{msg}}")
-            };
-            if let Ok(style) = ProgressStyle::with_template(&template) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b.set_prefix(name.to_string());
-            b
+            multi.add(crate::progress::styled_bar(name, total, unit))
         };
         Bars {
             decode: bar("decode", frames, "frames"),
