@@ -123,9 +123,12 @@ pub struct LikelihoodTable {
     live: Vec<bool>,
 }
 
-/// Columns per block: the f64 accumulator of a block (4 KiB) stays in L1 while every present
-/// word's row segment streams past it.
-const BLOCK: usize = 512;
+/// Columns per block: the f64 accumulator of a block (16 KiB) stays in a 32 KiB L1 while
+/// every present word's row segment (8 KiB of f32) streams past it. Segments this long keep
+/// the hardware prefetcher ahead: 512 columns (2 KiB segments) read a 10,000-view table at
+/// two thirds of the speed (`docs/benchmarks.md`). A column's additions are in word order
+/// whatever the block, so the block size does not change a bit of the result.
+const BLOCK: usize = 2048;
 
 impl LikelihoodTable {
     /// An empty table for a vocabulary of `vocab_size` words.
