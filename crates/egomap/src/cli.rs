@@ -58,7 +58,7 @@ enum Command {
     /// The paper's Fig. 3 experiment: AMI against station count over a parameter sweep.
     Sweep(crate::cmd_sweep::SweepCmd),
     /// Run the whole pipeline on one or more videos.
-    Run(crate::pipeline::RunCmd),
+    Run(crate::cmd_run::RunCmd),
     /// Write report.html for a run's output folder: stations with keyframes, the map graph,
     /// timelines and the evaluation.
     Report(crate::cmd_report::ReportCmd),
@@ -103,10 +103,10 @@ pub fn run() -> Result<ExitCode> {
         Command::Segment(cmd) => crate::cmd_segment::run(&cmd)?,
         Command::Soak(cmd) => crate::soak::run(&cmd)?,
         Command::Run(cmd) => {
-            let s = crate::pipeline::run(&cmd)?;
+            let s = crate::cmd_run::run(&cmd)?;
             if cmd.log_json {
                 return Ok(if s.interrupted {
-                    ExitCode::from(crate::interrupt::exit_status().unwrap_or(130))
+                    ExitCode::from(egomap_pipeline::interrupt::exit_status().unwrap_or(130))
                 } else {
                     ExitCode::SUCCESS
                 });
@@ -128,7 +128,7 @@ pub fn run() -> Result<ExitCode> {
             }
             if s.interrupted {
                 return Ok(ExitCode::from(
-                    crate::interrupt::exit_status().unwrap_or(130),
+                    egomap_pipeline::interrupt::exit_status().unwrap_or(130),
                 ));
             }
         }

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use egomap_map::{estimate_detector, CalibrationParams, WindowHistogram};
 
-use crate::files;
+use egomap_pipeline::files;
 
 /// Flags of `egomap calibrate`.
 #[derive(Debug, Args)]

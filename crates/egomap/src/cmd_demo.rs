@@ -103,7 +103,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     let video = egomap_synth::cached_video(&world, &params)?;
 
     // 3. The pipeline, with evaluation against the exact ground truth.
-    let run = crate::pipeline::RunCmd {
+    let run = crate::cmd_run::RunCmd {
         join: false,
         folder_fps: 25.0,
         videos: vec![video.video.clone()],
@@ -132,7 +132,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             margin_growth: None,
         },
     };
-    let s = crate::pipeline::run(&run)?;
+    let s = crate::cmd_run::run(&run)?;
     println!();
     println!(
         "egomap demo: world {} (seed {}), {:.1} min of synthetic first-person video",

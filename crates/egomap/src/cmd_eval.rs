@@ -57,14 +57,14 @@ pub fn run(cmd: &EvalCmd) -> Result<()> {
     if let Some(path) = &cmd.json {
         let text = serde_json::to_string_pretty(&report.to_json())
             .context("encoding the evaluation as JSON")?;
-        let mut f = crate::atomic::AtomicFile::create(path)?;
+        let mut f = egomap_pipeline::atomic::AtomicFile::create(path)?;
         std::io::Write::write_all(&mut f, text.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
         f.commit()?;
     }
     if let Some(dir) = &cmd.figures {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        crate::figures::matching_figures(&report, dir)?;
+        egomap_pipeline::figures::matching_figures(&report, dir)?;
         eprintln!(
             "eval: wrote matching.png and matching.svg in {}",
             dir.display()

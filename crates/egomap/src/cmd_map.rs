@@ -7,11 +7,12 @@ use clap::Args;
 use egomap_format::{FileKind, FrameObservation, SourceInfo, StreamReader};
 use egomap_map::{Event, Map};
 
-use crate::atomic::AtomicFile;
-use crate::files;
 use crate::mapargs::MapArgs;
-use crate::outputs::CsvSink;
-use crate::progress::Progress;
+use egomap_pipeline::atomic::AtomicFile;
+use egomap_pipeline::files;
+use egomap_pipeline::naming::{sibling, video_name};
+use egomap_pipeline::outputs::CsvSink;
+use egomap_pipeline::progress::Progress;
 
 /// Flags of `egomap map`.
 #[derive(Debug, Args)]
@@ -68,44 +69,11 @@ pub struct MapCmd {
     pub model: MapArgs,
 }
 
-/// `OUTPUT` with its extension replaced by `suffix`.
-pub fn sibling(output: &Path, suffix: &str) -> PathBuf {
-    let stem = output
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "map".into());
-    output.with_file_name(format!("{stem}{suffix}"))
-}
-
-/// A video's name from its path: the file stem.
-pub fn video_name(source: &str) -> String {
-    Path::new(source)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| source.to_string())
-}
-
-/// `name`, or, if `used` has it already, `name-2`, `name-3`, … (the first free one); the
-/// result is added to `used`. Video ids must be distinct within a map, and cameras restart
-/// their file numbers on every card (two days' `GOPR0001.MP4`).
-pub fn unique_video_name(used: &mut std::collections::BTreeSet<String>, name: String) -> String {
-    let unique = if used.contains(&name) {
-        (2..)
-            .map(|k| format!("{name}-{k}"))
-            .find(|n| !used.contains(n))
-            .unwrap_or(name)
-    } else {
-        name
-    };
-    used.insert(unique.clone());
-    unique
-}
-
 /// Run `egomap map`.
 pub fn run(cmd: &MapCmd) -> Result<()> {
     // From the start, so that a signal at any point ends the command as one during the
     // frames does: nothing written, the outputs as they were, exit 130 or 143.
-    crate::interrupt::install();
+    egomap_pipeline::interrupt::install();
     let visits_path = cmd
         .visits
         .clone()
@@ -150,7 +118,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     let mut map = match (&cmd.map, &vocab) {
         (Some(p), _) => {
             let m = files::load_map(p)?;
-            cmd.model.check_continuing(&m, p)?;
+            cmd.model.model().check_continuing(&m, p)?;
             eprintln!(
                 "egomap: continuing {} ({} stations); its model parameters are kept",
                 p.display(),
@@ -221,7 +189,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     // they were) and the command exits 130 or 143.
     let input_path = cmd.frames.clone();
     let frames = reader.by_ref().map(|r| {
-        if crate::interrupt::requested() {
+        if egomap_pipeline::interrupt::requested() {
             return Err(egomap_format::Error::Io {
                 path: input_path.clone(),
                 source: std::io::Error::new(
@@ -233,7 +201,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         r
     });
     let summary = egomap_map::run_stream(&mut map, frames, &segments, &video_id, &mut sink);
-    if crate::interrupt::requested() {
+    if egomap_pipeline::interrupt::requested() {
         let kept: Vec<String> = [&cmd.output, &visits_path, &frames_path, &final_path]
             .into_iter()
             .chain(cmd.json.as_ref())
@@ -267,7 +235,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
     }
     if let Some(dir) = &cmd.figures {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        crate::figures::map_figures(&map, dir)?;
+        egomap_pipeline::figures::map_figures(&map, dir)?;
     }
     if let Some(j) = &cmd.summary {
         let mut written = vec![&cmd.output, &visits_path, &frames_path];
@@ -275,7 +243,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
             written.push(&final_path);
         }
         written.extend(cmd.json.as_ref());
-        let mut doc = serde_json::to_value(crate::outputs::VideoSummary::new(
+        let mut doc = serde_json::to_value(egomap_pipeline::outputs::VideoSummary::new(
             &video_id,
             &summary,
             map.num_stations(),
@@ -294,7 +262,7 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         summary.visits,
         summary.new_stations,
         map.num_stations(),
-        crate::outputs::confidence_line(&confidence, map.params().new_station)
+        egomap_pipeline::outputs::confidence_line(&confidence, map.params().new_station)
     );
     println!(
         "wrote {}, {}, {}{}",

@@ -5,11 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use egomap_format::{FileKind, FrameObservation, PathPlan, StreamWriter};
-use egomap_opencv::reader::{ReaderParams, Stride};
 use egomap_quantise::{QuantiseParams, QuantiseRun};
 
-use crate::files;
-use crate::progress::Progress;
+use egomap_pipeline::files;
+use egomap_pipeline::progress::Progress;
 
 /// Flags of `egomap quantise`.
 #[derive(Debug, Args)]
@@ -51,7 +50,7 @@ pub struct QuantiseCmd {
 impl QuantiseCmd {
     /// The quantisation parameters these flags describe.
     pub fn params(&self) -> QuantiseParams {
-        quantise_params(
+        files::quantise_params(
             self.rate,
             self.max_side,
             self.folder_fps,
@@ -61,36 +60,9 @@ impl QuantiseCmd {
     }
 }
 
-/// Quantisation parameters from the common flags.
-pub fn quantise_params(
-    rate: f64,
-    max_side: u32,
-    folder_fps: f64,
-    max_features: usize,
-    counts: bool,
-) -> QuantiseParams {
-    let reader = ReaderParams {
-        stride: if rate > 0.0 {
-            Stride::TargetFps(rate)
-        } else {
-            Stride::All
-        },
-        ..files::decode_params(max_side, folder_fps)
-    };
-    let mut p = QuantiseParams {
-        counts,
-        ..QuantiseParams::default()
-    }
-    .with_reader(reader);
-    p.features = p
-        .features
-        .with_max_features((max_features > 0).then_some(max_features));
-    p
-}
-
 /// Run `egomap quantise`.
 pub fn run(cmd: &QuantiseCmd) -> Result<()> {
-    crate::interrupt::install();
+    egomap_pipeline::interrupt::install();
     let mut plan = PathPlan::new();
     files::video_inputs(&mut plan, "VIDEO", &cmd.videos);
     plan.input("--vocab", &cmd.vocab)
@@ -109,7 +81,7 @@ pub fn run(cmd: &QuantiseCmd) -> Result<()> {
     let progress = Progress::new("quantise", run.expected_frames(), cmd.quiet);
     let result = run.run(
         |obs| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-            if crate::interrupt::requested() {
+            if egomap_pipeline::interrupt::requested() {
                 return Err("interrupted by a signal".into());
             }
             writer.write(&obs)?;

@@ -2,12 +2,11 @@
 //! their keyframes, the map graph, a timeline per video, the evaluation with ground truth),
 //! built by `egomap_report` from the run's outputs. `egomap run` writes it at its end.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use clap::Args;
-use egomap_map::Map;
-use egomap_report::{ReportInputs, Truth, REPORT_FILE};
+use egomap_report::{ReportInputs, REPORT_FILE};
 
 /// Flags of `egomap report`.
 #[derive(Debug, Args)]
@@ -66,7 +65,7 @@ pub fn run(cmd: &ReportCmd) -> Result<()> {
     plan.inputs("--gt", &gt);
     plan.output("-o", &output);
     plan.check()?;
-    let map = crate::files::load_map(&map_path)?;
+    let map = egomap_pipeline::files::load_map(&map_path)?;
     let mut names: Vec<String> = state
         .recordings
         .iter()
@@ -81,59 +80,8 @@ pub fn run(cmd: &ReportCmd) -> Result<()> {
             }
         }
     }
-    let truth = truth_of(&names, &gt)?;
-    write(&cmd.dir, &map, truth.as_ref(), &output, &cmd.title)?;
+    let truth = egomap_pipeline::page::truth_of(&names, &gt)?;
+    egomap_pipeline::page::write(&cmd.dir, &map, truth.as_ref(), &output, &cmd.title)?;
     println!("wrote {}", output.display());
     Ok(())
-}
-
-/// The ground truth of `videos` (the run's recordings by name) from `gt`, one file each.
-pub fn truth_of(videos: &[String], gt: &[PathBuf]) -> Result<Option<Truth>> {
-    if gt.is_empty() {
-        return Ok(None);
-    }
-    if videos.len() != gt.len() {
-        bail!(
-            "{} ground-truth files for {} videos: give one --gt per video, in the run's order",
-            gt.len(),
-            videos.len()
-        );
-    }
-    let videos = videos
-        .iter()
-        .zip(gt)
-        .map(|(v, p)| {
-            egomap_eval::read_annotation(p)
-                .with_context(|| format!("--gt {}", p.display()))
-                .map(|segs| (v.clone(), segs))
-        })
-        .collect::<Result<_>>()?;
-    Ok(Some(Truth { videos }))
-}
-
-/// Build the report of the run in `dir` with `map`, evaluated against `truth` when given,
-/// and write it atomically to `output`.
-pub fn write(
-    dir: &Path,
-    map: &Map,
-    truth: Option<&Truth>,
-    output: &Path,
-    title: &str,
-) -> Result<()> {
-    let mut inputs = ReportInputs::read(dir)?;
-    if let Some(t) = truth {
-        // With revision the online rows are comparable only within a video: score the
-        // map's final assignment, as `egomap run` does.
-        let (file, what) = if map.params().revise == egomap_map::Revise::Off {
-            ("visits.csv", "visits.csv (the online decisions)")
-        } else {
-            (
-                "final-visits.csv",
-                "final-visits.csv (the map's final assignment after revision)",
-            )
-        };
-        inputs.evaluation = Some(egomap_report::evaluate(&dir.join(file), t, what)?);
-    }
-    let html = egomap_report::render(map, &inputs, title)?;
-    crate::atomic::write_file(output, html.as_bytes())
 }

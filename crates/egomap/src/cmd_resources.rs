@@ -104,7 +104,7 @@ pub struct Need {
 pub fn estimate(cmd: &ResourcesCmd) -> Result<(String, Vec<Need>)> {
     let (k, dim, vocab_name) = match &cmd.vocab {
         Some(p) => {
-            let v = crate::files::load_vocab(p)?;
+            let v = egomap_pipeline::files::load_vocab(p)?;
             (v.k as usize, v.dim as usize, v.kind.name())
         }
         None => (cmd.k.unwrap_or(10_000), 128, "surf128".to_string()),

@@ -3,13 +3,13 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use egomap_format::{FileKind, MotionFrame, PathPlan, StreamWriter};
 use egomap_motion::MotionParams;
 use egomap_opencv::reader::FrameReader;
 
-use crate::progress::Progress;
+use egomap_pipeline::progress::Progress;
 
 /// Flags of `egomap segment`.
 #[derive(Debug, Args)]
@@ -53,7 +53,7 @@ pub struct SegmentCmd {
 
 /// Run `egomap segment`.
 pub fn run(cmd: &SegmentCmd) -> Result<()> {
-    crate::interrupt::install();
+    egomap_pipeline::interrupt::install();
     let mut params = MotionParams::default();
     if let Some(t) = cmd.motion_threshold {
         params.threshold = t;
@@ -66,7 +66,7 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         );
     }
     let mut plan = PathPlan::new();
-    crate::files::video_inputs(&mut plan, "VIDEO", &cmd.videos);
+    egomap_pipeline::files::video_inputs(&mut plan, "VIDEO", &cmd.videos);
     if let Some(gt) = &cmd.gt {
         plan.input("--gt", gt);
     }
@@ -75,7 +75,7 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         plan.output("--csv", csv);
     }
     if let Some(p) = &cmd.plot {
-        for p in crate::files::plot_paths(p) {
+        for p in egomap_pipeline::files::plot_paths(p) {
             plan.output("--plot", &p);
         }
     }
@@ -88,10 +88,10 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         .transpose()?;
     let reader = FrameReader::open_chapters(
         &cmd.videos,
-        &crate::files::decode_params(cmd.max_side, cmd.folder_fps),
+        &egomap_pipeline::files::decode_params(cmd.max_side, cmd.folder_fps),
     )?;
     let info = reader.info().clone();
-    let source = crate::files::source_info(&info);
+    let source = egomap_pipeline::files::source_info(&info);
     let mut writer = StreamWriter::<MotionFrame>::create(
         &cmd.output,
         FileKind::Motion,
@@ -104,7 +104,7 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
     let mut frames = Vec::new();
     let mut failure: Option<anyhow::Error> = None;
     for item in reader {
-        if crate::interrupt::requested() {
+        if egomap_pipeline::interrupt::requested() {
             failure = Some(anyhow::anyhow!("interrupted by a signal"));
             break;
         }
@@ -151,7 +151,11 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         // The CSV and the plot are written only at the end: they stay as they were too.
         let mut kept = vec![cmd.output.clone()];
         kept.extend(cmd.csv.iter().cloned());
-        kept.extend(cmd.plot.iter().flat_map(|p| crate::files::plot_paths(p)));
+        kept.extend(
+            cmd.plot
+                .iter()
+                .flat_map(|p| egomap_pipeline::files::plot_paths(p)),
+        );
         let kept: Vec<String> = kept
             .iter()
             .filter(|p| p.exists())
@@ -180,7 +184,7 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         egomap_motion::annotation::write_segments(csv, &summary.segments)?;
     }
     if let Some(p) = &cmd.plot {
-        draw_plot(
+        egomap_pipeline::figures::beta_plot(
             p,
             &frames,
             &summary.segments,
@@ -201,33 +205,5 @@ pub fn run(cmd: &SegmentCmd) -> Result<()> {
         summary.segments.len(),
         summary.fallback_frames
     );
-    Ok(())
-}
-
-/// Draw the β̂ plot to `path` (by extension; with none, both .png and .svg).
-pub fn draw_plot(
-    path: &std::path::Path,
-    frames: &[MotionFrame],
-    predicted: &[egomap_format::Segment],
-    truth: Option<&[egomap_format::Segment]>,
-    params: &MotionParams,
-    fps: f64,
-    title: &str,
-) -> Result<()> {
-    let betas: Vec<f64> = frames.iter().map(|f| f.beta_star).collect();
-    let curve = egomap_motion::segment_curve(&betas, fps, params);
-    let input = egomap_motion::plot::PlotInput {
-        frames,
-        predicted,
-        truth,
-        fps,
-        segment_curve: Some(&curve),
-        threshold: params.threshold,
-        title,
-    };
-    for p in crate::files::plot_paths(path) {
-        egomap_motion::plot::plot(&p, &input, 1400, 500)
-            .with_context(|| format!("drawing {}", p.display()))?;
-    }
     Ok(())
 }

@@ -26,11 +26,11 @@ use egomap_map::{
 };
 use rayon::prelude::*;
 
-use crate::atomic::AtomicFile;
-use crate::cmd_map::video_name;
-use crate::files;
 use crate::mapargs::{MapArgs, ThresholdKind};
-use crate::progress::Progress;
+use egomap_pipeline::atomic::AtomicFile;
+use egomap_pipeline::files;
+use egomap_pipeline::naming::video_name;
+use egomap_pipeline::progress::Progress;
 
 /// A model parameter a sweep can vary.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -851,7 +851,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
         };
         videos.push(Video {
             // Two files of one source still need distinct names in the map's history.
-            name: crate::cmd_map::unique_video_name(&mut names, name),
+            name: egomap_pipeline::naming::unique_video_name(&mut names, name),
             frames,
             truth,
             auto,
@@ -919,7 +919,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
         }
         b.build().context("starting the worker threads")?
     };
-    crate::interrupt::install();
+    egomap_pipeline::interrupt::install();
     let fingerprint = egomap_map::vocabulary_fingerprint(&vocab);
 
     // Model runs: (segmentation, method, setting), in output order.
@@ -964,7 +964,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     let model_results: Vec<Option<Result<Outcome>>> = pool.install(|| {
         jobs.par_iter()
             .map(|(seg, m, v, v2, p)| {
-                if crate::interrupt::requested() {
+                if egomap_pipeline::interrupt::requested() {
                     return None;
                 }
                 let r = run_model(
@@ -994,7 +994,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
     }
 
     // The k-means baseline over k, per segmentation.
-    if methods.contains(&Method::Kmeans) && !crate::interrupt::requested() {
+    if methods.contains(&Method::Kmeans) && !egomap_pipeline::interrupt::requested() {
         let data: Vec<VisitVectors> = segs
             .iter()
             .map(|s| visit_vectors(&videos, s, vocab.k as usize))
@@ -1014,7 +1014,7 @@ pub fn run(cmd: &SweepCmd) -> Result<()> {
             kjobs
                 .par_iter()
                 .map(|&(si, k)| {
-                    if crate::interrupt::requested() {
+                    if egomap_pipeline::interrupt::requested() {
                         return None;
                     }
                     let r = run_kmeans(&videos, &data[si], k, cmd.seed)

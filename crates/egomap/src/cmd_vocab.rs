@@ -10,8 +10,8 @@ use egomap_features::{extract, FeatureParams};
 use egomap_format::{DescriptorKind, SkippedImage, SurfDetector, SurfLayout, SurfOrientation};
 use egomap_vocab::{train_vocabulary_in_passes, KMeansParams, Pass, TrainingImage, VocabParams};
 
-use crate::files;
-use crate::progress::Progress;
+use egomap_pipeline::files;
+use egomap_pipeline::progress::Progress;
 
 /// The descriptor a vocabulary is built on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -243,7 +243,7 @@ fn read_image(
 
 /// Train a vocabulary; returns it (also written to `cmd.output`).
 pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
-    crate::interrupt::install();
+    egomap_pipeline::interrupt::install();
     let mut images = Vec::new();
     for f in &cmd.folders {
         if !f.is_dir() {
@@ -314,7 +314,7 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
         });
         bar.inc(1);
         bar.set_message(format!("inertia {:.4e} on {} points", r.inertia, r.points));
-        if crate::interrupt::requested() {
+        if egomap_pipeline::interrupt::requested() {
             eprintln!(
                 "egomap: stopping k-means after iteration {}; the vocabulary keeps it",
                 r.iteration
@@ -346,7 +346,7 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
                 bar.finish();
                 return None;
             }
-            if crate::interrupt::requested() {
+            if egomap_pipeline::interrupt::requested() {
                 stopped = true;
                 return Some(TrainingImage::Stop);
             }
@@ -366,7 +366,7 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
     if let Some(bar) = &km {
         bar.finish();
     }
-    if crate::interrupt::requested() {
+    if egomap_pipeline::interrupt::requested() {
         // A stopped k-means is a usable vocabulary, but not the one asked for: it goes
         // under a name that says so, and an earlier vocabulary at the output stays.
         let partial = egomap_format::partial_path(&cmd.output);

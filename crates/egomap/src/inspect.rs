@@ -101,7 +101,7 @@ pub fn inspect(path: &Path) -> Result<()> {
             print_end(r.trailer().map(|t| &t.status));
         }
         FileKind::Map => {
-            let map = crate::files::load_map(path)?;
+            let map = egomap_pipeline::files::load_map(path)?;
             let s = map.summary();
             let json = serde_json::to_string_pretty(&s)?;
             // The summary can be long (E, every view): show its head, point to the rest.

@@ -1,7 +1,6 @@
 //! The `egomap` binary: parses flags and hands over to [`cli::run`].
 #![deny(missing_docs)]
 
-mod atomic;
 mod cli;
 mod cmd_calibrate;
 mod cmd_demo;
@@ -10,25 +9,16 @@ mod cmd_map;
 mod cmd_quantise;
 mod cmd_report;
 mod cmd_resources;
+mod cmd_run;
 mod cmd_segment;
 mod cmd_sweep;
 mod cmd_vocab;
-mod faults;
-mod figures;
-mod files;
 mod inspect;
-mod interrupt;
-mod manifest;
 mod mapargs;
 mod options;
-mod outputs;
-mod pipeline;
-mod progress;
-mod report;
 #[cfg(test)]
 mod report_tests;
 mod soak;
-mod stages;
 #[cfg(test)]
 mod tests;
 
@@ -39,7 +29,7 @@ fn main() -> ExitCode {
     let res = cli::run();
     // A command a signal stopped reports it in its status (130 SIGINT, 143 SIGTERM), after
     // saving what it could, whether it then returned normally or with an error.
-    let stopped = interrupt::exit_status();
+    let stopped = egomap_pipeline::interrupt::exit_status();
     match res {
         Ok(code) => stopped.map_or(code, ExitCode::from),
         Err(err) => {

@@ -1,10 +1,9 @@
 //! Map-model flags shared by `map`, `run` and `sweep`.
 
-use std::path::Path;
-
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
-use egomap_map::{DetectorRates, Map, MapParams, NewStationThreshold, Revise, WeightStorage};
+use egomap_map::{MapParams, Revise};
+use egomap_pipeline::ModelParams;
 
 /// Which form the new-station threshold (paper eq 18) takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -88,18 +87,23 @@ pub struct MapArgs {
     pub margin_growth: Option<f64>,
 }
 
-impl ReviseArg {
-    /// The flag's value as typed.
-    fn name(self) -> &'static str {
-        match self {
-            ReviseArg::Off => "off",
-            ReviseArg::Visits => "visits",
-            ReviseArg::Stations => "stations",
+impl From<ThresholdKind> for egomap_pipeline::ThresholdKind {
+    fn from(k: ThresholdKind) -> Self {
+        use egomap_pipeline::ThresholdKind as K;
+        match k {
+            ThresholdKind::ExpectedPrior => K::ExpectedPrior,
+            ThresholdKind::PerFrame => K::PerFrame,
+            ThresholdKind::PerWord => K::PerWord,
+            ThresholdKind::Relative => K::Relative,
+            ThresholdKind::MeanField => K::MeanField,
+            ThresholdKind::OwnStation => K::OwnStation,
         }
     }
+}
 
-    fn mode(self) -> Revise {
-        match self {
+impl From<ReviseArg> for Revise {
+    fn from(r: ReviseArg) -> Self {
+        match r {
             ReviseArg::Off => Revise::Off,
             ReviseArg::Visits => Revise::Visits,
             ReviseArg::Stations => Revise::Stations,
@@ -108,120 +112,22 @@ impl ReviseArg {
 }
 
 impl MapArgs {
-    /// Refuse a `--revise` the map at `path`, being continued, does not have. A continued
-    /// map keeps all its parameters (the other flags are ignored, as `egomap map` says), but
-    /// this one cannot be honoured later either: revision relearns the map from every
-    /// visit's words, which a map made without it never kept (nor did any map saved before
-    /// map file version 3), so a revision covering only the visits from now on would drop the
-    /// others from the map.
-    pub fn check_continuing(&self, map: &Map, path: &Path) -> Result<()> {
-        self.check_same_model(map, path)?;
-        let Some(want) = self.revise else {
-            return Ok(());
-        };
-        let have = map.params().revise;
-        if want.mode() == have {
-            return Ok(());
-        }
-        if have == Revise::Off {
-            bail!(
-                "--revise {}: {} was made without revision, so the words of its past visits \
-                 were not kept and it cannot be revised (a continued map keeps its \
-                 parameters; maps saved before map file version 3 never revise); start a new \
-                 map with --revise to use it",
-                want.name(),
-                path.display()
-            );
-        }
-        bail!(
-            "--revise {}: {} was made with revision {have:?} and a continued map keeps its \
-             parameters; drop --revise, or start a new map",
-            want.name(),
-            path.display()
-        );
-    }
-
-    /// Refuse model flags given with a continued map (`--map`, `--resume`) that differ from
-    /// the map's own settings: a continued map keeps its parameters, so such a flag would be
-    /// silently dropped. The same value as the map's is accepted (a resumed command line).
-    fn check_same_model(&self, map: &Map, path: &Path) -> Result<()> {
-        let have = map.params();
-        let mut differ: Vec<String> = Vec::new();
-        if self.threshold.is_some() && self.threshold() != have.new_station {
-            differ.push(format!(
-                "--station-threshold {} (the map's threshold: {:?})",
-                self.threshold.unwrap_or_default(),
-                have.new_station
-            ));
-        }
-        for (flag, given, its) in [
-            ("--p-detect", self.p_detect, have.p_detect),
-            ("--p-reject", self.p_reject, have.p_reject),
-            ("--margin-growth", self.margin_growth, have.margin_growth),
-        ] {
-            if let Some(v) = given.filter(|v| *v != its) {
-                differ.push(format!("{flag} {v} (the map's: {its})"));
-            }
-        }
-        if self.one_view && !have.one_view_per_station {
-            differ.push("--one-view (the map allows several views per station)".into());
-        }
-        if self.f32_weights && have.storage != WeightStorage::F32 {
-            differ.push("--f32-weights (the map stores f64 weights)".into());
-        }
-        if !differ.is_empty() {
-            bail!(
-                "{}: a continued map keeps its own model settings, and these differ from them: \
-                 {}; drop them (the map's settings are used), or start a new map",
-                path.display(),
-                differ.join(", ")
-            );
-        }
-        Ok(())
-    }
-
-    /// The threshold these flags describe.
-    pub fn threshold(&self) -> NewStationThreshold {
-        let v = self.threshold.unwrap_or(match self.threshold_kind {
-            ThresholdKind::MeanField => NewStationThreshold::DEFAULT_MEAN_FIELD_MARGIN,
-            ThresholdKind::PerFrame => -6900.0,
-            ThresholdKind::PerWord => NewStationThreshold::AUTHORS_PER_VOCABULARY_WORD,
-            ThresholdKind::ExpectedPrior | ThresholdKind::Relative => 0.0,
-            ThresholdKind::OwnStation => NewStationThreshold::DEFAULT_OWN_STATION_FRACTION,
-        });
-        match self.threshold_kind {
-            ThresholdKind::ExpectedPrior => NewStationThreshold::ExpectedPrior { offset: v },
-            ThresholdKind::PerFrame => NewStationThreshold::LogPerFrame(v),
-            ThresholdKind::PerWord => NewStationThreshold::LogPerVocabularyWord(v),
-            ThresholdKind::Relative => NewStationThreshold::RelativeToPrior { margin: v },
-            ThresholdKind::MeanField => NewStationThreshold::MeanField { margin: v },
-            ThresholdKind::OwnStation => NewStationThreshold::OwnStation { fraction: v },
+    /// The model's parameters these flags ask for.
+    pub fn model(&self) -> ModelParams {
+        ModelParams {
+            threshold_kind: self.threshold_kind.into(),
+            threshold: self.threshold,
+            p_detect: self.p_detect,
+            p_reject: self.p_reject,
+            one_view: self.one_view,
+            f32_weights: self.f32_weights,
+            revise: self.revise.map(Revise::from),
+            margin_growth: self.margin_growth,
         }
     }
 
-    /// The full parameter set, validated.
+    /// The full parameter set of a new map, validated.
     pub fn params(&self) -> Result<MapParams> {
-        let d = MapParams::default();
-        let p = MapParams {
-            p_detect: self.p_detect.unwrap_or(d.p_detect),
-            p_reject: self.p_reject.unwrap_or(d.p_reject),
-            new_station: self.threshold(),
-            one_view_per_station: self.one_view,
-            revise: self.revise.map_or(d.revise, ReviseArg::mode),
-            margin_growth: self.margin_growth.unwrap_or(d.margin_growth),
-            detector: if self.p_detect.is_some() || self.p_reject.is_some() {
-                DetectorRates::Fixed
-            } else {
-                d.detector
-            },
-            storage: if self.f32_weights {
-                WeightStorage::F32
-            } else {
-                WeightStorage::F64
-            },
-            ..d
-        };
-        p.validate()?;
-        Ok(p)
+        Ok(self.model().map_params()?)
     }
 }

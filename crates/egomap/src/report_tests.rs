@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::pipeline::run_with;
+use crate::cmd_run::run_with;
 use crate::tests::{cmd, fixture, out_dir, quiet};
 
 fn chromium() -> Option<PathBuf> {
@@ -109,14 +109,14 @@ fn the_report_loads_in_a_browser_with_every_image_and_a_card_per_station() {
     let out = out_dir("report-browser");
     let mut c = cmd(vec![f.video.clone()], &out);
     c.gt = vec![f.gt.clone()];
-    let s = run_with(&c, &crate::faults::Faults::none(), &quiet()).unwrap();
+    let s = run_with(&c, &egomap_pipeline::faults::Faults::none(), &quiet()).unwrap();
     let report = out.join("report.html");
     let html = std::fs::read_to_string(&report).expect("egomap run writes report.html");
     assert!(
         !html.contains("http://") || !html.contains("src=\"http"),
         "no remote images"
     );
-    let map = crate::files::load_map(&out.join("map.egm")).unwrap();
+    let map = egomap_pipeline::files::load_map(&out.join("map.egm")).unwrap();
     assert_eq!(map.num_stations(), s.stations);
 
     // The page as written, plus the check script first thing in <head>, beside it (so the

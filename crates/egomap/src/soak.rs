@@ -21,12 +21,12 @@ use egomap_opencv::reader::GrayFrame;
 use egomap_quantise::Quantiser;
 use serde_json::json;
 
-use crate::faults::Faults;
-use crate::files;
 use crate::mapargs::MapArgs;
-use crate::outputs::CsvSink;
-use crate::report::{Counters, LogMode, Reporter};
-use crate::stages::{Outcome, VideoJob};
+use egomap_pipeline::faults::Faults;
+use egomap_pipeline::files;
+use egomap_pipeline::outputs::CsvSink;
+use egomap_pipeline::report::{Counters, LogMode, Reporter};
+use egomap_pipeline::stages::{Outcome, VideoJob};
 
 /// Flags of `egomap soak`.
 #[derive(Debug, Args)]
@@ -75,7 +75,7 @@ pub fn rss_bytes() -> Option<u64> {
 
 /// Run the soak.
 pub fn run(cmd: &SoakCmd) -> Result<()> {
-    crate::interrupt::install();
+    egomap_pipeline::interrupt::install();
     let reporter = Arc::new(Reporter::new(if cmd.log_json {
         LogMode::Json
     } else {
@@ -121,7 +121,7 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
     });
 
     // (The folder rate does not apply: the synthetic source carries its own.)
-    let qparams = crate::cmd_quantise::quantise_params(cmd.rate, 0, 25.0, 0, false);
+    let qparams = egomap_pipeline::files::quantise_params(cmd.rate, 0, 25.0, 0, false);
     let quantiser = Quantiser::new(&vocab, &qparams)?;
     let motion = MotionParams::default();
     let mut map = Map::new(&vocab, cmd.model.params()?)?;
@@ -165,11 +165,13 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
         })
     };
     let t0 = Instant::now();
-    let expected_obs =
-        Some((total as f64 * crate::stages::bow_fps(job.stride, fps) / fps).ceil() as u64);
+    let expected_obs = Some(
+        (total as f64 * egomap_pipeline::stages::bow_fps(job.stride, fps) / fps).ceil() as u64,
+    );
     let watch = reporter.watch(&name, Some(total), expected_obs, Arc::clone(&counters));
-    let run =
-        crate::stages::run_video(job, frames, &mut map, &mut sink, None, &counters, &reporter);
+    let run = egomap_pipeline::stages::run_video(
+        job, frames, &mut map, &mut sink, None, &counters, &reporter,
+    );
     watch.finish();
     done.store(true, Ordering::Relaxed);
     let samples = sampler.join().unwrap_or_default();
@@ -218,7 +220,7 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
         "rss_samples": samples.iter().map(|(t, r)| json!([t, r / 1024])).collect::<Vec<_>>(),
         "frames_accounted": accounted, "rss_flat": flat,
     });
-    crate::atomic::write_file(
+    egomap_pipeline::atomic::write_file(
         &cmd.output.join("soak.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;

@@ -14,10 +14,11 @@ use std::time::Duration;
 
 use egomap_format::{FileKind, FrameObservation, MotionFrame, MotionSummary, SourceInfo};
 
-use crate::faults::{Faults, Stage};
+use crate::cmd_run::{run_with, RunCmd};
 use crate::mapargs::{MapArgs, ThresholdKind};
-use crate::pipeline::{run_with, RunCmd, RunSummary};
-use crate::report::{LogMode, Reporter};
+use egomap_pipeline::faults::{Faults, Stage};
+use egomap_pipeline::report::{LogMode, Reporter};
+use egomap_pipeline::run::RunSummary;
 
 pub(crate) struct Fixture {
     pub(crate) vocab: PathBuf,
@@ -179,7 +180,7 @@ fn assert_same_outputs(a: &Path, b: &Path) {
             b.display()
         );
     }
-    let name = crate::cmd_map::video_name(&fixture().video.display().to_string());
+    let name = egomap_pipeline::naming::video_name(&fixture().video.display().to_string());
     let ia = a.join("intermediates");
     let ib = b.join("intermediates");
     assert_eq!(
@@ -198,7 +199,7 @@ fn intermediates_of_run_equal_the_stages_one_by_one() {
     let f = fixture();
     let run_out = reference();
     let out = out_dir("one-by-one");
-    let name = crate::cmd_map::video_name(&f.video.display().to_string());
+    let name = egomap_pipeline::naming::video_name(&f.video.display().to_string());
     let egq = out.join(format!("{name}.egq"));
     let egs = out.join(format!("{name}.egs"));
     let map = out.join("map.egm");
@@ -590,7 +591,7 @@ fn several_videos_continue_one_map() {
     let rows = std::fs::read_to_string(out.join("localisation.csv")).unwrap();
     assert_eq!(rows.lines().count() as u64, 1 + s.observations);
     let visits = std::fs::read_to_string(out.join("visits.csv")).unwrap();
-    let first = crate::cmd_map::video_name(&f.video.display().to_string());
+    let first = egomap_pipeline::naming::video_name(&f.video.display().to_string());
     let n = |v: &str| {
         visits
             .lines()
@@ -610,7 +611,7 @@ fn several_videos_continue_one_map() {
 }
 
 fn files_map(p: &Path) -> egomap_map::Map {
-    crate::files::load_map(p).unwrap()
+    egomap_pipeline::files::load_map(p).unwrap()
 }
 
 #[test]
@@ -856,7 +857,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     };
 
     // `egomap map` writes it beside its output, from the run's intermediates.
-    let name = crate::cmd_map::video_name(&f.video.display().to_string());
+    let name = egomap_pipeline::naming::video_name(&f.video.display().to_string());
     let inter = out.join("intermediates");
     let stage = out.join("stage");
     std::fs::create_dir_all(&stage).unwrap();

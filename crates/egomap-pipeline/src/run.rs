@@ -5,7 +5,7 @@
 //! Checkpoints: at the end of every video, at the first visit boundary after every
 //! `--checkpoint-every` seconds of video (so a kill or a power cut loses at most about
 //! that much), and whenever a run stops (Ctrl-C or an error in a stage), the CSVs, the map
-//! and `run-state.json` are saved together ([`Checkpoints::save`]); the state file records
+//! and `run-state.json` are saved together (`Checkpoints::save`); the state file records
 //! how many CSV rows belong to the checkpoint, and which map file goes with it. A stopped
 //! video is saved at its last visit boundary (the visit in progress is dropped), and
 //! `--resume` continues it from there: decoding and motion run again from the start of the
@@ -18,8 +18,6 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::{bail, Context, Result};
-use clap::Args;
 use egomap_format::{FileKind, MotionFrame, MotionSummary, Segment, SourceInfo};
 use egomap_map::Map;
 use egomap_motion::MotionParams;
@@ -28,100 +26,85 @@ use egomap_quantise::Quantiser;
 use serde_json::json;
 
 use crate::atomic::AtomicFile;
+use crate::error::{bail, chain_text, Context, Result};
 use crate::faults::{Faults, Stage};
 use crate::files;
 use crate::manifest::Manifest;
-use crate::mapargs::MapArgs;
+use crate::model::ModelParams;
 use crate::outputs::{CsvRows, CsvSink};
-use crate::report::{Counters, LogMode, Reporter};
+use crate::report::{Counters, Reporter};
 use crate::stages::{Outcome, Resume, VideoJob};
 use egomap_report::{KeyframeBounds, KeyframePool};
 
-/// Flags of `egomap run`.
-#[derive(Debug, Args)]
-pub struct RunCmd {
-    /// Videos (or image-sequence folders), in order; they continue one map. With --join:
+/// What `egomap run` is asked to do: the videos, the vocabulary, the output folder and how
+/// to process them. [`RunParams::validate`] checks it once, before any work.
+#[derive(Clone, Debug)]
+pub struct RunParams {
+    /// Videos (or image-sequence folders), in order; they continue one map. With `join`:
     /// the video files of one recording.
-    #[arg(required = true)]
     pub videos: Vec<PathBuf>,
-    /// The videos are the chapters of one recording, in order, and are read as one video:
-    /// frame numbers and times run on across the files, and a visit that spans a split stays
-    /// one visit. For cameras that split long recordings into files (GoPros start a new one
-    /// every 4 GB: GH010042.MP4, GH020042.MP4, ...). One --gt then covers the whole
-    /// recording; for several recordings, run once per recording, continuing with --map.
-    /// A --resume must be given the same videos, joined or not, as the run it continues.
-    #[arg(long)]
+    /// The videos are the chapters of one recording, in order, read as one video.
     pub join: bool,
     /// The vocabulary (.egv).
-    #[arg(long)]
     pub vocab: PathBuf,
     /// Output folder.
-    #[arg(short, long)]
     pub output: PathBuf,
     /// Continue this existing map.
-    #[arg(long)]
     pub map: Option<PathBuf>,
-    /// Ground-truth annotation CSVs, one per video in the same order (one for the whole
-    /// recording with --join): evaluate too.
-    #[arg(long, num_args = 1..)]
+    /// Ground-truth annotation CSVs, one per recording in order: evaluate too.
     pub gt: Vec<PathBuf>,
-    /// Use the ground-truth segments instead of motion segmentation (manual segmentation).
-    #[arg(long, requires = "gt")]
+    /// Use the ground-truth segments instead of motion segmentation (needs `gt`).
     pub manual_segmentation: bool,
     /// Bag-of-words rate, frames per second (0: every frame; motion runs on every frame).
-    #[arg(long, default_value_t = 5.0, value_parser = crate::options::rate)]
     pub rate: f64,
-    /// Decode frames with the long side capped at this many pixels.
-    #[arg(long, default_value_t = 640)]
+    /// Decode frames with the long side capped at this many pixels (0: native size).
     pub max_side: u32,
-    /// Frame rate of an image-sequence folder, frames per second: its images carry none (a
-    /// video's declared rate is used; this only for a video that declares none). Times are
-    /// in seconds throughout (the motion smoothing, the minimum visit and transition
-    /// durations, --rate), so give the rate the images were taken or extracted at.
-    #[arg(long, default_value_t = 25.0, value_parser = crate::options::positive_fps)]
+    /// Frame rate of an image-sequence folder, frames per second (above 0).
     pub folder_fps: f64,
     /// Keep every stage's intermediate file in OUTPUT/intermediates.
-    #[arg(long)]
     pub keep_intermediates: bool,
-    /// Continue an interrupted or failed run in OUTPUT: from the last visit boundary.
-    #[arg(long)]
+    /// Continue an interrupted or failed run in the output folder, from the last visit
+    /// boundary.
     pub resume: bool,
-    /// Save a checkpoint at the first visit boundary after every this many seconds of video
-    /// (0: at every visit boundary), so that a kill or a power cut loses at most about this
-    /// much video (`--resume` continues from it). A checkpoint saves the map and the CSVs,
-    /// about as long as a few frames take at 2 minutes' interval; the results are the same
-    /// whatever the interval.
-    #[arg(long, default_value_t = 120.0, value_parser = crate::options::non_negative)]
+    /// Seconds of video between checkpoints, taken at the next visit boundary (0: at every
+    /// visit boundary).
     pub checkpoint_every: f64,
-    /// No progress bars (warnings still go to stderr).
-    #[arg(short, long)]
-    pub quiet: bool,
-    /// Print progress and results as JSON objects, one per line, on stdout (for scripts).
-    #[arg(long, conflicts_with = "quiet")]
-    pub log_json: bool,
-    /// Do not write OUTPUT/report.html, the page showing what the map learnt (`egomap
-    /// report OUTPUT` writes it later; keyframes are kept either way).
-    #[arg(long)]
+    /// Do not write OUTPUT/report.html.
     pub no_report: bool,
-    /// Motion threshold on the smoothed zoom β̂: frames above it are transitions (paper §5)
-    /// [default: 1.008, as `egomap segment --motion-threshold`]. A --resume must be given
-    /// the same value as the run it continues.
-    #[arg(long, value_parser = crate::options::finite)]
+    /// Motion threshold on the smoothed zoom β̂ (default: [`MotionParams`]'s).
     pub motion_threshold: Option<f64>,
-    #[command(flatten)]
-    pub model: MapArgs,
+    /// The map model's parameters.
+    pub model: ModelParams,
 }
 
-impl RunCmd {
-    /// The reporting mode these flags ask for.
-    pub fn log_mode(&self) -> LogMode {
-        if self.log_json {
-            LogMode::Json
-        } else if self.quiet {
-            LogMode::Quiet
-        } else {
-            LogMode::Human
+impl RunParams {
+    /// Refuse parameters no run can use, saying which and why.
+    pub fn validate(&self) -> Result<()> {
+        if self.videos.is_empty() {
+            bail!("no videos to run on");
         }
+        if self.manual_segmentation && self.gt.is_empty() {
+            bail!("manual segmentation needs the ground truth (--gt)");
+        }
+        if !(self.rate.is_finite() && self.rate >= 0.0) {
+            bail!(
+                "rate {}: a rate is 0 or above, in frames per second (0: every frame)",
+                self.rate
+            );
+        }
+        if !(self.folder_fps.is_finite() && self.folder_fps > 0.0) {
+            bail!("folder_fps {}: a frame rate, above 0", self.folder_fps);
+        }
+        if !(self.checkpoint_every.is_finite() && self.checkpoint_every >= 0.0) {
+            bail!(
+                "checkpoint_every {}: seconds of video, 0 or above",
+                self.checkpoint_every
+            );
+        }
+        if let Some(t) = self.motion_threshold.filter(|t| !t.is_finite()) {
+            bail!("motion_threshold {t}: not a finite number");
+        }
+        Ok(())
     }
 }
 
@@ -250,7 +233,7 @@ impl FileCheck {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => {
-                return Err(anyhow::Error::new(e).context(format!("reading {}", path.display())))
+                return Err(crate::Error::from(e).context(format!("reading {}", path.display())))
             }
         };
         Ok(Some(FileCheck {
@@ -342,20 +325,21 @@ fn write_state(path: &Path, state: &RunState) -> Result<()> {
     crate::atomic::write_file(path, &serde_json::to_vec_pretty(state)?)
 }
 
-/// Run `egomap run`.
-pub fn run(cmd: &RunCmd) -> Result<RunSummary> {
+/// Run `egomap run`, reporting to `reporter`, stopping at the next safe point on SIGINT or
+/// SIGTERM; an error is reported too before it is returned.
+pub fn run(cmd: &RunParams, reporter: &Arc<Reporter>) -> Result<RunSummary> {
     crate::interrupt::install();
-    let reporter = Arc::new(Reporter::new(cmd.log_mode()));
-    let res = run_with(cmd, &Faults::none(), &reporter);
+    let res = run_with(cmd, &Faults::none(), reporter);
     if let Err(e) = &res {
-        reporter.event("error", json!({ "message": format!("{e:#}") }));
+        reporter.event("error", json!({ "message": chain_text(e) }));
     }
     res
 }
 
 /// Run `egomap run` with a fault plan (empty outside the tests), reporting to `reporter`.
-pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Result<RunSummary> {
+pub fn run_with(cmd: &RunParams, faults: &Faults, reporter: &Arc<Reporter>) -> Result<RunSummary> {
     let t0 = std::time::Instant::now();
+    cmd.validate()?;
     let recordings = recordings(cmd);
     if !cmd.gt.is_empty() && cmd.gt.len() != recordings.len() {
         if cmd.join {
@@ -436,7 +420,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         .iter()
         .map(|r| {
             r.iter()
-                .map(|p| crate::cmd_map::video_name(&p.display().to_string()))
+                .map(|p| crate::naming::video_name(&p.display().to_string()))
                 .collect()
         })
         .collect();
@@ -474,7 +458,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         if let Some(w) = files::dense_vocabulary_warning(&vocab) {
             reporter.warn(&w);
         }
-        Map::new(&vocab, cmd.model.params()?)?
+        Map::new(&vocab, cmd.model.map_params()?)?
     };
     map.check_vocabulary(vocab.k as usize, egomap_map::vocabulary_fingerprint(&vocab))?;
     if !resuming && map.params().revise == egomap_map::Revise::Off {
@@ -513,8 +497,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
         s.set_faults(faults.clone());
     }
 
-    let qparams =
-        crate::cmd_quantise::quantise_params(cmd.rate, cmd.max_side, cmd.folder_fps, 0, false);
+    let qparams = files::quantise_params(cmd.rate, cmd.max_side, cmd.folder_fps, 0, false);
     let quantiser = Quantiser::new(&vocab, &qparams)?;
     let mut motion_params = MotionParams::default();
     if let Some(t) = cmd.motion_threshold {
@@ -692,7 +675,10 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                         )
                     }
                     Err(ce) => {
-                        format!("the checkpoint could not be saved ({ce:#}); the last one stays")
+                        format!(
+                            "the checkpoint could not be saved ({}); the last one stays",
+                            chain_text(ce)
+                        )
                     }
                 };
                 if checkpoint.is_ok() {
@@ -700,8 +686,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 }
                 match error {
                     Some(e) => {
-                        reporter.event("stage_error", json!({ "video": name, "stage": e.stage.to_string(), "message": format!("{:#}", e.cause) }));
-                        return Err(anyhow::Error::new(e)
+                        reporter.event("stage_error", json!({ "video": name, "stage": e.stage.to_string(), "message": chain_text(&*e.cause) }));
+                        return Err(crate::Error::from(e)
                             .context(format!("processing {}; {saved}", video.display())));
                     }
                     None => {
@@ -721,8 +707,8 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
                 error,
             } => {
                 let e = error
-                    .map(anyhow::Error::new)
-                    .unwrap_or_else(|| anyhow::anyhow!("stopped"));
+                    .map(crate::Error::from)
+                    .unwrap_or_else(|| crate::error::err!("stopped"));
                 return Err(e.context(format!(
                     "processing {}; its outputs are not saved (the last checkpoint stays)",
                     video.display()
@@ -759,9 +745,9 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
     write_summary(&out.dir, &state.videos, &summary)?;
     if !cmd.no_report {
         let firsts: Vec<String> = names.iter().map(|r| r[0].clone()).collect();
-        let truth = crate::cmd_report::truth_of(&firsts, &cmd.gt)?;
+        let truth = crate::page::truth_of(&firsts, &cmd.gt)?;
         let report = out.dir.join(egomap_report::REPORT_FILE);
-        crate::cmd_report::write(
+        crate::page::write(
             &out.dir,
             &map,
             truth.as_ref(),
@@ -791,7 +777,7 @@ pub fn run_with(cmd: &RunCmd, faults: &Faults, reporter: &Arc<Reporter>) -> Resu
 /// inputs exist and are readable, the output folder can be written, and no file the run
 /// writes in it is one of the inputs (`--map OUT/map.egm` without `--resume`, a video in
 /// `OUT`).
-fn check_paths(cmd: &RunCmd, out: &Outputs, recordings: &[Vec<PathBuf>]) -> Result<()> {
+fn check_paths(cmd: &RunParams, out: &Outputs, recordings: &[Vec<PathBuf>]) -> Result<()> {
     let mut plan = egomap_format::PathPlan::new();
     for r in recordings {
         files::video_inputs(&mut plan, "VIDEO", r);
@@ -824,7 +810,7 @@ fn check_paths(cmd: &RunCmd, out: &Outputs, recordings: &[Vec<PathBuf>]) -> Resu
             written.push(out.dir.join(f));
         }
         for r in recordings {
-            let name = crate::cmd_map::video_name(&r[0].display().to_string());
+            let name = crate::naming::video_name(&r[0].display().to_string());
             written.extend(files::plot_paths(&out.dir.join(format!("{name}.beta"))));
         }
         // The map is an output unless this run continues it (--resume reads and rewrites
@@ -887,7 +873,7 @@ fn draw_beta_plot(
 ) -> Result<()> {
     let (_, _, mframes, _, _): (_, SourceInfo, Vec<MotionFrame>, _, MotionSummary) =
         egomap_format::read_stream(motion_file, FileKind::Motion)?;
-    crate::cmd_segment::draw_plot(
+    crate::figures::beta_plot(
         &dir.join(format!("{name}.beta")),
         &mframes,
         &motion.segments,
@@ -908,7 +894,7 @@ fn describe_recordings(r: &[Vec<String>]) -> String {
 
 /// The videos of `egomap run`, grouped into recordings: all of them in one with `--join`,
 /// else one each.
-fn recordings(cmd: &RunCmd) -> Vec<Vec<PathBuf>> {
+fn recordings(cmd: &RunParams) -> Vec<Vec<PathBuf>> {
     if cmd.join {
         vec![cmd.videos.clone()]
     } else {
@@ -989,7 +975,7 @@ struct Scored<'a> {
 /// AMI and the matching figure of the assignments in `scored` against the ground truth of
 /// every recording; eval.txt says which assignments were scored.
 fn evaluate(
-    cmd: &RunCmd,
+    cmd: &RunParams,
     names: &[Vec<String>],
     scored: &Scored<'_>,
     dir: &Path,
@@ -1034,7 +1020,7 @@ fn evaluate(
 /// its videos again.
 fn unique_video_names(names: &mut [Vec<String>], mut used: BTreeSet<String>) {
     for first in names.iter_mut().filter_map(|r| r.first_mut()) {
-        *first = crate::cmd_map::unique_video_name(&mut used, std::mem::take(first));
+        *first = crate::naming::unique_video_name(&mut used, std::mem::take(first));
     }
 }
 

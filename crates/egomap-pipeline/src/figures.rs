@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use anyhow::Result;
+use crate::error::{Context, Result};
 use egomap_map::Map;
 
 /// Write `map.png`, `map.svg` and `map.dot` into `dir`.
@@ -41,5 +41,35 @@ pub fn matching_figures(report: &egomap_eval::EvalReport, dir: &Path) -> Result<
     let opts = egomap_eval::FigureOptions::default();
     circle.render(dir.join("matching.png"), &opts)?;
     crate::atomic::write_file(&dir.join("matching.svg"), circle.to_svg(&opts)?.as_bytes())?;
+    Ok(())
+}
+
+/// Draw the β̂ plot (paper Fig. 2) to `path` (by extension; with none, both .png and .svg):
+/// the zoom of every frame, the smoothed curve the segmentation thresholds, the predicted
+/// segments and, when known, the ground truth.
+pub fn beta_plot(
+    path: &Path,
+    frames: &[egomap_format::MotionFrame],
+    predicted: &[egomap_format::Segment],
+    truth: Option<&[egomap_format::Segment]>,
+    params: &egomap_motion::MotionParams,
+    fps: f64,
+    title: &str,
+) -> Result<()> {
+    let betas: Vec<f64> = frames.iter().map(|f| f.beta_star).collect();
+    let curve = egomap_motion::segment_curve(&betas, fps, params);
+    let input = egomap_motion::plot::PlotInput {
+        frames,
+        predicted,
+        truth,
+        fps,
+        segment_curve: Some(&curve),
+        threshold: params.threshold,
+        title,
+    };
+    for p in crate::files::plot_paths(path) {
+        egomap_motion::plot::plot(&p, &input, 1400, 500)
+            .with_context(|| format!("drawing {}", p.display()))?;
+    }
     Ok(())
 }

@@ -1,8 +1,8 @@
 //! The pipeline's stages by name, and failure injection for the tests.
 //!
 //! Every stage of `egomap run` calls [`Faults::check`] once per item it handles. In a normal
-//! build [`Faults`] is an empty struct and the check is an inlined `Ok(())`; only the crate's
-//! own tests (`cfg(test)`) get a fault plan that makes a chosen stage fail (or panic) at a
+//! build [`Faults`] is an empty struct and the check is an inlined `Ok(())`; only the tests
+//! (`cfg(test)`, or the `fault-injection` feature for the tests of the crates using this one) get a fault plan that makes a chosen stage fail (or panic) at a
 //! chosen item, or simulates Ctrl-C after a chosen frame. So the production path carries no
 //! switch a user could trip, and the tests exercise the very code that runs in production.
 
@@ -41,12 +41,17 @@ pub struct StageError {
     /// The stage that failed.
     pub stage: Stage,
     /// Why.
-    pub cause: anyhow::Error,
+    pub cause: Box<crate::Error>,
 }
 
 impl fmt::Display for StageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} stage failed: {:#}", self.stage, self.cause)
+        write!(
+            f,
+            "{} stage failed: {}",
+            self.stage,
+            crate::error::chain_text(&*self.cause)
+        )
     }
 }
 
@@ -54,20 +59,20 @@ impl std::error::Error for StageError {}
 
 impl StageError {
     /// `cause` in `stage`.
-    pub fn new(stage: Stage, cause: impl Into<anyhow::Error>) -> Self {
+    pub fn new(stage: Stage, cause: impl Into<crate::Error>) -> Self {
         StageError {
             stage,
-            cause: cause.into(),
+            cause: Box::new(cause.into()),
         }
     }
 }
 
 /// Failure injection: nothing in a normal build.
-#[cfg(not(test))]
+#[cfg(not(any(test, feature = "fault-injection")))]
 #[derive(Clone, Debug, Default)]
 pub struct Faults;
 
-#[cfg(not(test))]
+#[cfg(not(any(test, feature = "fault-injection")))]
 impl Faults {
     /// No faults.
     pub fn none() -> Self {
@@ -88,7 +93,7 @@ impl Faults {
 }
 
 /// Failure injection: a test's fault plan.
-#[cfg(test)]
+#[cfg(any(test, feature = "fault-injection"))]
 #[derive(Clone, Debug, Default)]
 pub struct Faults {
     /// Fail this stage at this item (0-based: frames for decoder and motion, observations
@@ -100,7 +105,7 @@ pub struct Faults {
     pub interrupt_at: Option<u64>,
 }
 
-#[cfg(test)]
+#[cfg(any(test, feature = "fault-injection"))]
 impl Faults {
     /// No faults.
     pub fn none() -> Self {
@@ -123,7 +128,7 @@ impl Faults {
             }
             return Err(StageError::new(
                 stage,
-                anyhow::anyhow!("injected failure at item {item}"),
+                crate::error::err!("injected failure at item {item}"),
             ));
         }
         Ok(())

@@ -30,7 +30,7 @@ use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use anyhow::anyhow;
+use crate::error::err;
 use crossbeam_channel::{bounded, Receiver, Sender};
 use egomap_format::{
     FileKind, FrameObservation, MotionFrame, MotionSummary, Segment, SourceInfo, StreamReader,
@@ -66,7 +66,7 @@ pub struct Resume {
 /// Saves a checkpoint: the map at a visit boundary, the CSVs (rows up to it), and where
 /// the video resumes from it.
 pub type SaveCheckpoint<'a> =
-    dyn FnMut(&Map, &mut CsvSink, Resume) -> anyhow::Result<()> + Send + 'a;
+    dyn FnMut(&Map, &mut CsvSink, Resume) -> crate::Result<()> + Send + 'a;
 
 /// Checkpoints inside a video: at the first visit boundary after every `every` seconds of
 /// video (0: at every visit boundary), counted from where the video starts or resumes.
@@ -75,6 +75,14 @@ pub struct Checkpointing<'a, 'b> {
     pub every: f64,
     /// What saves one.
     pub save: &'a mut SaveCheckpoint<'b>,
+}
+
+impl std::fmt::Debug for Checkpointing<'_, '_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Checkpointing")
+            .field("every", &self.every)
+            .finish_non_exhaustive()
+    }
 }
 
 /// The frames file, written by the quantiser and made durable by a checkpoint in the map
@@ -178,7 +186,7 @@ fn joined<T>(stage: Stage, r: std::thread::Result<Result<T, StageError>>) -> Res
             .cloned()
             .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
             .unwrap_or_else(|| "unknown".into());
-        Err(StageError::new(stage, anyhow!("panicked: {what}")))
+        Err(StageError::new(stage, err!("panicked: {what}")))
     })
 }
 
@@ -195,14 +203,14 @@ pub fn run_video<I>(
     checkpoints: Option<Checkpointing<'_, '_>>,
     counters: &Arc<Counters>,
     reporter: &Reporter,
-) -> anyhow::Result<VideoRun>
+) -> crate::Result<VideoRun>
 where
     I: Iterator<Item = Result<GrayFrame, egomap_opencv::Error>>,
 {
     let motion_out = StreamWriter::<MotionFrame>::create(
         job.motion_file,
         FileKind::Motion,
-        egomap_format::producer!(),
+        crate::PRODUCER,
         egomap_format::Dims::default(),
         &job.source,
     )?;
@@ -214,7 +222,7 @@ where
     let mut frames_out = StreamWriter::<FrameObservation>::create(
         job.frames_file,
         FileKind::Frames,
-        egomap_format::producer!(),
+        crate::PRODUCER,
         crate::files::vocab_dims(job.vocab),
         &bow_source,
     )?;
@@ -348,7 +356,7 @@ where
             (e, _) => Outcome::Stopped {
                 resume: None,
                 error: Some(e.unwrap_or_else(|| {
-                    StageError::new(Stage::Motion, anyhow!("ended without its summary"))
+                    StageError::new(Stage::Motion, err!("ended without its summary"))
                 })),
             },
         },
@@ -357,7 +365,7 @@ where
             if first_error.is_none() && !interrupted {
                 first_error = Some(StageError::new(
                     Stage::Decoder,
-                    anyhow!("the pipeline stopped without a cause (internal)"),
+                    err!("the pipeline stopped without a cause (internal)"),
                 ));
             }
             Outcome::Stopped {
@@ -476,7 +484,7 @@ where
     if *decoded < 2 {
         return Err(StageError::new(
             Stage::Decoder,
-            anyhow!("{} frame(s): too short for motion segmentation", decoded),
+            err!("{} frame(s): too short for motion segmentation", decoded),
         ));
     }
     // Either send failing means that stage stopped; it reports why.
@@ -639,7 +647,7 @@ fn quant_stage(
     let Some(out) = lock(out).take() else {
         return Err(StageError::new(
             Stage::Writer,
-            anyhow!("internal: the frames file was closed early"),
+            err!("internal: the frames file was closed early"),
         ));
     };
     match res {
@@ -788,7 +796,7 @@ fn map_stage(
                 if got != r.start_frame {
                     return Err(StageError::new(
                         Stage::Map,
-                        anyhow!(
+                        err!(
                             "cannot resume: segment {} now starts at frame {got}, not {} as \
                              in the interrupted run (the video or the parameters changed)",
                             r.position.next_segment,

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use crate::error::{bail, Context, Result};
 use egomap_format::{
     read_object, write_object, Dims, FileKind, FrameObservation, MotionFrame, MotionSummary,
     PathPlan, Segment, SourceInfo, StreamReader, Vocabulary,
@@ -99,7 +99,7 @@ pub fn save_vocab(path: &Path, v: &Vocabulary) -> Result<()> {
     write_object(
         path,
         FileKind::Vocabulary,
-        egomap_format::producer!(),
+        crate::PRODUCER,
         vocab_dims(v),
         v,
     )?;
@@ -121,14 +121,8 @@ pub fn save_map(path: &Path, map: &Map) -> Result<()> {
     if map.in_visit() {
         bail!("internal: the map can only be saved between visits");
     }
-    write_object(
-        path,
-        FileKind::Map,
-        egomap_format::producer!(),
-        map_dims(map),
-        map,
-    )
-    .with_context(|| format!("saving the map to {}", path.display()))?;
+    write_object(path, FileKind::Map, crate::PRODUCER, map_dims(map), map)
+        .with_context(|| format!("saving the map to {}", path.display()))?;
     Ok(())
 }
 
@@ -223,6 +217,36 @@ pub fn decode_params(max_side: u32, folder_fps: f64) -> egomap_opencv::reader::R
     }
 }
 
+/// How `egomap run`, `quantise` and `soak` quantise frames: bags of words at `rate` frames
+/// per second (0: every frame) from frames decoded as [`decode_params`] says, at most
+/// `max_features` features per frame (0: no cap), with word counts when `counts`.
+pub fn quantise_params(
+    rate: f64,
+    max_side: u32,
+    folder_fps: f64,
+    max_features: usize,
+    counts: bool,
+) -> egomap_quantise::QuantiseParams {
+    use egomap_opencv::reader::{ReaderParams, Stride};
+    let reader = ReaderParams {
+        stride: if rate > 0.0 {
+            Stride::TargetFps(rate)
+        } else {
+            Stride::All
+        },
+        ..decode_params(max_side, folder_fps)
+    };
+    let mut p = egomap_quantise::QuantiseParams {
+        counts,
+        ..egomap_quantise::QuantiseParams::default()
+    }
+    .with_reader(reader);
+    p.features = p
+        .features
+        .with_max_features((max_features > 0).then_some(max_features));
+    p
+}
+
 /// Declare the videos of a command as its inputs: each file, and for an image-sequence
 /// folder each image the reader takes from it (so no output may be one of them; other
 /// files in the folder may be written).
@@ -310,7 +334,7 @@ mod tests {
         let old = dir.path().join("old-gauss.egv");
         save_vocab(&old, &v).unwrap();
         assert_eq!(load_vocab(&old).unwrap(), v);
-        let e = format!("{:#}", load_vocab_for_quantising(&old).unwrap_err());
+        let e = crate::chain_text(&load_vocab_for_quantising(&old).unwrap_err());
         assert!(
             e.contains("old-gauss.egv") && e.contains("train the vocabulary again"),
             "{e}"

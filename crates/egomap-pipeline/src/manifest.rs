@@ -9,7 +9,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use crate::error::{Context, Result};
 
 /// The manifest's file name in the output folder.
 pub const MANIFEST_FILE: &str = "run-manifest.json";
@@ -38,7 +38,7 @@ impl Manifest {
                 .with_context(|| format!("{}: not a run manifest", path.display()))?,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Stored::default(),
             Err(e) => {
-                return Err(anyhow::Error::new(e).context(format!("reading {}", path.display())))
+                return Err(crate::Error::from(e).context(format!("reading {}", path.display())))
             }
         };
         Ok(Manifest {
@@ -61,7 +61,7 @@ impl Manifest {
     /// when the name is new to it.
     pub fn record(&mut self, path: &Path) -> Result<()> {
         let Some(key) = self.key(path) else {
-            anyhow::bail!(
+            crate::error::bail!(
                 "internal: {} is outside {}",
                 path.display(),
                 self.dir.display()
@@ -94,7 +94,7 @@ impl Manifest {
         match std::fs::remove_file(path) {
             Ok(()) => Ok(true),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
-            Err(e) => Err(anyhow::Error::new(e).context(format!("removing {}", path.display()))),
+            Err(e) => Err(crate::Error::from(e).context(format!("removing {}", path.display()))),
         }
     }
 

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use crate::error::{Context, Result};
 use egomap_map::{Event, FrameCsvWriter, FrameRow, VisitCsvWriter, VisitRow};
 
 use crate::atomic::AtomicFile;
@@ -71,7 +71,7 @@ impl Writers {
                     .with_context(|| format!("continuing {}", frames.display()))?;
             }
             if rows != want {
-                anyhow::bail!(
+                crate::error::bail!(
                     "{} and {} hold fewer rows ({} and {}) than the checkpoint says ({} and {})",
                     visits.display(),
                     frames.display(),
@@ -212,8 +212,8 @@ impl CsvSink {
         }
         self.rows.frames += 1;
         let res = match self.files.as_mut() {
-            Some(w) => w.frames.write(row).map_err(anyhow::Error::new),
-            None => Err(anyhow::anyhow!("closed after a failed save")),
+            Some(w) => w.frames.write(row).map_err(crate::Error::from),
+            None => Err(crate::error::err!("closed after a failed save")),
         };
         if let Err(e) = res {
             let path = self.paths.1.display().to_string();
@@ -229,8 +229,8 @@ impl CsvSink {
             self.confidence.stations.insert(row.station);
         }
         let res = match self.files.as_mut() {
-            Some(w) => w.visits.write(row).map_err(anyhow::Error::new),
-            None => Err(anyhow::anyhow!("closed after a failed save")),
+            Some(w) => w.visits.write(row).map_err(crate::Error::from),
+            None => Err(crate::error::err!("closed after a failed save")),
         };
         if let Err(e) = res {
             let path = self.paths.0.display().to_string();
@@ -332,7 +332,7 @@ impl CsvSink {
             return Err(e.into());
         }
         if self.broken {
-            anyhow::bail!(
+            crate::error::bail!(
                 "{} and {} are incomplete after a write error: not saved",
                 self.paths.0.display(),
                 self.paths.1.display()
