@@ -24,6 +24,9 @@ pub enum Error {
     /// Feature extraction.
     #[error(transparent)]
     Features(#[from] egomap_features::Error),
+    /// Vocabulary training.
+    #[error(transparent)]
+    Vocab(#[from] egomap_vocab::Error),
     /// Quantisation to bags of words.
     #[error(transparent)]
     Quantise(#[from] egomap_quantise::Error),

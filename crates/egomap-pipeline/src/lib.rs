@@ -1,6 +1,7 @@
 //! The egomap pipeline as a library: `egomap run`'s stage graph over bounded channels, its
-//! checkpoints and resume, and the files, outputs, naming and progress reporting that every
-//! command shares, so that the binary only parses flags and prints.
+//! checkpoints and resume, vocabulary training from image folders, and the files, outputs,
+//! naming and progress reporting that every command shares, so that the binary only parses
+//! flags and prints.
 #![deny(missing_docs)]
 
 pub mod atomic;
@@ -18,6 +19,7 @@ pub mod progress;
 pub mod report;
 pub mod run;
 pub mod stages;
+pub mod training;
 
 pub use error::{chain_text, Error, Result};
 pub use model::{ModelParams, ThresholdKind};

@@ -1,17 +1,12 @@
-//! `egomap vocab train`: walk image folders, extract descriptors, train k-means, write the
-//! vocabulary with its training statistics and word marginals.
+//! `egomap vocab train`: the flags of training a vocabulary from image folders
+//! ([`egomap_pipeline::training`]), and what it prints.
 
-use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
-use egomap_features::{extract, FeatureParams};
-use egomap_format::{DescriptorKind, SkippedImage, SurfDetector, SurfLayout, SurfOrientation};
-use egomap_vocab::{train_vocabulary_in_passes, KMeansParams, Pass, TrainingImage, VocabParams};
-
-use egomap_pipeline::files;
-use egomap_pipeline::progress::Progress;
+use egomap_format::{DescriptorKind, SurfDetector, SurfLayout, SurfOrientation};
+use egomap_pipeline::training::{train_from_folders, TrainParams, Trained};
 
 /// The descriptor a vocabulary is built on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -166,211 +161,33 @@ pub struct TrainCmd {
     pub quiet: bool,
 }
 
-const EXTENSIONS: &[&str] = &[
-    "jpg", "jpeg", "png", "pgm", "ppm", "pbm", "pnm", "bmp", "tif", "tiff", "webp",
-];
-
-/// Every image file under `dir`, recursively, in sorted order (hidden entries skipped).
-pub fn walk_images(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading folder {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            !p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with('.'))
-        })
-        .collect();
-    entries.sort();
-    for p in entries {
-        // Follow symlinks: data folders are often links into package trees.
-        if p.is_dir() {
-            walk_images(&p, out)?;
-        } else if p
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase())
-            .is_some_and(|e| EXTENSIONS.contains(&e.as_str()))
-        {
-            out.push(p);
+impl TrainCmd {
+    /// The training these flags ask for.
+    pub fn params(&self) -> TrainParams {
+        TrainParams {
+            folders: self.folders.clone(),
+            output: self.output.clone(),
+            k: self.k,
+            kind: self
+                .descriptor
+                .kind(self.orientation, self.layout, self.detector),
+            per_image: self.per_image,
+            max_descriptors: self.max_descriptors,
+            max_held: self.max_held,
+            max_side: self.max_side,
+            max_images: self.max_images,
+            hessian_threshold: self.hessian_threshold,
+            max_iter: self.max_iter,
+            seed: self.seed,
+            quiet: self.quiet,
         }
-    }
-    Ok(())
-}
-
-/// The per-image descriptor cap: `per_image` (0: all), lowered so that `images` images
-/// give at most `budget` descriptors in all (0: no budget), and at least 1.
-fn per_image_cap(per_image: usize, budget: usize, images: usize) -> usize {
-    if budget == 0 || images == 0 {
-        return per_image;
-    }
-    let share = (budget / images).max(1);
-    if per_image == 0 {
-        share
-    } else {
-        per_image.min(share)
-    }
-}
-
-/// One training image read and described: its descriptors, or why it was skipped (with a
-/// warning when `warn`).
-fn read_image(
-    path: &Path,
-    kind: DescriptorKind,
-    features: &FeatureParams,
-    max_side: Option<u32>,
-    warn: bool,
-) -> TrainingImage {
-    let name = path.display().to_string();
-    let skipped = |reason: String| {
-        if warn {
-            eprintln!("egomap: warning: skipping {name}: {reason}");
-        }
-        TrainingImage::Skipped(SkippedImage {
-            path: name.clone(),
-            reason,
-        })
-    };
-    match egomap_opencv::images::read_gray(path, max_side) {
-        Err(e) => skipped(e.to_string()),
-        Ok(img) => match extract(kind, features, img.view()) {
-            Ok(d) => TrainingImage::Decoded {
-                path: name.clone(),
-                descriptors: d.data,
-            },
-            Err(e) => skipped(format!("feature extraction failed: {e}")),
-        },
     }
 }
 
 /// Train a vocabulary; returns it (also written to `cmd.output`).
 pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
-    egomap_pipeline::interrupt::install();
-    let mut images = Vec::new();
-    for f in &cmd.folders {
-        if !f.is_dir() {
-            bail!("{}: not a folder", f.display());
-        }
-        walk_images(f, &mut images)?;
-    }
-    if images.is_empty() {
-        bail!(
-            "no images found under {} (looked for {})",
-            cmd.folders
-                .iter()
-                .map(|f| f.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", "),
-            EXTENSIONS.join(", ")
-        );
-    }
-    if cmd.max_images > 0 {
-        images.truncate(cmd.max_images);
-    }
-    // Before any work: the output's folder is there and writable, and the output is none
-    // of the training images (it may lie in a training folder).
-    egomap_format::PathPlan::new()
-        .inputs("FOLDER", &cmd.folders)
-        .inputs("FOLDER", &images)
-        .output("-o", &cmd.output)
-        .check()?;
-    let kind = cmd
-        .descriptor
-        .kind(cmd.orientation, cmd.layout, cmd.detector);
-    let mut features = FeatureParams::default();
-    if let Some(h) = cmd.hessian_threshold {
-        features.surf.hessian_threshold = h;
-    }
-    features.validate(kind)?;
-    let max_side = (cmd.max_side > 0).then_some(cmd.max_side);
-
-    let defaults = KMeansParams::default();
-    let per_image = per_image_cap(cmd.per_image, cmd.max_descriptors, images.len());
-    if per_image != cmd.per_image && !cmd.quiet {
-        eprintln!(
-            "egomap: {} images: at most {per_image} descriptors from each (--max-descriptors {})",
-            images.len(),
-            cmd.max_descriptors
-        );
-    }
-    let params = VocabParams {
-        kmeans: KMeansParams {
-            k: cmd.k,
-            seed: cmd.seed,
-            max_iter: cmd.max_iter.unwrap_or(defaults.max_iter),
-            ..defaults
-        },
-        max_descriptors_per_image: per_image,
-        max_held_descriptors: cmd.max_held,
-    };
-    // The k-means bar appears with its first iteration, after the images' bars.
-    let mut km: Option<Progress> = None;
-    let mut on_iter = |r: egomap_vocab::IterationReport| {
-        let bar = km.get_or_insert_with(|| {
-            Progress::with_unit(
-                "k-means",
-                Some(u64::from(r.max_iter)),
-                "iterations",
-                cmd.quiet,
-            )
-        });
-        bar.inc(1);
-        bar.set_message(format!("inertia {:.4e} on {} points", r.inertia, r.points));
-        if egomap_pipeline::interrupt::requested() {
-            eprintln!(
-                "egomap: stopping k-means after iteration {}; the vocabulary keeps it",
-                r.iteration
-            );
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    };
-    let features = &features;
-    let images = &images;
-    let read = |pass: Pass| {
-        let (stage, warn) = match pass {
-            Pass::Sample => ("features", true),
-            Pass::Marginals => ("marginals", false),
-        };
-        if pass == Pass::Marginals && !cmd.quiet {
-            eprintln!(
-                "egomap: reading the {} images again for the word marginals (their full \
-                 descriptor sets were more than --max-held {})",
-                images.len(),
-                cmd.max_held
-            );
-        }
-        let bar = Progress::with_unit(stage, Some(images.len() as u64), "images", cmd.quiet);
-        let mut stopped = false;
-        images.iter().map_while(move |path| {
-            if stopped {
-                bar.finish();
-                return None;
-            }
-            if egomap_pipeline::interrupt::requested() {
-                stopped = true;
-                return Some(TrainingImage::Stop);
-            }
-            let item = read_image(path, kind, features, max_side, warn);
-            bar.inc(1);
-            Some(item)
-        })
-    };
-    let vocab = match train_vocabulary_in_passes(read, kind, &params, &mut on_iter) {
-        Err(egomap_vocab::Error::Stopped) => bail!(
-            "interrupted while extracting features: nothing written ({} is untouched); \
-             run the same command again to train",
-            cmd.output.display()
-        ),
-        r => r.with_context(|| "training the vocabulary")?,
-    };
-    if let Some(bar) = &km {
-        bar.finish();
-    }
-    if egomap_pipeline::interrupt::requested() {
-        // A stopped k-means is a usable vocabulary, but not the one asked for: it goes
-        // under a name that says so, and an earlier vocabulary at the output stays.
-        let partial = egomap_format::partial_path(&cmd.output);
-        files::save_vocab(&partial, &vocab)?;
+    let Trained { vocab, partial } = train_from_folders(&cmd.params())?;
+    if let Some(partial) = partial {
         eprintln!(
             "egomap: stopped after {} k-means iterations: saved to {} ({} is untouched); run \
              the same command again to train fully",
@@ -380,7 +197,6 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
         );
         return Ok(vocab);
     }
-    files::save_vocab(&cmd.output, &vocab)?;
     let s = &vocab.stats;
     println!(
         "wrote {}: k = {} {} words from {} images ({} skipped, {} without features), {} descriptors, {} iterations, inertia {:.4e}, {:.1} s",
@@ -402,6 +218,9 @@ pub fn run(cmd: &TrainCmd) -> Result<egomap_format::Vocabulary> {
 mod tests {
     use super::*;
     use clap::Parser;
+    use egomap_pipeline::files;
+    use egomap_pipeline::training::per_image_cap;
+    use std::path::Path;
 
     #[derive(Debug, Parser)]
     struct Cli {
