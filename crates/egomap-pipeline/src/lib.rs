@@ -18,6 +18,7 @@ pub mod page;
 pub mod progress;
 pub mod report;
 pub mod run;
+pub mod soak;
 pub mod stages;
 pub mod training;
 
