@@ -17,6 +17,7 @@ pub mod outputs;
 pub mod page;
 pub mod progress;
 pub mod report;
+pub mod resources;
 pub mod run;
 pub mod soak;
 pub mod stages;
