@@ -200,6 +200,13 @@ pub fn load_segments(path: &Path) -> Result<Vec<Segment>> {
     Ok(s.segments)
 }
 
+/// The data folder (photos, textures, caches): `$EGOMAP_DATA`, else `data`.
+pub fn data_dir() -> PathBuf {
+    std::env::var_os("EGOMAP_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("data"))
+}
+
 /// How every command decodes a video: all frames, the long side capped at `max_side`
 /// pixels (0: native size). `egomap run`, `quantise` and `segment` decode alike, so their
 /// intermediates agree.

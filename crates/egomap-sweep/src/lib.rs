@@ -1,12 +1,14 @@
-//! The experiment of paper Fig. 3 (`egomap sweep`) as a library. The full model and the one-view ablation
-//! (§7.4) over a range of one model parameter (or a grid of two), the offline k-means
-//! baseline over k, each with automatic and manual segmentation; a CSV of every run and the
-//! figure AMI against the number of learned stations, plus heat maps for a grid.
+//! The experiment of paper Fig. 3 (`egomap sweep`) as a library: the full model and the
+//! one-view ablation (§7.4) over a range of one model parameter (or a grid of two), the
+//! offline k-means baseline over k, each with automatic and manual segmentation; a CSV of
+//! every run and the figure AMI against the number of learned stations, plus heat maps for
+//! a grid.
 //!
 //! Every run starts a fresh map and feeds it every video in order (several videos continue
 //! one map), and is scored on all videos pooled (§7.3 matching per video, one contingency
 //! table). Quantised frames are read once into memory and shared by all runs, which run in
 //! parallel. Written up in `docs/sweep.md`.
+#![deny(missing_docs)]
 
 use std::collections::BTreeSet;
 use std::convert::Infallible;

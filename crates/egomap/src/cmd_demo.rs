@@ -35,16 +35,9 @@ pub struct DemoCmd {
     pub quiet: bool,
 }
 
-/// The data folder: `$EGOMAP_DATA`, else `data`.
-pub fn data_dir() -> PathBuf {
-    std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("data"))
-}
-
 /// Run the demo.
 pub fn run(cmd: &DemoCmd) -> Result<()> {
-    let data = data_dir();
+    let data = egomap_pipeline::files::data_dir();
     let photos = data.join("photos");
     if !photos.join("opencv").exists() {
         bail!(

@@ -83,7 +83,7 @@ pub fn run(cmd: &SoakCmd) -> Result<()> {
         width: cmd.width,
         height: cmd.height,
         minutes: cmd.minutes,
-        data_dir: Some(crate::cmd_demo::data_dir()),
+        data_dir: Some(egomap_pipeline::files::data_dir()),
         ..egomap_synth::RenderParams::default()
     };
     let source = egomap_synth::FrameSource::new(&world, &params)?;
