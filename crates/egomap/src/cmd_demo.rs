@@ -35,16 +35,9 @@ pub struct DemoCmd {
     pub quiet: bool,
 }
 
-/// The data folder: `$EGOMAP_DATA`, else `data`.
-pub fn data_dir() -> PathBuf {
-    std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("data"))
-}
-
 /// Run the demo.
 pub fn run(cmd: &DemoCmd) -> Result<()> {
-    let data = data_dir();
+    let data = egomap_pipeline::files::data_dir();
     let photos = data.join("photos");
     if !photos.join("opencv").exists() {
         bail!(
@@ -103,7 +96,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     let video = egomap_synth::cached_video(&world, &params)?;
 
     // 3. The pipeline, with evaluation against the exact ground truth.
-    let run = crate::pipeline::RunCmd {
+    let run = crate::cmd_run::RunCmd {
         join: false,
         folder_fps: 25.0,
         videos: vec![video.video.clone()],
@@ -132,7 +125,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             margin_growth: None,
         },
     };
-    let s = crate::pipeline::run(&run)?;
+    let s = crate::cmd_run::run(&run)?;
     println!();
     println!(
         "egomap demo: world {} (seed {}), {:.1} min of synthetic first-person video",
