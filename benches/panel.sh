@@ -16,6 +16,8 @@
 #           trained once into OUT/vocab/ from the fetched photos
 #   SIZE    render size (default 320x180)
 #   MAP_ARGS extra flags for the default run (default: none, i.e. the defaults)
+#   MAX_FEATURES keep at most this many features per frame when quantising (default: all);
+#           the frames and runs then go to WORLD/VOCAB-mfN instead of WORLD/VOCAB
 #   JOBS    sweep threads (default 2)
 #   EGOMAP_BIN folder with egomap and egomap-synth (default target/release, built if missing)
 # Output: OUT/panel.tsv (one row per world and vocabulary) and the table on stdout.
@@ -75,13 +77,14 @@ for spec in $panel; do
     done
     for name in $vocabs; do
         voc="$(vocab_path "$name")"
-        o="$dir/$name"
+        o="$dir/$name${MAX_FEATURES:+-mf$MAX_FEATURES}"
         mkdir -p "$o"
         frames=() gts=() segs=()
         for k in $(seq 0 "$last"); do
             v="$dir/video_$k"
             [ -f "$o/video_$k.egq" ] ||
-                "$egomap" quantise "$v.mp4" --vocab "$voc" --rate 5 -q -o "$o/video_$k.egq"
+                "$egomap" quantise "$v.mp4" --vocab "$voc" --rate 5 \
+                    --max-features "${MAX_FEATURES:-0}" -q -o "$o/video_$k.egq"
             frames+=("$o/video_$k.egq") gts+=("$v.gt.csv") segs+=("$v.egs")
         done
         # The default decision: a fresh map continued over the videos in order, only --vocab.

@@ -59,6 +59,8 @@ pub struct RunParams {
     pub rate: f64,
     /// Decode frames with the long side capped at this many pixels (0: native size).
     pub max_side: u32,
+    /// Keep at most this many strongest features per bag-of-words frame (0: all).
+    pub max_features: usize,
     /// Frame rate of an image-sequence folder, frames per second (above 0).
     pub folder_fps: f64,
     /// Keep every stage's intermediate file in OUTPUT/intermediates.
@@ -497,7 +499,13 @@ pub fn run_with(cmd: &RunParams, faults: &Faults, reporter: &Arc<Reporter>) -> R
         s.set_faults(faults.clone());
     }
 
-    let qparams = files::quantise_params(cmd.rate, cmd.max_side, cmd.folder_fps, 0, false);
+    let qparams = files::quantise_params(
+        cmd.rate,
+        cmd.max_side,
+        cmd.folder_fps,
+        cmd.max_features,
+        false,
+    );
     let quantiser = Quantiser::new(&vocab, &qparams)?;
     let mut motion_params = MotionParams::default();
     if let Some(t) = cmd.motion_threshold {

@@ -107,6 +107,7 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
         manual_segmentation: false,
         rate: 5.0,
         max_side: 640,
+        max_features: 0,
         keep_intermediates: false,
         resume: false,
         checkpoint_every: 120.0,

@@ -48,6 +48,11 @@ pub struct RunCmd {
     /// Decode frames with the long side capped at this many pixels.
     #[arg(long, default_value_t = 640)]
     pub max_side: u32,
+    /// Keep at most this many strongest features per bag-of-words frame (0: all). The
+    /// nearest-word search and SURF's descriptors cost in proportion: on feature-rich
+    /// footage a cap halves the run's CPU (docs/benchmarks.md).
+    #[arg(long, default_value_t = 0)]
+    pub max_features: usize,
     /// Frame rate of an image-sequence folder, frames per second: its images carry none (a
     /// video's declared rate is used; this only for a video that declares none). Times are
     /// in seconds throughout (the motion smoothing, the minimum visit and transition
@@ -110,6 +115,7 @@ impl RunCmd {
             manual_segmentation: self.manual_segmentation,
             rate: self.rate,
             max_side: self.max_side,
+            max_features: self.max_features,
             folder_fps: self.folder_fps,
             keep_intermediates: self.keep_intermediates,
             resume: self.resume,

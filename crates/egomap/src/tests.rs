@@ -115,6 +115,7 @@ pub(crate) fn cmd(videos: Vec<PathBuf>, output: &Path) -> RunCmd {
         manual_segmentation: false,
         rate: 5.0,
         max_side: 640,
+        max_features: 0,
         keep_intermediates: true,
         resume: false,
         checkpoint_every: 120.0,
