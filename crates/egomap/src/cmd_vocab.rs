@@ -220,7 +220,6 @@ mod tests {
     use clap::Parser;
     use egomap_pipeline::files;
     use egomap_pipeline::training::per_image_cap;
-    use std::path::Path;
 
     #[derive(Debug, Parser)]
     struct Cli {
@@ -303,7 +302,7 @@ mod tests {
     #[test]
     fn a_gaussian_hessian_vocabulary_records_its_detector() {
         let dir = tempfile::tempdir().unwrap();
-        let photos = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/photos/opencv");
+        let photos = crate::tests::data().join("photos/opencv");
         let train = |detector: DetectorArg, name: &str| {
             let output = dir.path().join(name);
             let vocab = run(&TrainCmd {
@@ -351,7 +350,7 @@ mod tests {
     #[test]
     fn bounded_memory_training_reads_twice_to_the_same_vocabulary() {
         let dir = tempfile::tempdir().unwrap();
-        let photos = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/photos/opencv");
+        let photos = crate::tests::data().join("photos/opencv");
         let train = |per_image: usize, max_descriptors: usize, max_held: usize| {
             run(&TrainCmd {
                 folders: vec![photos.clone()],

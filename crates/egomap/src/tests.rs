@@ -31,8 +31,11 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/egomap-driver-tests")
 }
 
-fn data() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data")
+/// The data folder: `EGOMAP_DATA` (which `make` sets), else the repository's `data/`.
+pub(crate) fn data() -> PathBuf {
+    std::env::var_os("EGOMAP_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data"))
 }
 
 pub(crate) fn fixture() -> &'static Fixture {
