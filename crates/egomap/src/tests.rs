@@ -198,6 +198,28 @@ fn assert_same_outputs(a: &Path, b: &Path) {
 }
 
 #[test]
+fn a_feature_budget_caps_the_words_of_every_frame() {
+    let f = fixture();
+    let name = egomap_pipeline::naming::video_name(&f.video.display().to_string());
+    let egq = |dir: &Path| frames_file(&dir.join("intermediates").join(format!("{name}.egq"))).1;
+    let most = |frames: &[FrameObservation]| frames.iter().map(|o| o.words.len()).max();
+    let all = egq(reference());
+    let budget = 8;
+    assert!(
+        most(&all) > Some(budget),
+        "the fixture's frames must have more words than the budget"
+    );
+    let out = out_dir("budget");
+    let mut c = cmd(vec![f.video.clone()], &out);
+    c.max_features = budget;
+    run_deadline(c, Faults::default()).unwrap();
+    let capped = egq(&out);
+    assert_eq!(capped.len(), all.len(), "the same frames are quantised");
+    assert!(most(&capped) <= Some(budget));
+    assert!(capped.iter().any(|o| o.words.len() == budget));
+}
+
+#[test]
 fn intermediates_of_run_equal_the_stages_one_by_one() {
     use clap::Parser;
     let f = fixture();
