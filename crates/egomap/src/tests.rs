@@ -461,6 +461,30 @@ fn write_mjpeg(path: &Path, frames: &[egomap_opencv::reader::GrayFrame]) {
     wr.finish().unwrap();
 }
 
+/// A JSON log written into memory, for tests that read what a run reported.
+#[derive(Clone, Default)]
+struct Buf(Arc<Mutex<Vec<u8>>>);
+
+impl Write for Buf {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Buf {
+    /// The log's events, one JSON object a line.
+    fn events(&self) -> Vec<serde_json::Value> {
+        let text = String::from_utf8(self.0.lock().unwrap().clone()).unwrap();
+        text.lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
+            .collect()
+    }
+}
+
 #[test]
 fn a_truncated_video_is_reported_and_processed_up_to_the_damage() {
     let out = out_dir("truncated");
@@ -471,9 +495,23 @@ fn a_truncated_video_is_reported_and_processed_up_to_the_damage() {
     let all = bytes(&full);
     let cut = out.join("cut.avi");
     std::fs::write(&cut, &all[..all.len() * 6 / 10]).unwrap();
-    let s = run_deadline(cmd(vec![cut], &out), Faults::default()).unwrap();
+    let buf = Buf::default();
+    let reporter = Arc::new(Reporter::to_writer(LogMode::Json, Box::new(buf.clone())));
+    let mut c = cmd(vec![cut], &out);
+    c.log_json = true;
+    let s = run_with(&c, &Faults::default(), &reporter).unwrap();
     assert!(s.frames > 100 && s.frames < 400, "{s:?}");
     assert!(s.observations > 0);
+    // The damage is reported, naming the file, not passed over in silence.
+    let warned = buf.events().iter().any(|e| {
+        let m = e["message"].as_str().unwrap_or("");
+        e["event"] == "warning" && m.contains("cut.avi") && m.contains("last decoded frame")
+    });
+    assert!(
+        warned,
+        "no warning about the truncated file: {:?}",
+        buf.events()
+    );
 }
 
 #[test]
@@ -551,17 +589,6 @@ fn a_corrupt_image_in_a_sequence_is_skipped() {
 
 #[test]
 fn the_json_log_has_progress_per_stage_and_a_summary() {
-    #[derive(Clone, Default)]
-    struct Buf(Arc<Mutex<Vec<u8>>>);
-    impl Write for Buf {
-        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-            self.0.lock().unwrap().extend_from_slice(b);
-            Ok(b.len())
-        }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
     let f = fixture();
     let out = out_dir("json-log");
     let buf = Buf::default();
@@ -571,11 +598,7 @@ fn the_json_log_has_progress_per_stage_and_a_summary() {
     c.quiet = false;
     c.gt = vec![f.gt.clone()];
     run_with(&c, &Faults::default(), &reporter).unwrap();
-    let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
-    let events: Vec<serde_json::Value> = text
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
-        .collect();
+    let events = buf.events();
     let kinds: Vec<&str> = events
         .iter()
         .map(|e| e["event"].as_str().unwrap())
@@ -628,11 +651,21 @@ fn several_videos_continue_one_map() {
     // The second video continues the first one's map. (Whether it recognises the stations
     // is the model's business, tested in egomap-map; with this 64-word vocabulary and the
     // demo's threshold it does not: the same footage again makes three new stations.)
-    let one = files_map(&reference().join("map.egm")).num_stations();
-    let both = files_map(&out.join("map.egm")).num_stations();
-    assert!(
-        both >= one,
-        "{one} stations after one video, {both} after two"
+    // Every visit of both videos is in the continued map's station histories, and both
+    // videos are known to it.
+    let visits_in = |m: &egomap_map::Map| -> usize {
+        (0..m.num_stations())
+            .map(|s| m.history(s as egomap_map::StationId).unwrap().len())
+            .sum()
+    };
+    let one = files_map(&reference().join("map.egm"));
+    let both = files_map(&out.join("map.egm"));
+    assert_eq!(visits_in(&one), n(&first));
+    assert_eq!(visits_in(&both), n(&first) + n("again"));
+    assert!(both.num_stations() >= one.num_stations());
+    assert_eq!(
+        both.video_ids(),
+        [first.clone(), "again".to_string()].into_iter().collect()
     );
 }
 
