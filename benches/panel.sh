@@ -16,9 +16,13 @@
 #           trained once into OUT/vocab/ from the fetched photos
 #   SIZE    render size (default 320x180)
 #   MAP_ARGS extra flags for the default run (default: none, i.e. the defaults)
+#   LABEL   folder of the default run under WORLD/VOCAB (default: default); another label
+#           keeps a variant's runs (another MAP_ARGS or EGOMAP_BIN) beside the default's
 #   MAX_FEATURES keep at most this many features per frame when quantising (default: all);
 #           the frames and runs then go to WORLD/VOCAB-mfN instead of WORLD/VOCAB
 #   JOBS    sweep threads (default 2)
+#   ORACLE  0 skips the oracle and k-means sweep (the default runs only: for judging a change
+#           on choosing worlds, where the oracle is not needed); default 1
 #   EGOMAP_BIN folder with egomap and egomap-synth (default target/release, built if missing)
 # Output: OUT/panel.tsv (one row per world and vocabulary) and the table on stdout.
 set -euo pipefail
@@ -29,6 +33,7 @@ out="$(cd "$out" && pwd)"
 size="${SIZE:-320x180}"
 width="${size%x*}" height="${size#*x}"
 jobs="${JOBS:-2}"
+label="${LABEL:-default}"
 vocabs="${VOCABS:-k1000 k10000}"
 panel="${PANEL:-easy-3/301/2/3 easy-4/302/2/4 easy-5/303/2/4 easy-6/304/3/4 easy-8/305/3/5
 easy-10/306/3/6 easy-12/307/3/7 easy-15/318/4/8 hard-3/308/2/3 hard-4/309/2/4 hard-5/310/3/4
@@ -88,22 +93,22 @@ for spec in $panel; do
             frames+=("$o/video_$k.egq") gts+=("$v.gt.csv") segs+=("$v.egs")
         done
         # The default decision: a fresh map continued over the videos in order, only --vocab.
-        if [ ! -f "$o/default/eval.json" ]; then
-            mkdir -p "$o/default"
+        if [ ! -f "$o/$label/eval.json" ]; then
+            mkdir -p "$o/$label"
             prev=() finals=()
             for k in $(seq 0 "$last"); do
                 # shellcheck disable=SC2086
                 "$egomap" map --frames "${frames[$k]}" --segments "${segs[$k]}" --vocab "$voc" \
-                    "${prev[@]}" -q -o "$o/default/m$k.egm" ${MAP_ARGS:-}
-                prev=(--map "$o/default/m$k.egm")
+                    "${prev[@]}" -q -o "$o/$label/m$k.egm" ${MAP_ARGS:-}
+                prev=(--map "$o/$label/m$k.egm")
             done
-            for k in $(seq 0 "$last"); do finals+=("$o/default/m$k.visits.csv"); done
-            [ -f "$o/default/m$last.final-visits.csv" ] && finals=("$o/default/m$last.final-visits.csv")
-            "$egomap" eval --assignments "${finals[@]}" --gt "${gts[@]}" --json "$o/default/eval.json" \
+            for k in $(seq 0 "$last"); do finals+=("$o/$label/m$k.visits.csv"); done
+            [ -f "$o/$label/m$last.final-visits.csv" ] && finals=("$o/$label/m$last.final-visits.csv")
+            "$egomap" eval --assignments "${finals[@]}" --gt "${gts[@]}" --json "$o/$label/eval.json" \
                 -q >/dev/null
         fi
         # The oracle (mean-field margins) and k-means at every k, on the same frames.
-        if [ ! -f "$o/sweep/sweep.csv" ]; then
+        if [ "${ORACLE:-1}" != 0 ] && [ ! -f "$o/sweep/sweep.csv" ]; then
             "$egomap" sweep --frames "${frames[@]}" --gt "${gts[@]}" --segments "${segs[@]}" \
                 --vocab "$voc" --segmentation auto --station-threshold-kind mean-field \
                 --values "${ORACLE_VALUES:-0:0.6:61}" --methods full,kmeans --jobs "$jobs" -q \
@@ -111,5 +116,5 @@ for spec in $panel; do
         fi
     done
 done
-python3 "$root/tools/scripts/panel-table.py" "$out" $panel --vocabs $vocabs --size "$size" |
-    tee "$out/panel.md"
+python3 "$root/tools/scripts/panel-table.py" "$out" $panel --vocabs $vocabs --size "$size" --label "$label" |
+    tee "$out/panel$([ "$label" = default ] || echo "-$label").md"

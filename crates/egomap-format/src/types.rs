@@ -5,55 +5,110 @@ use serde::{Deserialize, Serialize};
 
 /// How our SURF measures a keypoint's dominant orientation (`egomap_surf::Orientation`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[non_exhaustive]
 pub enum SurfOrientation {
     /// Scharr-weighted gradients at s/2 (egomap-surf's default; more
     /// rotation invariant than OpenCV's, docs/surf.md).
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Scharr gradients at s/2, 1° window steps: more rotation invariant (docs/surf.md)"
+        )
+    )]
     #[default]
     Isotropic,
     /// OpenCV's Haar wavelets.
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "OpenCV's Haar wavelets (OpenCV's angles)")
+    )]
     Haar,
     /// Gradients of the Gaussian pyramid at 1.5s (egomap-surf's `Orientation::Gaussian`):
     /// the most rotation invariant, with [`SurfLayout::Gaussian`] (docs/surf.md). Last, so
     /// that files written before it keep their meaning.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Gradients of a Gaussian pyramid at 1.5s: the most rotation invariant, with `--layout gaussian` (matching at 15-135° 0.83-0.87 of the 0° score on building, 0.94 on graf1, docs/surf.md); with the Gaussian detector about 2.5x Fast-Hessian's CPU time"
+        )
+    )]
     Gaussian,
 }
 
 /// Which descriptor our SURF computes from the oriented window (`egomap_surf::Descriptor`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[non_exhaustive]
 pub enum SurfLayout {
     /// SURF's 4x4 disjoint subregions (Bay et al. 2008, as OpenCV).
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "SURF's 4x4 disjoint subregions (Bay et al., as OpenCV)")
+    )]
     #[default]
     Surf,
     /// M-SURF's overlapping Gaussian-weighted subregions (Agrawal et al. 2008, as OpenSURF).
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "M-SURF: overlapping Gaussian-weighted subregions (Agrawal et al. 2008); matches better under viewpoint change, blur and noise, ~1.2x the time (docs/surf.md)"
+        )
+    )]
+    #[cfg_attr(feature = "clap", value(name = "msurf"))]
     MSurf,
     /// SURF's subregions on gradients of the Gaussian pyramid at the keypoint's scale,
     /// sampled on the rotated grid (egomap-surf's `Descriptor::Gaussian`). Last, as above.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "SURF's subregions on Gaussian-pyramid gradients sampled on the rotated grid; use with `--orientation gaussian` (and best with `--detector gaussian-hessian`)"
+        )
+    )]
     Gaussian,
 }
 
 /// Which detector our SURF finds keypoints with (`egomap_surf::Detector`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[non_exhaustive]
 pub enum SurfDetector {
     /// SURF's Fast-Hessian box filters (Bay et al. 2008; OpenCV's keypoints).
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "SURF's Fast-Hessian box filters: OpenCV's keypoints, what every result in docs/results.md used"
+        )
+    )]
     #[default]
     FastHessian,
-    /// Retired: the first Gaussian-Hessian detector (sessions 4–5), whose Hessian came from
+    /// Retired: the first Gaussian-Hessian detector, whose Hessian came from
     /// plain `[1, -2, 1]` stencils. Its keypoints are no longer computed, so a vocabulary that
     /// records it is refused (retrain it) rather than fed different keypoints. Named
     /// "-gauss1".
+    #[cfg_attr(feature = "clap", value(skip))]
     GaussianHessianV1,
     /// The determinant of the Hessian from Gaussian derivatives on a Gaussian pyramid, with
     /// rotation-covariant stencils: much more repeatable under rotation, ~1.4x the CPU, fewer
     /// keypoints at the same threshold, weaker under blur (docs/surf.md, "The detector").
     /// (Index 2: index 1 is the retired first version.)
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Gaussian-derivative Hessian: repeatability at 15-135° rotations 0.83-0.86 instead of 0.42-0.55 on building and graf1 (docs/surf.md), at ~1.4x the CPU, about half the keypoints at the same --hessian-threshold, and weaker under blur"
+        )
+    )]
     GaussianHessian,
     /// [`SurfDetector::GaussianHessian`] on the image doubled first (SIFT's doubled base):
     /// the same scales sampled twice as finely, other keypoints, more rotation invariant on
     /// natively rotated images, ~4x the detector's pixels (docs/surf.md, "The doubled base").
     /// Index 3, named "-gauss2x".
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Gaussian-derivative Hessian on the image doubled first (SIFT's doubled base): the same scales sampled twice as finely; with --orientation gaussian --layout gaussian the most rotation invariant (docs/surf.md, \"The doubled base\"), at ~4x the detector's pixels"
+        )
+    )]
     GaussianHessianDoubled,
 }
 

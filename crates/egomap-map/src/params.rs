@@ -19,6 +19,7 @@ pub enum WeightStorage {
 /// decision is asked again by the model's own end-of-visit rule (eq 15 against the eq 18
 /// score, flat station prior), leave-one-out, with the rest of the map as it stands now.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[non_exhaustive]
 pub enum Revise {
     /// Decide each visit once, when it ends (the paper).
@@ -28,10 +29,18 @@ pub enum Revise {
     /// hypothesis wins. Merges a station made by a visit a later station explains (a room
     /// first seen from one side), splits off a visit its station explained only because of
     /// itself, and moves single visits.
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "Every visit again, leave-one-out: moves, merges and splits visits")
+    )]
     Visits,
     /// Every station again, as a whole: its visits localised against the map without it,
     /// their log posteriors summed, and the station merged into another if one wins the sum
     /// (never split). Coarser than `Visits`, and cheaper (no relearning but after a merge).
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "Every station again, as a whole: merges stations, never splits")
+    )]
     Stations,
 }
 

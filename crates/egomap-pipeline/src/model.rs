@@ -10,21 +10,58 @@ use crate::error::{bail, Result};
 
 /// Which form the new-station threshold (paper eq 18) takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum ThresholdKind {
     /// log T set from the training marginals as §6.4 defines T, plus the value in nats per
     /// frame.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "log T set from the training marginals as §6.4 defines T, plus VALUE nats per frame"
+        )
+    )]
     ExpectedPrior,
     /// Eq 18 verbatim: the value is log T in nats per frame.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Eq 18 verbatim: VALUE is log T in nats per frame (the authors used -6900 at 11,000 words)"
+        )
+    )]
     PerFrame,
     /// Eq 18 with log T = the value × vocabulary size.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "Eq 18 with log T = VALUE × vocabulary size (the authors' -6900/11000 = -0.627)"
+        )
+    )]
     PerWord,
     /// This frame's likelihood under the prior view plus the value in nats per present word.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "This frame's likelihood under the prior view plus VALUE nats per present word"
+        )
+    )]
     Relative,
     /// This frame's likelihood under the map's mean-field view plus the value in nats per
     /// present word.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "This frame's likelihood under the map's mean-field view plus VALUE nats per present word"
+        )
+    )]
     MeanField,
     /// The visit against the station it would make on its own: a known station must reach
     /// the value (in [0, 1)) of the visit's own-station gain over the mean field.
+    #[cfg_attr(
+        feature = "clap",
+        value(
+            help = "The visit against the station it would make on its own: a known station must reach VALUE (in [0, 1)) of the visit's own-station gain over the mean field"
+        )
+    )]
     OwnStation,
 }
 

@@ -40,6 +40,7 @@ use egomap_pipeline::ModelParams;
 
 /// A model parameter a sweep can vary.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum SweepParam {
     /// The new-station threshold's number (its form is --threshold-kind).
     Threshold,
@@ -140,6 +141,7 @@ impl SweepParam {
 
 /// A method of Fig. 3.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Method {
     /// The full model: stations with view graphs.
     Full,
@@ -174,6 +176,7 @@ impl Method {
 
 /// Which segmentations to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum SegChoice {
     /// The --segments files (from `egomap segment`).
     Auto,

@@ -4,52 +4,10 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use clap::{Args, ValueEnum};
-use egomap_sweep::{Sweep, SweepEnd, SweepParams};
+use clap::Args;
+use egomap_sweep::{Method, SegChoice, Sweep, SweepEnd, SweepParam, SweepParams};
 
 use crate::mapargs::MapArgs;
-
-/// A model parameter a sweep can vary.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SweepParam {
-    /// The new-station threshold's number (its form is --threshold-kind).
-    Threshold,
-    /// Detector true-positive rate P(z=1|e=1).
-    PDetect,
-    /// Detector true-negative rate P(z=0|e=0).
-    PReject,
-    /// Prior count of every view and station transition (paper §6.5: 5).
-    PriorCount,
-    /// Views with fewer updates are deleted (authors' code: 3).
-    MinViewUpdates,
-    /// Growth of the mean-field margin with the map, per √(2 ln M) (MapParams::margin_growth).
-    MarginGrowth,
-}
-
-/// A method of Fig. 3.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, ValueEnum)]
-pub enum Method {
-    /// The full model: stations with view graphs.
-    Full,
-    /// The ablation of §7.4: at most one view per station.
-    OneView,
-    /// Offline k-means on per-visit mean binary word vectors, over k.
-    Kmeans,
-    /// The map's default decision, what `egomap map` does with no model flag: one run per
-    /// segmentation, a row of sweep.csv and a labelled cross on the figure.
-    Default,
-}
-
-/// Which segmentations to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SegChoice {
-    /// The --segments files (from `egomap segment`).
-    Auto,
-    /// The ground-truth segments of the --gt files.
-    Manual,
-    /// Both (needs --segments).
-    Both,
-}
 
 /// Flags of `egomap sweep`.
 #[derive(Debug, Args)]
@@ -104,43 +62,6 @@ pub struct SweepCmd {
     pub model: MapArgs,
 }
 
-impl From<SweepParam> for egomap_sweep::SweepParam {
-    fn from(p: SweepParam) -> Self {
-        use egomap_sweep::SweepParam as P;
-        match p {
-            SweepParam::Threshold => P::Threshold,
-            SweepParam::PDetect => P::PDetect,
-            SweepParam::PReject => P::PReject,
-            SweepParam::PriorCount => P::PriorCount,
-            SweepParam::MinViewUpdates => P::MinViewUpdates,
-            SweepParam::MarginGrowth => P::MarginGrowth,
-        }
-    }
-}
-
-impl From<Method> for egomap_sweep::Method {
-    fn from(m: Method) -> Self {
-        use egomap_sweep::Method as M;
-        match m {
-            Method::Full => M::Full,
-            Method::OneView => M::OneView,
-            Method::Kmeans => M::Kmeans,
-            Method::Default => M::Default,
-        }
-    }
-}
-
-impl From<SegChoice> for egomap_sweep::SegChoice {
-    fn from(c: SegChoice) -> Self {
-        use egomap_sweep::SegChoice as C;
-        match c {
-            SegChoice::Auto => C::Auto,
-            SegChoice::Manual => C::Manual,
-            SegChoice::Both => C::Both,
-        }
-    }
-}
-
 impl SweepCmd {
     /// The sweep these flags ask for.
     pub fn params(&self) -> SweepParams {
@@ -150,11 +71,11 @@ impl SweepCmd {
             segments: self.segments.clone(),
             vocab: self.vocab.clone(),
             output: self.output.clone(),
-            param: self.param.into(),
+            param: self.param,
             values: self.values.clone(),
             grid: self.grid.clone(),
-            methods: self.methods.iter().map(|&m| m.into()).collect(),
-            segmentation: self.segmentation.map(Into::into),
+            methods: self.methods.clone(),
+            segmentation: self.segmentation,
             kmeans_max: self.kmeans_max,
             seed: self.seed,
             jobs: self.jobs,

@@ -23,72 +23,10 @@ pub enum Descriptor {
     Sift,
 }
 
-/// How SURF measures the dominant orientation (recorded in the vocabulary).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum OrientationArg {
-    /// Scharr gradients at s/2, 1° window steps: more rotation invariant (docs/surf.md).
-    Isotropic,
-    /// OpenCV's Haar wavelets (OpenCV's angles).
-    Haar,
-    /// Gradients of a Gaussian pyramid at 1.5s: the most rotation invariant, with `--layout
-    /// gaussian` (matching at 15-135° 0.83-0.87 of the 0° score on building, 0.94 on
-    /// graf1, docs/surf.md); with the Gaussian detector about 2.5x Fast-Hessian's CPU time.
-    Gaussian,
-}
-
-/// Which SURF descriptor is computed (recorded in the vocabulary).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum LayoutArg {
-    /// SURF's 4x4 disjoint subregions (Bay et al., as OpenCV).
-    Surf,
-    /// M-SURF: overlapping Gaussian-weighted subregions (Agrawal et al. 2008); matches better
-    /// under viewpoint change, blur and noise, ~1.2x the time (docs/surf.md).
-    Msurf,
-    /// SURF's subregions on Gaussian-pyramid gradients sampled on the rotated grid; use with
-    /// `--orientation gaussian` (and best with `--detector gaussian-hessian`).
-    Gaussian,
-}
-
-/// Which detector SURF finds keypoints with (recorded in the vocabulary).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum DetectorArg {
-    /// SURF's Fast-Hessian box filters: OpenCV's keypoints, what every result in
-    /// docs/results.md used.
-    FastHessian,
-    /// Gaussian-derivative Hessian: repeatability at 15-135° rotations 0.83-0.86 instead of
-    /// 0.42-0.55 on building and graf1 (docs/surf.md), at ~1.4x the CPU, about half the
-    /// keypoints at the same --hessian-threshold, and weaker under blur.
-    GaussianHessian,
-    /// Gaussian-derivative Hessian on the image doubled first (SIFT's doubled base): the
-    /// same scales sampled twice as finely; with --orientation gaussian --layout gaussian
-    /// the most rotation invariant (docs/surf.md, "The doubled base"), at ~4x the detector's pixels.
-    GaussianHessianDoubled,
-}
-
 impl Descriptor {
     /// The format's descriptor kind, with SURF's orientation method, layout and detector
     /// (ignored for SIFT).
-    pub fn kind(
-        self,
-        orientation: OrientationArg,
-        layout: LayoutArg,
-        detector: DetectorArg,
-    ) -> DescriptorKind {
-        let o = match orientation {
-            OrientationArg::Isotropic => SurfOrientation::Isotropic,
-            OrientationArg::Haar => SurfOrientation::Haar,
-            OrientationArg::Gaussian => SurfOrientation::Gaussian,
-        };
-        let l = match layout {
-            LayoutArg::Surf => SurfLayout::Surf,
-            LayoutArg::Msurf => SurfLayout::MSurf,
-            LayoutArg::Gaussian => SurfLayout::Gaussian,
-        };
-        let d = match detector {
-            DetectorArg::FastHessian => SurfDetector::FastHessian,
-            DetectorArg::GaussianHessian => SurfDetector::GaussianHessian,
-            DetectorArg::GaussianHessianDoubled => SurfDetector::GaussianHessianDoubled,
-        };
+    pub fn kind(self, o: SurfOrientation, l: SurfLayout, d: SurfDetector) -> DescriptorKind {
         match self {
             Descriptor::Surf128 => DescriptorKind::surf(true, false, o, l, d),
             Descriptor::Surf64 => DescriptorKind::surf(false, false, o, l, d),
@@ -115,17 +53,17 @@ pub struct TrainCmd {
     #[arg(long, value_enum, default_value_t = Descriptor::Surf128)]
     pub descriptor: Descriptor,
     /// SURF's orientation method; frames quantised with this vocabulary use the same.
-    #[arg(long, value_enum, default_value_t = OrientationArg::Isotropic)]
-    pub orientation: OrientationArg,
+    #[arg(long, value_enum, default_value_t = SurfOrientation::Isotropic)]
+    pub orientation: SurfOrientation,
     /// SURF's descriptor layout; frames quantised with this vocabulary use the same.
-    #[arg(long, value_enum, default_value_t = LayoutArg::Surf)]
-    pub layout: LayoutArg,
+    #[arg(long, value_enum, default_value_t = SurfLayout::Surf)]
+    pub layout: SurfLayout,
     /// SURF's keypoint detector; frames quantised with this vocabulary use the same.
     /// gaussian-hessian is far more repeatable under rotation (docs/surf.md, "The
     /// detector") but costs ~1.4x the CPU per frame, finds about half the keypoints at the
     /// same --hessian-threshold and is weaker under blur.
-    #[arg(long, value_enum, default_value_t = DetectorArg::FastHessian)]
-    pub detector: DetectorArg,
+    #[arg(long, value_enum, default_value_t = SurfDetector::FastHessian)]
+    pub detector: SurfDetector,
     /// Keep at most this many descriptors per image, seeded sample (authors' code: 863).
     #[arg(long, default_value_t = 863)]
     pub per_image: usize,
@@ -303,15 +241,15 @@ mod tests {
     fn a_gaussian_hessian_vocabulary_records_its_detector() {
         let dir = tempfile::tempdir().unwrap();
         let photos = crate::tests::data().join("photos/opencv");
-        let train = |detector: DetectorArg, name: &str| {
+        let train = |detector: SurfDetector, name: &str| {
             let output = dir.path().join(name);
             let vocab = run(&TrainCmd {
                 folders: vec![photos.clone()],
                 output: output.clone(),
                 k: 8,
                 descriptor: Descriptor::Surf128,
-                orientation: OrientationArg::Isotropic,
-                layout: LayoutArg::Surf,
+                orientation: SurfOrientation::Isotropic,
+                layout: SurfLayout::Surf,
                 detector,
                 per_image: 1_000_000,
                 max_descriptors: 5_000_000,
@@ -327,8 +265,8 @@ mod tests {
             assert_eq!(files::load_vocab(&output).unwrap(), vocab);
             vocab
         };
-        let fast = train(DetectorArg::FastHessian, "fast.egv");
-        let gauss = train(DetectorArg::GaussianHessian, "gauss.egv");
+        let fast = train(SurfDetector::FastHessian, "fast.egv");
+        let gauss = train(SurfDetector::GaussianHessian, "gauss.egv");
         assert_eq!(fast.kind, DescriptorKind::PAPER);
         assert_eq!(gauss.kind.name(), "surf128-gauss");
         assert_eq!(
@@ -357,9 +295,9 @@ mod tests {
                 output: dir.path().join("v.egv"),
                 k: 8,
                 descriptor: Descriptor::Surf128,
-                orientation: OrientationArg::Isotropic,
-                layout: LayoutArg::Surf,
-                detector: DetectorArg::FastHessian,
+                orientation: SurfOrientation::Isotropic,
+                layout: SurfLayout::Surf,
+                detector: SurfDetector::FastHessian,
                 per_image,
                 max_descriptors,
                 max_held,

@@ -1,38 +1,10 @@
 //! Map-model flags shared by `map`, `run` and `sweep`.
 
 use anyhow::Result;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use egomap_map::{MapParams, Revise};
 use egomap_pipeline::ModelParams;
-
-/// Which form the new-station threshold (paper eq 18) takes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ThresholdKind {
-    /// log T set from the training marginals as §6.4 defines T, plus VALUE nats per frame.
-    ExpectedPrior,
-    /// Eq 18 verbatim: VALUE is log T in nats per frame (the authors used -6900 at 11,000 words).
-    PerFrame,
-    /// Eq 18 with log T = VALUE × vocabulary size (the authors' -6900/11000 = -0.627).
-    PerWord,
-    /// This frame's likelihood under the prior view plus VALUE nats per present word.
-    Relative,
-    /// This frame's likelihood under the map's mean-field view plus VALUE nats per present word.
-    MeanField,
-    /// The visit against the station it would make on its own: a known station must reach
-    /// VALUE (in [0, 1)) of the visit's own-station gain over the mean field.
-    OwnStation,
-}
-
-/// Revision of past decisions (`MapParams::revise`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ReviseArg {
-    /// Decide each visit once, when it ends (the paper).
-    Off,
-    /// Every visit again, leave-one-out: moves, merges and splits visits.
-    Visits,
-    /// Every station again, as a whole: merges stations, never splits.
-    Stations,
-}
+pub use egomap_pipeline::ThresholdKind;
 
 /// The model's parameters on the command line (defaults from `egomap_map::MapParams`).
 #[derive(Clone, Debug, Args)]
@@ -80,48 +52,24 @@ pub struct MapArgs {
     /// with --map keeps its own setting: asking for another is refused (a map made without
     /// revision has no log to revise).
     #[arg(long, value_enum)]
-    pub revise: Option<ReviseArg>,
+    pub revise: Option<Revise>,
     /// Beyond the paper: the mean-field margin grows with the map by VALUE × √(2 ln M) nats
     /// per present word, M stations (MapParams::margin_growth) [default: 0, constant margin].
     #[arg(long, value_parser = crate::options::non_negative)]
     pub margin_growth: Option<f64>,
 }
 
-impl From<ThresholdKind> for egomap_pipeline::ThresholdKind {
-    fn from(k: ThresholdKind) -> Self {
-        use egomap_pipeline::ThresholdKind as K;
-        match k {
-            ThresholdKind::ExpectedPrior => K::ExpectedPrior,
-            ThresholdKind::PerFrame => K::PerFrame,
-            ThresholdKind::PerWord => K::PerWord,
-            ThresholdKind::Relative => K::Relative,
-            ThresholdKind::MeanField => K::MeanField,
-            ThresholdKind::OwnStation => K::OwnStation,
-        }
-    }
-}
-
-impl From<ReviseArg> for Revise {
-    fn from(r: ReviseArg) -> Self {
-        match r {
-            ReviseArg::Off => Revise::Off,
-            ReviseArg::Visits => Revise::Visits,
-            ReviseArg::Stations => Revise::Stations,
-        }
-    }
-}
-
 impl MapArgs {
     /// The model's parameters these flags ask for.
     pub fn model(&self) -> ModelParams {
         ModelParams {
-            threshold_kind: self.threshold_kind.into(),
+            threshold_kind: self.threshold_kind,
             threshold: self.threshold,
             p_detect: self.p_detect,
             p_reject: self.p_reject,
             one_view: self.one_view,
             f32_weights: self.f32_weights,
-            revise: self.revise.map(Revise::from),
+            revise: self.revise,
             margin_growth: self.margin_growth,
         }
     }

@@ -50,9 +50,9 @@ pub(crate) fn fixture() -> &'static Fixture {
                 output: vocab.clone(),
                 k: 64,
                 descriptor: crate::cmd_vocab::Descriptor::Surf128,
-                orientation: crate::cmd_vocab::OrientationArg::Isotropic,
-                layout: crate::cmd_vocab::LayoutArg::Surf,
-                detector: crate::cmd_vocab::DetectorArg::FastHessian,
+                orientation: egomap_format::SurfOrientation::Isotropic,
+                layout: egomap_format::SurfLayout::Surf,
+                detector: egomap_format::SurfDetector::FastHessian,
                 per_image: 300,
                 max_descriptors: 5_000_000,
                 max_held: 2_000_000,
@@ -847,7 +847,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     let again = out.join("again.mp4");
     std::fs::copy(&f.video, &again).unwrap();
     let mut c = cmd(vec![f.video.clone(), again.clone()], &out);
-    c.model.revise = Some(crate::mapargs::ReviseArg::Visits);
+    c.model.revise = Some(egomap_map::Revise::Visits);
     c.gt = vec![f.gt.clone(), f.gt.clone()];
     let summary = run_deadline(c, Faults::default()).unwrap();
 
@@ -911,7 +911,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
     // The default revises: the reference run has its final assignment too.
     assert!(reference().join("final-visits.csv").exists());
     let off = || MapArgs {
-        revise: Some(crate::mapargs::ReviseArg::Off),
+        revise: Some(egomap_map::Revise::Off),
         ..model()
     };
 
@@ -939,7 +939,7 @@ fn a_revising_run_writes_its_final_assignment_for_eval() {
         model,
     };
     let mut revising = model();
-    revising.revise = Some(crate::mapargs::ReviseArg::Visits);
+    revising.revise = Some(egomap_map::Revise::Visits);
     crate::cmd_map::run(&map_cmd("m.egm", None, revising)).unwrap();
     let staged = egomap_eval::read_assignment_rows(stage.join("m.final-visits.csv")).unwrap();
     let first = rows.iter().filter(|r| r.video == name).count();
