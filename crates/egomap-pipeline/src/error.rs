@@ -33,15 +33,24 @@ pub enum Error {
     /// Video decoding.
     #[error(transparent)]
     Video(#[from] egomap_opencv::Error),
-    /// Evaluation against ground truth.
+    /// Evaluation against ground truth (boxed, as the largest of the errors held here).
     #[error(transparent)]
-    Eval(#[from] egomap_eval::Error),
-    /// The HTML report and its keyframes.
+    Eval(Box<egomap_eval::Error>),
+    /// The HTML report and its keyframes (boxed, as the evaluation's).
     #[error(transparent)]
-    Report(#[from] egomap_report::Error),
+    Report(Box<egomap_report::Error>),
     /// JSON (the run state, summaries).
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// Worker threads could not be started.
+    #[error(transparent)]
+    Threads(#[from] rayon::ThreadPoolBuildError),
+    /// A value given as text that is not a number.
+    #[error(transparent)]
+    Number(#[from] std::num::ParseFloatError),
+    /// A count given as text that is not a whole number.
+    #[error(transparent)]
+    Count(#[from] std::num::ParseIntError),
     /// A stage of the pipeline failed.
     #[error(transparent)]
     Stage(#[from] StageError),
@@ -60,6 +69,18 @@ pub enum Error {
         #[source]
         source: Box<Error>,
     },
+}
+
+impl From<egomap_eval::Error> for Error {
+    fn from(e: egomap_eval::Error) -> Self {
+        Error::Eval(Box::new(e))
+    }
+}
+
+impl From<egomap_report::Error> for Error {
+    fn from(e: egomap_report::Error) -> Self {
+        Error::Report(Box::new(e))
+    }
 }
 
 /// The crate's result.

@@ -752,6 +752,46 @@ fn deliver(
     sink.event(e)
 }
 
+/// After the stream runner took a frame or reached a segment boundary: settle the keyframe
+/// pool, surface the first write error of the CSVs, and publish the map's counts when a visit
+/// was decided since `visits_before`. True when one was.
+fn after_step(
+    runner: &StreamRunner<'_>,
+    keyframes: Option<&mut egomap_report::KeyframePool>,
+    sink: &mut CsvSink,
+    counters: &Counters,
+    visits_before: usize,
+) -> Result<bool, StageError> {
+    if let Some(k) = keyframes {
+        k.settle(runner.map())
+            .map_err(|e| StageError::new(Stage::Map, e))?;
+    }
+    if let Some(e) = sink.take_error() {
+        return Err(e);
+    }
+    let decided = runner.summary().visits != visits_before;
+    if decided {
+        counters.visits.store(
+            runner.summary().visits as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
+        publish_counts(counters, runner.map());
+    }
+    Ok(decided)
+}
+
+/// The map's station and view counts, for the progress line.
+fn publish_counts(counters: &Counters, m: &Map) {
+    let st = m.num_stations();
+    let views: usize = (0..st as u32).filter_map(|i| m.num_views(i).ok()).sum();
+    counters
+        .stations
+        .store(st as u64, std::sync::atomic::Ordering::Relaxed);
+    counters
+        .views
+        .store(views as u64, std::sync::atomic::Ordering::Relaxed);
+}
+
 #[allow(clippy::too_many_arguments)]
 fn map_stage(
     map: &mut Map,
@@ -776,17 +816,7 @@ fn map_stage(
     // Thumbnails of pending observations, by frame index (only with keyframes).
     let mut thumbs: VecDeque<(u64, egomap_opencv::thumbnail::Thumbnail)> = VecDeque::new();
     let (mut motion_done, mut quant_done) = (false, false);
-    let update_counts = |m: &Map| {
-        let st = m.num_stations();
-        let views: usize = (0..st as u32).filter_map(|i| m.num_views(i).ok()).sum();
-        counters
-            .stations
-            .store(st as u64, std::sync::atomic::Ordering::Relaxed);
-        counters
-            .views
-            .store(views as u64, std::sync::atomic::Ordering::Relaxed);
-    };
-    update_counts(runner.map());
+    publish_counts(counters, runner.map());
     let push_segment = |runner: &mut StreamRunner<'_>, s: Segment| -> Result<(), StageError> {
         runner.push_segment(s).map_err(map_err)?;
         // A resumed video must segment as it did before the interruption.
@@ -854,23 +884,10 @@ fn map_stage(
                     deliver(&e, keyframes.as_deref_mut(), &mut candidate, sink)
                 })
                 .map_err(map_err)?;
-            if let Some(k) = keyframes.as_deref_mut() {
-                k.settle(runner.map())
-                    .map_err(|e| StageError::new(Stage::Map, e))?;
-            }
-            if let Some(e) = sink.take_error() {
-                return Err(e);
-            }
+            after_step(runner, keyframes.as_deref_mut(), sink, counters, visits)?;
             pending.pop_front();
             n += 1;
             Counters::bump(&counters.mapped);
-            if runner.summary().visits != visits {
-                counters.visits.store(
-                    runner.summary().visits as u64,
-                    std::sync::atomic::Ordering::Relaxed,
-                );
-                update_counts(runner.map());
-            }
         }
         // The next observation is past the segments it could not be placed in yet: the
         // visit before it is complete and is decided now, not when the next segment comes.
@@ -881,19 +898,7 @@ fn map_stage(
                     deliver(&e, keyframes.as_deref_mut(), &mut None, sink)
                 })
                 .map_err(map_err)?;
-            if let Some(k) = keyframes.as_deref_mut() {
-                k.settle(runner.map())
-                    .map_err(|e| StageError::new(Stage::Map, e))?;
-            }
-            if let Some(e) = sink.take_error() {
-                return Err(e);
-            }
-            if runner.summary().visits != visits {
-                counters.visits.store(
-                    runner.summary().visits as u64,
-                    std::sync::atomic::Ordering::Relaxed,
-                );
-                update_counts(runner.map());
+            if after_step(runner, keyframes.as_deref_mut(), sink, counters, visits)? {
                 if let Some(p) = periodic.as_mut() {
                     p.visit_decided(runner, sink, o.timestamp)?;
                 }
@@ -966,7 +971,7 @@ fn map_stage(
                     counters
                         .visits
                         .store(summary.visits as u64, std::sync::atomic::Ordering::Relaxed);
-                    update_counts(map);
+                    publish_counts(counters, map);
                     Ok(MapEnd::Finished(summary))
                 }
                 Err(e) => Ok(MapEnd::Stopped {

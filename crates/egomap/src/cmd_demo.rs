@@ -2,12 +2,11 @@
 //! (cached after the first run), renders a short synthetic first-person video with exact
 //! ground truth (cached too), runs the whole pipeline on it and prints what it found.
 
+use std::ffi::OsString;
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use clap::Args;
-
-use crate::mapargs::{MapArgs, ThresholdKind};
+use clap::{Args, Parser};
 
 /// Flags of `egomap demo`.
 #[derive(Debug, Args)]
@@ -57,28 +56,16 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             "demo: training a {}-word SURF vocabulary on the real photos (once)",
             cmd.k
         );
-        crate::cmd_vocab::run(&crate::cmd_vocab::TrainCmd {
-            folders: vec![
-                photos.join("opencv"),
-                photos.join("lomiri-16.04"),
-                photos.join("lomiri-20.04"),
-            ],
-            output: vocab_path.clone(),
-            k: cmd.k,
-            descriptor: crate::cmd_vocab::Descriptor::Surf128,
-            orientation: egomap_format::SurfOrientation::Isotropic,
-            layout: egomap_format::SurfLayout::Surf,
-            detector: egomap_format::SurfDetector::FastHessian,
-            per_image: 863,
-            max_descriptors: 5_000_000,
-            max_held: 2_000_000,
-            max_side: 640,
-            max_images: 0,
-            hessian_threshold: None,
-            max_iter: Some(15),
-            seed: 42,
-            quiet: cmd.quiet,
-        })?;
+        let mut args: Vec<OsString> = ["opencv", "lomiri-16.04", "lomiri-20.04"]
+            .iter()
+            .map(|f| photos.join(f).into())
+            .collect();
+        args.extend(flags_of(&["-k", &cmd.k.to_string(), "--max-iter", "15"]));
+        args.extend(["-o".into(), vocab_path.clone().into()]);
+        if cmd.quiet {
+            args.push("-q".into());
+        }
+        crate::cmd_vocab::run(&parse::<crate::cmd_vocab::TrainCmd>(args)?)?;
     }
 
     // 2. The synthetic video, cached by world, seed and length.
@@ -96,36 +83,14 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     let video = egomap_synth::cached_video(&world, &params)?;
 
     // 3. The pipeline, with evaluation against the exact ground truth.
-    let run = crate::cmd_run::RunCmd {
-        join: false,
-        folder_fps: 25.0,
-        videos: vec![video.video.clone()],
-        vocab: vocab_path,
-        output: cmd.output.clone(),
-        map: None,
-        gt: vec![video.annotation.clone()],
-        manual_segmentation: false,
-        rate: 5.0,
-        max_side: 640,
-        max_features: 0,
-        keep_intermediates: false,
-        resume: false,
-        checkpoint_every: 120.0,
-        quiet: cmd.quiet,
-        log_json: false,
-        no_report: false,
-        motion_threshold: None,
-        model: MapArgs {
-            threshold_kind: ThresholdKind::OwnStation,
-            threshold: None,
-            p_detect: None,
-            p_reject: None,
-            one_view: false,
-            f32_weights: false,
-            revise: None,
-            margin_growth: None,
-        },
-    };
+    let mut args: Vec<OsString> = vec![video.video.clone().into()];
+    args.extend(["--vocab".into(), vocab_path.into()]);
+    args.extend(["-o".into(), cmd.output.clone().into()]);
+    args.extend(["--gt".into(), video.annotation.clone().into()]);
+    if cmd.quiet {
+        args.push("-q".into());
+    }
+    let run = parse::<crate::cmd_run::RunCmd>(args)?;
     let s = crate::cmd_run::run(&run)?;
     println!();
     println!(
@@ -151,4 +116,23 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
     );
     println!("  outputs in {}: map.egm, map.json, visits.csv, localisation.csv, eval.txt, *.beta.png, map.png, matching.png", s.output.display());
     Ok(())
+}
+
+/// A command's flags parsed from `args` exactly as the command line parses them, so that the
+/// demo gives only what it changes and takes every other default from the command's own
+/// definition.
+fn parse<T: Args>(args: Vec<OsString>) -> Result<T> {
+    /// One command's flags on their own.
+    #[derive(Debug, Parser)]
+    #[command(no_binary_name = true)]
+    struct Flags<T: Args> {
+        #[command(flatten)]
+        inner: T,
+    }
+    Ok(Flags::<T>::try_parse_from(args)?.inner)
+}
+
+/// String flags as command-line arguments.
+fn flags_of(args: &[&str]) -> Vec<OsString> {
+    args.iter().map(OsString::from).collect()
 }
