@@ -94,6 +94,10 @@ pub struct Revision {
     pub stations_before: usize,
     /// Stations after it.
     pub stations_after: usize,
+    /// A pass moved visits and ended with the assignment it began with: the moves go round
+    /// a cycle (one visit's move makes another's undo it), so the revision stopped there,
+    /// where every further pass would have ended too.
+    pub cycled: bool,
 }
 
 /// One visit of a map's final assignment ([`Map::final_visits`]).
@@ -186,6 +190,7 @@ impl Map {
         for _ in 0..MAX_REVISION_PASSES {
             rev.passes += 1;
             let mut moved = false;
+            let start: Vec<StationId> = self.data.log.iter().map(|v| v.station).collect();
             for i in 0..self.data.log.len() {
                 let Some(to) = self.redecide(i, &mut memo)? else {
                     continue;
@@ -210,6 +215,19 @@ impl Map {
                 moved = true;
             }
             if !moved {
+                break;
+            }
+            // Stations are numbered by first visit, so an equal assignment is the same map
+            // (relearning an assignment reproduces it exactly): the next pass would make the
+            // same moves and end here again.
+            if self
+                .data
+                .log
+                .iter()
+                .map(|v| v.station)
+                .eq(start.iter().copied())
+            {
+                rev.cycled = true;
                 break;
             }
         }

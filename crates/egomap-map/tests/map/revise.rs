@@ -121,6 +121,7 @@ fn revision_keeps_distinct_stations_apart() {
         let r = map.revise().unwrap();
         assert!(r.moves.is_empty(), "{r:?}");
         assert_eq!((r.passes, r.stations_before, r.stations_after), (1, 4, 4));
+        assert!(!r.cycled, "{r:?}");
     }
 }
 
