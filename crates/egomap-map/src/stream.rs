@@ -105,6 +105,9 @@ pub struct StreamSummary {
     pub new_stations: usize,
     /// Visit segments skipped because no processed frame fell inside them.
     pub empty_visits: usize,
+    /// What the revision at the video's end did (with [`MapParams::revise`](crate::MapParams::revise)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub revision: Option<crate::Revision>,
 }
 
 fn check_segments(segments: &[Segment]) -> Result<()> {
@@ -436,7 +439,7 @@ impl<'a> StreamRunner<'a> {
         if self.map.params().revise != crate::Revise::Off {
             // Beyond the paper (MapParams::revise): the video's end is where past decisions
             // are revised; the rows already reported stay the online decisions.
-            self.map.revise()?;
+            self.summary.revision = Some(self.map.revise()?);
         }
         Ok(self.summary)
     }

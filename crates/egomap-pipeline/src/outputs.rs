@@ -178,6 +178,28 @@ pub fn confidence_line(c: &Confidence, t: egomap_map::NewStationThreshold) -> St
     )
 }
 
+/// A line on what the revision at a video's end did ([`egomap_map::Revision`]), or None
+/// when the map does not revise.
+pub fn revision_line(summary: &egomap_map::StreamSummary) -> Option<String> {
+    let r = summary.revision.as_ref()?;
+    if r.moves.is_empty() {
+        return Some("revision: every past decision stands".into());
+    }
+    Some(format!(
+        "revision: {} move(s) in {} pass(es), {} -> {} stations{}",
+        r.moves.len(),
+        r.passes,
+        r.stations_before,
+        r.stations_after,
+        if r.cycled {
+            "; the last pass's moves undid one another, so the visits it moved sit between \
+             stations (see final-visits.csv)"
+        } else {
+            ""
+        }
+    ))
+}
+
 impl CsvSink {
     /// Start both files. With `earlier` = (visit rows, frame rows), the first that many
     /// rows of the existing files at those paths come first (continuing a checkpoint whose

@@ -646,6 +646,9 @@ pub fn run_with(cmd: &RunParams, faults: &Faults, reporter: &Arc<Reporter>) -> R
                     map.num_stations(),
                     crate::outputs::confidence_line(&confidence, map.params().new_station)
                 ));
+                if let Some(line) = crate::outputs::revision_line(&s2) {
+                    reporter.info(&format!("{name}: {line}"));
+                }
                 reporter.event(
                     "video",
                     json!({

@@ -264,6 +264,9 @@ pub fn run(cmd: &MapCmd) -> Result<()> {
         map.num_stations(),
         egomap_pipeline::outputs::confidence_line(&confidence, map.params().new_station)
     );
+    if let Some(line) = egomap_pipeline::outputs::revision_line(&summary) {
+        println!("{video_id}: {line}");
+    }
     println!(
         "wrote {}, {}, {}{}",
         cmd.output.display(),
