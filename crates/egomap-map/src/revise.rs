@@ -86,7 +86,7 @@ pub struct VisitMove {
 /// What one [`Map::revise`] did.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Revision {
-    /// Passes over the visits made.
+    /// Passes of single-visit moves made.
     pub passes: u32,
     /// The visits moved, in the order they moved.
     pub moves: Vec<VisitMove>,
@@ -97,7 +97,11 @@ pub struct Revision {
     /// A pass moved visits and ended with the assignment it began with: the moves go round
     /// a cycle (one visit's move makes another's undo it), so the revision stopped there,
     /// where every further pass would have ended too.
+    #[serde(default)]
     pub cycled: bool,
+    /// Stations merged whole into another as fragments of it ([`Revise::Visits`]).
+    #[serde(default)]
+    pub fragments_merged: usize,
 }
 
 /// One visit of a map's final assignment ([`Map::final_visits`]).
@@ -154,7 +158,10 @@ impl Map {
     /// moves and the whole map is relearnt from the visits' frames in chronological order
     /// (stations renumbered by first visit; relearning an unchanged assignment reproduces the
     /// map exactly). The global mean field does not depend on the assignment and is kept.
-    /// Passes repeat until one moves nothing, at most [`MAX_REVISION_PASSES`].
+    /// Passes repeat until one moves nothing or ends with the assignment it began with, at
+    /// most [`MAX_REVISION_PASSES`]. Then every station that is a fragment of another (each
+    /// of its visits would be decided for that one station were it not there) is merged
+    /// into it, and if one was, the passes run again.
     ///
     /// [`Revise::Stations`]: for each station in id order, its visits are localised, each
     /// as a visit with a flat prior, against the map without the station (the global mean
@@ -187,12 +194,86 @@ impl Map {
             return Ok(rev);
         }
         let mut memo = Memo::new(self.data.log.len());
+        self.visit_passes(&mut rev, &mut memo)?;
+        if self.merge_fragments(&mut rev)? {
+            self.visit_passes(&mut rev, &mut memo)?;
+        }
+        rev.stations_after = self.data.stations.len();
+        Ok(rev)
+    }
+
+    /// [`Revise::Visits`]: merge every station that is a fragment of another. A station of
+    /// two or more visits is a fragment of station `b` when, with the station taken out of
+    /// the map (and its visits out of the global mean field), every one of its visits is
+    /// decided for `b` by the same rule as online (eq 15 against the new-station score, flat
+    /// prior). Single-visit moves cannot join two stations of one place whose visits each
+    /// prefer their own fragment-mates; this can. A station that only some of its visits
+    /// would leave stays (the visit passes decide those visits one by one). True if a
+    /// station was merged.
+    fn merge_fragments(&mut self, rev: &mut Revision) -> Result<bool> {
+        let mut merged = false;
+        let mut a = 0;
+        while a < self.data.stations.len() {
+            let Some(b) = self.fragment_of(a as StationId)? else {
+                a += 1;
+                continue;
+            };
+            let mut assign: Vec<StationId> = Vec::with_capacity(self.data.log.len());
+            for v in &self.data.log {
+                if v.station == a as StationId {
+                    rev.moves.push(VisitMove {
+                        video_id: v.record.video_id.clone(),
+                        start_frame: v.record.start_frame,
+                        from: v.station,
+                        to: Hypothesis::Known(b),
+                    });
+                    assign.push(b);
+                } else {
+                    assign.push(v.station);
+                }
+            }
+            // Stations are renumbered by first visit: start again from the first.
+            self.relearn(&assign, &[]);
+            rev.fragments_merged += 1;
+            merged = true;
+            a = 0;
+        }
+        Ok(merged)
+    }
+
+    /// The station every visit of station `a` is decided for with `a` out of the map, if
+    /// `a` has two or more visits and they all agree on one known station.
+    fn fragment_of(&self, a: StationId) -> Result<Option<StationId>> {
+        let visits: Vec<usize> = (0..self.data.log.len())
+            .filter(|&j| self.data.log[j].station == a)
+            .collect();
+        if visits.len() < 2 {
+            return Ok(None);
+        }
+        let (mut scratch, ids) = self.leave_out(a, false, self.global_mean_without(&visits));
+        let mut agreed = None;
+        for &i in &visits {
+            let lp = scratch.localise(&self.data.log[i].frames)?;
+            let Some(&b) = ids.get(argmax(&lp)) else {
+                return Ok(None);
+            };
+            if agreed.is_some_and(|x| x != b) {
+                return Ok(None);
+            }
+            agreed = Some(b);
+        }
+        Ok(agreed)
+    }
+
+    /// [`Revise::Visits`]' passes of single-visit moves, until one moves nothing or ends
+    /// with the assignment it began with.
+    fn visit_passes(&mut self, rev: &mut Revision, memo: &mut Memo) -> Result<()> {
         for _ in 0..MAX_REVISION_PASSES {
             rev.passes += 1;
             let mut moved = false;
             let start: Vec<StationId> = self.data.log.iter().map(|v| v.station).collect();
             for i in 0..self.data.log.len() {
-                let Some(to) = self.redecide(i, &mut memo)? else {
+                let Some(to) = self.redecide(i, memo)? else {
                     continue;
                 };
                 let v = &self.data.log[i];
@@ -231,8 +312,7 @@ impl Map {
                 break;
             }
         }
-        rev.stations_after = self.data.stations.len();
-        Ok(rev)
+        Ok(())
     }
 
     /// [`Revise::Stations`]: merge every station whose visits, together, another station
@@ -555,6 +635,91 @@ mod tests {
         visit(&mut map, &room(44, 16, 0));
         visit(&mut map, &room(30, 24, 5));
         map
+    }
+
+    /// Eight visits of three rooms with the own-station rule and revision on, each ended
+    /// as `forced` says (None: a new station). The room at base 0 is visited four times.
+    fn forced_rooms(forced: &[Option<StationId>]) -> Map {
+        let params = MapParams {
+            p_detect: 0.8,
+            p_reject: 0.99,
+            new_station: NewStationThreshold::OwnStation { fraction: 0.5 },
+            revise: Revise::Visits,
+            detector: crate::DetectorRates::Fixed,
+            ..MapParams::default()
+        };
+        let mut map = Map::from_marginals(vec![0.05; 60], 7, params).unwrap();
+        map.begin_video("a").unwrap();
+        let room = |base: u32, shift: u32| -> Vec<Vec<u32>> {
+            (0..20u32)
+                .map(|t| {
+                    let mut f: Vec<u32> = (0..8).map(|k| base + (k + t / 4 + shift) % 12).collect();
+                    f.sort_unstable();
+                    f.dedup();
+                    f
+                })
+                .collect()
+        };
+        let plan = [
+            (0, 0),
+            (30, 0),
+            (0, 3),
+            (44, 0),
+            (0, 6),
+            (30, 5),
+            (0, 9),
+            (44, 4),
+        ];
+        for (&(base, shift), to) in plan.iter().zip(forced) {
+            let start = 1000 * map.data.log.len() as u64;
+            map.begin_visit().unwrap();
+            for (i, w) in room(base, shift).iter().enumerate() {
+                map.observe(&frame(start + i as u64, w.clone())).unwrap();
+            }
+            let hyp = to.map_or(Hypothesis::New, Hypothesis::Known);
+            map.end_visit_as(hyp).unwrap();
+        }
+        map
+    }
+
+    #[test]
+    fn a_station_whose_visits_another_station_explains_is_merged_as_its_fragment() {
+        // The base-0 room's visits made into two stations of two visits each: 0 = {0, 2}
+        // and 3 = {4, 6}; the other rooms are right.
+        let mut map = forced_rooms(&[None, None, Some(0), None, None, Some(1), Some(3), Some(2)]);
+        assert_eq!(map.num_stations(), 4);
+        // Without station 3, both its visits are decided for station 0, and the other way.
+        assert_eq!(map.fragment_of(3).unwrap(), Some(0));
+        assert_eq!(map.fragment_of(0).unwrap(), Some(3));
+        assert_eq!(map.fragment_of(1).unwrap(), None);
+        assert_eq!(map.fragment_of(2).unwrap(), None);
+        let mut rev = Revision::default();
+        assert!(map.merge_fragments(&mut rev).unwrap());
+        assert_eq!((map.num_stations(), rev.fragments_merged), (3, 1));
+        let got: Vec<StationId> = map.data.log.iter().map(|v| v.station).collect();
+        assert_eq!(got, [0, 1, 0, 2, 0, 1, 0, 2]);
+        // Merging relearns the map as from scratch.
+        assert_same(&map.data, &from_scratch(&map, &got));
+    }
+
+    #[test]
+    fn a_map_of_distinct_rooms_has_no_fragment() {
+        let mut map = forced_rooms(&[
+            None,
+            None,
+            Some(0),
+            None,
+            Some(0),
+            Some(1),
+            Some(0),
+            Some(2),
+        ]);
+        for s in 0..3 {
+            assert_eq!(map.fragment_of(s).unwrap(), None, "station {s}");
+        }
+        let mut rev = Revision::default();
+        assert!(!map.merge_fragments(&mut rev).unwrap());
+        assert_eq!(map.num_stations(), 3);
     }
 
     /// The map relearnt the plain way: every station from scratch, every visit in order.

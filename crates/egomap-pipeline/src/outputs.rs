@@ -185,8 +185,12 @@ pub fn revision_line(summary: &egomap_map::StreamSummary) -> Option<String> {
     if r.moves.is_empty() {
         return Some("revision: every past decision stands".into());
     }
+    let fragments = match r.fragments_merged {
+        0 => String::new(),
+        n => format!(" ({n} station(s) merged whole as fragments of another)"),
+    };
     Some(format!(
-        "revision: {} move(s) in {} pass(es), {} -> {} stations{}",
+        "revision: {} move(s) in {} pass(es){fragments}, {} -> {} stations{}",
         r.moves.len(),
         r.passes,
         r.stations_before,

@@ -201,3 +201,28 @@ fn a_revising_map_refuses_a_video_id_it_already_has() {
     run(&mut plain, &day1, "day1");
     plain.begin_video("day1").unwrap();
 }
+
+/// Revision with the own-station rule, the map's default decision.
+fn own_station_revising() -> MapParams {
+    MapParams {
+        new_station: egomap_map::NewStationThreshold::OwnStation { fraction: 0.5 },
+        ..revising()
+    }
+}
+
+#[test]
+fn revision_merges_no_fragment_of_distinct_places() {
+    // Four places, each visited four times: no station is a fragment of another.
+    let w = world();
+    let order = [0, 1, 2, 0, 3, 1, 2, 3, 0, 2, 1, 3, 1, 0, 3, 2];
+    let plans: Vec<Plan> = order.iter().map(|&s| plan(s, &[0, 1, 2], 60)).collect();
+    let v1 = video(&w, 41, &plans[..8], 15, 12);
+    let v2 = video(&w, 42, &plans[8..], 15, 12);
+    let mut map = Map::from_marginals(w.marginals.clone(), 1, own_station_revising()).unwrap();
+    run(&mut map, &v1, "a");
+    run(&mut map, &v2, "b");
+    let r = map.revise().unwrap();
+    assert_eq!((r.fragments_merged, r.stations_after), (0, 4), "{r:?}");
+    let fin: Vec<usize> = final_stations(&map).iter().map(|x| x.2 as usize).collect();
+    assert_eq!(ami(&order, &fin), 1.0, "final assignment {fin:?}");
+}
