@@ -205,18 +205,9 @@ pub fn extract(
 mod tests {
     use super::*;
     use egomap_opencv::images::{read_gray, GrayImage};
-    use std::path::PathBuf;
 
     fn photo(name: &str) -> GrayImage {
-        let dir = std::env::var_os("EGOMAP_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-        let p = dir.join("photos/opencv").join(name);
-        assert!(
-            p.exists(),
-            "test data {} missing: run tools/scripts/fetch-data.sh",
-            p.display()
-        );
+        let p = egomap_testkit::data_file(&format!("photos/opencv/{name}"));
         read_gray(p, Some(640)).unwrap()
     }
 

@@ -272,15 +272,7 @@ mod tests {
     use std::path::PathBuf;
 
     fn data_dir() -> PathBuf {
-        let dir = std::env::var_os("EGOMAP_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-        assert!(
-            dir.join("photos/opencv/graf1.png").exists(),
-            "test data missing under {}: run tools/scripts/fetch-data.sh",
-            dir.display()
-        );
-        dir
+        egomap_testkit::data_with(&["photos/opencv/graf1.png"])
     }
 
     #[test]

@@ -792,11 +792,7 @@ mod tests {
 
     /// Real photos from the data folder, grey, shrunk to the processing size (320 wide).
     fn photos() -> Vec<(Vec<u8>, u32, u32)> {
-        let dir = std::env::var_os("EGOMAP_DATA")
-            .map(std::path::PathBuf::from)
-            .unwrap_or_else(|| {
-                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data")
-            });
+        let dir = egomap_testkit::data_dir();
         let names = [
             "photos/opencv/building.jpg",
             "photos/opencv/home.jpg",

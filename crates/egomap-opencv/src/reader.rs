@@ -969,15 +969,7 @@ mod real_data_tests {
     use super::*;
 
     fn data_dir() -> PathBuf {
-        let dir = std::env::var_os("EGOMAP_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-        assert!(
-            dir.join("video/bikes.mp4").exists() && dir.join("photos/opencv/graf1.png").exists(),
-            "test data missing under {}: run tools/scripts/fetch-data.sh",
-            dir.display()
-        );
-        dir
+        egomap_testkit::data_with(&["video/bikes.mp4", "photos/opencv/graf1.png"])
     }
 
     fn bikes() -> PathBuf {

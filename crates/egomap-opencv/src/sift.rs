@@ -172,16 +172,7 @@ mod tests {
     use std::path::PathBuf;
 
     fn photo(name: &str) -> PathBuf {
-        let dir = std::env::var_os("EGOMAP_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-        let p = dir.join("photos/opencv").join(name);
-        assert!(
-            p.exists(),
-            "test data {} missing: run tools/scripts/fetch-data.sh",
-            p.display()
-        );
-        p
+        egomap_testkit::data_file(&format!("photos/opencv/{name}"))
     }
 
     #[test]

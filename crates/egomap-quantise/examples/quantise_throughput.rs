@@ -26,9 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .transpose()?
         .unwrap_or(10_000);
     let frames: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(50);
-    let data = std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
+    let data = egomap_testkit::data_dir();
     let video = data.join("video/bikes.mp4");
 
     // K descriptors from real photos, every j-th one, as centroids.

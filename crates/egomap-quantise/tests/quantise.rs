@@ -15,15 +15,7 @@ use egomap_quantise::{quantise_video, Error, QuantiseParams, QuantiseRun, Quanti
 use egomap_vocab::{train_vocabulary, KMeansParams, TrainingImage, VocabParams};
 
 fn data_dir() -> PathBuf {
-    let dir = std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-    assert!(
-        dir.join("video/bikes.mp4").exists() && dir.join("photos/lomiri-16.04").is_dir(),
-        "test data missing under {}: run tools/scripts/fetch-data.sh",
-        dir.display()
-    );
-    dir
+    egomap_testkit::data_with(&["video/bikes.mp4", "photos/lomiri-16.04"])
 }
 
 fn bikes() -> PathBuf {

@@ -8,7 +8,6 @@
 //! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
 //! from `tools/scripts/fetch-data.sh`.
 
-use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use egomap_surf::{
@@ -18,10 +17,7 @@ use egomap_surf::{
 const PHOTO: &str = "photos/lomiri-16.04/Bridge_by_Sander_Klootwijk.jpg";
 
 fn load() -> image::GrayImage {
-    let dir = std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-    let path = dir.join(PHOTO);
+    let path = egomap_testkit::data_dir().join(PHOTO);
     image::open(&path)
         .unwrap_or_else(|e| panic!("{}: {e}; run tools/scripts/fetch-data.sh", path.display()))
         .into_luma8()

@@ -33,9 +33,7 @@ fn root() -> PathBuf {
 
 /// The data folder: `EGOMAP_DATA` (which `make` sets), else the repository's `data/`.
 pub(crate) fn data() -> PathBuf {
-    std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data"))
+    egomap_testkit::data_dir()
 }
 
 pub(crate) fn fixture() -> &'static Fixture {

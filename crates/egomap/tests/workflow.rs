@@ -21,9 +21,7 @@ fn workspace() -> PathBuf {
 }
 
 fn data() -> PathBuf {
-    std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace().join("data"))
+    egomap_testkit::data_dir()
 }
 
 /// Video `index` of participant `p`'s world (a world per participant), rendered once into

@@ -11,9 +11,7 @@ use opencv::{imgcodecs, imgproc};
 
 /// The data folder: `$EGOMAP_DATA`, else the workspace's `data/`.
 pub fn data_dir() -> PathBuf {
-    std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"))
+    egomap_testkit::data_dir()
 }
 
 /// The photo, relative to the data folder.

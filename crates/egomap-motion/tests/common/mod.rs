@@ -8,15 +8,7 @@ use std::path::PathBuf;
 
 /// The data folder (`$EGOMAP_DATA` or the repository's `data/`), which must exist.
 pub fn data_dir() -> PathBuf {
-    let dir = std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
-    assert!(
-        dir.join("video/bikes.mp4").exists() && dir.join("photos/opencv/building.jpg").exists(),
-        "test data missing in {}: run tools/scripts/fetch-data.sh",
-        dir.display()
-    );
-    dir
+    egomap_testkit::data_with(&["video/bikes.mp4", "photos/opencv/building.jpg"])
 }
 
 /// A photo decoded to grey.

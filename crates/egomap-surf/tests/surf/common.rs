@@ -39,9 +39,7 @@ impl Img {
 
 /// The data folder: `EGOMAP_DATA`, else the workspace's `data/`.
 pub fn data_dir() -> PathBuf {
-    std::env::var_os("EGOMAP_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"))
+    egomap_testkit::data_dir()
 }
 
 /// Loads `data/<rel>` as grey with OpenCV's BT.601 weights (`cvtColor(BGR2GRAY)`'s fixed
