@@ -218,27 +218,33 @@ impl Map {
                 a += 1;
                 continue;
             };
-            let mut assign: Vec<StationId> = Vec::with_capacity(self.data.log.len());
-            for v in &self.data.log {
-                if v.station == a as StationId {
-                    rev.moves.push(VisitMove {
-                        video_id: v.record.video_id.clone(),
-                        start_frame: v.record.start_frame,
-                        from: v.station,
-                        to: Hypothesis::Known(b),
-                    });
-                    assign.push(b);
-                } else {
-                    assign.push(v.station);
-                }
-            }
             // Stations are renumbered by first visit: start again from the first.
-            self.relearn(&assign, &[]);
+            self.merge_station(a as StationId, b, rev);
             rev.fragments_merged += 1;
             merged = true;
             a = 0;
         }
         Ok(merged)
+    }
+
+    /// Move every visit of station `a` to station `b` (recorded in `rev`) and relearn the
+    /// map; stations are renumbered by first visit.
+    fn merge_station(&mut self, a: StationId, b: StationId, rev: &mut Revision) {
+        let mut assign: Vec<StationId> = Vec::with_capacity(self.data.log.len());
+        for v in &self.data.log {
+            if v.station == a {
+                rev.moves.push(VisitMove {
+                    video_id: v.record.video_id.clone(),
+                    start_frame: v.record.start_frame,
+                    from: v.station,
+                    to: Hypothesis::Known(b),
+                });
+                assign.push(b);
+            } else {
+                assign.push(v.station);
+            }
+        }
+        self.relearn(&assign, &[]);
     }
 
     /// The station every visit of station `a` is decided for with `a` out of the map, if
@@ -327,23 +333,9 @@ impl Map {
                     a += 1;
                     continue;
                 };
-                let mut assign: Vec<StationId> = Vec::with_capacity(self.data.log.len());
-                for v in &self.data.log {
-                    if v.station == a as StationId {
-                        rev.moves.push(VisitMove {
-                            video_id: v.record.video_id.clone(),
-                            start_frame: v.record.start_frame,
-                            from: v.station,
-                            to: Hypothesis::Known(b),
-                        });
-                        assign.push(b);
-                    } else {
-                        assign.push(v.station);
-                    }
-                }
                 // Stations are renumbered by first visit; the one at index `a` is now the
                 // next one (or an earlier station absorbed it), so `a` is not advanced.
-                self.relearn(&assign, &[]);
+                self.merge_station(a as StationId, b, rev);
                 moved = true;
             }
             if !moved {

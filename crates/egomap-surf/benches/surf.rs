@@ -8,7 +8,6 @@
 //! `cargo bench -p egomap-surf --bench surf` (threads: `RAYON_NUM_THREADS`). Needs the data
 //! from `tools/scripts/fetch-data.sh`.
 
-
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use egomap_surf::{
     detect, detect_and_describe, Descriptor, Detector, GrayImage, Orientation, SurfParams,
