@@ -11,6 +11,7 @@ pub mod figures;
 pub mod files;
 pub mod interrupt;
 pub mod manifest;
+pub mod mapping;
 pub mod model;
 pub mod naming;
 pub mod outputs;

@@ -1,18 +1,14 @@
-//! `egomap map`: learn or continue a map from quantised frames and segments.
+//! `egomap map`: the flags of learning or continuing a map from quantised frames and
+//! segments ([`egomap_pipeline::mapping`]), and what it prints.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use clap::Args;
-use egomap_format::{FileKind, FrameObservation, SourceInfo, StreamReader};
-use egomap_map::{Event, Map};
+use egomap_pipeline::mapping::{map_video, MapVideoParams};
+use egomap_pipeline::outputs::{confidence_line, revision_line};
 
 use crate::mapargs::MapArgs;
-use egomap_pipeline::atomic::AtomicFile;
-use egomap_pipeline::files;
-use egomap_pipeline::naming::{sibling, video_name};
-use egomap_pipeline::outputs::CsvSink;
-use egomap_pipeline::progress::Progress;
 
 /// Flags of `egomap map`.
 #[derive(Debug, Args)]
@@ -69,213 +65,54 @@ pub struct MapCmd {
     pub model: MapArgs,
 }
 
-/// Run `egomap map`.
+impl MapCmd {
+    /// The mapping these flags ask for.
+    pub fn params(&self) -> MapVideoParams {
+        MapVideoParams {
+            frames: self.frames.clone(),
+            segments: self.segments.clone(),
+            gt: self.gt.clone(),
+            map: self.map.clone(),
+            vocab: self.vocab.clone(),
+            output: self.output.clone(),
+            visits: self.visits.clone(),
+            localisation: self.localisation.clone(),
+            final_visits: self.final_visits.clone(),
+            json: self.json.clone(),
+            summary: self.summary.clone(),
+            figures: self.figures.clone(),
+            video_id: self.video_id.clone(),
+            quiet: self.quiet,
+            model: self.model.model(),
+        }
+    }
+}
+
+/// Run `egomap map` ([`egomap_pipeline::mapping::map_video`]) and say what it did.
 pub fn run(cmd: &MapCmd) -> Result<()> {
-    // From the start, so that a signal at any point ends the command as one during the
-    // frames does: nothing written, the outputs as they were, exit 130 or 143.
-    egomap_pipeline::interrupt::install();
-    let visits_path = cmd
-        .visits
-        .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".visits.csv"));
-    let frames_path = cmd
-        .localisation
-        .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".localisation.csv"));
-    let final_path = cmd
-        .final_visits
-        .clone()
-        .unwrap_or_else(|| sibling(&cmd.output, ".final-visits.csv"));
-    let mut plan = egomap_format::PathPlan::new();
-    plan.input("--frames", &cmd.frames);
-    for (flag, p) in [
-        ("--segments", &cmd.segments),
-        ("--gt", &cmd.gt),
-        ("--map", &cmd.map),
-        ("--vocab", &cmd.vocab),
-    ] {
-        if let Some(p) = p {
-            plan.input(flag, p);
-        }
-    }
-    plan.output("-o", &cmd.output)
-        .output("--visits", &visits_path)
-        .output("--localisation", &frames_path)
-        .output("--final-visits", &final_path);
-    if let Some(j) = &cmd.json {
-        plan.output("--json", j);
-    }
-    if let Some(j) = &cmd.summary {
-        plan.output("--summary", j);
-    }
-    if let Some(d) = &cmd.figures {
-        plan.output_folder("--figures", d);
-    }
-    plan.check()?;
-    let mut reader = StreamReader::<FrameObservation>::open(&cmd.frames, FileKind::Frames)?;
-    let source: SourceInfo = reader.preamble()?;
-    let vocab = cmd.vocab.as_deref().map(files::load_vocab).transpose()?;
-    let mut map = match (&cmd.map, &vocab) {
-        (Some(p), _) => {
-            let m = files::load_map(p)?;
-            cmd.model.model().check_continuing(&m, p)?;
-            eprintln!(
-                "egomap: continuing {} ({} stations); its model parameters are kept",
-                p.display(),
-                m.num_stations()
-            );
-            m
-        }
-        (None, Some(v)) => {
-            if let Some(w) = files::dense_vocabulary_warning(v) {
-                eprintln!("egomap: warning: {w}");
-            }
-            Map::new(v, cmd.model.params()?)?
-        }
-        (None, None) => bail!("starting a new map needs --vocab"),
-    };
-    if let Some(v) = &vocab {
-        map.check_vocabulary(v.k as usize, egomap_map::vocabulary_fingerprint(v))
-            .with_context(|| {
-                format!(
-                    "the map and the vocabulary {} disagree",
-                    cmd.vocab.as_deref().unwrap_or(Path::new("?")).display()
-                )
-            })?;
-    }
-    if let Some(p) = &cmd.final_visits {
-        if map.params().revise == egomap_map::Revise::Off {
-            bail!(
-                "--final-visits {}: this map does not revise its decisions (no --revise, or a \
-                 continued map made without revision), so there is no final assignment to \
-                 write; its visits CSV is final",
-                p.display()
-            );
-        }
-    }
-    reader
-        .expect_dims(&files::map_dims(&map))
-        .context("the frames were quantised with another vocabulary than the map's")?;
-    let seg_path = cmd
-        .segments
-        .as_ref()
-        .or(cmd.gt.as_ref())
-        .context("no segments")?;
-    let segments = files::load_segments(seg_path)?;
-    let video_id = cmd
-        .video_id
-        .clone()
-        .unwrap_or_else(|| video_name(&source.source));
-
-    let mut csv = CsvSink::create(&visits_path, &frames_path, None)?;
-
-    let expected = source
-        .frame_count
-        .map(|n| (n as f64 * source.processed_fps / source.fps.max(1e-9)).round() as u64);
-    let progress = Progress::new("map", expected, cmd.quiet);
-    let mut sink = |e: Event| {
-        match &e {
-            Event::Frame(_) => progress.inc(1),
-            Event::Visit(row) => progress.set_message(format!(
-                "{} visits, {} stations",
-                row.visit + 1,
-                row.station + 1
-            )),
-            _ => {}
-        }
-        csv.event(&e);
-    };
-    // A signal ends the frames with an error: nothing is written (the outputs stay as
-    // they were) and the command exits 130 or 143.
-    let input_path = cmd.frames.clone();
-    let frames = reader.by_ref().map(|r| {
-        if egomap_pipeline::interrupt::requested() {
-            return Err(egomap_format::Error::Io {
-                path: input_path.clone(),
-                source: std::io::Error::new(
-                    std::io::ErrorKind::Interrupted,
-                    "stopped by a signal; no output written",
-                ),
-            });
-        }
-        r
-    });
-    let summary = egomap_map::run_stream(&mut map, frames, &segments, &video_id, &mut sink);
-    if egomap_pipeline::interrupt::requested() {
-        let kept: Vec<String> = [&cmd.output, &visits_path, &frames_path, &final_path]
-            .into_iter()
-            .chain(cmd.json.as_ref())
-            .filter(|p| p.exists())
-            .map(|p| p.display().to_string())
-            .collect();
-        let kept = if kept.is_empty() {
-            String::new()
-        } else {
-            format!(" (untouched: {})", kept.join(", "))
-        };
-        bail!(
-            "mapping {} stopped by a signal: nothing written{kept}; run the same command \
-             again to map it",
-            cmd.frames.display()
-        );
-    }
-    let summary = summary.with_context(|| format!("mapping {}", cmd.frames.display()))?;
-    progress.finish();
-    csv.end_video();
-    let confidence = csv.video_confidence();
-    csv.commit().context("writing the CSV outputs")?;
-    // The final assignment before the map: it needs only the map in memory, and a failure
-    // writing it then leaves no map that already holds this video.
-    let wrote_final = files::write_final_visits(&final_path, &map)?;
-    files::save_map(&cmd.output, &map)?;
-    if let Some(j) = &cmd.json {
-        let mut f = AtomicFile::create(j)?;
-        map.write_json(&mut f)?;
-        f.commit()?;
-    }
-    if let Some(dir) = &cmd.figures {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        egomap_pipeline::figures::map_figures(&map, dir)?;
-    }
-    if let Some(j) = &cmd.summary {
-        let mut written = vec![&cmd.output, &visits_path, &frames_path];
-        if wrote_final {
-            written.push(&final_path);
-        }
-        written.extend(cmd.json.as_ref());
-        let mut doc = serde_json::to_value(egomap_pipeline::outputs::VideoSummary::new(
-            &video_id,
-            &summary,
-            map.num_stations(),
-            &confidence,
-        ))?;
-        doc["written"] = written
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .into();
-        egomap_format::write_atomic(j, &serde_json::to_vec_pretty(&doc)?)?;
-    }
+    let r = map_video(&cmd.params(), &mut |line| eprintln!("egomap: {line}"))?;
     println!(
-        "{video_id}: {} frames, {} visits ({} new stations); map now has {} stations; {}",
-        summary.frames,
-        summary.visits,
-        summary.new_stations,
-        map.num_stations(),
-        egomap_pipeline::outputs::confidence_line(&confidence, map.params().new_station)
+        "{}: {} frames, {} visits ({} new stations); map now has {} stations; {}",
+        r.video_id,
+        r.summary.frames,
+        r.summary.visits,
+        r.summary.new_stations,
+        r.stations,
+        confidence_line(&r.confidence, r.threshold)
     );
-    if let Some(line) = egomap_pipeline::outputs::revision_line(&summary) {
-        println!("{video_id}: {line}");
+    if let Some(line) = revision_line(&r.summary) {
+        println!("{}: {line}", r.video_id);
     }
+    let shown: Vec<String> = r.written[..3]
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     println!(
-        "wrote {}, {}, {}{}",
-        cmd.output.display(),
-        visits_path.display(),
-        frames_path.display(),
-        if wrote_final {
-            format!(", {} (revised assignment)", final_path.display())
-        } else {
-            String::new()
+        "wrote {}{}",
+        shown.join(", "),
+        match &r.final_visits {
+            Some(f) => format!(", {} (revised assignment)", f.display()),
+            None => String::new(),
         }
     );
     Ok(())

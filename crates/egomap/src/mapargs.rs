@@ -1,8 +1,7 @@
 //! Map-model flags shared by `map`, `run` and `sweep`.
 
-use anyhow::Result;
 use clap::Args;
-use egomap_map::{MapParams, Revise};
+use egomap_map::Revise;
 use egomap_pipeline::ModelParams;
 pub use egomap_pipeline::ThresholdKind;
 
@@ -72,10 +71,5 @@ impl MapArgs {
             revise: self.revise,
             margin_growth: self.margin_growth,
         }
-    }
-
-    /// The full parameter set of a new map, validated.
-    pub fn params(&self) -> Result<MapParams> {
-        Ok(self.model().map_params()?)
     }
 }
