@@ -20,6 +20,7 @@ pub mod progress;
 pub mod report;
 pub mod resources;
 pub mod run;
+pub mod segmenting;
 pub mod soak;
 pub mod stages;
 pub mod training;
