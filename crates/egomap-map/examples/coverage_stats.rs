@@ -22,12 +22,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use egomap_format::{
-    read_object, FileKind, FrameObservation, SegmentKind, StreamReader, Vocabulary,
-};
-use egomap_map::{DetectorRates, Hypothesis, Map, MapParams, NewStationThreshold};
+mod support;
 
-type Res<T> = std::result::Result<T, Box<dyn std::error::Error>>;
+use egomap_format::{read_object, FileKind, FrameObservation, Vocabulary};
+use egomap_map::{DetectorRates, Hypothesis, Map, MapParams, NewStationThreshold};
+use support::{frames, visits, Res};
 
 /// One annotated visit: its video, its frames and its label.
 struct Visit {
@@ -37,21 +36,11 @@ struct Visit {
     frames: Vec<FrameObservation>,
 }
 
-fn frames(path: &Path) -> Res<Vec<FrameObservation>> {
-    let r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
-    Ok(r.collect::<std::result::Result<Vec<_>, _>>()?)
-}
-
 fn read_visits(args: &[String]) -> Res<Vec<Visit>> {
     let mut out = Vec::new();
     for (v, pair) in args.chunks(2).enumerate() {
         let fr = frames(Path::new(&pair[0]))?;
-        let gt = egomap_eval::read_annotation(Path::new(&pair[1]))?;
-        let labelled = gt
-            .into_iter()
-            .filter(|s| s.kind == SegmentKind::Visit)
-            .filter_map(|s| Some((s.start_frame, s.end_frame, s.label?)));
-        for (i, (a, b, label)) in labelled.enumerate() {
+        for (i, (a, b, label)) in visits(Path::new(&pair[1]))?.into_iter().enumerate() {
             let inside: Vec<FrameObservation> = fr
                 .iter()
                 .filter(|f| f.frame_index >= a && f.frame_index <= b)

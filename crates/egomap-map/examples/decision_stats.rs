@@ -20,26 +20,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use egomap_format::{
-    read_object, FileKind, FrameObservation, SegmentKind, StreamReader, Vocabulary,
-};
+mod support;
+
+use egomap_format::{read_object, FileKind, FrameObservation, Vocabulary};
 use egomap_map::{DetectorRates, Hypothesis, Map, MapParams, NewStationThreshold};
-
-type Res<T> = std::result::Result<T, Box<dyn std::error::Error>>;
-
-fn frames(path: &Path) -> Res<Vec<FrameObservation>> {
-    let r = StreamReader::<FrameObservation>::open(path, FileKind::Frames)?;
-    Ok(r.collect::<std::result::Result<Vec<_>, _>>()?)
-}
-
-/// Labelled visits of an annotation CSV (`egomap_eval::read_annotation`): (start, end, label).
-fn visits(path: &Path) -> Res<Vec<(u64, u64, String)>> {
-    Ok(egomap_eval::read_annotation(path)?
-        .into_iter()
-        .filter(|s| s.kind == SegmentKind::Visit)
-        .filter_map(|s| Some((s.start_frame, s.end_frame, s.label?)))
-        .collect())
-}
+use support::{frames, visits, Res};
 
 fn env(name: &str) -> Option<f64> {
     std::env::var(name).ok().and_then(|v| v.parse().ok())

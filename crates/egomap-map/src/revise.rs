@@ -250,13 +250,11 @@ impl Map {
     /// The station every visit of station `a` is decided for with `a` out of the map, if
     /// `a` has two or more visits and they all agree on one known station.
     fn fragment_of(&self, a: StationId) -> Result<Option<StationId>> {
-        let visits: Vec<usize> = (0..self.data.log.len())
-            .filter(|&j| self.data.log[j].station == a)
-            .collect();
+        let visits = self.visits_of(a);
         if visits.len() < 2 {
             return Ok(None);
         }
-        let (mut scratch, ids) = self.leave_out(a, false, self.global_mean_without(&visits));
+        let (mut scratch, ids) = self.without_station(a, &visits);
         let mut agreed = None;
         for &i in &visits {
             let lp = scratch.localise(&self.data.log[i].frames)?;
@@ -348,13 +346,11 @@ impl Map {
     /// Station `a`'s visits decided together against the map without it: the station that
     /// wins, or None if "new" does.
     fn redecide_station(&self, a: StationId) -> Result<Option<StationId>> {
-        let visits: Vec<usize> = (0..self.data.log.len())
-            .filter(|&j| self.data.log[j].station == a)
-            .collect();
+        let visits = self.visits_of(a);
         if visits.is_empty() || self.data.stations.len() < 2 {
             return Ok(None);
         }
-        let (mut scratch, ids) = self.leave_out(a, false, self.global_mean_without(&visits));
+        let (mut scratch, ids) = self.without_station(a, &visits);
         let mut total = vec![0.0; ids.len() + 1];
         for &i in &visits {
             let lp = scratch.localise(&self.data.log[i].frames)?;
@@ -363,6 +359,20 @@ impl Map {
             }
         }
         Ok(ids.get(argmax(&total)).copied())
+    }
+
+    /// The logged visits of station `a`, in order.
+    fn visits_of(&self, a: StationId) -> Vec<usize> {
+        (0..self.data.log.len())
+            .filter(|&j| self.data.log[j].station == a)
+            .collect()
+    }
+
+    /// The map with station `a` taken out and its `visits` out of the global mean field, as
+    /// a whole station's visits are decided against it; with the station id of each of its
+    /// positions.
+    fn without_station(&self, a: StationId, visits: &[usize]) -> (Map, Vec<StationId>) {
+        self.leave_out(a, false, self.global_mean_without(visits))
     }
 
     /// Localise `frames` as one visit (a scratch map has no previous visit, so the station
@@ -585,42 +595,58 @@ mod tests {
         }
     }
 
-    /// One visit; the n-th visit of the map starts at frame 1000·n, so records differ.
-    fn visit(map: &mut Map, frames: &[Vec<u32>]) -> StationId {
+    /// One visit, decided by the map or ended as `forced` says; the n-th visit of the map
+    /// starts at frame 1000·n, so records differ.
+    fn visit_as(map: &mut Map, frames: &[Vec<u32>], forced: Option<Hypothesis>) -> StationId {
         let start = 1000 * map.data.log.len() as u64;
         map.begin_visit().unwrap();
         for (i, w) in frames.iter().enumerate() {
             map.observe(&frame(start + i as u64, w.clone())).unwrap();
         }
-        map.end_visit().unwrap().station
+        match forced {
+            Some(h) => map.end_visit_as(h),
+            None => map.end_visit(),
+        }
+        .unwrap()
+        .station
     }
 
-    /// Five visits of three rooms (one seen from two sides), decided online, with revision on.
-    fn three_rooms() -> Map {
+    /// One visit, decided by the map.
+    fn visit(map: &mut Map, frames: &[Vec<u32>]) -> StationId {
+        visit_as(map, frames, None)
+    }
+
+    /// `n` frames of the room whose 12 words start at `base`, the head turning slowly from
+    /// `shift` on: 8 words a frame.
+    fn room(base: u32, n: usize, shift: u32) -> Vec<Vec<u32>> {
+        (0..n as u32)
+            .map(|t| {
+                let mut f: Vec<u32> = (0..8).map(|k| base + (k + t / 4 + shift) % 12).collect();
+                f.sort_unstable();
+                f.dedup();
+                f
+            })
+            .collect()
+    }
+
+    /// An empty map of 60 words with revision on, deciding new stations by `new_station`.
+    fn revising_map(new_station: NewStationThreshold) -> Map {
         let params = MapParams {
             p_detect: 0.8,
             p_reject: 0.99,
-            new_station: NewStationThreshold::MeanField { margin: 0.05 },
+            new_station,
             revise: Revise::Visits,
             detector: crate::DetectorRates::Fixed,
             ..MapParams::default()
         };
         let mut map = Map::from_marginals(vec![0.05; 60], 7, params).unwrap();
         map.begin_video("a").unwrap();
-        let room = |base: u32, n: usize, shift: u32| -> Vec<Vec<u32>> {
-            (0..n as u32)
-                .map(|t| {
-                    (0..8)
-                        .map(|k| base + (k + t / 4 + shift) % 12)
-                        .collect::<Vec<_>>()
-                })
-                .map(|mut f| {
-                    f.sort_unstable();
-                    f.dedup();
-                    f
-                })
-                .collect()
-        };
+        map
+    }
+
+    /// Five visits of three rooms (one seen from two sides), decided online, with revision on.
+    fn three_rooms() -> Map {
+        let mut map = revising_map(NewStationThreshold::MeanField { margin: 0.05 });
         visit(&mut map, &room(0, 20, 0));
         visit(&mut map, &room(30, 20, 0));
         visit(&mut map, &room(0, 20, 3));
@@ -632,26 +658,7 @@ mod tests {
     /// Eight visits of three rooms with the own-station rule and revision on, each ended
     /// as `forced` says (None: a new station). The room at base 0 is visited four times.
     fn forced_rooms(forced: &[Option<StationId>]) -> Map {
-        let params = MapParams {
-            p_detect: 0.8,
-            p_reject: 0.99,
-            new_station: NewStationThreshold::OwnStation { fraction: 0.5 },
-            revise: Revise::Visits,
-            detector: crate::DetectorRates::Fixed,
-            ..MapParams::default()
-        };
-        let mut map = Map::from_marginals(vec![0.05; 60], 7, params).unwrap();
-        map.begin_video("a").unwrap();
-        let room = |base: u32, shift: u32| -> Vec<Vec<u32>> {
-            (0..20u32)
-                .map(|t| {
-                    let mut f: Vec<u32> = (0..8).map(|k| base + (k + t / 4 + shift) % 12).collect();
-                    f.sort_unstable();
-                    f.dedup();
-                    f
-                })
-                .collect()
-        };
+        let mut map = revising_map(NewStationThreshold::OwnStation { fraction: 0.5 });
         let plan = [
             (0, 0),
             (30, 0),
@@ -663,13 +670,8 @@ mod tests {
             (44, 4),
         ];
         for (&(base, shift), to) in plan.iter().zip(forced) {
-            let start = 1000 * map.data.log.len() as u64;
-            map.begin_visit().unwrap();
-            for (i, w) in room(base, shift).iter().enumerate() {
-                map.observe(&frame(start + i as u64, w.clone())).unwrap();
-            }
             let hyp = to.map_or(Hypothesis::New, Hypothesis::Known);
-            map.end_visit_as(hyp).unwrap();
+            visit_as(&mut map, &room(base, 20, shift), Some(hyp));
         }
         map
     }

@@ -60,7 +60,12 @@ pub fn run(cmd: &DemoCmd) -> Result<()> {
             .iter()
             .map(|f| photos.join(f).into())
             .collect();
-        args.extend(flags_of(&["-k", &cmd.k.to_string(), "--max-iter", "15"]));
+        args.extend([
+            "-k".into(),
+            cmd.k.to_string().into(),
+            "--max-iter".into(),
+            "15".into(),
+        ]);
         args.extend(["-o".into(), vocab_path.clone().into()]);
         if cmd.quiet {
             args.push("-q".into());
@@ -130,9 +135,4 @@ fn parse<T: Args>(args: Vec<OsString>) -> Result<T> {
         inner: T,
     }
     Ok(Flags::<T>::try_parse_from(args)?.inner)
-}
-
-/// String flags as command-line arguments.
-fn flags_of(args: &[&str]) -> Vec<OsString> {
-    args.iter().map(OsString::from).collect()
 }
