@@ -347,7 +347,13 @@ impl KeyframePool {
             }
             touched.insert(row.station);
         }
-        for s in touched {
+        // A revision at the video's end may have merged and renumbered the stations after
+        // these visits were decided: a station the map no longer has is left to
+        // `reconcile`, which moves every kept frame to its visit's station at the video end.
+        for s in touched
+            .into_iter()
+            .filter(|&s| (s as usize) < map.num_stations())
+        {
             self.prune(map, s)?;
         }
         Ok(())
